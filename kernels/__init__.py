@@ -1,0 +1,1 @@
+"""OpenCL C sources of lrt_cl (shipped inside the package as lrt_cl.kernels)."""

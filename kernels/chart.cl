@@ -1,0 +1,64 @@
+/* chart.cl - the path-space state X = (v1, w) and its local charts (method.md 2, 5).
+ *
+ * v1: unit direction of segment 1 from the source.
+ * w:  unit direction of segment 2 in the frame R(s1) = [s1 | p' | q'] of the
+ *     specular direction s1; w = (1, 0, 0) is exactly specular.
+ * The gnomonic chart at X maps u in R^4 to
+ *     v1(u) = normalize(v1 + u1 p1 + u2 q1),  w(u) = normalize(w + u3 e1 + u4 e2).
+ */
+#ifndef LRT_CHART_CL
+#define LRT_CHART_CL
+
+#include "real.h"
+
+/* The minimal rotation taking e_x to unit s: returns its 2nd and 3rd columns.
+ * Singular only at s = -e_x. */
+inline void rotation_frame(real3 s, real3 *p, real3 *q)
+{
+    real_t k = RL(1.0) / (RL(1.0) + s.x);
+    *p = (real3)(-s.y, RL(1.0) - s.y * s.y * k, -s.y * s.z * k);
+    *q = (real3)(-s.z, -s.y * s.z * k, RL(1.0) - s.z * s.z * k);
+}
+
+typedef struct {
+    real3 v1, w;        /* the chart's centre X */
+    real3 p1, q1;       /* tangent basis at v1: (p', q')(-v1) */
+    real3 e1, e2;       /* tangent basis at w:  (p', q')(w)   */
+} chart_t;
+
+inline chart_t chart_at(real3 v1, real3 w)
+{
+    chart_t ch;
+    ch.v1 = v1;
+    ch.w = w;
+    rotation_frame(-v1, &ch.p1, &ch.q1);
+    rotation_frame(w, &ch.e1, &ch.e2);
+    return ch;
+}
+
+/* X(u) for the chart centred at X. */
+inline void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4,
+                      real3 *v1, real3 *w)
+{
+    *v1 = unit3(ch->v1 + u1 * ch->p1 + u2 * ch->q1);
+    *w  = unit3(ch->w  + u3 * ch->e1 + u4 * ch->e2);
+}
+
+/* u such that X(u) = (v1, w): the inverse gnomonic map. */
+inline void chart_inverse(const chart_t *ch, real3 v1, real3 w, real_t u[4])
+{
+    real_t iv = RL(1.0) / dot3(v1, ch->v1);
+    real_t iw = RL(1.0) / dot3(w, ch->w);
+    u[0] = dot3(v1, ch->p1) * iv;
+    u[1] = dot3(v1, ch->q1) * iv;
+    u[2] = dot3(w, ch->e1) * iw;
+    u[3] = dot3(w, ch->e2) * iw;
+}
+
+/* ln J(u): solid angle per unit chart volume, J = (1+u1^2+u2^2)^-3/2 (1+u3^2+u4^2)^-3/2. */
+inline real_t chart_log_jacobian(const real_t u[4])
+{
+    return RL(-1.5) * (log1p(u[0] * u[0] + u[1] * u[1]) + log1p(u[2] * u[2] + u[3] * u[3]));
+}
+
+#endif

@@ -1,0 +1,18 @@
+/* path_kernels.cl - batch evaluation of paths, the host's window on path.cl
+ * (used by the tests against the numpy twin, and by stability checks). */
+#include "path.cl"
+
+/* states: n x 6 (v1, w); constraints: n x N_CONSTRAINTS. */
+kernel void eval_paths(global const real_t *states, global int *valid, global real_t *log_i,
+                       global real_t *cos_alpha, global int *bin, global real_t *constraints)
+{
+    size_t i = get_global_id(0);
+    global const real_t *s = states + 6 * i;
+    path_t P = eval_path((real3)(s[0], s[1], s[2]), (real3)(s[3], s[4], s[5]));
+    valid[i] = P.valid;
+    log_i[i] = P.log_i;
+    cos_alpha[i] = P.cos_alpha;
+    bin[i] = alpha_bin(P.cos_alpha);
+#pragma unroll
+    for (int k = 0; k < N_CONSTRAINTS; ++k) constraints[N_CONSTRAINTS * i + k] = P.c[k];
+}

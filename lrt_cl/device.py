@@ -1,0 +1,170 @@
+"""OpenCL device discovery and choice.
+
+The rule for the default device (documented in docs/usage.md):
+
+1. ``device=`` argument / ``--device`` option, else
+2. the ``LRT_CL_DEVICE`` environment variable, else
+3. pyopencl's own ``PYOPENCL_CTX`` (handled by ``pyopencl.create_some_context``), else
+4. the best device found: GPUs before accelerators before CPUs; among equals,
+   the newest PoCL (Debian's 3.1 beats the pip build's 3.0, measured faster
+   in ../shared/spec/pocl-notes.md), then the most compute units.
+
+A device spec is ``"P:D"`` (platform and device index, as ``lrt-cl devices``
+lists them) or a case-insensitive substring of "platform name / device name".
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+
+import pyopencl as cl
+
+ENV_DEVICE = "LRT_CL_DEVICE"
+
+
+class DeviceError(RuntimeError):
+    """No usable OpenCL device, or a device that cannot do what was asked."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DeviceInfo:
+    platform_index: int
+    device_index: int
+    platform: str
+    platform_version: str
+    name: str
+    kind: str
+    fp64: bool
+    compute_units: int
+    max_work_group_size: int
+    global_mem_bytes: int
+    max_alloc_bytes: int
+    local_mem_bytes: int
+    extensions: tuple[str, ...]
+
+    @property
+    def spec(self) -> str:
+        return f"{self.platform_index}:{self.device_index}"
+
+    @property
+    def label(self) -> str:
+        return f"{self.platform} / {self.name}"
+
+    @property
+    def int64_atomics(self) -> bool:
+        return "cl_khr_int64_base_atomics" in self.extensions
+
+
+def _kind(dev) -> str:
+    t = dev.type
+    if t & cl.device_type.GPU:
+        return "GPU"
+    if t & cl.device_type.ACCELERATOR:
+        return "ACCELERATOR"
+    if t & cl.device_type.CPU:
+        return "CPU"
+    return "OTHER"
+
+
+def _info(pi: int, di: int, plat, dev) -> DeviceInfo:
+    return DeviceInfo(
+        platform_index=pi, device_index=di, platform=plat.name.strip(),
+        platform_version=plat.version.strip(), name=dev.name.strip(), kind=_kind(dev),
+        fp64=bool(dev.double_fp_config), compute_units=int(dev.max_compute_units),
+        max_work_group_size=int(dev.max_work_group_size),
+        global_mem_bytes=int(dev.global_mem_size), max_alloc_bytes=int(dev.max_mem_alloc_size),
+        local_mem_bytes=int(dev.local_mem_size), extensions=tuple(dev.extensions.split()))
+
+
+def list_devices() -> list[tuple[DeviceInfo, "cl.Device"]]:
+    """Every OpenCL device on every platform, with its capabilities."""
+    out = []
+    try:
+        platforms = cl.get_platforms()
+    except cl.Error:
+        return out
+    for pi, plat in enumerate(platforms):
+        try:
+            devs = plat.get_devices()
+        except cl.Error:
+            continue
+        for di, dev in enumerate(devs):
+            out.append((_info(pi, di, plat, dev), dev))
+    return out
+
+
+def _pocl_version(platform_version: str) -> tuple[int, ...]:
+    m = re.search(r"PoCL (\d+)\.(\d+)", platform_version)
+    return (int(m.group(1)), int(m.group(2))) if m else (0, 0)
+
+
+def _rank(info: DeviceInfo):
+    kind_rank = {"GPU": 3, "ACCELERATOR": 2, "CPU": 1}.get(info.kind, 0)
+    return (kind_rank, _pocl_version(info.platform_version), info.compute_units)
+
+
+def find_device(spec: str | None = None) -> "cl.Device | None":
+    """The device named by spec (or by the environment), or the best one.
+
+    Returns None when PYOPENCL_CTX should decide (no spec, variable set)."""
+    devices = list_devices()
+    if not devices:
+        raise DeviceError("no OpenCL device found: install PoCL (pip install pocl-binary-distribution)")
+    spec = spec if spec is not None else os.environ.get(ENV_DEVICE) or None
+    if spec is None:
+        if os.environ.get("PYOPENCL_CTX"):
+            return None
+        return max(devices, key=lambda d: _rank(d[0]))[1]
+    spec = str(spec).strip()
+    m = re.fullmatch(r"(\d+):(\d+)", spec)
+    for info, dev in devices:
+        if m and (info.platform_index, info.device_index) == (int(m.group(1)), int(m.group(2))):
+            return dev
+    if not m:
+        hits = [dev for info, dev in devices if spec.lower() in info.label.lower()]
+        if hits:
+            return hits[0]
+    known = ", ".join(f"{i.spec} ({i.label})" for i, _ in devices)
+    raise DeviceError(f"unknown device {spec!r}; available: {known}")
+
+
+_CONTEXTS: dict = {}
+
+
+def get_queue(spec: str | None = None) -> "cl.CommandQueue":
+    """A command queue (with profiling) on the chosen device; contexts are reused."""
+    dev = find_device(spec)
+    key = dev.int_ptr if dev is not None else "PYOPENCL_CTX"
+    if key not in _CONTEXTS:
+        ctx = cl.Context([dev]) if dev is not None else cl.create_some_context(interactive=False)
+        _CONTEXTS[key] = cl.CommandQueue(ctx, properties=cl.command_queue_properties.PROFILING_ENABLE)
+    return _CONTEXTS[key]
+
+
+def queue_info(queue) -> DeviceInfo:
+    dev = queue.device
+    for info, d in list_devices():
+        if d.int_ptr == dev.int_ptr:
+            return info
+    return _info(-1, -1, dev.platform, dev)
+
+
+def device_table() -> str:
+    """The text `lrt-cl devices` prints."""
+    rows = list_devices()
+    if not rows:
+        return "no OpenCL devices found"
+    best = find_device(None) if not os.environ.get("PYOPENCL_CTX") else None
+    lines = []
+    for info, dev in rows:
+        mark = "*" if best is not None and dev.int_ptr == best.int_ptr else " "
+        lines.append(
+            f"{mark} {info.spec}  {info.kind:<4} {info.label}\n"
+            f"      {info.platform_version}\n"
+            f"      fp64={'yes' if info.fp64 else 'no'}  int64 atomics={'yes' if info.int64_atomics else 'no'}"
+            f"  compute units={info.compute_units}  max work-group={info.max_work_group_size}"
+            f"  global mem={info.global_mem_bytes / 2**30:.1f} GiB  max alloc={info.max_alloc_bytes / 2**30:.1f} GiB"
+            f"  local mem={info.local_mem_bytes // 1024} KiB")
+    lines.append("(* = default device; override with --device P:D, LRT_CL_DEVICE or PYOPENCL_CTX)")
+    return "\n".join(lines)

@@ -1,0 +1,91 @@
+"""The one place that loads kernel sources, sets build options and caches programs.
+
+A program is the kernel sources of ``kernels/`` behind a generated header that
+holds the scene constants (``-D``-style defines and the cos-edge table of the
+alpha histogram) and the compile-time options of a build (precision, variant
+switches).  Built programs are cached per (context, header, entry file).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pyopencl as cl
+
+from .device import DeviceError
+from .scene import Scene
+
+PRECISIONS = ("f64", "f32")
+
+
+def kernel_dir() -> str:
+    """kernels/ of an installed wheel (lrt_cl/kernels) or of the source tree."""
+    here = Path(__file__).resolve().parent
+    for cand in (here / "kernels", here.parent / "kernels"):
+        if (cand / "path.cl").is_file():
+            return str(cand)
+    raise FileNotFoundError(f"kernel sources not found next to {here}")
+
+
+def real_dtype(precision: str):
+    check_precision(precision)
+    return np.float64 if precision == "f64" else np.float32
+
+
+def check_precision(precision: str) -> None:
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+
+
+def _literal(x: float) -> str:
+    return repr(float(x))
+
+
+def scene_header(scene: Scene, precision: str, options: dict | None = None) -> str:
+    """The generated header: every constant a kernel may read."""
+    check_precision(precision)
+    d1, d2 = scene.lobe_tolerances
+    defines = {
+        "LRT_DOUBLE": 1 if precision == "f64" else 0,
+        "LRT_F": _literal(scene.f),
+        "LRT_A": _literal(scene.a),
+        "LRT_B2": _literal(scene.a ** 2 - scene.f ** 2),
+        "LRT_RA": _literal(scene.ra),
+        "LRT_G1": _literal(scene.g1),
+        "LRT_G2": _literal(scene.g2),
+        "LRT_DTHETA1": _literal(d1),
+        "LRT_DTHETA2": _literal(d2),
+        "LRT_LOG_LOBE_NORM1": _literal(math.log((scene.g1 + 1.0) / (2.0 * math.pi))),
+        "LRT_NBINS": scene.bins,
+        "LRT_BIN_SEARCH_TOP": 1 << max(0, (scene.bins - 1).bit_length() - 1) if scene.bins > 1 else 0,
+        "LRT_SCALAR_CONSTRAINTS": 0,
+    }
+    defines.update(options or {})
+    lines = [f"#define {k} {v}" for k, v in defines.items()]
+    lines.append("#include \"real.h\"")
+    edges = ", ".join(_literal(c) for c in scene.cos_edges)
+    lines.append(f"__constant real_t COS_EDGES[{scene.bins + 1}] = {{{edges}}};")
+    return "\n".join(lines) + "\n"
+
+
+_PROGRAMS: dict = {}
+
+
+def build_program(context: "cl.Context", scene: Scene, precision: str, entry: str,
+                  options: dict | None = None) -> "cl.Program":
+    """Build kernels/<entry> for the scene and options (cached per context)."""
+    if precision == "f64" and not all(d.double_fp_config for d in context.devices):
+        names = ", ".join(d.name for d in context.devices)
+        raise DeviceError(f"float64 requested but device {names} has no fp64 support; use --precision f32")
+    header = scene_header(scene, precision, options)
+    key = (context.int_ptr, header, entry)
+    prg = _PROGRAMS.get(key)
+    if prg is None:
+        src = header + f"#include \"{entry}\"\n"
+        build_opts = ["-I", kernel_dir(), "-I", cl._find_pyopencl_include_path().strip('"')]
+        if precision == "f32":
+            build_opts.append("-cl-single-precision-constant")
+        prg = cl.Program(context, src).build(options=build_opts)
+        _PROGRAMS[key] = prg
+    return prg

@@ -1,0 +1,91 @@
+"""A float64 numpy twin of the path evaluation, written from method.md 1-3 and 6
+independently of kernels/path.cl (different algebra where there is a choice:
+explicit Householder-free rotation by Rodrigues' formula, the textbook
+quadratic with the numerically safe root, angles from the direct cosines)."""
+import numpy as np
+
+F, A_SEMI = 1.0, 1.5
+
+
+def rodrigues_frame(s):
+    """Columns 2 and 3 of the minimal rotation taking e_x to s (Rodrigues)."""
+    ex = np.array([1.0, 0.0, 0.0])
+    n = s.shape[0]
+    v = np.cross(ex, s)
+    K = np.zeros((n, 3, 3))
+    K[:, 0, 1], K[:, 0, 2] = -v[:, 2], v[:, 1]
+    K[:, 1, 0], K[:, 1, 2] = v[:, 2], -v[:, 0]
+    K[:, 2, 0], K[:, 2, 1] = -v[:, 1], v[:, 0]
+    R = np.eye(3) + K + K @ K / (1.0 + s[:, 0])[:, None, None]
+    return R[:, :, 1], R[:, :, 2]
+
+
+def exit_distance(o, d, cx, a, b):
+    q = o - np.array([cx, 0.0, 0.0])
+    scale = np.array([1 / a ** 2, 1 / b ** 2, 1 / b ** 2])
+    qa = np.sum(d * d * scale, axis=1)
+    qb = np.sum(q * d * scale, axis=1)
+    qc = np.sum(q * q * scale, axis=1) - 1.0
+    disc = qb * qb - qa * qc
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(qb > 0, -qc / (qb + sq), (sq - qb) / qa)
+    return np.where(disc >= 0, t, -1.0)
+
+
+def normal_in(p, cx, a, b):
+    g = np.stack([(p[:, 0] - cx) / a ** 2, p[:, 1] / b ** 2, p[:, 2] / b ** 2], axis=1)
+    return -g / np.linalg.norm(g, axis=1, keepdims=True)
+
+
+def twin_eval(states, g1, g2, ra, a=A_SEMI, f=F):
+    """Returns dict(valid, log_i, cos_alpha, constraints (n x 7))."""
+    b = np.sqrt(a * a - f * f)
+    v1, w = states[:, :3], states[:, 3:]
+    S = np.array([-2 * f, 0.0, 0.0])
+    D = np.array([2 * f, 0.0, 0.0])
+    n = len(states)
+    x1 = S + exit_distance(np.tile(S, (n, 1)), v1, -f, a, b)[:, None] * v1
+    n1 = normal_in(x1, -f, a, b)
+    s1_geom = -x1 / np.linalg.norm(x1, axis=1, keepdims=True)
+    p, q = rodrigues_frame(s1_geom)
+    om2 = w[:, :1] * s1_geom + w[:, 1:2] * p + w[:, 2:3] * q
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = -x1[:, 0] / om2[:, 0]
+    xa = x1 + ta[:, None] * om2
+    t2 = exit_distance(xa, om2, f, a, b)
+    x2 = xa + t2[:, None] * om2
+    n2 = normal_in(x2, f, a, b)
+    s2 = om2 - 2 * np.sum(om2 * n2, axis=1, keepdims=True) * n2
+    to_d = D - x2
+    r3 = np.linalg.norm(to_d, axis=1)
+    om3 = to_d / r3[:, None]
+    cs1 = -np.sum(v1 * n1, axis=1)
+    cg1 = np.sum(om2 * n1, axis=1)
+    cs2 = -np.sum(om2 * n2, axis=1)
+    cg2 = np.sum(om3 * n2, axis=1)
+    ct1 = w[:, 0] / np.linalg.norm(w, axis=1)
+    ct2 = np.sum(om3 * s2, axis=1)
+    valid = ((x1[:, 0] <= 0) & (cg1 > 0) & (om2[:, 0] > 0) & (xa[:, 1] ** 2 + xa[:, 2] ** 2 <= ra * ra)
+             & (t2 > 0) & (cg2 > 0) & (ct1 > 0) & (ct2 > 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # 1 - cos via sin^2 / (1 + cos) keeps the lobe logs accurate for tiny angles
+        sin2_t1 = (w[:, 1] ** 2 + w[:, 2] ** 2) / np.sum(w * w, axis=1)
+        lc1 = 0.5 * np.log1p(-sin2_t1)
+        lc2 = np.log1p(-0.5 * np.sum((om3 - s2) ** 2, axis=1))
+        log_i = (g1 * lc1 + 0.5 * np.log(cg1 / cs1) + g2 * lc2 + 0.5 * np.log(cg2 / cs2) - 2 * np.log(r3))
+    d1, d2 = 6 / np.sqrt(g1), 6 / np.sqrt(g2)
+    cons = np.concatenate([w[:, 1:] / d1, xa[:, 1:] / ra, (om3 - s2) / d2], axis=1)
+    return dict(valid=valid, log_i=log_i, cos_alpha=om3[:, 0], constraints=cons,
+                x1=x1, n1=n1, v1=v1, xa=xa, x2=x2, om2=om2, ct2=ct2)
+
+
+def random_states(rng, n, spread=0.05):
+    """Random states around specular paths: v1 uniform, w near (1,0,0) with a mix
+    of spreads so that both valid and invalid states are common."""
+    v1 = rng.normal(size=(n, 3))
+    v1 /= np.linalg.norm(v1, axis=1, keepdims=True)
+    sig = spread * np.exp(rng.uniform(-3, 1, size=(n, 1)))
+    w = np.concatenate([np.ones((n, 1)), sig * rng.normal(size=(n, 2))], axis=1)
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    return np.concatenate([v1, w], axis=1)
