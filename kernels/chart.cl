@@ -13,50 +13,50 @@
 
 /* The minimal rotation taking e_x to unit s: returns its 2nd and 3rd columns.
  * Singular only at s = -e_x. */
-inline void rotation_frame(real3 s, real3 *p, real3 *q)
+LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q)
 {
     real_t k = RL(1.0) / (RL(1.0) + s.x);
-    *p = (real3)(-s.y, RL(1.0) - s.y * s.y * k, -s.y * s.z * k);
-    *q = (real3)(-s.z, -s.y * s.z * k, RL(1.0) - s.z * s.z * k);
+    *p = v3(-s.y, RL(1.0) - s.y * s.y * k, -s.y * s.z * k);
+    *q = v3(-s.z, -s.y * s.z * k, RL(1.0) - s.z * s.z * k);
 }
 
 typedef struct {
-    real3 v1, w;        /* the chart's centre X */
-    real3 p1, q1;       /* tangent basis at v1: (p', q')(-v1) */
-    real3 e1, e2;       /* tangent basis at w:  (p', q')(w)   */
+    vec3 v1, w;         /* the chart's centre X */
+    vec3 p1, q1;        /* tangent basis at v1: (p', q')(-v1) */
+    vec3 e1, e2;        /* tangent basis at w:  (p', q')(w)   */
 } chart_t;
 
-inline chart_t chart_at(real3 v1, real3 w)
+LRT_FN chart_t chart_at(vec3 v1, vec3 w)
 {
     chart_t ch;
     ch.v1 = v1;
     ch.w = w;
-    rotation_frame(-v1, &ch.p1, &ch.q1);
+    rotation_frame(v3_neg(v1), &ch.p1, &ch.q1);
     rotation_frame(w, &ch.e1, &ch.e2);
     return ch;
 }
 
 /* X(u) for the chart centred at X. */
-inline void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4,
-                      real3 *v1, real3 *w)
+LRT_FN void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4,
+                      vec3 *v1, vec3 *w)
 {
-    *v1 = unit3(ch->v1 + u1 * ch->p1 + u2 * ch->q1);
-    *w  = unit3(ch->w  + u3 * ch->e1 + u4 * ch->e2);
+    *v1 = v3_unit(v3_comb(RL(1.0), ch->v1, u1, ch->p1, u2, ch->q1));
+    *w  = v3_unit(v3_comb(RL(1.0), ch->w,  u3, ch->e1, u4, ch->e2));
 }
 
 /* u such that X(u) = (v1, w): the inverse gnomonic map. */
-inline void chart_inverse(const chart_t *ch, real3 v1, real3 w, real_t u[4])
+LRT_FN void chart_inverse(const chart_t *ch, vec3 v1, vec3 w, real_t u[4])
 {
-    real_t iv = RL(1.0) / dot3(v1, ch->v1);
-    real_t iw = RL(1.0) / dot3(w, ch->w);
-    u[0] = dot3(v1, ch->p1) * iv;
-    u[1] = dot3(v1, ch->q1) * iv;
-    u[2] = dot3(w, ch->e1) * iw;
-    u[3] = dot3(w, ch->e2) * iw;
+    real_t iv = RL(1.0) / v3_dot(v1, ch->v1);
+    real_t iw = RL(1.0) / v3_dot(w, ch->w);
+    u[0] = v3_dot(v1, ch->p1) * iv;
+    u[1] = v3_dot(v1, ch->q1) * iv;
+    u[2] = v3_dot(w, ch->e1) * iw;
+    u[3] = v3_dot(w, ch->e2) * iw;
 }
 
 /* ln J(u): solid angle per unit chart volume, J = (1+u1^2+u2^2)^-3/2 (1+u3^2+u4^2)^-3/2. */
-inline real_t chart_log_jacobian(const real_t u[4])
+LRT_FN real_t chart_log_jacobian(const real_t u[4])
 {
     return RL(-1.5) * (log1p(u[0] * u[0] + u[1] * u[1]) + log1p(u[2] * u[2] + u[3] * u[3]));
 }

@@ -11,6 +11,7 @@
 
 #include "scene.cl"
 #include "chart.cl"
+#include "fastmath.h"
 
 /* Constraint form (method.md 6): vector (7 components, default) or the
  * preprint's scalar lobe angles (4 components, with a cone point at 0). */
@@ -30,48 +31,48 @@ typedef struct {
     real_t c[N_CONSTRAINTS];  /* constraints scaled by their tolerances */
 } path_t;
 
-/* ln of a quantity that is positive on valid paths, kept finite beyond them. */
-inline real_t safe_log(real_t x) { return log(fmax(x, RL(REAL_TINY))); }
-
-inline path_t eval_path(real3 v1, real3 w)
+LRT_FN path_t eval_path(vec3 v1, vec3 w)
 {
     path_t P;
-    const real3 S = source_point();
-    const real3 D = detector_point();
+    const vec3 S = source_point();
+    const vec3 D = detector_point();
 
     /* segment 1: S -> x1 on E1 (centre -f), x1 must lie on the existing part x <= 0 */
-    real3 x1 = S + ellipsoid_exit(S, v1, -SCENE_F) * v1;
-    real3 n1 = ellipsoid_inward_normal(x1, -SCENE_F);
-    real3 s1 = unit3(-x1);                 /* focal property: specular ray goes through A = 0 */
-    real3 pp, qq;
+    vec3 x1 = v3_axpy(ellipsoid_exit(S, v1, -SCENE_F), v1, S);
+    vec3 n1 = ellipsoid_inward_normal(x1, -SCENE_F);
+    vec3 s1 = v3_unit(v3_neg(x1));         /* focal property: specular ray goes through A = 0 */
+    vec3 pp, qq;
     rotation_frame(s1, &pp, &qq);
-    real3 om2 = w.x * s1 + w.y * pp + w.z * qq;
+    vec3 om2 = v3_comb(w.x, s1, w.y, pp, w.z, qq);
 
     /* segment 2 crosses the diaphragm x = 0 at x_a, then exits E2 (centre +f) at x2 */
-    real_t t_a = -x1.x / om2.x;
-    real3 xa = x1 + t_a * om2;
+    vec3 xa = v3_axpy(-x1.x / om2.x, om2, x1);
     real_t t2 = ellipsoid_exit(xa, om2, SCENE_F);
-    real3 x2 = xa + t2 * om2;
-    real3 n2 = ellipsoid_inward_normal(x2, SCENE_F);
-    real3 s2 = reflect3(om2, n2);
-    real3 to_d = D - x2;
-    real_t r3 = norm3(to_d);
-    real3 om3 = to_d / r3;
+    vec3 x2 = v3_axpy(t2, om2, xa);
+    vec3 n2 = ellipsoid_inward_normal(x2, SCENE_F);
+    vec3 s2 = reflect3(om2, n2);
+    vec3 to_d = v3_sub(D, x2);
+    real_t r3 = v3_norm(to_d);
+    vec3 om3 = v3_scale(to_d, RL(1.0) / r3);
 
-    real_t cos_sigma1 = -dot3(v1, n1);
-    real_t cos_gamma1 = dot3(om2, n1);
-    real_t cos_sigma2 = -dot3(om2, n2);
-    real_t cos_gamma2 = dot3(om3, n2);
-    real_t cos_theta2 = dot3(om3, s2);
-    real3 lobe2 = om3 - s2;
-    /* lobe logs without cancellation: 1 - cos = |w_perp|^2 ... and |om3 - s2|^2 / 2 */
-    real_t wperp2 = (w.y * w.y + w.z * w.z) / dot3(w, w);
-    real_t log_cos_theta1 = RL(0.5) * log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY)));
-    real_t log_cos_theta2 = log1p(-fmin(RL(0.5) * dot3(lobe2, lobe2), RL(1.0) - RL(REAL_TINY)));
+    real_t cos_sigma1 = -v3_dot(v1, n1);
+    real_t cos_gamma1 = v3_dot(om2, n1);
+    real_t cos_sigma2 = -v3_dot(om2, n2);
+    real_t cos_gamma2 = v3_dot(om3, n2);
+    real_t cos_theta2 = v3_dot(om3, s2);
+    vec3 lobe2 = v3_sub(om3, s2);
+    /* lobe logs without cancellation: 1 - cos^2 = |w_perp|^2 and 1 - cos = |om3 - s2|^2 / 2 */
+    real_t wperp2 = (w.y * w.y + w.z * w.z) / v3_dot(w, w);
+    real_t log_cos_theta1 = RL(0.5) * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY)));
+    real_t log_cos_theta2 = fast_log1p(-fmin(RL(0.5) * v3_dot(lobe2, lobe2), RL(1.0) - RL(REAL_TINY)));
+    /* one log for the geometric factors (log is the slow part of a path):
+     * 1/2 ln(cos g1 / cos s1) + 1/2 ln(cos g2 / cos s2) - 2 ln r3; the cosines
+     * are clamped so that ln I_sm stays finite beyond the valid region */
+    real_t r3sq = r3 * r3;
+    real_t geom = (fmax(cos_gamma1, RL(REAL_TINY)) * fmax(cos_gamma2, RL(REAL_TINY)))
+                / (fmax(cos_sigma1, RL(REAL_TINY)) * fmax(cos_sigma2, RL(REAL_TINY)) * r3sq * r3sq);
 
-    P.log_i = RL(LRT_G1) * log_cos_theta1 + RL(0.5) * (safe_log(cos_gamma1) - safe_log(cos_sigma1))
-            + RL(LRT_G2) * log_cos_theta2 + RL(0.5) * (safe_log(cos_gamma2) - safe_log(cos_sigma2))
-            - RL(2.0) * log(r3);
+    P.log_i = RL(LRT_G1) * log_cos_theta1 + RL(LRT_G2) * log_cos_theta2 + RL(0.5) * fast_log(geom);
     P.cos_alpha = om3.x;
 
     real_t rho_a2 = xa.y * xa.y + xa.z * xa.z;
@@ -84,7 +85,7 @@ inline path_t eval_path(real3 v1, real3 w)
     P.c[0] = atan2(sqrt(w.y * w.y + w.z * w.z), w.x) / LOBE_TOL_1;
     P.c[1] = xa.y / SCENE_RA;
     P.c[2] = xa.z / SCENE_RA;
-    P.c[3] = RL(2.0) * asin(fmin(RL(0.5) * norm3(lobe2), RL(1.0))) / LOBE_TOL_2;
+    P.c[3] = RL(2.0) * asin(fmin(RL(0.5) * v3_norm(lobe2), RL(1.0))) / LOBE_TOL_2;
 #else
     P.c[0] = w.y / LOBE_TOL_1;
     P.c[1] = w.z / LOBE_TOL_1;

@@ -8,11 +8,15 @@ kernel void eval_paths(global const real_t *states, global int *valid, global re
 {
     size_t i = get_global_id(0);
     global const real_t *s = states + 6 * i;
-    path_t P = eval_path((real3)(s[0], s[1], s[2]), (real3)(s[3], s[4], s[5]));
+    path_t P = eval_path(v3(s[0], s[1], s[2]), v3(s[3], s[4], s[5]));
     valid[i] = P.valid;
     log_i[i] = P.log_i;
     cos_alpha[i] = P.cos_alpha;
     bin[i] = alpha_bin(P.cos_alpha);
-#pragma unroll
-    for (int k = 0; k < N_CONSTRAINTS; ++k) constraints[N_CONSTRAINTS * i + k] = P.c[k];
+    /* explicit stores: a loop over P.c here stops PoCL's vectoriser */
+    global real_t *c = constraints + N_CONSTRAINTS * i;
+    c[0] = P.c[0]; c[1] = P.c[1]; c[2] = P.c[2]; c[3] = P.c[3];
+#if N_CONSTRAINTS == 7
+    c[4] = P.c[4]; c[5] = P.c[5]; c[6] = P.c[6];
+#endif
 }

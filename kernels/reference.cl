@@ -15,73 +15,62 @@
 
 #define LOBE_LOG_NORM RL(LRT_LOG_LOBE_NORM1)    /* ln((g1 + 1) / (2 pi)) */
 
-inline real_t log_add(real_t a, real_t b)
-{
-    real_t m = fmax(a, b);
-    if (!isfinite(m)) return m;
-    return m + log(exp(a - m) + exp(b - m));
-}
-
 typedef struct {
-    real3 v1, w;
+    vec3 v1, w;
     real_t log_weight;   /* ln(I / p); -INFINITY where V = 0 */
     int bin;
 } ref_sample_t;
 
-inline ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, real_t theta_frac)
+LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, real_t theta_frac)
 {
     ref_sample_t r;
-    uint4 a = rng_words(seed, STREAM_REFERENCE, i, 0, 0);
-    uint4 b = rng_words(seed, STREAM_REFERENCE, i, 0, 1);
-    uint4 c = rng_words(seed, STREAM_REFERENCE, i, 0, 2);
-    real_t u_vstrat = uniform_open(a.x, a.y), u_vpol = uniform_open(a.z, a.w);
-    real_t u_vaz = uniform_open(b.x, b.y), u_wstrat = uniform_open(b.z, b.w);
-    real_t u_w1 = uniform_open(c.x, c.y), u_w2 = uniform_open(c.z, c.w);
+    real_t u_vstrat, u_vpol, u_vaz, u_wstrat, u_w1, u_w2;
+    rng_uniform2(seed, STREAM_REFERENCE, i, 0, 0, &u_vstrat, &u_vpol);
+    rng_uniform2(seed, STREAM_REFERENCE, i, 0, 1, &u_vaz, &u_wstrat);
+    rng_uniform2(seed, STREAM_REFERENCE, i, 0, 2, &u_w1, &u_w2);
 
     /* v1 = (-cos th, sin th cos ph, sin th sin ph): polar angle th about -e_x */
-    real_t cos_th = (u_vstrat < theta_frac) ? cos(PI_R * u_vpol) : RL(1.0) - RL(2.0) * u_vpol;
-    real_t sin_th = sqrt(fmax(RL(1.0) - cos_th * cos_th, RL(0.0)));
-    real_t cph, sph = sincos(RL(2.0) * PI_R * u_vaz, &cph);
-    r.v1 = (real3)(-cos_th, sin_th * cph, sin_th * sph);
-    real_t log_p_v1 = log((RL(1.0) - theta_frac) / (RL(4.0) * PI_R)
-                          + theta_frac / (RL(2.0) * PI_R * PI_R * fmax(sin_th, RL(REAL_TINY))));
+    real_t cos_pol, sin_pol = sincos_turn(RL(0.5) * u_vpol, &cos_pol);
+    real_t cos_th = (u_vstrat < theta_frac) ? cos_pol : RL(1.0) - RL(2.0) * u_vpol;
+    real_t sin_th = (u_vstrat < theta_frac) ? sin_pol : sqrt(fmax(RL(1.0) - cos_th * cos_th, RL(0.0)));
+    real_t cph, sph = sincos_turn(u_vaz, &cph);
+    r.v1 = v3(-cos_th, sin_th * cph, sin_th * sph);
+    real_t p_v1 = (RL(1.0) - theta_frac) / (RL(4.0) * PI_R)
+                + theta_frac / (RL(2.0) * PI_R * PI_R * fmax(sin_th, RL(REAL_TINY)));
 
     /* x1 and the specular frame there (as in path.cl) */
-    const real3 S = source_point();
-    real3 x1 = S + ellipsoid_exit(S, r.v1, -SCENE_F) * r.v1;
-    real3 s1 = unit3(-x1);
-    real3 pp, qq;
+    const vec3 S = source_point();
+    vec3 x1 = v3_axpy(ellipsoid_exit(S, r.v1, -SCENE_F), r.v1, S);
+    vec3 s1 = v3_unit(v3_neg(x1));
+    vec3 pp, qq;
     rotation_frame(s1, &pp, &qq);
 
-    real_t cw, sw = sincos(RL(2.0) * PI_R * u_w2, &cw);
-    real3 om2;
-    if (u_wstrat < hole_frac) {          /* aim at a uniform point of the hole */
-        real_t rad = SCENE_RA * sqrt(u_w1);
-        real3 xh = (real3)(RL(0.0), rad * cw, rad * sw);
-        om2 = unit3(xh - x1);
-        r.w = (real3)(dot3(om2, s1), dot3(om2, pp), dot3(om2, qq));
-    } else {                             /* cos^g1 lobe about the specular direction */
-        real_t log_w0 = log(u_w1) / (RL(LRT_G1) + RL(1.0));
-        real_t sin_t = sqrt(-expm1(RL(2.0) * log_w0));
-        r.w = (real3)(exp(log_w0), sin_t * cw, sin_t * sw);
-        om2 = r.w.x * s1 + r.w.y * pp + r.w.z * qq;
-    }
+    real_t cw, sw = sincos_turn(u_w2, &cw);
+    /* both strategies are computed and one is selected component by component:
+     * a branch that assigns a struct stops PoCL's vectoriser */
+    /* (a) aim at a uniform point of the hole */
+    real_t rad = SCENE_RA * sqrt(u_w1);
+    vec3 om2_hole = v3_unit(v3_sub(v3(RL(0.0), rad * cw, rad * sw), x1));
+    vec3 w_hole = v3(v3_dot(om2_hole, s1), v3_dot(om2_hole, pp), v3_dot(om2_hole, qq));
+    /* (b) the cos^g1 lobe about the specular direction */
+    real_t log_w0 = fast_log(u_w1) / (RL(LRT_G1) + RL(1.0));
+    real_t sin_t = sqrt(-fast_expm1(RL(2.0) * log_w0));
+    vec3 w_lobe = v3(exp(log_w0), sin_t * cw, sin_t * sw);
+    int hole = u_wstrat < hole_frac;
+    r.w = v3(hole ? w_hole.x : w_lobe.x, hole ? w_hole.y : w_lobe.y, hole ? w_hole.z : w_lobe.z);
+    vec3 om2 = v3_comb(r.w.x, s1, r.w.y, pp, r.w.z, qq);
 
     path_t P = eval_path(r.v1, r.w);
     r.bin = alpha_bin(P.cos_alpha);
 
-    /* mixture density of omega2 (solid angle) */
-    real_t wperp2 = (r.w.y * r.w.y + r.w.z * r.w.z) / dot3(r.w, r.w);
-    real_t log_p_lobe = (r.w.x > RL(0.0))
-        ? LOBE_LOG_NORM + RL(0.5) * RL(LRT_G1) * log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY)))
-        : -INFINITY;
-    /* hole: pdf = |x_a - x1|^2 / (pi r_a^2 cos) with |x_a - x1| = -x1_x / om2_x, cos = om2_x;
-     * only valid paths (x_a in the hole) are ever weighted */
-    real_t log_p_hole = log(x1.x * x1.x / (PI_R * SCENE_RA * SCENE_RA)) - RL(3.0) * log(om2.x);
-    real_t log_p_w = log_add(log(RL(1.0) - hole_frac) + log_p_lobe,
-                             (hole_frac > RL(0.0)) ? log(hole_frac) + log_p_hole : -INFINITY);
+    /* mixture density of omega2 (solid angle), evaluated for valid paths only */
+    real_t wperp2 = (r.w.y * r.w.y + r.w.z * r.w.z) / v3_dot(r.w, r.w);
+    real_t p_lobe = exp(LOBE_LOG_NORM + RL(0.5) * RL(LRT_G1) * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY))));
+    /* hole: pdf = |x_a - x1|^2 / (pi r_a^2 cos) with |x_a - x1| = -x1_x / om2_x, cos = om2_x */
+    real_t p_hole = x1.x * x1.x / (PI_R * SCENE_RA * SCENE_RA * om2.x * om2.x * om2.x);
+    real_t p_w = (RL(1.0) - hole_frac) * p_lobe + hole_frac * p_hole;
 
-    r.log_weight = P.valid ? P.log_i - log_p_v1 - log_p_w : -INFINITY;
+    r.log_weight = P.valid ? P.log_i - fast_log(p_v1 * p_w) : -INFINITY;
     if (!isfinite(r.log_weight)) r.log_weight = -INFINITY;
     return r;
 }

@@ -9,22 +9,13 @@
 #define LRT_RNG_CL
 
 #include <pyopencl-random123/philox.cl>
+#include "fastmath.h"
 
 #define STREAM_REFERENCE 1u
 #define STREAM_CHAIN 2u
 
-/* 4 random words for (index, step, slot < 256) under (seed, stream). */
-inline uint4 rng_words(uint seed, uint stream, ulong index, ulong step, uint slot)
-{
-    philox4x32_key_t key = {{(uint)index, seed}};
-    philox4x32_ctr_t ctr = {{(uint)step, (uint)(step >> 32), slot | ((uint)(index >> 32) << 8), stream}};
-    union { philox4x32_ctr_t c; uint4 v; } out;
-    out.c = philox4x32(ctr, key);
-    return out.v;
-}
-
 /* Uniform in the open interval (0, 1) from two words. */
-inline real_t uniform_open(uint hi, uint lo)
+LRT_FN real_t uniform_open(uint hi, uint lo)
 {
 #if LRT_DOUBLE
     ulong bits = (((ulong)hi) << 21) ^ (ulong)(lo >> 11);   /* 53 bits */
@@ -34,12 +25,25 @@ inline real_t uniform_open(uint hi, uint lo)
 #endif
 }
 
-/* Two independent standard normals (Box-Muller) from two uniforms. */
-inline void normal_pair(real_t u1, real_t u2, real_t *z0, real_t *z1)
+/* Two uniforms on (0, 1) for (index, step, slot < 256) under (seed, stream):
+ * one Philox4x32-10 block.  Scalars out, not a uint4: a vector-typed value
+ * stops PoCL's vectoriser across work-items. */
+LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint slot,
+                         real_t *u0, real_t *u1)
 {
-    real_t r = sqrt(RL(-2.0) * log(u1));
+    philox4x32_key_t key = {{(uint)index, seed}};
+    philox4x32_ctr_t ctr = {{(uint)step, (uint)(step >> 32), slot | ((uint)(index >> 32) << 8), stream}};
+    philox4x32_ctr_t r = philox4x32(ctr, key);
+    *u0 = uniform_open(r.v[0], r.v[1]);
+    *u1 = uniform_open(r.v[2], r.v[3]);
+}
+
+/* Two independent standard normals (Box-Muller) from two uniforms. */
+LRT_FN void normal_pair(real_t u1, real_t u2, real_t *z0, real_t *z1)
+{
+    real_t r = sqrt(RL(-2.0) * fast_log(u1));
     real_t c;
-    real_t s = sincos(RL(2.0) * PI_R * u2, &c);
+    real_t s = sincos_turn(u2, &c);
     *z0 = r * c;
     *z1 = r * s;
 }

@@ -17,15 +17,15 @@
 #define SCENE_B2 RL(LRT_B2)
 #define SCENE_RA RL(LRT_RA)
 
-inline real3 source_point(void)   { return (real3)(-RL(2.0) * SCENE_F, RL(0.0), RL(0.0)); }
-inline real3 detector_point(void) { return (real3)( RL(2.0) * SCENE_F, RL(0.0), RL(0.0)); }
+LRT_FN vec3 source_point(void)   { return v3(-RL(2.0) * SCENE_F, RL(0.0), RL(0.0)); }
+LRT_FN vec3 detector_point(void) { return v3( RL(2.0) * SCENE_F, RL(0.0), RL(0.0)); }
 
 /* Exit distance t > 0 of the ray o + t d from the ellipsoid of revolution
  * centred at (cx, 0, 0) (semi-axes a along x, b across), for an origin
  * inside it.  The quadratic A t^2 + 2 B t + C = 0 has C < 0 there, so the
  * positive root is taken in the form that never subtracts close numbers.
  * Returns a negative value when the ray has no exit (origin outside). */
-inline real_t ellipsoid_exit(real3 o, real3 d, real_t cx)
+LRT_FN real_t ellipsoid_exit(vec3 o, vec3 d, real_t cx)
 {
     const real_t ia2 = RL(1.0) / (SCENE_A * SCENE_A);
     const real_t ib2 = RL(1.0) / SCENE_B2;
@@ -34,25 +34,25 @@ inline real_t ellipsoid_exit(real3 o, real3 d, real_t cx)
     real_t qb = qx * d.x * ia2 + (o.y * d.y + o.z * d.z) * ib2;
     real_t qc = qx * qx * ia2 + (o.y * o.y + o.z * o.z) * ib2 - RL(1.0);
     real_t disc = qb * qb - qa * qc;
-    if (disc < RL(0.0)) return RL(-1.0);
-    real_t sq = sqrt(disc);
-    return (qb > RL(0.0)) ? -qc / (qb + sq) : (sq - qb) / qa;
+    real_t sq = sqrt(fmax(disc, RL(0.0)));
+    real_t t = (qb > RL(0.0)) ? -qc / (qb + sq) : (sq - qb) / qa;
+    return (disc < RL(0.0)) ? RL(-1.0) : t;
 }
 
 /* Inward unit normal of that ellipsoid at a point p on it. */
-inline real3 ellipsoid_inward_normal(real3 p, real_t cx)
+LRT_FN vec3 ellipsoid_inward_normal(vec3 p, real_t cx)
 {
-    real3 grad = (real3)((p.x - cx) / (SCENE_A * SCENE_A), p.y / SCENE_B2, p.z / SCENE_B2);
-    return -unit3(grad);
+    vec3 grad = v3((p.x - cx) / (SCENE_A * SCENE_A), p.y / SCENE_B2, p.z / SCENE_B2);
+    return v3_scale(grad, RL(-1.0) / v3_norm(grad));
 }
 
 /* Mirror reflection of direction d at unit normal n. */
-inline real3 reflect3(real3 d, real3 n) { return d - RL(2.0) * dot3(d, n) * n; }
+LRT_FN vec3 reflect3(vec3 d, vec3 n) { return v3_axpy(RL(-2.0) * v3_dot(d, n), n, d); }
 
 /* Bin of cos(alpha) among the 1-degree (or LRT_NBINS) bins of alpha:
  * COS_EDGES decreases from 1 to -1; bin i holds COS_EDGES[i] >= c > COS_EDGES[i+1].
  * A fixed-depth binary search: no acos, no data-dependent loop length. */
-inline int alpha_bin(real_t c)
+LRT_FN int alpha_bin(real_t c)
 {
     int lo = 0;
 #pragma unroll

@@ -1,0 +1,144 @@
+/* fastmath.h - log, log1p and sin/cos of a turn in plain arithmetic.
+ *
+ * Why: PoCL's log and sincos run scalar inside otherwise vectorised kernels;
+ * measured on this machine (Debian PoCL 3.1, 2^20 work-items, f64): two logs
+ * per work-item 2.7e7/s, sincos 4.6e7/s, against 1.2e9/s for a multiply-add.
+ * These versions are polynomials and bit operations, which vectorise.
+ * Accuracy: a few ulp over the whole range (tests/test_fastmath.py).
+ *
+ * fast_log1p keeps full relative accuracy for tiny arguments, which the lobe
+ * terms g ln cos(theta) = (g/2) ln(1 - sin^2 theta) need when g = 1e4..1e6.
+ */
+#ifndef LRT_FASTMATH_H
+#define LRT_FASTMATH_H
+
+#include "real.h"
+
+/* 2 atanh(s) = ln((1+s)/(1-s)) for |s| <= 3 - 2 sqrt 2 = 0.1716 */
+LRT_FN real_t log_atanh_series(real_t s)
+{
+    real_t z = s * s;
+#if LRT_DOUBLE
+    real_t p = RL(1.0 / 19.0);
+    p = p * z + RL(1.0 / 17.0);
+    p = p * z + RL(1.0 / 15.0);
+    p = p * z + RL(1.0 / 13.0);
+    p = p * z + RL(1.0 / 11.0);
+    p = p * z + RL(1.0 / 9.0);
+#else
+    real_t p = RL(1.0 / 9.0);
+#endif
+    p = p * z + RL(1.0 / 7.0);
+    p = p * z + RL(1.0 / 5.0);
+    p = p * z + RL(1.0 / 3.0);
+    return RL(2.0) * s + RL(2.0) * s * z * p;
+}
+
+#define LN2_HI RL(6.93147180369123816490e-01)
+#define LN2_LO RL(1.90821492927058770002e-10)
+
+/* ln x for x > 0 (x = 0 gives -inf, x < 0 or NaN gives NaN, +inf gives +inf). */
+LRT_FN real_t fast_log(real_t x)
+{
+#if LRT_DOUBLE
+    /* scale subnormals into the normal range */
+    int sub = x < 2.2250738585072014e-308;
+    real_t xs = sub ? x * 18014398509481984.0 : x;            /* 2^54 */
+    long bits = as_long(xs);
+    long e = ((bits >> 52) & 0x7ff) - 1023;
+    real_t m = as_double((bits & 0x000fffffffffffffL) | 0x3ff0000000000000L);
+    int big = m > 1.4142135623730951;
+    m = big ? RL(0.5) * m : m;
+    real_t k = (real_t)(e + big) - (sub ? RL(54.0) : RL(0.0));
+#else
+    int sub = x < 1.17549435e-38f;
+    real_t xs = sub ? x * 16777216.0f : x;                      /* 2^24 */
+    int bits = as_int(xs);
+    int e = ((bits >> 23) & 0xff) - 127;
+    real_t m = as_float((bits & 0x007fffff) | 0x3f800000);
+    int big = m > 1.41421356f;
+    m = big ? RL(0.5) * m : m;
+    real_t k = (real_t)(e + big) - (sub ? RL(24.0) : RL(0.0));
+#endif
+    real_t r = k * LN2_HI + (log_atanh_series((m - RL(1.0)) / (m + RL(1.0))) + k * LN2_LO);
+    r = (x == RL(0.0)) ? -INFINITY : r;
+    r = (x < RL(0.0) || isnan(x)) ? NAN : r;
+    return isinf(x) && x > RL(0.0) ? INFINITY : r;
+}
+
+/* ln(1 + x), accurate for tiny |x|. */
+LRT_FN real_t fast_log1p(real_t x)
+{
+    /* 1 + x in [sqrt(1/2), sqrt 2]: s = x / (2 + x) has no cancellation */
+    int near = (x > RL(-0.2928932188134524)) && (x < RL(0.41421356237309515));
+    return near ? log_atanh_series(x / (RL(2.0) + x)) : fast_log(RL(1.0) + x);
+}
+
+/* exp(x) - 1, accurate for tiny |x| (PoCL's expm1 is a scalar call). */
+LRT_FN real_t fast_expm1(real_t x)
+{
+    /* Taylor series for |x| <= 0.35; beyond it exp(x) - 1 loses nothing */
+#if LRT_DOUBLE
+    real_t p = RL(1.0 / 87178291200.0);     /* 1/14! */
+    p = p * x + RL(1.0 / 6227020800.0);
+    p = p * x + RL(1.0 / 479001600.0);
+    p = p * x + RL(1.0 / 39916800.0);
+    p = p * x + RL(1.0 / 3628800.0);
+    p = p * x + RL(1.0 / 362880.0);
+    p = p * x + RL(1.0 / 40320.0);
+#else
+    real_t p = RL(1.0 / 40320.0);
+#endif
+    p = p * x + RL(1.0 / 5040.0);
+    p = p * x + RL(1.0 / 720.0);
+    p = p * x + RL(1.0 / 120.0);
+    p = p * x + RL(1.0 / 24.0);
+    p = p * x + RL(1.0 / 6.0);
+    p = p * x + RL(0.5);
+    real_t series = x + x * x * p;
+    return (fabs(x) <= RL(0.35)) ? series : exp(x) - RL(1.0);
+}
+
+/* cos and sin of 2 pi t for t in [0, 1). */
+LRT_FN real_t sincos_turn(real_t t, real_t *cosine)
+{
+    real_t q4 = floor(RL(4.0) * t);
+    real_t th = (RL(4.0) * t - q4 - RL(0.5)) * (PI_R * RL(0.5));   /* |th| <= pi/4 */
+    real_t z = th * th;
+#if LRT_DOUBLE
+    real_t sp = RL(-1.0 / 1307674368000.0);
+    sp = sp * z + RL(1.0 / 6227020800.0);
+    sp = sp * z + RL(-1.0 / 39916800.0);
+    sp = sp * z + RL(1.0 / 362880.0);
+    real_t cp = RL(1.0 / 6402373705728000.0);
+    cp = cp * z + RL(-1.0 / 20922789888000.0);
+    cp = cp * z + RL(1.0 / 87178291200.0);
+    cp = cp * z + RL(-1.0 / 479001600.0);
+    cp = cp * z + RL(1.0 / 3628800.0);
+    cp = cp * z + RL(-1.0 / 40320.0);
+#else
+    real_t sp = RL(1.0 / 362880.0);
+    real_t cp = RL(-1.0 / 40320.0);
+#endif
+    sp = sp * z + RL(-1.0 / 5040.0);
+    sp = sp * z + RL(1.0 / 120.0);
+    sp = sp * z + RL(-1.0 / 6.0);
+    real_t s = th + th * z * sp;
+    cp = cp * z + RL(1.0 / 720.0);
+    cp = cp * z + RL(-1.0 / 24.0);
+    cp = cp * z + RL(0.5);
+    real_t c = RL(1.0) - z * cp;
+    /* rotate by the octant centre (q4 + 1/2) pi / 2 */
+    const real_t h = RL(0.70710678118654752440);
+    real_t cb = h * (c - s), sb = h * (c + s);     /* angle pi/4 + th */
+    /* quarter turns q (0..3) as arithmetic, not a switch (which stops PoCL's vectoriser) */
+    int q = (int)q4 & 3;
+    int odd = q & 1;
+    real_t a = odd ? -sb : cb, b = odd ? cb : sb;        /* rotate by 90 deg if q is odd */
+    real_t sign = (q & 2) ? RL(-1.0) : RL(1.0);           /* and by 180 deg if q >= 2 */
+    real_t cr = sign * a, sr = sign * b;
+    *cosine = cr;
+    return sr;
+}
+
+#endif

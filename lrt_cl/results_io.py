@@ -1,0 +1,82 @@
+"""Safe, atomic result files: npz written through a temporary file and
+os.replace (never half-written), loaded with allow_pickle=False and checked
+against the fields a format requires."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+
+import numpy as np
+
+
+class ResultFileError(ValueError):
+    """A results file that is missing, truncated, foreign or corrupted."""
+
+
+def check_writable(path: str) -> None:
+    """Fail early (before any computation) if path cannot be written."""
+    d = os.path.dirname(os.path.abspath(path)) or "."
+    if os.path.isdir(path):
+        raise ResultFileError(f"output path {path} is a directory")
+    if not os.path.isdir(d):
+        raise ResultFileError(f"output directory {d} does not exist")
+    if not os.access(d, os.W_OK):
+        raise ResultFileError(f"output directory {d} is not writable")
+
+
+def save_npz_atomic(path: str, **arrays) -> None:
+    check_writable(path)
+    d = os.path.dirname(os.path.abspath(path)) or "."
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=d)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_text_atomic(path: str, text: str) -> None:
+    d = os.path.dirname(os.path.abspath(path)) or "."
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_npz(path: str, required: dict[str, tuple], kind: str) -> dict:
+    """Load an npz (no pickles) and check that every required field exists
+    with the given number of dimensions; returns plain numpy arrays."""
+    if not os.path.isfile(path):
+        raise ResultFileError(f"{kind} file {path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+        raise ResultFileError(f"{path} is not a readable {kind} file (truncated or foreign?): {e}") from None
+    for name, ndim in required.items():
+        if name not in data:
+            raise ResultFileError(f"{path} is not a {kind} file: field {name!r} is missing")
+        if data[name].ndim not in ndim:
+            raise ResultFileError(f"{path}: field {name!r} has {data[name].ndim} dimensions, expected {ndim}")
+    return data
+
+
+def json_field(data: dict, name: str, path: str) -> dict:
+    try:
+        return json.loads(str(data[name]))
+    except (KeyError, json.JSONDecodeError) as e:
+        raise ResultFileError(f"{path}: field {name!r} is not valid JSON: {e}") from None
