@@ -96,3 +96,15 @@ kernel void reference_states(uint seed, ulong offset, real_t hole_frac, real_t t
     s[3] = r.w.x;  s[4] = r.w.y;  s[5] = r.w.z;
     log_weight[g] = r.log_weight;
 }
+
+/* States and log-weights of chosen sample indices (the resampled start). */
+kernel void reference_states_at(uint seed, global const ulong *index, real_t hole_frac, real_t theta_frac,
+                                global real_t *states, global real_t *log_weight)
+{
+    size_t g = get_global_id(0);
+    ref_sample_t r = draw_reference_sample(seed, index[g], hole_frac, theta_frac);
+    global real_t *s = states + 6 * g;
+    s[0] = r.v1.x; s[1] = r.v1.y; s[2] = r.v1.z;
+    s[3] = r.w.x;  s[4] = r.w.y;  s[5] = r.w.z;
+    log_weight[g] = r.log_weight;
+}

@@ -87,6 +87,7 @@ class ReferenceSampler:
         program = build_program(queue.context, scene, precision, "reference.cl")
         self._weights = cl.Kernel(program, "reference_weights")
         self._states = cl.Kernel(program, "reference_states")
+        self._states_at = cl.Kernel(program, "reference_states_at")
 
     def _args(self, seed, offset):
         return (np.uint32(seed), np.uint64(offset), self.dtype(self.hole_fraction), self.dtype(self.theta_fraction))
@@ -101,6 +102,19 @@ class ReferenceSampler:
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
         self._states(self.queue, (n,), None, *self._args(seed, offset), s.data, lw.data)
+        return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
+
+    def states_at(self, seed: int, index) -> tuple:
+        """States and log-weights of the given sample indices."""
+        index = np.ascontiguousarray(index, dtype=np.uint64)
+        n = len(index)
+        if n == 0:
+            return np.zeros((0, 6)), np.zeros(0)
+        d_index = cla.to_device(self.queue, index)
+        s = cla.empty(self.queue, 6 * n, self.dtype)
+        lw = cla.empty(self.queue, n, self.dtype)
+        self._states_at(self.queue, (n,), None, np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
+                        self.dtype(self.theta_fraction), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 
 

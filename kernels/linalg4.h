@@ -1,0 +1,79 @@
+/* linalg4.h - the 4x4 symmetric positive-definite algebra of one step:
+ * Cholesky M = L L^T and the triangular solves, on packed lower triangles
+ * (index of (i, j), i >= j: i (i + 1) / 2 + j; 10 numbers). */
+#ifndef LRT_LINALG4_H
+#define LRT_LINALG4_H
+
+#include "real.h"
+
+#define TRI(i, j) ((i) * ((i) + 1) / 2 + (j))
+
+/* L from M; returns 0 when M is not (numerically) positive definite. */
+LRT_FN int cholesky4(const real_t M[10], real_t L[10])
+{
+    int ok = 1;
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+#pragma unroll
+        for (int j = 0; j <= i; ++j) {
+            real_t s = M[TRI(i, j)];
+#pragma unroll
+            for (int k = 0; k < j; ++k) s -= L[TRI(i, k)] * L[TRI(j, k)];
+            if (i == j) {
+                ok = ok && (s > RL(0.0));
+                L[TRI(i, i)] = sqrt(fmax(s, RL(REAL_TINY)));
+            } else {
+                L[TRI(i, j)] = s / L[TRI(j, j)];
+            }
+        }
+    }
+    return ok;
+}
+
+/* x = L^-1 r */
+LRT_FN void solve_lower4(const real_t L[10], const real_t r[4], real_t x[4])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+        real_t s = r[i];
+#pragma unroll
+        for (int k = 0; k < i; ++k) s -= L[TRI(i, k)] * x[k];
+        x[i] = s / L[TRI(i, i)];
+    }
+}
+
+/* x = L^-T r */
+LRT_FN void solve_upper4(const real_t L[10], const real_t r[4], real_t x[4])
+{
+#pragma unroll
+    for (int i = 3; i >= 0; --i) {
+        real_t s = r[i];
+#pragma unroll
+        for (int k = i + 1; k < 4; ++k) s -= L[TRI(k, i)] * x[k];
+        x[i] = s / L[TRI(i, i)];
+    }
+}
+
+/* x = M^-1 r = L^-T L^-1 r */
+LRT_FN void solve_spd4(const real_t L[10], const real_t r[4], real_t x[4])
+{
+    real_t y[4];
+    solve_lower4(L, r, y);
+    solve_upper4(L, y, x);
+}
+
+/* y = L^T x (whitening: |L^T x|^2 = x^T M x) */
+LRT_FN void mul_upper4(const real_t L[10], const real_t x[4], real_t y[4])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+        real_t s = RL(0.0);
+#pragma unroll
+        for (int k = i; k < 4; ++k) s += L[TRI(k, i)] * x[k];
+        y[i] = s;
+    }
+}
+
+LRT_FN real_t sumsq4(const real_t x[4]) { return x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3]; }
+
+#endif

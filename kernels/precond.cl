@@ -1,0 +1,146 @@
+/* precond.cl - what a state needs before it can propose (method.md 6-8, 11):
+ * the constraint Jacobian G by central differences in the state's chart, the
+ * preconditioner M = G^T G + eps I (or M = I), its Cholesky factor, the drift
+ * b = 1/2 D grad ln I + 1/2 div D, and the time step dt.
+ *
+ * Variant switches (build options, lrt_cl/variants.py):
+ *   LRT_PRECOND  1: M from the constraints; 0: M = I (T = 1)
+ *   LRT_GRAD     drift has the gradient term
+ *   LRT_DIV      drift has the divergence term (needs LRT_PRECOND)
+ *   LRT_ADAPTIVE dt = min(dt_max, kappa^2 / b^T M b); else dt = dt_fixed
+ */
+#ifndef LRT_PRECOND_CL
+#define LRT_PRECOND_CL
+
+#include "path.cl"
+#include "linalg4.h"
+
+#define NEEDS_STENCIL (LRT_PRECOND || LRT_GRAD)
+
+typedef struct {
+    real_t h;         /* first-derivative step */
+    real_t h2;        /* divergence step */
+    real_t reg;       /* eps = 1 / Delta_max^2 */
+    real_t dt_fixed;
+    real_t dt_max;
+    real_t kappa2;
+} step_params_t;
+
+typedef struct {
+    real_t L[10];     /* Cholesky factor of M */
+    real_t b[4];      /* drift */
+    real_t dt;
+    real_t grad_w;    /* |L^T b_grad|: gradient part of the whitened drift */
+    real_t div_w;     /* |L^T b_div|: divergence part */
+    int ok;           /* all finite, M positive definite */
+} precond_t;
+
+/* Central differences of the constraints and of ln I_sm in the chart ch,
+ * around the chart point u0: G[k][j] = dc_k/du_j, grad[j] = d ln I / du_j. */
+LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_t u0_2, real_t u0_3,
+                              real_t h, real_t G[N_CONSTRAINTS][4], real_t grad[4])
+{
+    const real_t inv2h = RL(0.5) / h;
+#pragma unroll
+    for (int j = 0; j < 4; ++j) {
+        vec3 v1p, wp, v1m, wm;
+        real_t dp0 = (j == 0) ? h : RL(0.0), dp1 = (j == 1) ? h : RL(0.0);
+        real_t dp2 = (j == 2) ? h : RL(0.0), dp3 = (j == 3) ? h : RL(0.0);
+        chart_map(ch, u0_0 + dp0, u0_1 + dp1, u0_2 + dp2, u0_3 + dp3, &v1p, &wp);
+        chart_map(ch, u0_0 - dp0, u0_1 - dp1, u0_2 - dp2, u0_3 - dp3, &v1m, &wm);
+        path_t Pp = eval_path(v1p, wp);
+        path_t Pm = eval_path(v1m, wm);
+#pragma unroll
+        for (int k = 0; k < N_CONSTRAINTS; ++k) G[k][j] = (Pp.c[k] - Pm.c[k]) * inv2h;
+        grad[j] = (Pp.log_i - Pm.log_i) * inv2h;
+    }
+}
+
+/* M = G^T G + reg I, packed */
+LRT_FN void metric_from_jacobian(real_t G[N_CONSTRAINTS][4], real_t reg, real_t M[10])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+#pragma unroll
+        for (int j = 0; j <= i; ++j) {
+            real_t s = (i == j) ? reg : RL(0.0);
+#pragma unroll
+            for (int k = 0; k < N_CONSTRAINTS; ++k) s += G[k][i] * G[k][j];
+            M[TRI(i, j)] = s;
+        }
+    }
+}
+
+LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
+{
+    precond_t pc;
+    chart_t ch = chart_at(v1, w);
+    real_t M[10];
+    real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if NEEDS_STENCIL
+    real_t G[N_CONSTRAINTS][4];
+    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, G, grad);
+#endif
+#if LRT_PRECOND
+    metric_from_jacobian(G, prm->reg, M);
+#else
+#pragma unroll
+    for (int i = 0; i < 10; ++i) M[i] = RL(0.0);
+    M[TRI(0, 0)] = M[TRI(1, 1)] = M[TRI(2, 2)] = M[TRI(3, 3)] = RL(1.0);
+#endif
+    pc.ok = cholesky4(M, pc.L);
+
+    real_t b_grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+    real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if LRT_GRAD
+    solve_spd4(pc.L, grad, b_grad);
+#pragma unroll
+    for (int i = 0; i < 4; ++i) b_grad[i] *= RL(0.5);
+#endif
+#if LRT_DIV
+    /* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = +-h2 e_k, in this state's chart */
+    const real_t inv2h2 = RL(0.5) / prm->h2;
+#pragma unroll
+    for (int k = 0; k < 4; ++k) {
+#pragma unroll
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            real_t off = (real_t)sgn * prm->h2;
+            real_t Gs[N_CONSTRAINTS][4], gs[4], Ms[10], Ls[10], col[4];
+            real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+            ek[k] = RL(1.0);
+            chart_derivatives(&ch, (k == 0) ? off : RL(0.0), (k == 1) ? off : RL(0.0),
+                              (k == 2) ? off : RL(0.0), (k == 3) ? off : RL(0.0), prm->h, Gs, gs);
+            metric_from_jacobian(Gs, prm->reg, Ms);
+            pc.ok = pc.ok && cholesky4(Ms, Ls);
+            solve_spd4(Ls, ek, col);
+#pragma unroll
+            for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * (real_t)sgn * col[i] * inv2h2;
+        }
+    }
+#endif
+    real_t wg[4], wd[4], wb[4];
+#pragma unroll
+    for (int i = 0; i < 4; ++i) pc.b[i] = b_grad[i] + b_div[i];
+    mul_upper4(pc.L, b_grad, wg);
+    mul_upper4(pc.L, b_div, wd);
+    mul_upper4(pc.L, pc.b, wb);
+    pc.grad_w = sqrt(sumsq4(wg));
+    pc.div_w = sqrt(sumsq4(wd));
+#if LRT_ADAPTIVE
+    real_t bmb = sumsq4(wb);
+    pc.dt = (bmb * prm->dt_max > prm->kappa2) ? prm->kappa2 / bmb : prm->dt_max;
+#else
+    pc.dt = prm->dt_fixed;
+#endif
+    real_t chk = pc.dt + pc.b[0] + pc.b[1] + pc.b[2] + pc.b[3] + pc.L[0] + pc.L[2] + pc.L[5] + pc.L[9];
+    pc.ok = pc.ok && isfinite(chk);
+    return pc;
+}
+
+/* Sum of ln L_ii = 1/2 ln det M */
+LRT_FN real_t half_log_det(const real_t L[10])
+{
+    return fast_log(L[TRI(0, 0)] * L[TRI(1, 1)] * L[TRI(2, 2)] * L[TRI(3, 3)]);
+}
+
+#endif

@@ -1,0 +1,170 @@
+/* step.cl - one Markov step of many independent chains (method.md 5, 9).
+ *
+ *   scene.cl -> path.cl -> precond.cl -> step.cl
+ *   (geometry)  (one path: V, ln I, constraints)  (G, M, L, drift, dt)  (propose, accept)
+ *
+ * Each work-item is one chain.  Its state and the cached quantities of that
+ * state (ln I, L, b, dt) live in one structure-of-arrays buffer:
+ * state[field * n + chain].  Random numbers are a pure function of
+ * (seed, chain, step), so results do not depend on work-group size or on how
+ * steps are grouped into launches.
+ *
+ * Extra switches: LRT_HASTINGS (0: the unadjusted rule, take every valid
+ * proposal), LRT_DROP_DETM (the broken-Hastings control: det M terms dropped).
+ */
+#include "precond.cl"
+#include "rng.cl"
+
+#define F_V1 0
+#define F_W 3
+#define F_LOGI 6
+#define F_L 7
+#define F_B 17
+#define F_DT 21
+#define F_GRAD_W 22   /* |L^T b_grad| */
+#define F_DIV_W 23    /* |L^T b_div| */
+#define N_FIELDS 24
+
+/* per-chain counters (uint) and statistics (real) */
+#define C_ACCEPTED 0
+#define C_INVALID 1
+#define C_NAN 2
+#define S_SUM_DT 0
+#define S_MIN_DT 1
+#define S_MAX_GRAD 2
+#define S_MAX_DIV 3
+
+#define LN_2PI RL(1.8378770664093454836)
+
+#define ST(f) state[(f) * n + i]
+
+LRT_FN step_params_t make_params(real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    step_params_t p;
+    p.h = h; p.h2 = h2; p.reg = reg; p.dt_fixed = dt_fixed; p.dt_max = dt_max; p.kappa2 = kappa2;
+    return p;
+}
+
+LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t *pc)
+{
+#pragma unroll
+    for (int k = 0; k < 10; ++k) ST(F_L + k) = pc->L[k];
+#pragma unroll
+    for (int k = 0; k < 4; ++k) ST(F_B + k) = pc->b[k];
+    ST(F_DT) = pc->dt;
+    ST(F_GRAD_W) = pc->grad_w;
+    ST(F_DIV_W) = pc->div_w;
+}
+
+/* Fill the cached quantities of the states v1, w already in the buffer.
+ * ok[i] = 1 if the state is valid and its preconditioner finite. */
+kernel void init_chains(uint n, global real_t *state, global int *bin, global int *ok,
+                        global real_t *stats,
+                        real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    vec3 v1 = v3_unit(v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2)));
+    vec3 w = v3_unit(v3(ST(F_W), ST(F_W + 1), ST(F_W + 2)));
+    ST(F_V1) = v1.x; ST(F_V1 + 1) = v1.y; ST(F_V1 + 2) = v1.z;
+    ST(F_W) = w.x; ST(F_W + 1) = w.y; ST(F_W + 2) = w.z;
+    path_t P = eval_path(v1, w);
+    precond_t pc = precondition(v1, w, &prm);
+    ST(F_LOGI) = P.log_i;
+    store_precond(state, n, i, &pc);
+    bin[i] = alpha_bin(P.cos_alpha);
+    ok[i] = P.valid && pc.ok;
+    stats[S_SUM_DT * n + i] = RL(0.0);
+    stats[S_MIN_DT * n + i] = INFINITY;
+    stats[S_MAX_GRAD * n + i] = RL(0.0);
+    stats[S_MAX_DIV * n + i] = RL(0.0);
+}
+
+kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
+                      global real_t *stats, global uint *hist, uint n_groups, uint seed, ulong step,
+                      real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+
+    /* the current state and its cache */
+    vec3 v1 = v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2));
+    vec3 w = v3(ST(F_W), ST(F_W + 1), ST(F_W + 2));
+    real_t log_i = ST(F_LOGI);
+    real_t L[10], b[4];
+#pragma unroll
+    for (int k = 0; k < 10; ++k) L[k] = ST(F_L + k);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) b[k] = ST(F_B + k);
+    real_t dt = ST(F_DT);
+
+    /* proposal u = dt b + sqrt(dt) T xi, T xi = z with L^T z = xi */
+    real_t ua, ub, uc, ud, u_acc, u_spare;
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 0, &ua, &ub);
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 1, &uc, &ud);
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 2, &u_acc, &u_spare);
+    real_t xi[4], z[4], u[4];
+    normal_pair(ua, ub, &xi[0], &xi[1]);
+    normal_pair(uc, ud, &xi[2], &xi[3]);
+    solve_upper4(L, xi, z);
+    real_t sdt = sqrt(dt);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) u[k] = dt * b[k] + sdt * z[k];
+
+    chart_t ch = chart_at(v1, w);
+    vec3 v1n, wn;
+    chart_map(&ch, u[0], u[1], u[2], u[3], &v1n, &wn);
+    path_t Pn = eval_path(v1n, wn);
+
+    int accept = 0;
+    if (!Pn.valid) {
+        counts[C_INVALID * n + i] += 1;         /* I(X') = 0: rejected before anything else */
+    } else {
+        precond_t pn = precondition(v1n, wn, &prm);
+#if LRT_HASTINGS
+        /* ln q(X -> X'): the Gaussian in u, in the solid-angle measure (/ J(u)) */
+        real_t lq_fwd = RL(-0.5) * sumsq4(xi) - RL(2.0) * fast_log(RL(2.0) * PI_R * dt) - chart_log_jacobian(u);
+        /* ln q(X' -> X): u_rev = X seen from the chart of X' */
+        chart_t chn = chart_at(v1n, wn);
+        real_t ur[4], r[4], y[4];
+        chart_inverse(&chn, v1, w, ur);
+#pragma unroll
+        for (int k = 0; k < 4; ++k) r[k] = ur[k] - pn.dt * pn.b[k];
+        mul_upper4(pn.L, r, y);
+        real_t lq_rev = RL(-0.5) * sumsq4(y) / pn.dt - RL(2.0) * fast_log(RL(2.0) * PI_R * pn.dt)
+                      - chart_log_jacobian(ur);
+#if !LRT_DROP_DETM
+        lq_fwd += half_log_det(L);
+        lq_rev += half_log_det(pn.L);
+#endif
+        real_t log_alpha = Pn.log_i - log_i + lq_rev - lq_fwd;
+        if (!pn.ok || isnan(log_alpha)) {
+            counts[C_NAN * n + i] += 1;
+        } else {
+            accept = fast_log(u_acc) < log_alpha;
+        }
+#else
+        if (!pn.ok || isnan(Pn.log_i)) counts[C_NAN * n + i] += 1;
+        else accept = 1;
+#endif
+        if (accept) {
+            ST(F_V1) = v1n.x; ST(F_V1 + 1) = v1n.y; ST(F_V1 + 2) = v1n.z;
+            ST(F_W) = wn.x; ST(F_W + 1) = wn.y; ST(F_W + 2) = wn.z;
+            ST(F_LOGI) = Pn.log_i;
+            store_precond(state, n, i, &pn);
+            bin[i] = alpha_bin(Pn.cos_alpha);
+            counts[C_ACCEPTED * n + i] += 1;
+        }
+    }
+
+    /* statistics of the state the step started from */
+    stats[S_SUM_DT * n + i] += dt;
+    stats[S_MIN_DT * n + i] = fmin(stats[S_MIN_DT * n + i], dt);
+    stats[S_MAX_GRAD * n + i] = fmax(stats[S_MAX_GRAD * n + i], ST(F_GRAD_W));
+    stats[S_MAX_DIV * n + i] = fmax(stats[S_MAX_DIV * n + i], ST(F_DIV_W));
+    /* every step counts the current state (after the step) */
+    atomic_inc(&hist[(i % n_groups) * LRT_NBINS + bin[i]]);
+}
+

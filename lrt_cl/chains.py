@@ -1,0 +1,141 @@
+"""Many independent Markov chains on the device (kernels/step.cl).
+
+`Chains` owns the device buffers of one ensemble: the structure-of-arrays
+state (with the cached ln I, L, b, dt of each state), the current bins, the
+per-chain counters and statistics, and the per-group atomic histograms, which
+are flushed into 64-bit host totals."""
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from .kernel_build import build_program, real_dtype
+from .scene import Scene
+from .variants import Variant
+
+N_FIELDS = 24          # kernels/step.cl
+F_V1, F_W = 0, 3
+DEFAULT_GROUPS = 64
+
+
+class ChainsError(RuntimeError):
+    pass
+
+
+class Chains:
+    """An ensemble of n chains of one variant in one scene.
+
+    Parameters are those of method.md 6-11; ``dt_fixed`` is used by fixed-dt
+    variants, ``dt_max`` and ``kappa`` by adaptive ones."""
+
+    def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
+                 *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
+                 groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False):
+        if n < 1:
+            raise ValueError(f"chains must be >= 1, got {n}")
+        if not 1 <= groups <= n:
+            raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
+        self.queue, self.scene, self.variant = queue, scene, variant
+        self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
+        self.dtype = real_dtype(precision)
+        opts = variant.build_options(drop_det_m)
+        opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
+        prg = build_program(queue.context, scene, precision, "step.cl", opts)
+        self._init = cl.Kernel(prg, "init_chains")
+        self._step = cl.Kernel(prg, "mcmc_step")
+        r = self.dtype
+        self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
+        self.state = cla.zeros(queue, N_FIELDS * n, self.dtype)
+        self.bins = cla.zeros(queue, n, np.int32)
+        self.counters = cla.zeros(queue, 3 * n, np.uint32)
+        self.stats = cla.zeros(queue, 4 * n, self.dtype)
+        self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
+        self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
+        self.step_index = 0
+        self._unflushed = 0
+        # flush before any 32-bit counter could overflow
+        self._flush_every = max(1, (2 ** 32 - 1) // -(-n // groups))
+
+    # -- states --------------------------------------------------------------
+    def set_states(self, states: np.ndarray) -> None:
+        """Place the chains at states (n x 6: v1, w) and fill their caches."""
+        states = np.asarray(states, dtype=np.float64)
+        if states.shape != (self.n, 6):
+            raise ValueError(f"states must have shape ({self.n}, 6), got {states.shape}")
+        host = np.zeros((N_FIELDS, self.n), self.dtype)
+        host[0:6] = states.T
+        self.state.set(host.ravel())
+        ok = cla.zeros(self.queue, self.n, np.int32)
+        self._init(self.queue, (self.n,), None, np.uint32(self.n), self.state.data, self.bins.data, ok.data,
+                   self.stats.data, *self.params)
+        bad = np.flatnonzero(ok.get() == 0)
+        if len(bad):
+            raise ChainsError(f"{len(bad)} starting states are not valid paths (first: chain {bad[0]})")
+
+    def states(self) -> np.ndarray:
+        s = self.state.get().reshape(N_FIELDS, self.n)
+        return s[0:6].T.astype(np.float64)
+
+    # -- stepping ------------------------------------------------------------
+    def advance(self, steps: int) -> None:
+        """Advance every chain by `steps` steps (one launch per step)."""
+        for _ in range(int(steps)):
+            self._step(self.queue, (self.n,), None, np.uint32(self.n), self.state.data, self.bins.data,
+                       self.counters.data, self.stats.data, self.hist.data, np.uint32(self.groups),
+                       np.uint32(self.seed), np.uint64(self.step_index), *self.params)
+            self.step_index += 1
+            self._unflushed += 1
+            if self._unflushed >= self._flush_every:
+                self.flush()
+
+    def flush(self) -> np.ndarray:
+        """Move the device histograms into the 64-bit host totals; returns the totals."""
+        h = self.hist.get().reshape(self.groups, self.scene.bins)
+        self.counts_by_group += h.astype(np.uint64)
+        self.hist.fill(0)
+        self._unflushed = 0
+        return self.counts_by_group
+
+    def finish(self) -> None:
+        self.queue.finish()
+
+    # -- statistics ----------------------------------------------------------
+    def statistics(self) -> dict:
+        c = self.counters.get().reshape(3, self.n).astype(np.int64)
+        s = self.stats.get().reshape(4, self.n).astype(np.float64)
+        steps = self.step_index * self.n
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return dict(
+                acceptance=float(c[0].sum() / steps) if steps else float("nan"),
+                invalid_rate=float(c[1].sum() / steps) if steps else float("nan"),
+                nan_count=int(c[2].sum()),
+                mean_dt=float(s[0].sum() / steps) if steps else float("nan"),
+                min_dt=float(s[1].min()) if steps else float("nan"),
+                max_drift_grad=float(s[2].max()),
+                max_drift_div=float(s[3].max()),
+            )
+
+    # -- checkpoints ---------------------------------------------------------
+    def snapshot(self) -> dict:
+        """Everything needed to continue exactly (flushes the histograms)."""
+        self.flush()
+        return dict(state=self.state.get(), bins=self.bins.get(), counters=self.counters.get(),
+                    stats=self.stats.get(), counts_by_group=self.counts_by_group.copy(),
+                    step_index=np.int64(self.step_index))
+
+    def restore(self, snap: dict) -> None:
+        for name, buf in (("state", self.state), ("bins", self.bins), ("counters", self.counters),
+                          ("stats", self.stats)):
+            arr = np.asarray(snap[name])
+            if arr.shape != buf.shape or arr.dtype != buf.dtype:
+                raise ChainsError(f"checkpoint field {name}: shape {arr.shape} {arr.dtype}, "
+                                  f"expected {buf.shape} {buf.dtype}")
+            buf.set(arr)
+        cbg = np.asarray(snap["counts_by_group"], np.uint64)
+        if cbg.shape != self.counts_by_group.shape:
+            raise ChainsError("checkpoint histogram has the wrong shape")
+        self.counts_by_group = cbg.copy()
+        self.hist.fill(0)
+        self.step_index = int(snap["step_index"])
+        self._unflushed = 0

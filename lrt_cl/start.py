@@ -1,0 +1,72 @@
+"""Starting states of the chains (method.md 12).
+
+exact: sampling-importance-resampling from the reference sampler, so every
+       chain starts from an independent draw of the target and the histogram
+       is unbiased from the first step (the default);
+preprint: each chain starts at a plain allowed path found by ray tracing
+       (lobe sampling), as the preprint's one chain did: needs burn-in.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .reference import LAUNCH_SIZE, ReferenceSampler
+
+START_MODES = ("exact", "preprint")
+#: [decision] the resampling pool holds at least this many valid candidates per chain.
+POOL_PER_CHAIN = 100
+
+
+def _pool_seed(seed: int, salt: int) -> int:
+    # decorrelate the start pool from a reference computed with the same seed
+    return (seed * 2654435761 + salt) % 2 ** 32
+
+
+def exact_start(queue, scene, n: int, seed: int, precision: str = "f64",
+                pool_per_chain: int = POOL_PER_CHAIN) -> tuple[np.ndarray, dict]:
+    """n states drawn (approximately, SIR) from the target; returns (states, info)."""
+    sampler = ReferenceSampler(queue, scene, precision)
+    pseed = _pool_seed(seed, 0x5EED)
+    need = pool_per_chain * n
+    log_w, n_valid, offset = [], 0, 0
+    while n_valid < need:
+        m = min(LAUNCH_SIZE, max(4096, 2 * (need - n_valid)))
+        _, lw = sampler.states(pseed, offset, m)
+        log_w.append(lw)
+        n_valid += int(np.count_nonzero(np.isfinite(lw)))
+        offset += m
+    lw = np.concatenate(log_w)
+    w = np.exp(lw - lw[np.isfinite(lw)].max())
+    w[~np.isfinite(lw)] = 0.0
+    rng = np.random.default_rng([seed, 0x5EED])
+    idx = rng.choice(len(w), size=n, p=w / w.sum())
+    states, lw_sel = sampler.states_at(pseed, idx)
+    if not np.all(np.isfinite(lw_sel)):
+        raise RuntimeError("resampled start state with zero weight (sampler not deterministic?)")
+    ess = w.sum() ** 2 / np.sum(w ** 2)
+    info = dict(mode="exact", pool=int(len(w)), pool_valid=n_valid, pool_ess=float(ess),
+                duplicates=int(n - len(np.unique(idx))))
+    return states, info
+
+
+def preprint_start(queue, scene, n: int, seed: int, precision: str = "f64") -> tuple[np.ndarray, dict]:
+    """Each chain gets the next allowed path of plain lobe sampling (unweighted)."""
+    sampler = ReferenceSampler(queue, scene, precision, hole_fraction=0.0, theta_fraction=0.0)
+    pseed = _pool_seed(seed, 0xA11)
+    got, offset = [], 0
+    total = 0
+    while total < n:
+        s, lw = sampler.states(pseed, offset, LAUNCH_SIZE)
+        ok = s[np.isfinite(lw)]
+        got.append(ok[: n - total])
+        total += len(got[-1])
+        offset += LAUNCH_SIZE
+    return np.concatenate(got), dict(mode="preprint", candidates=offset)
+
+
+def start_states(queue, scene, n, seed, precision="f64", mode="exact"):
+    if mode == "exact":
+        return exact_start(queue, scene, n, seed, precision)
+    if mode == "preprint":
+        return preprint_start(queue, scene, n, seed, precision)
+    raise ValueError(f"start must be one of {START_MODES}, got {mode!r}")

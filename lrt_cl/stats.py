@@ -1,0 +1,73 @@
+"""Histogram statistics: densities, the preprint's error, reference-free
+error bars from independent chain groups, and the chi-square comparison of a
+histogram with a reference (method.md 3, 13)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .reference import density_from_sums, relative_rms_error
+
+
+def density(counts, solid_angles) -> np.ndarray:
+    """rho_i = count_i / (N dOmega_i)."""
+    return density_from_sums(np.asarray(counts, np.float64), solid_angles)
+
+
+def errors_against(counts, solid_angles, rho_ref) -> tuple[float, float]:
+    """(eps, eps_Omega) of a histogram against a reference density."""
+    rho = density(counts, solid_angles)
+    return relative_rms_error(rho, rho_ref), relative_rms_error(rho, rho_ref, solid_angles)
+
+
+def group_error(counts_by_group, solid_angles) -> dict:
+    """Reference-free error of the pooled density from G independent groups of chains:
+    rho_err_i = std_g(rho_g,i) / sqrt(G); eps_mcse = sqrt(sum rho_err^2 / sum rho^2);
+    ess = sum p(1-p) / sum var(p_hat) (a pooled effective sample size of the histogram)."""
+    cbg = np.asarray(counts_by_group, np.float64)
+    G = cbg.shape[0]
+    total = cbg.sum(axis=0)
+    rho = density(total, solid_angles)
+    rho_g = density(cbg, solid_angles)
+    rho_err = rho_g.std(axis=0, ddof=1) / math.sqrt(G)
+    denom = np.sum(rho ** 2)
+    eps = float(np.sqrt(np.sum(rho_err ** 2) / denom)) if denom > 0 else float("inf")
+    p = total / total.sum() if total.sum() else total
+    var_p = (rho_err * solid_angles) ** 2
+    ess = float(np.sum(p * (1 - p)) / np.sum(var_p)) if np.sum(var_p) > 0 else float("inf")
+    return dict(rho=rho, rho_err=rho_err, eps_mcse=eps, ess=ess)
+
+
+def chi_square_vs_reference(counts, rho_ref, rho_ref_err, solid_angles, min_expected: float = 20.0) -> dict:
+    """Chi-square of a histogram of N independent draws against a reference.
+
+    Variance per bin: multinomial N p (1 - p) plus the reference's own
+    N^2 var(p).  Adjacent bins are pooled until each expects >= min_expected
+    counts; the statistic has (pooled bins - 1) degrees of freedom."""
+    counts = np.asarray(counts, np.float64)
+    N = counts.sum()
+    p = np.asarray(rho_ref) * solid_angles
+    p_var = (np.asarray(rho_ref_err) * solid_angles) ** 2
+    psum = p.sum()
+    p, p_var = p / psum, p_var / psum ** 2
+    # pool adjacent bins (zero-reference bins join their neighbours)
+    groups, cur = [], []
+    for i in range(len(p)):
+        cur.append(i)
+        if N * p[cur].sum() >= min_expected:
+            groups.append(cur)
+            cur = []
+    if cur:
+        if groups:
+            groups[-1].extend(cur)
+        else:
+            groups.append(cur)
+    o = np.array([counts[g].sum() for g in groups])
+    e = np.array([N * p[g].sum() for g in groups])
+    pv = np.array([p[g].sum() for g in groups])
+    v = N * pv * (1 - pv) + N ** 2 * np.array([p_var[g].sum() for g in groups])
+    chi2 = float(np.sum((o - e) ** 2 / v))
+    dof = len(groups) - 1
+    return dict(chi2=chi2, dof=dof, chi2_per_dof=chi2 / dof, band=5 * math.sqrt(2 / dof),
+                passed=abs(chi2 / dof - 1) <= 5 * math.sqrt(2 / dof))

@@ -1,0 +1,34 @@
+"""The stationarity test of method.md 13.1, shared by tests/ and experiments/.
+
+N independent chains start from the target (exact start), take K steps, and
+the histogram of their final states is compared with the reference by
+chi-square.  Under the null chi^2/dof has mean 1 and sd sqrt(2/dof); the
+acceptance band 1 +- 5 sqrt(2/dof) is a ~5-sigma band (false-alarm rate
+below 1e-6 per test by the normal approximation)."""
+from __future__ import annotations
+
+from .chains import Chains
+from .run import resolve_time_steps
+from .stats import chi_square_vs_reference
+from .variants import DELTA_MAX, FD_STEPS, KAPPA, get_variant
+
+
+def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, seed: int = 1,
+                      precision: str = "f64", drop_det_m: bool = False, dt=None, dt_max=None,
+                      scalar_constraints: bool = False) -> dict:
+    v = get_variant(variant)
+    h, h2 = FD_STEPS[precision]
+    reg = 1.0 / DELTA_MAX ** 2
+    ts = resolve_time_steps(v, scene, queue, states, seed, precision, KAPPA, h, h2, reg, dt, dt_max)
+    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+                 kappa=KAPPA, h=h, h2=h2, reg=reg, groups=1, drop_det_m=drop_det_m,
+                 scalar_constraints=scalar_constraints)
+    ens.set_states(states)
+    ens.advance(steps)
+    final_bins = ens.bins.get()
+    import numpy as np
+    counts = np.bincount(final_bins, minlength=scene.bins)
+    res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
+    res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+               **{k: val for k, val in ens.statistics().items()})
+    return res

@@ -1,0 +1,72 @@
+"""The nine algorithm variants of the preprint (method.md 10) as data.
+
+A variant is a set of compile-time switches of the one step kernel
+(kernels/step.cl, kernels/precond.cl) plus how its time step is chosen."""
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    number: int
+    name: str
+    grad: bool          # drift has 1/2 D grad ln I
+    div: bool           # drift has 1/2 div D
+    precond: bool       # T from the constraints (else T = 1)
+    adaptive: bool      # dt = min(dt_max, kappa^2 / b^T M b) (else fixed)
+    hastings: bool      # Metropolis-Hastings correction (else the unadjusted rule)
+    #: how the time step is set: "default" (method.md 8 defaults), "fixed-0.01"
+    #: (the preprint's variant 2), "pilot" (fixed dt tuned by a pilot run),
+    #: "pilot-max" (dt_max tuned by a pilot run), "pilot-max-of:NAME" (dt_max of
+    #: the tuned Hastings twin, for an unadjusted variant that has no acceptance)
+    dt_rule: str
+    description: str
+
+    def build_options(self, drop_det_m: bool = False) -> dict:
+        return {"LRT_GRAD": int(self.grad), "LRT_DIV": int(self.div), "LRT_PRECOND": int(self.precond),
+                "LRT_ADAPTIVE": int(self.adaptive), "LRT_HASTINGS": int(self.hastings),
+                "LRT_DROP_DETM": int(drop_det_m)}
+
+    @property
+    def paths_per_step(self) -> int:
+        """Path evaluations per step with a valid proposal (cost model)."""
+        stencil = 8 if (self.precond or self.grad) else 0
+        return 1 + stencil + (64 if self.div else 0)
+
+
+VARIANTS = (
+    Variant(1, "full", True, True, True, True, True, "default", "gradient + divergence, T from constraints, adaptive dt"),
+    Variant(2, "full-fixdt", True, True, True, False, True, "fixed-0.01", "as full, with the preprint's fixed dt = 0.01"),
+    Variant(3, "nodiv", True, False, True, True, True, "default", "gradient drift only"),
+    Variant(4, "nograd", False, True, True, True, True, "default", "divergence drift only"),
+    Variant(5, "metropolis", False, False, True, False, True, "pilot", "preconditioned random-walk Metropolis"),
+    Variant(6, "vardt-T1", True, False, False, True, True, "pilot-max", "MALA with T = 1, adaptive dt"),
+    Variant(7, "metropolis-T1", False, False, False, False, True, "pilot", "random-walk Metropolis, T = 1"),
+    Variant(8, "nomala-T1", True, False, False, True, False, "pilot-max-of:vardt-T1", "unadjusted Langevin, T = 1"),
+    Variant(9, "nomala", True, True, True, True, False, "default", "unadjusted Langevin, full drift"),
+)
+VARIANT_NAMES = tuple(v.name for v in VARIANTS)
+HASTINGS_VARIANTS = tuple(v.name for v in VARIANTS if v.hastings)
+
+
+def get_variant(name) -> Variant:
+    """A variant by name or number (1-9)."""
+    for v in VARIANTS:
+        if str(name) == v.name or str(name) == str(v.number):
+            return v
+    raise ValueError(f"unknown variant {name!r}; choose one of {', '.join(VARIANT_NAMES)}")
+
+
+#: [decision] method.md 6, 8, 11 defaults.
+DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_MAX^2
+KAPPA = 1.0                # drift moves at most KAPPA noise sigmas (whitened)
+DT_MAX = 0.3               # dt_max of preconditioned variants
+DT_FIXED_PREPRINT = 0.01   # variant 2
+#: finite-difference steps per precision: (h, h2).  float64 from method.md 11;
+#: float32 larger because rounding, not truncation, dominates there
+#: (measured in docs/stability.md).
+FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 3e-2)}
+#: acceptance targets of the pilot: random-walk (0.234) and Langevin (0.574) optima
+PILOT_TARGET_RW = 0.234
+PILOT_TARGET_MALA = 0.574
