@@ -20,3 +20,20 @@ kernel void eval_paths(global const real_t *states, global int *valid, global re
     c[4] = P.c[4]; c[5] = P.c[5]; c[6] = P.c[6];
 #endif
 }
+
+/* The chart round trip u -> X(u) -> u, in the chart of each state (tests). */
+kernel void chart_roundtrip(global const real_t *states, global const real_t *u_in, global real_t *u_out,
+                            global real_t *mapped)
+{
+    size_t i = get_global_id(0);
+    global const real_t *s = states + 6 * i;
+    global const real_t *u = u_in + 4 * i;
+    chart_t ch = chart_at(v3(s[0], s[1], s[2]), v3(s[3], s[4], s[5]));
+    vec3 v1, w;
+    chart_map(&ch, u[0], u[1], u[2], u[3], &v1, &w);
+    real_t back[4];
+    chart_inverse(&ch, v1, w, back);
+    u_out[4 * i] = back[0]; u_out[4 * i + 1] = back[1]; u_out[4 * i + 2] = back[2]; u_out[4 * i + 3] = back[3];
+    global real_t *m = mapped + 6 * i;
+    m[0] = v1.x; m[1] = v1.y; m[2] = v1.z; m[3] = w.x; m[4] = w.y; m[5] = w.z;
+}

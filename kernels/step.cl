@@ -38,6 +38,23 @@
 
 #define ST(f) state[(f) * n + i]
 
+/* ln q(X -> X(u)) in the solid-angle measure: the Gaussian N(dt b, dt M^-1) in
+ * the chart of X, divided by the chart's Jacobian J(u):
+ *   -(u - dt b)^T M (u - dt b) / (2 dt) + 1/2 ln det M - 2 ln(2 pi dt) - ln J(u).
+ * LRT_DROP_DETM drops 1/2 ln det M: the broken-Hastings control of method.md 13.1. */
+LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t dt, const real_t u[4])
+{
+    real_t r[4], y[4];
+#pragma unroll
+    for (int k = 0; k < 4; ++k) r[k] = u[k] - dt * b[k];
+    mul_upper4(L, r, y);
+    real_t lq = RL(-0.5) * sumsq4(y) / dt - RL(2.0) * fast_log(RL(2.0) * PI_R * dt) - chart_log_jacobian(u);
+#if !LRT_DROP_DETM
+    lq += half_log_det(L);
+#endif
+    return lq;
+}
+
 LRT_FN step_params_t make_params(real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
 {
     step_params_t p;
@@ -124,21 +141,12 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     } else {
         precond_t pn = precondition(v1n, wn, &prm);
 #if LRT_HASTINGS
-        /* ln q(X -> X'): the Gaussian in u, in the solid-angle measure (/ J(u)) */
-        real_t lq_fwd = RL(-0.5) * sumsq4(xi) - RL(2.0) * fast_log(RL(2.0) * PI_R * dt) - chart_log_jacobian(u);
-        /* ln q(X' -> X): u_rev = X seen from the chart of X' */
+        /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
+        real_t lq_fwd = log_proposal_density(L, b, dt, u);
         chart_t chn = chart_at(v1n, wn);
-        real_t ur[4], r[4], y[4];
+        real_t ur[4];
         chart_inverse(&chn, v1, w, ur);
-#pragma unroll
-        for (int k = 0; k < 4; ++k) r[k] = ur[k] - pn.dt * pn.b[k];
-        mul_upper4(pn.L, r, y);
-        real_t lq_rev = RL(-0.5) * sumsq4(y) / pn.dt - RL(2.0) * fast_log(RL(2.0) * PI_R * pn.dt)
-                      - chart_log_jacobian(ur);
-#if !LRT_DROP_DETM
-        lq_fwd += half_log_det(L);
-        lq_rev += half_log_det(pn.L);
-#endif
+        real_t lq_rev = log_proposal_density(pn.L, pn.b, pn.dt, ur);
         real_t log_alpha = Pn.log_i - log_i + lq_rev - lq_fwd;
         if (!pn.ok || isnan(log_alpha)) {
             counts[C_NAN * n + i] += 1;
@@ -168,3 +176,20 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     atomic_inc(&hist[(i % n_groups) * LRT_NBINS + bin[i]]);
 }
 
+
+/* ln q(X -> X') for pairs of states (tests: symmetry of the T = 1 proposal,
+ * and the Hastings ratio against the numpy twin). states: n x 6 each. */
+kernel void proposal_log_q(global const real_t *from, global const real_t *to, global real_t *out,
+                           real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    size_t i = get_global_id(0);
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    global const real_t *a = from + 6 * i;
+    global const real_t *c = to + 6 * i;
+    vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
+    precond_t pc = precondition(v1, w, &prm);
+    chart_t ch = chart_at(v1, w);
+    real_t u[4];
+    chart_inverse(&ch, v3(c[0], c[1], c[2]), v3(c[3], c[4], c[5]), u);
+    out[i] = log_proposal_density(pc.L, pc.b, pc.dt, u);
+}

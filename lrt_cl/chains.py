@@ -31,7 +31,8 @@ class Chains:
 
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
-                 groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False):
+                 groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
+                 local_size: int | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
@@ -44,6 +45,11 @@ class Chains:
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = cl.Kernel(prg, "init_chains")
         self._step = cl.Kernel(prg, "mcmc_step")
+        self._log_q = cl.Kernel(prg, "proposal_log_q")
+        # results never depend on the work-group size (tests check it); None lets the driver choose
+        self.local_size = None if local_size is None else (int(local_size),)
+        if self.local_size and n % self.local_size[0]:
+            raise ValueError(f"chains ({n}) must be a multiple of local_size ({local_size})")
         r = self.dtype
         self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
         self.state = cla.zeros(queue, N_FIELDS * n, self.dtype)
@@ -81,7 +87,7 @@ class Chains:
     def advance(self, steps: int) -> None:
         """Advance every chain by `steps` steps (one launch per step)."""
         for _ in range(int(steps)):
-            self._step(self.queue, (self.n,), None, np.uint32(self.n), self.state.data, self.bins.data,
+            self._step(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data,
                        self.counters.data, self.stats.data, self.hist.data, np.uint32(self.groups),
                        np.uint32(self.seed), np.uint64(self.step_index), *self.params)
             self.step_index += 1
@@ -99,6 +105,14 @@ class Chains:
 
     def finish(self) -> None:
         self.queue.finish()
+
+    def proposal_log_q(self, from_states, to_states) -> np.ndarray:
+        """ln q(X -> X') of this variant for pairs of states (n x 6 each)."""
+        a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
+        b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
+        out = cla.empty(self.queue, len(from_states), self.dtype)
+        self._log_q(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
+        return out.get().astype(np.float64)
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:

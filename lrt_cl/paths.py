@@ -36,7 +36,7 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
         "constraints": cla.empty(queue, n * nc, dt),
     }
     if n:
-        prg.eval_paths(queue, (n,), None, d_states.data, out["valid"].data, out["log_i"].data,
+        cl.Kernel(prg, "eval_paths")(queue, (n,), None, d_states.data, out["valid"].data, out["log_i"].data,
                        out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
     res = {k: v.get() for k, v in out.items()}
     res["valid"] = res["valid"].astype(bool)

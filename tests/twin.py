@@ -47,9 +47,11 @@ def twin_eval(states, g1, g2, ra, a=A_SEMI, f=F):
     n = len(states)
     x1 = S + exit_distance(np.tile(S, (n, 1)), v1, -f, a, b)[:, None] * v1
     n1 = normal_in(x1, -f, a, b)
-    s1_geom = -x1 / np.linalg.norm(x1, axis=1, keepdims=True)
-    p, q = rodrigues_frame(s1_geom)
-    om2 = w[:, :1] * s1_geom + w[:, 1:2] * p + w[:, 2:3] * q
+    # the specular direction as the mirror reflection of v1 (the kernel uses the
+    # focal property instead, so agreement tests that property too)
+    s1 = v1 - 2 * np.sum(v1 * n1, axis=1, keepdims=True) * n1
+    p, q = rodrigues_frame(s1)
+    om2 = w[:, :1] * s1 + w[:, 1:2] * p + w[:, 2:3] * q
     with np.errstate(divide="ignore", invalid="ignore"):
         ta = -x1[:, 0] / om2[:, 0]
     xa = x1 + ta[:, None] * om2
@@ -77,7 +79,7 @@ def twin_eval(states, g1, g2, ra, a=A_SEMI, f=F):
     d1, d2 = 6 / np.sqrt(g1), 6 / np.sqrt(g2)
     cons = np.concatenate([w[:, 1:] / d1, xa[:, 1:] / ra, (om3 - s2) / d2], axis=1)
     return dict(valid=valid, log_i=log_i, cos_alpha=om3[:, 0], constraints=cons,
-                x1=x1, n1=n1, v1=v1, xa=xa, x2=x2, om2=om2, ct2=ct2)
+                x1=x1, n1=n1, v1=v1, s1=s1, p=p, q=q, xa=xa, x2=x2, om2=om2, ct2=ct2, cg1=cg1)
 
 
 def random_states(rng, n, spread=0.05):

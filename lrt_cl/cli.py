@@ -1,0 +1,162 @@
+"""The command line: lrt-cl devices | reference | run | demo.
+
+Every user error prints one line `lrt-cl: error: ...` and exits with code 2;
+outputs are checked for writability before any computation starts."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    v = _number(text)
+    if v != int(v) or v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer: {text!r}")
+    return int(v)
+
+
+def _seed(text: str) -> int:
+    v = _number(text)
+    if v != int(v) or not 0 <= v < 2 ** 32:
+        raise argparse.ArgumentTypeError(f"seed must be an integer in [0, 2**32): {text!r}")
+    return int(v)
+
+
+def _add_common(p):
+    p.add_argument("--device", default=None, help="OpenCL device: P:D or a name substring (see `lrt-cl devices`)")
+    p.add_argument("--precision", choices=("f64", "f32"), default="f64")
+    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .variants import VARIANT_NAMES
+    ap = argparse.ArgumentParser(prog="lrt-cl", description="Langevin Monte Carlo ray tracing on OpenCL")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("devices", help="list OpenCL devices and what they support")
+
+    p = sub.add_parser("reference", help="reference density by independent importance sampling")
+    p.add_argument("--g", type=_number, required=True, help="glossiness of both mirrors")
+    p.add_argument("--ra", type=_number, required=True, help="hole radius")
+    p.add_argument("--samples", type=_count, default=int(1e8))
+    p.add_argument("--batches", type=_count, default=32)
+    p.add_argument("--out", required=True)
+    p.add_argument("--no-cache", action="store_true")
+    _add_common(p)
+
+    p = sub.add_parser("run", help="run the chains of one variant in one scene")
+    p.add_argument("--variant", required=True, choices=VARIANT_NAMES, metavar="NAME",
+                   help="one of: " + ", ".join(VARIANT_NAMES))
+    p.add_argument("--g", type=_number, required=True)
+    p.add_argument("--ra", type=_number, required=True)
+    p.add_argument("--steps", type=_count, required=True, help="total chain-steps")
+    p.add_argument("--chains", type=_count, default=None)
+    p.add_argument("--reference", default=None, help="reference npz (default: computed and cached)")
+    p.add_argument("--start", choices=("exact", "preprint"), default="exact")
+    p.add_argument("--dt", type=_number, default=None, help="fixed dt (overrides the pilot)")
+    p.add_argument("--dt-max", type=_number, default=None)
+    p.add_argument("--kappa", type=_number, default=1.0)
+    p.add_argument("--out", required=True)
+    _add_common(p)
+
+    p = sub.add_parser("demo", help="the demo: references of the 2x2 grid and their plot")
+    p.add_argument("--out", default="results/demo")
+    p.add_argument("--samples", type=_count, default=int(2e7))
+    _add_common(p)
+    return ap
+
+
+def _summary_reference(ref) -> str:
+    return (f"reference: {ref['samples']:.3g} samples in {ref['seconds']:.1f} s, eps_est {ref['eps_est']:.3g}, "
+            f"valid fraction {ref.get('valid_fraction', float('nan')):.3f}")
+
+
+def cmd_reference(a) -> None:
+    from .reference import reference, save_reference
+    from .results_io import check_writable
+    from .scene import Scene
+    check_writable(a.out)
+    scene = Scene.cell(a.g, a.ra)
+    ref = reference(scene=scene, samples=a.samples, precision=a.precision, seed=a.seed, batches=a.batches,
+                    device=a.device, cache=not a.no_cache, progress=None if not a.quiet else False)
+    save_reference(a.out, ref)
+    print(f"{scene.label()}: " + _summary_reference(ref) + f" -> {a.out}")
+
+
+def cmd_run(a) -> None:
+    from .reference import load_reference
+    from .results_io import check_writable
+    from .run import run, save_run
+    check_writable(a.out)
+    ref = load_reference(a.reference) if a.reference else None
+    rec = run(a.variant, a.g, a.ra, a.steps, chains=a.chains, seed=a.seed, precision=a.precision,
+              reference=ref, start=a.start, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa, device=a.device,
+              progress=None if not a.quiet else False)
+    save_run(a.out, rec)
+    print(f"{a.variant} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
+          f"({float(rec['steps_per_s']):.3g} steps/s), acceptance {float(rec['acceptance']):.3f}, "
+          f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g} -> {a.out}")
+
+
+def cmd_demo(a) -> None:
+    from .plotting import plot_references
+    from .reference import reference, save_reference
+    from .scene import GRID_G, GRID_RA, Scene
+    os.makedirs(a.out, exist_ok=True)
+    refs = {}
+    for g in GRID_G:
+        for ra in GRID_RA:
+            scene = Scene.cell(g, ra)
+            ref = reference(scene=scene, samples=a.samples, precision=a.precision, seed=a.seed, device=a.device,
+                            progress=None if not a.quiet else False)
+            save_reference(os.path.join(a.out, f"reference_g{g:g}_ra{ra:g}.npz"), ref)
+            refs[(g, ra)] = ref
+            print(f"{scene.label()}: " + _summary_reference(ref))
+    fig = os.path.join(a.out, "references.png")
+    plot_references(refs, fig)
+    print(f"figure: {fig}")
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    from .device import DeviceError
+    from .results_io import ResultFileError
+    from .scene import SceneError
+    try:
+        if a.command == "devices":
+            from .device import device_table
+            print(device_table())
+        elif a.command == "reference":
+            cmd_reference(a)
+        elif a.command == "run":
+            cmd_run(a)
+        elif a.command == "demo":
+            cmd_demo(a)
+    except (ValueError, SceneError, DeviceError, ResultFileError, OSError) as e:
+        print(f"lrt-cl: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lrt-cl: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,29 @@
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+#: LRT_CL_FULL=1 (make test-full) runs the statistical tests at full size.
+FULL = os.environ.get("LRT_CL_FULL", "") not in ("", "0")
+
+
+@pytest.fixture(scope="session")
+def queue():
+    from lrt_cl.device import get_queue
+    return get_queue()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _cache_dir(tmp_path_factory):
+    # references computed by the tests are cached for the session only unless
+    # the caller points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run)
+    if not os.environ.get("LRT_CL_CACHE"):
+        os.environ["LRT_CL_CACHE"] = str(tmp_path_factory.mktemp("lrt_cl_cache"))
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)

@@ -1,0 +1,49 @@
+"""The arithmetic log / log1p / expm1 / sincos of kernels/fastmath.h against numpy."""
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+import pytest
+
+from lrt_cl.kernel_build import kernel_dir, scene_header
+from lrt_cl.scene import Scene
+
+SRC = """
+#include "fastmath.h"
+kernel void f(global const real_t *x, global const real_t *y, global real_t *lg, global real_t *l1p, global real_t *em1,
+              global real_t *c, global real_t *s)
+{
+    size_t i = get_global_id(0);
+    real_t v = x[i];
+    lg[i] = fast_log(v);
+    l1p[i] = fast_log1p(y[i]);
+    em1[i] = fast_expm1(-v);
+    real_t cc;
+    s[i] = sincos_turn(v - floor(v), &cc);
+    c[i] = cc;
+}
+"""
+
+
+@pytest.mark.parametrize("precision, dtype, rtol", [("f64", np.float64, 4e-16), ("f32", np.float32, 4e-7)])
+def test_fastmath_against_numpy(queue, precision, dtype, rtol):
+    rng = np.random.default_rng(5)
+    x = np.concatenate([np.exp(rng.uniform(-40, 40, 20000)), rng.uniform(0.5, 1.5, 20000),
+                        1 + np.exp(rng.uniform(-30, -1, 20000)) * rng.choice([-1, 1], 20000)]).astype(dtype)
+    prg = cl.Program(queue.context, scene_header(Scene(), precision) + SRC).build(
+        options=["-I", kernel_dir()])
+    y = (np.exp(rng.uniform(-60, np.log(0.25), x.size)) * rng.choice([-1, 1], x.size)).astype(dtype)
+    d, dy = cla.to_device(queue, x), cla.to_device(queue, y)
+    outs = [cla.empty_like(d) for _ in range(5)]
+    prg.f(queue, x.shape, None, d.data, dy.data, *[o.data for o in outs])
+    lg, l1p, em1, c, s = (o.get().astype(np.float64) for o in outs)
+    xd = x.astype(np.float64)
+    # absolute error in ln x relative to max(1, |ln x|)
+    assert np.max(np.abs(lg - np.log(xd)) / np.maximum(1, np.abs(np.log(xd)))) < 8 * rtol
+    ref = np.log1p(y.astype(np.float64))
+    assert np.max(np.abs(l1p - ref) / np.abs(ref)) < 8 * rtol   # relative: tiny arguments keep full accuracy
+    ref = np.expm1(-xd)
+    m = xd < 50
+    assert np.max(np.abs(em1[m] - ref[m]) / np.abs(ref[m])) < 8 * rtol
+    t = xd - np.floor(xd)
+    assert np.max(np.abs(c - np.cos(2 * np.pi * t))) < 8 * rtol
+    assert np.max(np.abs(s - np.sin(2 * np.pi * t))) < 8 * rtol

@@ -1,0 +1,130 @@
+"""The path kernel (kernels/path.cl) against the independent numpy twin (tests/twin.py)."""
+import numpy as np
+import pytest
+
+from lrt_cl.paths import evaluate_paths
+from lrt_cl.scene import Scene
+from twin import random_states, twin_eval
+
+CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
+#: float32 agreement, measured on 1e5 states (max over the grid): |d ln I| / max(1, |ln I|)
+#: <= 4e-5 and constraints <= 1.1e-5 absolute; the tolerances leave a factor ~10.
+F32_TOL_LOG_I = 5e-4
+F32_TOL_CONSTRAINTS = 2e-4
+
+
+@pytest.mark.parametrize("g, ra", CELLS)
+def test_kernel_matches_twin_f64(queue, g, ra):
+    rng = np.random.default_rng(int(g + 1000 * ra))
+    states = random_states(rng, 100_000, spread=min(6 / np.sqrt(g), 2 * ra))
+    k = evaluate_paths(queue, Scene.cell(g, ra), states, "f64")
+    t = twin_eval(states, g, g, ra)
+    assert 0.05 < t["valid"].mean() < 0.95, "the sample must hold valid and invalid states"
+    np.testing.assert_array_equal(k["valid"], t["valid"])
+    v = t["valid"]
+    rel = np.abs(k["log_i"][v] - t["log_i"][v]) / np.maximum(1.0, np.abs(t["log_i"][v]))
+    assert rel.max() < 1e-9
+    crel = np.abs(k["constraints"][v] - t["constraints"][v]) / np.maximum(1.0, np.abs(t["constraints"][v]))
+    assert crel.max() < 1e-9
+    assert np.abs(k["cos_alpha"][v] - t["cos_alpha"][v]).max() < 1e-12
+    edges = Scene.cell(g, ra).cos_edges
+    expect_bin = np.searchsorted(-edges, -t["cos_alpha"][v], side="left") - 1
+    expect_bin = np.clip(expect_bin, 0, len(edges) - 2)
+    assert np.mean(k["bin"][v] == expect_bin) > 0.9999
+
+
+@pytest.mark.parametrize("g, ra", CELLS)
+def test_kernel_matches_twin_f32(queue, g, ra):
+    rng = np.random.default_rng(7 + int(g))
+    states = random_states(rng, 100_000, spread=min(6 / np.sqrt(g), 2 * ra))
+    k = evaluate_paths(queue, Scene.cell(g, ra), states.astype(np.float32), "f32")
+    t = twin_eval(states.astype(np.float32).astype(np.float64), g, g, ra)
+    both = k["valid"] & t["valid"]
+    # validity may differ only for states within float32 rounding of an edge
+    assert np.mean(k["valid"] != t["valid"]) < 1e-3
+    rel = np.abs(k["log_i"][both] - t["log_i"][both]) / np.maximum(1.0, np.abs(t["log_i"][both]))
+    assert rel.max() < F32_TOL_LOG_I
+    assert np.abs(k["constraints"][both] - t["constraints"][both]).max() < F32_TOL_CONSTRAINTS
+
+
+def test_focal_property(rng):
+    """Any ray from S reflects off E1 through A: the mirror reflection of v1 is (A - x1)/|A - x1|."""
+    states = random_states(rng, 20000)
+    t = twin_eval(states, 100, 100, 0.25)
+    s1_focal = -t["x1"] / np.linalg.norm(t["x1"], axis=1, keepdims=True)
+    assert np.abs(t["s1"] - s1_focal).max() < 1e-12
+
+
+def _unit(x):
+    return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+
+def _w_for(t, om2):
+    """State w that gives segment-2 direction om2 in the frame of s1 (twin's frame)."""
+    return np.stack([np.sum(om2 * t["s1"], 1), np.sum(om2 * t["p"], 1), np.sum(om2 * t["q"], 1)], axis=1)
+
+
+def test_validity_at_hole_rim(queue, rng):
+    g, ra = 100.0, 0.25
+    n = 4000
+    v1 = _unit(rng.normal(size=(n, 3)) * [0.3, 1, 1] - [1, 0, 0])
+    base = twin_eval(np.concatenate([v1, np.tile([1.0, 0, 0], (n, 1))], 1), g, g, ra)
+    keep = base["x1"][:, 0] < -0.05
+    v1, x1 = v1[keep], base["x1"][keep]
+    phi = rng.uniform(0, 2 * np.pi, len(v1))
+    rim = np.stack([np.zeros_like(phi), np.cos(phi), np.sin(phi)], 1)
+    for scale, inside in ((1 - 1e-9, True), (1 + 1e-9, False)):
+        om2 = _unit(ra * scale * rim - x1)
+        tb = twin_eval(np.concatenate([v1, np.tile([1.0, 0, 0], (len(v1), 1))], 1), g, g, ra)
+        states = np.concatenate([v1, _w_for(tb, om2)], 1)
+        t = twin_eval(states, g, g, ra)
+        k = evaluate_paths(queue, Scene.cell(g, ra), states, "f64")
+        np.testing.assert_array_equal(k["valid"], t["valid"])
+        rho = np.hypot(t["xa"][:, 1], t["xa"][:, 2])
+        assert np.all((rho <= ra) == inside)
+        assert np.all(np.isfinite(k["log_i"]))
+        if inside:
+            assert k["valid"].mean() > 0.5     # most rim paths pass the other tests
+        else:
+            assert not k["valid"].any()
+
+
+def test_validity_at_cut_and_grazing(queue, rng):
+    """States straddling x1_x = 0 (the E1 cut) and cos(gamma1) = 0 (grazing exit
+    from E1): kernel and twin agree, nothing beyond the cut is valid, and ln I
+    stays finite."""
+    sc = Scene.cell(100.0, 0.8)   # a big hole, so that the cut is nearly reachable
+    rs = sc.section_radius
+    S = np.array([-2.0, 0, 0])
+    n = 2000
+    phi = rng.uniform(0, 2 * np.pi, n)
+    out = []
+    for dx in (-1e-7, 1e-7):
+        x = dx
+        r = sc.b * np.sqrt(1 - ((x + 1) / 1.5) ** 2)
+        p1 = np.stack([np.full(n, x), r * np.cos(phi), r * np.sin(phi)], 1)
+        v1 = _unit(p1 - S)
+        w = _unit(np.concatenate([np.ones((n, 1)), 0.3 * rng.normal(size=(n, 2))], 1))
+        st = np.concatenate([v1, w], 1)
+        t = twin_eval(st, sc.g1, sc.g2, sc.ra)
+        k = evaluate_paths(queue, sc, st, "f64")
+        np.testing.assert_array_equal(k["valid"], t["valid"])
+        exists = t["om2"][:, 0] > 0.05     # segment 2 reaches the diaphragm plane
+        assert np.all(np.isfinite(k["log_i"][exists]))
+        if dx > 0:
+            assert not k["valid"].any()
+        out.append(t)
+    assert abs(rs - sc.b * np.sqrt(1 - 1 / 2.25)) < 1e-15
+    # grazing exit: omega2 = tangent +- 1e-9 normal at x1
+    v1 = _unit(rng.normal(size=(n, 3)) - [1.5, 0, 0])
+    t0 = twin_eval(np.concatenate([v1, np.tile([1.0, 0, 0], (n, 1))], 1), 100, 100, 0.25)
+    tang = _unit(np.cross(t0["n1"], rng.normal(size=(n, 3))))
+    for sgn in (-1, 1):
+        om2 = _unit(tang + sgn * 1e-9 * t0["n1"])
+        st = np.concatenate([v1, _w_for(t0, om2)], 1)
+        t = twin_eval(st, 100, 100, 0.25)
+        k = evaluate_paths(queue, Scene.cell(100, 0.25), st, "f64")
+        np.testing.assert_array_equal(k["valid"], t["valid"])
+        assert np.all(np.sign(t["cg1"]) == sgn)
+        if sgn < 0:
+            assert not k["valid"].any()
