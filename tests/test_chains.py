@@ -1,0 +1,146 @@
+"""The Markov chains: chart, proposal symmetry, determinism, stationarity
+(method.md 13.1-13.3) and the bias of the unadjusted variants."""
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+import pytest
+
+from conftest import FULL
+from lrt_cl.chains import Chains
+from lrt_cl.kernel_build import build_program
+from lrt_cl.reference import reference
+from lrt_cl.run import run
+from lrt_cl.scene import Scene
+from lrt_cl.start import exact_start
+from lrt_cl.validation import stationarity_test
+from lrt_cl.variants import FD_STEPS, HASTINGS_VARIANTS, get_variant
+
+CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
+#: chains of the stationarity test: 1e5 is the spec's size (make test-full);
+#: 4e4 in the default suite still separates the broken control (chi2/dof ~ 3 at
+#: 4e4, ~ 7 at 1e5) from the band 1 +- 5 sqrt(2/dof) ~ 1 +- 0.57.
+STATIONARITY_CHAINS = 100_000 if FULL else 40_000
+REFERENCE_SAMPLES = 2e7
+
+
+@pytest.fixture(scope="module")
+def cell_data(queue):
+    cache = {}
+
+    def get(g, ra):
+        if (g, ra) not in cache:
+            sc = Scene.cell(g, ra)
+            ref = reference(scene=sc, samples=REFERENCE_SAMPLES, seed=0, queue=queue)
+            states, info = exact_start(queue, sc, STATIONARITY_CHAINS, seed=3)
+            cache[(g, ra)] = (sc, ref, states, info)
+        return cache[(g, ra)]
+    return get
+
+
+def _ensemble(queue, scene, name, n, seed=5, **kw):
+    v = get_variant(name)
+    h, h2 = FD_STEPS["f64"]
+    args = dict(dt_fixed=kw.pop("dt", 0.01 if v.precond else 1e-4), dt_max=kw.pop("dt_max", 0.3 if v.precond else 1e-4),
+                kappa=1.0, h=h, h2=h2, reg=4.0)
+    args.update(kw)
+    return Chains(queue, scene, v, n, seed, "f64", **args)
+
+
+def test_chart_roundtrip(queue, rng):
+    sc = Scene.cell(100, 0.25)
+    states, _ = exact_start(queue, sc, 2000, seed=9)
+    u = rng.normal(size=(2000, 4)) * np.exp(rng.uniform(-8, 0, (2000, 1)))
+    prg = build_program(queue.context, sc, "f64", "path_kernels.cl")
+    d_s, d_u = cla.to_device(queue, states), cla.to_device(queue, u)
+    back, mapped = cla.empty(queue, 4 * 2000, np.float64), cla.empty(queue, 6 * 2000, np.float64)
+    cl.Kernel(prg, "chart_roundtrip")(queue, (2000,), None, d_s.data, d_u.data, back.data, mapped.data)
+    back = back.get().reshape(2000, 4)
+    assert np.max(np.abs(back - u) / np.maximum(1, np.abs(u))) < 1e-12
+    m = mapped.get().reshape(2000, 6)
+    np.testing.assert_allclose(np.linalg.norm(m[:, :3], axis=1), 1, atol=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(m[:, 3:], axis=1), 1, atol=1e-15)
+
+
+def _proposal_pairs(queue, sc, ens, rng, n):
+    states, _ = exact_start(queue, sc, n, seed=13)
+    ens.set_states(states)
+    ens.advance(1)
+    return states, ens.states()
+
+
+def test_metropolis_T1_proposal_is_symmetric(queue, rng):
+    sc = Scene.cell(100, 0.25)
+    ens = _ensemble(queue, sc, "metropolis-T1", 4096, dt=3e-3)
+    a, b = _proposal_pairs(queue, sc, ens, rng, 4096)
+    moved = np.any(a != b, axis=1)
+    assert moved.mean() > 0.3
+    fwd, rev = ens.proposal_log_q(a[moved], b[moved]), ens.proposal_log_q(b[moved], a[moved])
+    assert np.max(np.abs(fwd - rev)) < 1e-9      # q ratio = 1 to rounding (|ln q| ~ 10)
+    # the preconditioned proposal is not symmetric: the same check fails there
+    ens_t = _ensemble(queue, sc, "metropolis", 4096, dt=0.5)
+    fwd, rev = ens_t.proposal_log_q(a[moved], b[moved]), ens_t.proposal_log_q(b[moved], a[moved])
+    assert np.median(np.abs(fwd - rev)) > 1e-3
+
+
+def test_determinism_batching_and_work_group_size(queue):
+    sc = Scene.cell(1e4, 0.025)
+    states, _ = exact_start(queue, sc, 2048, seed=4)
+    results = []
+    for batches, local in (([12], None), ([12], None), ([5, 1, 6], 64), ([3, 9], 16)):
+        ens = _ensemble(queue, sc, "full", 2048, seed=77, local_size=local)
+        ens.set_states(states)
+        for b in batches:
+            ens.advance(b)
+            ens.flush()
+        results.append((ens.counts_by_group.copy(), ens.states(), ens.statistics()))
+    for cbg, st, stats in results[1:]:
+        np.testing.assert_array_equal(cbg, results[0][0])
+        np.testing.assert_array_equal(st, results[0][1])
+        assert stats == results[0][2]
+    other = _ensemble(queue, sc, "full", 2048, seed=78)
+    other.set_states(states)
+    other.advance(12)
+    assert not np.array_equal(other.flush(), results[0][0])
+
+
+def test_run_is_reproducible_and_complete(queue):
+    ref = reference(100, 0.25, 2e6, seed=1, queue=queue)
+    recs = [run("metropolis", 100, 0.25, 2e5, chains=2048, seed=42, reference=ref, queue=queue) for _ in range(2)]
+    np.testing.assert_array_equal(recs[0]["counts"], recs[1]["counts"])
+    r = recs[0]
+    assert r["counts"].dtype == np.uint64 and r["counts"].shape == (180,)
+    assert r["counts_by_group"].shape == (64, 180)
+    assert int(r["counts"].sum()) == int(r["steps"]) == 2048 * 98
+    assert len(r["err_steps"]) >= 10 * np.log10(98) and np.all(np.diff(r["err_steps"]) > 0)
+    assert np.all(np.diff(r["err_seconds"]) >= 0)
+    assert 0.1 < float(r["acceptance"]) < 0.5
+    assert 0.2 < float(r["eps_mcse"]) / float(r["eps"]) < 5
+
+
+@pytest.mark.parametrize("g, ra", CELLS)
+def test_stationarity_hastings_variants(queue, cell_data, g, ra):
+    sc, ref, states, info = cell_data(g, ra)
+    assert info["duplicates"] < 0.01 * len(states)
+    failures = []
+    for name in HASTINGS_VARIANTS:
+        r = stationarity_test(queue, sc, name, ref, states, steps=20, seed=101)
+        print(f"{name:14s} g={g:g} ra={ra:g}: chi2/dof {r['chi2_per_dof']:.3f} (band {r['band']:.3f}), "
+              f"acceptance {r['acceptance']:.3f}, nan {r['nan_count']}")
+        if not r["passed"] or r["nan_count"]:
+            failures.append((name, r["chi2_per_dof"]))
+    assert not failures
+
+
+@pytest.mark.parametrize("g, ra", [(100.0, 0.25), (1e4, 0.025)])
+def test_broken_hastings_control_fails(queue, cell_data, g, ra):
+    sc, ref, states, _ = cell_data(g, ra)
+    r = stationarity_test(queue, sc, "full", ref, states, steps=20, seed=101, drop_det_m=True)
+    assert not r["passed"] and r["chi2_per_dof"] > 2, r
+
+
+def test_unadjusted_bias_is_detected(queue, cell_data):
+    """nomala (variant 9) drifts away from the target where its bias is largest
+    (g = 1e4, r_a = 0.025, measured: see docs/results-chains.md)."""
+    sc, ref, states, _ = cell_data(1e4, 0.025)
+    r = stationarity_test(queue, sc, "nomala", ref, states, steps=20, seed=101)
+    assert r["chi2_per_dof"] > 1 + r["band"], r
