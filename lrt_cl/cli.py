@@ -75,6 +75,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     _add_common(p)
 
+    p = sub.add_parser("bench", help="chain-steps per second of every variant, with the device's peak")
+    p.add_argument("--variants", default=",".join(VARIANT_NAMES))
+    p.add_argument("--precisions", default="f64,f32")
+    p.add_argument("--device", action="append", default=None,
+                   help="device spec (repeatable), or 'all' for every device; default: the default device")
+    p.add_argument("--chains", type=_count, default=16384)
+    p.add_argument("--steps", type=_count, default=10, help="steps per timed repeat")
+    p.add_argument("--repeats", type=_count, default=5)
+    p.add_argument("--g", type=_number, default=100.0)
+    p.add_argument("--ra", type=_number, default=0.25)
+    p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
+    p.add_argument("--json", action="store_true", help="one JSON object per line")
+
     p = sub.add_parser("demo", help="the demo: references of the 2x2 grid and their plot")
     p.add_argument("--out", default="results/demo")
     p.add_argument("--samples", type=_count, default=int(2e7))
@@ -114,6 +127,30 @@ def cmd_run(a) -> None:
           f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g} -> {a.out}")
 
 
+def cmd_bench(a) -> None:
+    from .bench import run_bench
+    from .variants import get_variant
+    variants = [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
+    precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
+    for p in precisions:
+        if p not in ("f64", "f32"):
+            raise ValueError(f"unknown precision {p!r}; use f64 and/or f32")
+    devices = "all" if a.device and "all" in a.device else a.device
+
+    def emit(r):
+        if a.json:
+            print(json.dumps(r), flush=True)
+        elif r.get("peer"):
+            print(f"numpy peer (metropolis, f64): {r['steps_per_s']:.3g} steps/s "
+                  f"[{r['min']:.3g}, {r['max']:.3g}]", flush=True)
+        else:
+            print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {r['steps_per_s']:10.3g} steps/s "
+                  f"[{r['min']:.3g}, {r['max']:.3g}]  {r['gflops']:6.2f} GFLOP/s of {r['peak_gflops']:.1f} peak"
+                  f"  acc {r['acceptance']:.3f}", flush=True)
+    run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
+              numpy_peer=not a.no_numpy, emit=emit)
+
+
 def cmd_demo(a) -> None:
     from .plotting import plot_references
     from .reference import reference, save_reference
@@ -147,6 +184,8 @@ def main(argv=None) -> int:
             cmd_reference(a)
         elif a.command == "run":
             cmd_run(a)
+        elif a.command == "bench":
+            cmd_bench(a)
         elif a.command == "demo":
             cmd_demo(a)
     except (ValueError, SceneError, DeviceError, ResultFileError, OSError) as e:

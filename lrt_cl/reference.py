@@ -31,7 +31,7 @@ ESTIMATOR_VERSION = 1
 #: Probability of the hole-aiming strategy for omega2 (MIS, balance heuristic).
 DEFAULT_HOLE_FRACTION = 0.5
 #: Probability of the polar-uniform strategy for v1.
-DEFAULT_THETA_FRACTION = 0.5
+DEFAULT_THETA_FRACTION = 0.8
 #: Independent batches for the error estimate.
 DEFAULT_BATCHES = 32
 #: Samples per kernel launch (memory: 12 bytes each in float64).

@@ -35,7 +35,9 @@ def record_points(n_iter: int, per_decade: int = RECORD_PER_DECADE) -> np.ndarra
     """Iteration counts (1..n_iter) at which the error is recorded, log-spaced."""
     if n_iter < 1:
         return np.zeros(0, np.int64)
-    k = max(1, int(math.ceil(per_decade * math.log10(max(n_iter, 1)))))
+    # twice the density before rounding, so that merging neighbours at small
+    # counts still leaves at least per_decade points in every decade
+    k = max(1, int(math.ceil(2 * per_decade * math.log10(max(n_iter, 1)))))
     pts = np.unique(np.round(np.logspace(0, math.log10(n_iter), k + 1)).astype(np.int64))
     return pts[(pts >= 1) & (pts <= n_iter)]
 
@@ -70,111 +72,189 @@ def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h,
     return dict(dt_fixed=dt_fixed, dt_max=dmax, pilot=pilot)
 
 
-def run(variant, g=None, ra=None, steps=1e6, *, chains: int | None = None, seed: int = 0,
-        precision: str = "f64", reference=None, scene: Scene | None = None, start: str = "exact",
-        groups: int = DEFAULT_GROUPS, dt: float | None = None, dt_max: float | None = None,
-        kappa: float = KAPPA, h: float | None = None, h2: float | None = None, delta_max: float = DELTA_MAX,
-        drop_det_m: bool = False, scalar_constraints: bool = False, record_per_decade: int = RECORD_PER_DECADE,
-        queue=None, device: str | None = None, progress: bool | None = None) -> dict:
-    """Run `steps` total chain-steps of a variant; returns the run record.
+class RunSession:
+    """A run that can be advanced in pieces, checkpointed and resumed exactly.
 
-    The record has ``counts`` (bins, uint64), ``counts_by_group``, ``steps``,
-    ``seconds``, ``acceptance``, the error series ``err_steps``, ``err_eps``,
-    ``err_eps_omega``, ``err_mcse``, ``err_seconds``, the run statistics and
-    ``config`` (JSON text of every parameter).  ``reference`` is a reference
-    dict, a path to a reference npz, or None (computed and cached)."""
-    v = get_variant(variant)
-    check_precision(precision)
-    if scene is None:
-        if g is None or ra is None:
-            raise ValueError("give g and ra, or a Scene")
-        scene = Scene.cell(g, ra)
-    if start not in START_MODES:
-        raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
-    chains = DEFAULT_CHAINS if chains is None else _positive("chains", chains, integer=True)
-    steps = _positive("steps", steps)
-    seed = int(seed)
-    if not 0 <= seed < 2 ** 32:
-        raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
-    kappa = _positive("kappa", kappa)
-    h = FD_STEPS[precision][0] if h is None else _positive("h", h)
-    h2 = FD_STEPS[precision][1] if h2 is None else _positive("h2", h2)
-    delta_max = _positive("delta_max", delta_max)
-    if dt is not None:
-        dt = _positive("dt", dt)
-    if dt_max is not None:
-        dt_max = _positive("dt_max", dt_max)
-    reg = 1.0 / delta_max ** 2
-    n_iter = max(1, int(math.ceil(steps / chains)))
+    `RunSession.new(...)` validates the parameters, draws the starting states,
+    tunes the time step and places the chains; `advance()` runs to the end
+    (calling `on_checkpoint(session)` every `checkpoint_interval` seconds);
+    `record()` gives the run record.  `snapshot()` / `RunSession.restore()`
+    round-trip everything, so a resumed run ends with the same counts."""
 
+    def __init__(self, config: dict, ref: dict, queue, ens: Chains, series=None, seconds=0.0, done=0):
+        self.config, self.ref, self.queue, self.ens = config, ref, queue, ens
+        self.scene = Scene(**config["scene"])
+        self.rho_ref = np.asarray(ref["rho"], np.float64)
+        self.series = series or {k: [] for k in SERIES}
+        self.seconds, self.done = float(seconds), int(done)
+        self.points = record_points(config["iterations"], config["record_per_decade"])
+
+    @classmethod
+    def new(cls, variant, g=None, ra=None, steps=1e6, *, chains=None, seed=0, precision="f64", reference=None,
+            scene=None, start="exact", groups=DEFAULT_GROUPS, dt=None, dt_max=None, kappa=KAPPA, h=None, h2=None,
+            delta_max=DELTA_MAX, drop_det_m=False, scalar_constraints=False, record_per_decade=RECORD_PER_DECADE,
+            queue=None, device=None) -> "RunSession":
+        v = get_variant(variant)
+        check_precision(precision)
+        if scene is None:
+            if g is None or ra is None:
+                raise ValueError("give g and ra, or a Scene")
+            scene = Scene.cell(g, ra)
+        if start not in START_MODES:
+            raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
+        chains = DEFAULT_CHAINS if chains is None else _positive("chains", chains, integer=True)
+        steps = _positive("steps", steps)
+        seed = int(seed)
+        if not 0 <= seed < 2 ** 32:
+            raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
+        kappa = _positive("kappa", kappa)
+        h = FD_STEPS[precision][0] if h is None else _positive("h", h)
+        h2 = FD_STEPS[precision][1] if h2 is None else _positive("h2", h2)
+        delta_max = _positive("delta_max", delta_max)
+        dt = None if dt is None else _positive("dt", dt)
+        dt_max = None if dt_max is None else _positive("dt_max", dt_max)
+        groups = _positive("groups", groups, integer=True)
+        record_per_decade = _positive("record_per_decade", record_per_decade, integer=True)
+        reg = 1.0 / delta_max ** 2
+        n_iter = max(1, int(math.ceil(steps / chains)))
+        ref = _resolve_reference(reference, scene, queue, device)
+        queue = queue or get_queue(device)
+        states, start_info = start_states(queue, scene, chains, seed, precision, start)
+        ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
+        config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(), steps=n_iter * chains,
+                      steps_requested=steps, chains=chains, iterations=n_iter, seed=seed, precision=precision,
+                      start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+                      kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
+                      scalar_constraints=bool(scalar_constraints), pilot=ts["pilot"],
+                      record_per_decade=record_per_decade,
+                      reference=dict(eps_est=float(ref.get("eps_est", float("nan"))),
+                                     samples=int(ref.get("samples", 0))),
+                      device=queue_info(queue).label, version=__version__)
+        ens = cls._chains(config, queue)
+        ens.set_states(states)
+        ens.finish()
+        return cls(config, ref, queue, ens)
+
+    @staticmethod
+    def _chains(config, queue) -> Chains:
+        return Chains(queue, Scene(**config["scene"]), get_variant(config["variant"]), config["chains"],
+                      config["seed"], config["precision"], dt_fixed=config["dt_fixed"], dt_max=config["dt_max"],
+                      kappa=config["kappa"], h=config["h"], h2=config["h2"], reg=config["reg"],
+                      groups=config["groups"], drop_det_m=config["drop_det_m"],
+                      scalar_constraints=config["scalar_constraints"])
+
+    @property
+    def finished(self) -> bool:
+        return self.done >= self.config["iterations"]
+
+    def advance(self, progress=None, on_checkpoint=None, checkpoint_interval: float = 30.0,
+                label: str | None = None) -> None:
+        """Run to the end, recording the error at every record point."""
+        chains = self.config["chains"]
+        bar = Progress(self.config["iterations"] * chains, label or f"{self.config['variant']} {self.scene.label()}",
+                       "steps", enabled=progress)
+        dom = self.scene.bin_solid_angles
+        last_ckpt = time.perf_counter()
+        # a chunk takes about a second, so checkpoints and the bar stay timely
+        rate = None
+        for p in self.points[self.points > self.done]:
+            while self.done < p:
+                chunk = int(p) - self.done if rate is None else max(1, min(int(p) - self.done, int(rate)))
+                t0 = time.perf_counter()
+                self.ens.advance(chunk)
+                self.ens.finish()
+                dtime = time.perf_counter() - t0
+                self.seconds += dtime
+                self.done += chunk
+                rate = chunk / max(dtime, 1e-6)
+                bar.update(self.done * chains)
+                if on_checkpoint is not None and time.perf_counter() - last_ckpt >= checkpoint_interval \
+                        and self.done < p:
+                    on_checkpoint(self)
+                    last_ckpt = time.perf_counter()
+            cbg = self.ens.flush()
+            eps, eps_o = errors_against(cbg.sum(axis=0), dom, self.rho_ref)
+            self.series["err_steps"].append(self.done * chains)
+            self.series["err_eps"].append(eps)
+            self.series["err_eps_omega"].append(eps_o)
+            self.series["err_mcse"].append(group_error(cbg, dom)["eps_mcse"])
+            self.series["err_seconds"].append(self.seconds)
+            bar.update(self.done * chains, f"eps {eps:.3g}")
+            if on_checkpoint is not None and time.perf_counter() - last_ckpt >= checkpoint_interval:
+                on_checkpoint(self)
+                last_ckpt = time.perf_counter()
+        bar.close()
+
+    def snapshot(self) -> dict:
+        snap = {"ckpt_" + k: v for k, v in self.ens.snapshot().items()}
+        for k, v in self.series.items():
+            snap["ckpt_series_" + k] = np.asarray(v, np.int64 if k == "err_steps" else np.float64)
+        snap.update(ckpt_seconds=np.float64(self.seconds), ckpt_done=np.int64(self.done),
+                    config=np.str_(json.dumps(self.config, sort_keys=True)))
+        return snap
+
+    @classmethod
+    def restore(cls, snap: dict, ref: dict, queue) -> "RunSession":
+        config = json.loads(str(snap["config"]))
+        ens = cls._chains(config, queue)
+        ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")
+                     and k not in ("ckpt_seconds", "ckpt_done")})
+        series = {k: list(np.asarray(snap["ckpt_series_" + k]).tolist()) for k in SERIES}
+        return cls(config, ref, queue, ens, series, float(snap["ckpt_seconds"]), int(snap["ckpt_done"]))
+
+    def record(self) -> dict:
+        cbg = self.ens.counts_by_group
+        dom = self.scene.bin_solid_angles
+        counts = cbg.sum(axis=0).astype(np.uint64)
+        stats = self.ens.statistics()
+        ge = group_error(cbg, dom)
+        total = int(self.done * self.config["chains"])
+        sec = self.seconds
+        out = dict(counts=counts, counts_by_group=cbg.copy(), steps=np.int64(total), seconds=np.float64(sec),
+                   acceptance=np.float64(stats["acceptance"]), rho=ge["rho"], rho_err=ge["rho_err"],
+                   rho_ref=self.rho_ref, eps=np.float64(self.series["err_eps"][-1]),
+                   eps_omega=np.float64(self.series["err_eps_omega"][-1]), eps_mcse=np.float64(ge["eps_mcse"]),
+                   ess=np.float64(ge["ess"]), ess_per_s=np.float64(ge["ess"] / sec if sec > 0 else float("inf")),
+                   steps_per_s=np.float64(total / sec if sec > 0 else float("inf")),
+                   config=np.str_(json.dumps(self.config, sort_keys=True)))
+        for k, val in stats.items():
+            out[k] = np.float64(val) if isinstance(val, float) else np.int64(val)
+        for k, val in self.series.items():
+            out[k] = np.asarray(val, np.int64 if k == "err_steps" else np.float64)
+        return out
+
+
+SERIES = ("err_steps", "err_eps", "err_eps_omega", "err_mcse", "err_seconds")
+
+
+def _resolve_reference(reference, scene, queue, device) -> dict:
     if reference is None:
         ref = compute_reference(scene=scene, samples=DEFAULT_REFERENCE_SAMPLES, seed=0, queue=queue, device=device)
     elif isinstance(reference, str):
         ref = load_reference(reference)
     else:
         ref = reference
-    rho_ref = np.asarray(ref["rho"], np.float64)
-    if rho_ref.shape != (scene.bins,):
-        raise ValueError(f"reference has {rho_ref.shape[0]} bins, the scene {scene.bins}")
+    if np.asarray(ref["rho"]).shape != (scene.bins,):
+        raise ValueError(f"reference has {np.asarray(ref['rho']).shape[0]} bins, the scene {scene.bins}")
+    return ref
 
-    queue = queue or get_queue(device)
-    states, start_info = start_states(queue, scene, chains, seed, precision, start)
-    ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
-    ens = Chains(queue, scene, v, chains, seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                 kappa=kappa, h=h, h2=h2, reg=reg, groups=groups, drop_det_m=drop_det_m,
-                 scalar_constraints=scalar_constraints)
-    ens.set_states(states)
-    ens.finish()
 
-    dom = scene.bin_solid_angles
-    points = record_points(n_iter, record_per_decade)
-    series = {k: [] for k in ("err_steps", "err_eps", "err_eps_omega", "err_mcse", "err_seconds")}
-    bar = Progress(n_iter * chains, f"{v.name} {scene.label()}", "steps", enabled=progress)
-    seconds = 0.0
-    done = 0
-    for p in points:
-        t0 = time.perf_counter()
-        ens.advance(int(p) - done)
-        ens.finish()
-        seconds += time.perf_counter() - t0
-        done = int(p)
-        cbg = ens.flush()
-        eps, eps_o = errors_against(cbg.sum(axis=0), dom, rho_ref)
-        ge = group_error(cbg, dom)
-        series["err_steps"].append(done * chains)
-        series["err_eps"].append(eps)
-        series["err_eps_omega"].append(eps_o)
-        series["err_mcse"].append(ge["eps_mcse"])
-        series["err_seconds"].append(seconds)
-        bar.update(done * chains, f"eps {eps:.3g}")
-    bar.close()
+def run(variant, g=None, ra=None, steps=1e6, *, progress: bool | None = None, **kw) -> dict:
+    """Run `steps` total chain-steps of a variant; returns the run record.
 
-    cbg = ens.counts_by_group
-    counts = cbg.sum(axis=0).astype(np.uint64)
-    stats = ens.statistics()
-    ge = group_error(cbg, dom)
-    total_steps = n_iter * chains
-    config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(), steps=total_steps,
-                  steps_requested=steps, chains=chains, iterations=n_iter, seed=seed, precision=precision,
-                  start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                  kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=drop_det_m,
-                  scalar_constraints=scalar_constraints, pilot=ts["pilot"],
-                  reference=dict(eps_est=float(ref.get("eps_est", float("nan"))),
-                                 samples=int(ref.get("samples", 0))),
-                  device=queue_info(queue).label, version=__version__)
-    out = dict(counts=counts, counts_by_group=cbg.copy(), steps=np.int64(total_steps),
-               seconds=np.float64(seconds), acceptance=np.float64(stats["acceptance"]),
-               rho=ge["rho"], rho_err=ge["rho_err"], rho_ref=rho_ref,
-               eps=np.float64(series["err_eps"][-1]), eps_omega=np.float64(series["err_eps_omega"][-1]),
-               eps_mcse=np.float64(ge["eps_mcse"]), ess=np.float64(ge["ess"]),
-               ess_per_s=np.float64(ge["ess"] / seconds if seconds > 0 else float("inf")),
-               steps_per_s=np.float64(total_steps / seconds if seconds > 0 else float("inf")),
-               config=np.str_(json.dumps(config, sort_keys=True)))
-    for k, val in stats.items():
-        out[k] = np.float64(val) if isinstance(val, float) else np.int64(val)
-    for k, val in series.items():
-        out[k] = np.asarray(val, np.int64 if k == "err_steps" else np.float64)
-    return out
+    The record has ``counts`` (bins, uint64), ``counts_by_group``, ``steps``,
+    ``seconds`` (device wall-clock), ``acceptance``, the error series
+    ``err_steps``, ``err_eps``, ``err_eps_omega``, ``err_mcse``,
+    ``err_seconds``, the run statistics (invalid_rate, nan_count, mean_dt,
+    min_dt, max_drift_grad, max_drift_div, eps_mcse, ess, ess_per_s) and
+    ``config`` (JSON text of every parameter).  ``reference`` is a reference
+    dict, a path to a reference npz, or None (computed and cached).
+    Keywords: chains, seed, precision, reference, scene, start, groups, dt,
+    dt_max, kappa, h, h2, delta_max, drop_det_m, scalar_constraints,
+    record_per_decade, queue, device."""
+    session = RunSession.new(variant, g, ra, steps, **kw)
+    session.advance(progress=progress)
+    return session.record()
 
 
 def save_run(path: str, record: dict) -> None:

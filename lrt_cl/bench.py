@@ -1,0 +1,137 @@
+"""`lrt-cl bench`: chain-steps per second of every variant, float32 and
+float64, on every requested device, next to the device's measured
+multiply-add peak and a plain-numpy peer of the Metropolis-with-T chain.
+
+Timings exclude compilation and a warm-up; each figure is the median of
+`repeats` timed batches (min and max reported too)."""
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from .chains import Chains
+from .device import find_device, get_queue, list_devices, queue_info
+from .run import resolve_time_steps
+from .scene import Scene
+from .start import exact_start
+from .variants import DELTA_MAX, FD_STEPS, KAPPA, VARIANT_NAMES, get_variant
+
+#: floating-point operations of one path evaluation including its chart map,
+#: counted by hand from kernels/path.cl, chart.cl, scene.cl, fastmath.h
+#: (adds, multiplies, divides and square roots count 1 each; see docs/performance.md)
+FLOPS_PER_PATH = 380
+#: per step beyond the paths: Box-Muller, triangular solves, Hastings terms
+FLOPS_STEP_OVERHEAD = 250
+#: per Cholesky + solve of the divergence term (8 per step)
+FLOPS_PER_CHOLESKY = 90
+
+PEAK_SRC = """
+#if LRT_DOUBLE
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double real_t;
+#else
+typedef float real_t;
+#endif
+kernel void peak(global real_t *out, real_t a, real_t b)
+{
+    /* 8 independent multiply-add chains of 32 steps each: 512 flops, no loop */
+    real_t x0 = (real_t)get_global_id(0), x1 = x0 + 1, x2 = x0 + 2, x3 = x0 + 3,
+           x4 = x0 + 4, x5 = x0 + 5, x6 = x0 + 6, x7 = x0 + 7;
+#define MA x0 = x0 * a + b; x1 = x1 * a + b; x2 = x2 * a + b; x3 = x3 * a + b; \\
+           x4 = x4 * a + b; x5 = x5 * a + b; x6 = x6 * a + b; x7 = x7 * a + b;
+#define MA4 MA MA MA MA
+    MA4 MA4 MA4 MA4 MA4 MA4 MA4 MA4
+    out[get_global_id(0)] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7;
+}
+"""
+PEAK_FLOPS_PER_ITEM = 8 * 32 * 2
+
+
+def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
+    """Operations of one step when the proposal is valid (the cost model)."""
+    v = get_variant(variant)
+    f = FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * v.paths_per_step
+    if v.div:
+        f += 8 * FLOPS_PER_CHOLESKY
+    return float(f)
+
+
+def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> float:
+    """GFLOP/s of a loop-free multiply-add kernel (median of repeats)."""
+    dt = np.float64 if precision == "f64" else np.float32
+    prg = cl.Program(queue.context, f"#define LRT_DOUBLE {int(precision == 'f64')}\n" + PEAK_SRC).build()
+    k = cl.Kernel(prg, "peak")
+    out = cla.empty(queue, n, dt)
+    args = (out.data, dt(0.999999), dt(1e-7))
+    k(queue, (n,), None, *args)
+    queue.finish()
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        k(queue, (n,), None, *args)
+        queue.finish()
+        rates.append(n * PEAK_FLOPS_PER_ITEM / (time.perf_counter() - t) / 1e9)
+    return statistics.median(rates)
+
+
+def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1) -> dict:
+    v = get_variant(name)
+    h, h2 = FD_STEPS[precision]
+    reg = 1 / DELTA_MAX ** 2
+    ts = resolve_time_steps(v, scene, queue, states, seed, precision, KAPPA, h, h2, reg)
+    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+                 kappa=KAPPA, h=h, h2=h2, reg=reg)
+    ens.set_states(states)
+    ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
+    ens.finish()
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        ens.advance(steps)
+        ens.finish()
+        rates.append(steps * len(states) / (time.perf_counter() - t))
+    st = ens.statistics()
+    med = statistics.median(rates)
+    # valid proposals cost the full step; invalid ones one path and the overhead
+    valid = 1.0 - st["invalid_rate"]
+    fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
+    return dict(variant=name, precision=precision, steps_per_s=med, min=min(rates), max=max(rates),
+                flops_per_step=fl, gflops=med * fl / 1e9, acceptance=st["acceptance"],
+                invalid_rate=st["invalid_rate"], nan_count=st["nan_count"], chains=len(states))
+
+
+def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
+              steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
+              emit=print) -> list[dict]:
+    """Benchmark and emit one dict per (device, precision, variant), plus the numpy peer."""
+    scene = Scene.cell(g, ra)
+    if devices in (None, []):
+        queues = [get_queue(None)]
+    elif devices == "all":
+        queues = [get_queue(i.spec) for i, _ in list_devices()]
+    else:
+        queues = [get_queue(d) for d in devices]
+    rows = []
+    for q in queues:
+        info = queue_info(q)
+        for prec in precisions:
+            if prec == "f64" and not info.fp64:
+                continue
+            peak = measure_peak(q, prec)
+            states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
+            for name in variants:
+                r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats)
+                r.update(device=info.label, peak_gflops=peak, cell=scene.label())
+                rows.append(r)
+                emit(r)
+    if numpy_peer:
+        from .numpy_peer import bench_numpy_metropolis
+        r = bench_numpy_metropolis(scene, chains=min(chains, 16384), steps=max(2, steps // 2), repeats=repeats)
+        r.update(peer="numpy", variant="metropolis", precision="f64", device="numpy (host CPU)")
+        rows.append(r)
+        emit(r)
+    return rows
