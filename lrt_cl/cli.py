@@ -75,6 +75,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     _add_common(p)
 
+    p = sub.add_parser("sweep", help="grid cells x variants into a resumable results directory")
+    p.add_argument("--g", default="100,1e4", help="comma-separated glossiness values")
+    p.add_argument("--ra", default="0.25,0.025", help="comma-separated hole radii")
+    p.add_argument("--variants", default=",".join(VARIANT_NAMES))
+    p.add_argument("--steps", type=_count, default=None, help="chain-steps per run")
+    p.add_argument("--chains", type=_count, default=16384)
+    p.add_argument("--reference-samples", type=_count, default=int(2e7))
+    p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
+    p.add_argument("--out", default=None)
+    p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
+    p.add_argument("--dask", default=None, metavar="SCHEDULER", help="run on a Dask cluster (optional extra)")
+    _add_common(p)
+
+    p = sub.add_parser("plot", help="figures 2-6 and summary.md of a results directory")
+    p.add_argument("dir")
+
     p = sub.add_parser("bench", help="chain-steps per second of every variant, with the device's peak")
     p.add_argument("--variants", default=",".join(VARIANT_NAMES))
     p.add_argument("--precisions", default="f64,f32")
@@ -88,9 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
-    p = sub.add_parser("demo", help="the demo: references of the 2x2 grid and their plot")
+    p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
     p.add_argument("--out", default="results/demo")
-    p.add_argument("--samples", type=_count, default=int(2e7))
+    p.add_argument("--samples", type=_count, default=int(2e7), help="reference samples per cell")
+    p.add_argument("--steps", type=_count, default=int(2e6), help="chain-steps per run")
+    p.add_argument("--chains", type=_count, default=16384)
     _add_common(p)
     return ap
 
@@ -127,6 +145,44 @@ def cmd_run(a) -> None:
           f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g} -> {a.out}")
 
 
+def _floats(name, text):
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"--{name} must be comma-separated numbers, got {text!r}") from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"--{name} must be comma-separated finite numbers, got {text!r}")
+    return vals
+
+
+def cmd_sweep(a) -> None:
+    from .sweep import resume, sweep
+    quiet = a.quiet
+    log = (lambda m: print(m, flush=True))
+    if a.resume:
+        if a.out or a.steps:
+            raise ValueError("--resume DIR takes its parameters from DIR; do not combine it with --out or --steps")
+        resume(a.resume, device=a.device, dask=a.dask, quiet=quiet, checkpoint_interval=a.checkpoint_interval,
+               log=log)
+        out = a.resume
+    else:
+        if not a.out or not a.steps:
+            raise ValueError("a new sweep needs --steps N and --out DIR (or --resume DIR)")
+        from .variants import get_variant
+        variants = [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
+        sweep(a.out, _floats("g", a.g), _floats("ra", a.ra), variants, a.steps, chains=a.chains, seed=a.seed,
+              precision=a.precision, reference_samples=a.reference_samples,
+              checkpoint_interval=a.checkpoint_interval, device=a.device, dask=a.dask, quiet=quiet, log=log)
+        out = a.out
+    print(f"results: {out} (plot them with: lrt-cl plot {out})")
+
+
+def cmd_plot(a) -> None:
+    from .plotting import plot_results
+    for p in plot_results(a.dir):
+        print(p)
+
+
 def cmd_bench(a) -> None:
     from .bench import run_bench
     from .variants import get_variant
@@ -152,22 +208,28 @@ def cmd_bench(a) -> None:
 
 
 def cmd_demo(a) -> None:
-    from .plotting import plot_references
-    from .reference import reference, save_reference
-    from .scene import GRID_G, GRID_RA, Scene
-    os.makedirs(a.out, exist_ok=True)
+    """A sweep of the 2x2 grid and all nine variants at a budget that takes
+    about ten minutes on a 2-core CPU, then the figures."""
+    from .plotting import plot_references, plot_results
+    from .sweep import cell_name, load_results, read_manifest, resume, sweep
+    log = (lambda m: print(m, flush=True))
+    if os.path.isfile(os.path.join(a.out, "manifest.json")):
+        log(f"continuing the demo sweep in {a.out}")
+        resume(a.out, device=a.device, quiet=a.quiet, log=log)
+    else:
+        sweep(a.out, steps=a.steps, chains=a.chains, seed=a.seed, precision=a.precision,
+              reference_samples=a.samples, device=a.device, quiet=a.quiet, log=log)
+    paths = plot_results(a.out)
+    res = load_results(a.out)
     refs = {}
-    for g in GRID_G:
-        for ra in GRID_RA:
-            scene = Scene.cell(g, ra)
-            ref = reference(scene=scene, samples=a.samples, precision=a.precision, seed=a.seed, device=a.device,
-                            progress=None if not a.quiet else False)
-            save_reference(os.path.join(a.out, f"reference_g{g:g}_ra{ra:g}.npz"), ref)
-            refs[(g, ra)] = ref
-            print(f"{scene.label()}: " + _summary_reference(ref))
-    fig = os.path.join(a.out, "references.png")
-    plot_references(refs, fig)
-    print(f"figure: {fig}")
+    for g in res["manifest"]["params"]["g"]:
+        for ra in res["manifest"]["params"]["ra"]:
+            refs[(g, ra)] = res["references"][cell_name(g, ra)]
+    ref_fig = os.path.join(a.out, "references.png")
+    plot_references(refs, ref_fig)
+    print("figures and summary:")
+    for p in [ref_fig] + paths:
+        print("  " + p)
 
 
 def main(argv=None) -> int:
@@ -184,6 +246,10 @@ def main(argv=None) -> int:
             cmd_reference(a)
         elif a.command == "run":
             cmd_run(a)
+        elif a.command == "sweep":
+            cmd_sweep(a)
+        elif a.command == "plot":
+            cmd_plot(a)
         elif a.command == "bench":
             cmd_bench(a)
         elif a.command == "demo":

@@ -35,3 +35,147 @@ def plot_references(refs: dict, path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# -- the preprint's figures 2-6 from a results directory -----------------------
+HASTINGS_ORDER = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1", "metropolis-T1")
+UNADJUSTED_ORDER = ("nomala-T1", "nomala")
+THRESHOLDS = (3e-2, 1e-2, 3e-3)
+
+
+def _cells(results):
+    p = results["manifest"]["params"]
+    return [(g, ra) for g in p["g"] for ra in p["ra"]]
+
+
+def _grid(n):
+    cols = 2 if n > 1 else 1
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4.2 * rows), squeeze=False)
+    return fig, axes.ravel()
+
+
+def _run(results, g, ra, variant):
+    from .sweep import _run_id
+    return results["runs"].get(_run_id(g, ra, variant))
+
+
+def _ref(results, g, ra):
+    from .sweep import cell_name
+    return results["references"][cell_name(g, ra)]
+
+
+def _density_figure(results, variants, path, title, magnify=None):
+    cells = _cells(results)
+    fig, axes = _grid(len(cells))
+    for ax, (g, ra) in zip(axes, cells):
+        ref = _ref(results, g, ra)
+        a = _centres(ref["edges_deg"])
+        rho_ref = np.asarray(ref["rho"])
+        m = rho_ref > 0
+        if magnify:
+            ax.plot(a[m], rho_ref[m], "k-", lw=2, label="reference")
+        else:
+            ax.semilogy(a[m], rho_ref[m], "k-", lw=2, label="reference")
+        for v in variants:
+            rec = _run(results, g, ra, v)
+            if rec is None:
+                continue
+            rho = np.asarray(rec["rho"])
+            y = rho_ref + magnify * (rho - rho_ref) if magnify else rho
+            ax.plot(a[m], y[m], lw=0.9, label=v)
+        ax.set_title(f"g = {g:g}, $r_a$ = {ra:g}")
+        ax.set_xlabel(r"$\alpha$ (deg)")
+        ax.set_ylabel("density per sr" + (f" (deviation x{magnify})" if magnify else ""))
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _convergence_figure(results, variants, path, title, seconds=True):
+    cells = _cells(results)
+    rows = 2 if seconds else 1
+    fig, axes = plt.subplots(rows, len(cells), figsize=(4.5 * len(cells), 4 * rows), squeeze=False)
+    for j, (g, ra) in enumerate(cells):
+        floor = _ref(results, g, ra)["eps_est"]
+        for i, xkey in enumerate(("err_steps", "err_seconds")[:rows]):
+            ax = axes[i, j]
+            for v in variants:
+                rec = _run(results, g, ra, v)
+                if rec is None:
+                    continue
+                x = np.asarray(rec[xkey], float)
+                ok = x > 0
+                ax.loglog(x[ok], np.asarray(rec["err_eps"])[ok], lw=1, label=v)
+            ax.axhline(floor, color="k", ls=":", lw=1, label="reference error")
+            ax.set_xlabel("chain-steps" if xkey == "err_steps" else "device seconds")
+            ax.set_ylabel(r"$\epsilon$")
+            ax.set_title(f"g = {g:g}, $r_a$ = {ra:g}")
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0, j].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def time_to_reach(rec, threshold):
+    """Device seconds at which eps first fell to the threshold, or None."""
+    e, t = np.asarray(rec["err_eps"]), np.asarray(rec["err_seconds"])
+    hit = np.flatnonzero(e <= threshold)
+    return float(t[hit[0]]) if len(hit) else None
+
+
+def summary_markdown(results) -> str:
+    m = results["manifest"]
+    p = m["params"]
+    lines = [f"# Sweep summary", "",
+             f"{p['steps']:.3g} chain-steps per run, {p['chains']} chains, seed {p['seed']}, precision "
+             f"{p['precision']}, device {m['device']}, lrt_cl {m['version']}.", ""]
+    for g, ra in _cells(results):
+        ref = _ref(results, g, ra)
+        lines += [f"## g = {g:g}, r_a = {ra:g}", "",
+                  f"Reference: {int(ref['samples']):.3g} samples, eps_est {ref['eps_est']:.3g}.", "",
+                  "| variant | eps | eps_Omega | MCSE estimate | acceptance | steps/s | "
+                  + " | ".join(f"t(eps={x:g}) s" for x in THRESHOLDS) + " |",
+                  "|---|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]
+        for v in HASTINGS_ORDER + UNADJUSTED_ORDER:
+            rec = _run(results, g, ra, v)
+            if rec is None:
+                continue
+            times = []
+            for x in THRESHOLDS:
+                t = time_to_reach(rec, x)
+                times.append("not reached" if t is None else f"{t:.3g}")
+            lines.append(f"| {v} | {float(rec['eps']):.3g} | {float(rec['eps_omega']):.3g} | "
+                         f"{float(rec['eps_mcse']):.3g} | {float(rec['acceptance']):.3f} | "
+                         f"{float(rec['steps_per_s']):.3g} | " + " | ".join(times) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+FIGURES = ("fig2_density.png", "fig3_deviation_x10.png", "fig4_unadjusted_density.png",
+           "fig5_convergence.png", "fig6_unadjusted_convergence.png")
+
+
+def plot_results(out: str) -> list[str]:
+    """Write the preprint's Figs. 2-6 and summary.md into the results directory."""
+    import os
+
+    from .results_io import write_text_atomic
+    from .sweep import load_results
+    results = load_results(out)
+    paths = [os.path.join(out, f) for f in FIGURES]
+    _density_figure(results, HASTINGS_ORDER, paths[0], "Fig. 2: densities of variants 1-7 and the reference")
+    _density_figure(results, HASTINGS_ORDER, paths[1], "Fig. 3: deviation from the reference magnified x10",
+                    magnify=10)
+    _density_figure(results, UNADJUSTED_ORDER, paths[2], "Fig. 4: unadjusted variants 8-9 and the reference")
+    _convergence_figure(results, HASTINGS_ORDER, paths[3], "Fig. 5: error against steps and device seconds, variants 1-7")
+    _convergence_figure(results, UNADJUSTED_ORDER + ("metropolis",), paths[4],
+                        "Fig. 6: error against steps, unadjusted variants (metropolis for comparison)", seconds=False)
+    summary = os.path.join(out, "summary.md")
+    write_text_atomic(summary, summary_markdown(results))
+    return paths + [summary]

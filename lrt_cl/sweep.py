@@ -1,0 +1,302 @@
+"""The sweep: grid cells x variants at a step budget, into a results directory
+that survives being killed (method.md 3; issue "the main job").
+
+Layout of DIR:
+  manifest.json              format, versions, device, every parameter, per-run status and sha256
+  references/<cell>.npz      one reference per cell
+  runs/<cell>_<variant>.npz  one run record per (cell, variant), as `lrt-cl run` writes
+  checkpoints/<run>.json     pointer to the latest checkpoint of an unfinished run (+ its sha256)
+  checkpoints/<run>.<n>.npz  the checkpoint itself (chain states, RNG position, histograms, series)
+
+Only the coordinating process writes manifest.json; every file is written
+atomically, and a checkpoint is a new file made current by rewriting its
+pointer, so a kill at any moment (kill -9 included) leaves a directory that
+`--resume` continues exactly.  Files whose sha256 does not match the manifest
+or pointer are reported, never used or overwritten."""
+from __future__ import annotations
+
+import datetime
+import glob
+import hashlib
+import json
+import os
+import platform
+import sys
+
+import numpy as np
+
+from . import __version__
+from .device import get_queue, queue_info
+from .progress import Progress
+from .reference import load_reference, reference as compute_reference, save_reference
+from .results_io import ResultFileError, load_npz, save_npz_atomic, write_text_atomic
+from .run import RUN_FIELDS, RunSession, load_run
+from .scene import GRID_G, GRID_RA, Scene
+from .variants import VARIANT_NAMES, get_variant
+
+FORMAT = "lrt_cl-sweep/1"
+MANIFEST = "manifest.json"
+DEFAULT_CHECKPOINT_INTERVAL = 30.0
+DEFAULT_REFERENCE_SAMPLES = 2e7
+
+
+class SweepError(ResultFileError):
+    """A results directory that cannot be used as asked."""
+
+
+def sha256_file(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def cell_name(g: float, ra: float) -> str:
+    return f"g{g:g}_ra{ra:g}"
+
+
+def _run_id(g, ra, variant) -> str:
+    return f"{cell_name(g, ra)}_{variant}"
+
+
+def _check_list(name, values, check):
+    if not values:
+        raise ValueError(f"{name} must not be empty")
+    return [check(v) for v in values]
+
+
+# -- manifest ------------------------------------------------------------------
+def _write_manifest(out: str, manifest: dict) -> None:
+    write_text_atomic(os.path.join(out, MANIFEST), json.dumps(manifest, indent=1, sort_keys=True))
+
+
+def read_manifest(out: str) -> dict:
+    path = os.path.join(out, MANIFEST)
+    if not os.path.isfile(path):
+        raise SweepError(f"{out} is not a sweep results directory ({MANIFEST} missing)")
+    try:
+        with open(path) as fh:
+            m = json.load(fh)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise SweepError(f"{path} is corrupted: {e}") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        raise SweepError(f"{path} is not an lrt_cl sweep manifest (format {m.get('format') if isinstance(m, dict) else None!r})")
+    for key in ("params", "runs", "references"):
+        if key not in m:
+            raise SweepError(f"{path} is corrupted: field {key!r} missing")
+    return m
+
+
+def _verify(out: str, rel: str, sha: str, what: str) -> str:
+    path = os.path.join(out, rel)
+    if not os.path.isfile(path):
+        raise SweepError(f"{what} {rel} is listed in the manifest but missing")
+    if sha256_file(path) != sha:
+        raise SweepError(f"{what} {rel} does not match its recorded sha256: corrupted or replaced "
+                         f"(refusing to use or overwrite it)")
+    return path
+
+
+# -- checkpoints ---------------------------------------------------------------
+def _pointer_path(out, run_id):
+    return os.path.join(out, "checkpoints", run_id + ".json")
+
+
+def save_checkpoint(out: str, run_id: str, session: RunSession) -> None:
+    rel = os.path.join("checkpoints", f"{run_id}.{session.done}.npz")
+    path = os.path.join(out, rel)
+    save_npz_atomic(path, **session.snapshot())
+    ptr = _pointer_path(out, run_id)
+    old = None
+    if os.path.isfile(ptr):
+        try:
+            with open(ptr) as fh:
+                old = json.load(fh).get("file")
+        except (json.JSONDecodeError, OSError):
+            old = None
+    write_text_atomic(ptr, json.dumps(dict(file=rel, sha256=sha256_file(path), done=session.done)))
+    if old and old != rel and os.path.isfile(os.path.join(out, old)):
+        os.unlink(os.path.join(out, old))
+
+
+def load_checkpoint(out: str, run_id: str) -> dict | None:
+    ptr = _pointer_path(out, run_id)
+    if not os.path.isfile(ptr):
+        return None
+    try:
+        with open(ptr) as fh:
+            p = json.load(fh)
+        rel, sha = p["file"], p["sha256"]
+    except (json.JSONDecodeError, KeyError, OSError) as e:
+        raise SweepError(f"checkpoint pointer {ptr} is corrupted: {e}") from None
+    path = _verify(out, rel, sha, "checkpoint")
+    return load_npz(path, {"config": (0,), "ckpt_state": (1,), "ckpt_done": (0,)}, "checkpoint")
+
+
+def _clear_checkpoints(out, run_id):
+    for f in glob.glob(os.path.join(out, "checkpoints", run_id + ".*")):
+        os.unlink(f)
+
+
+# -- one run (also the Dask task) ----------------------------------------------
+def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
+                checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, _queue=None) -> dict:
+    """Run (or continue) one run of the sweep in this process; writes its run
+    file and checkpoints, returns {id, file, sha256, summary}.  The manifest is
+    the caller's to update."""
+    queue = _queue or get_queue(device)
+    ref = load_reference(_verify(out, entry["reference"]["file"], entry["reference"]["sha256"], "reference"))
+    run_id = entry["id"]
+    run_rel = os.path.join("runs", run_id + ".npz")
+    run_path = os.path.join(out, run_rel)
+    if os.path.exists(run_path):
+        # written by a run that was killed before the manifest said so: adopt it
+        # only if it is this run's complete record, never overwrite it
+        rec = load_run(run_path)
+        c = rec["config"]
+        if (c.get("variant"), c.get("seed"), c.get("scene", {}).get("g1"), c.get("scene", {}).get("ra")) != \
+                (entry["variant"], params["seed"], entry["g"], entry["ra"]):
+            raise SweepError(f"{run_rel} exists but belongs to another run: refusing to overwrite it")
+        _clear_checkpoints(out, run_id)
+        return dict(id=run_id, file=run_rel, sha256=sha256_file(run_path), summary=_summary(rec))
+    snap = load_checkpoint(out, run_id)
+    if snap is not None:
+        session = RunSession.restore(snap, ref, queue)
+        if session.config["variant"] != entry["variant"]:
+            raise SweepError(f"checkpoint of {run_id} belongs to another run")
+    else:
+        session = RunSession.new(entry["variant"], entry["g"], entry["ra"], params["steps"], chains=params["chains"],
+                                 seed=params["seed"], precision=params["precision"], reference=ref, queue=queue)
+    session.advance(progress=progress, label=run_id, checkpoint_interval=checkpoint_interval,
+                    on_checkpoint=lambda s: save_checkpoint(out, run_id, s))
+    rec = session.record()
+    save_npz_atomic(run_path, **rec)
+    _clear_checkpoints(out, run_id)
+    return dict(id=run_id, file=run_rel, sha256=sha256_file(run_path), summary=_summary(rec))
+
+
+def _summary(rec) -> dict:
+    return {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance", "steps_per_s", "seconds")}
+
+
+# -- the sweep -----------------------------------------------------------------
+def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float = 1e6, *, chains: int = 16384,
+          seed: int = 0, precision: str = "f64", reference_samples: float = DEFAULT_REFERENCE_SAMPLES,
+          checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, device=None, dask: str | None = None,
+          progress: bool | None = None, quiet: bool = False, log=None) -> dict:
+    """Run every (cell, variant) into a new results directory `out`; returns the manifest."""
+    g = _check_list("g", list(g), float)
+    ra = _check_list("ra", list(ra), float)
+    variants = _check_list("variants", list(variants), lambda v: get_variant(v).name)
+    for gi in g:
+        for ri in ra:
+            Scene.cell(gi, ri)                      # validate every cell before anything is written
+    if precision not in ("f64", "f32"):
+        raise ValueError(f"precision must be f64 or f32, got {precision!r}")
+    for name, val in (("steps", steps), ("chains", chains), ("reference_samples", reference_samples)):
+        if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 1):
+            raise ValueError(f"{name} must be a number >= 1, got {val!r}")
+    if not 0 <= int(seed) < 2 ** 32:
+        raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
+    if os.path.exists(out) and (not os.path.isdir(out) or os.listdir(out)):
+        if os.path.isfile(os.path.join(out, MANIFEST)):
+            raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
+        raise SweepError(f"{out} exists and is not empty: refusing to write a sweep into it")
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.access(parent, os.W_OK):
+        raise SweepError(f"cannot create {out}: {parent} is not writable")
+    for sub in ("", "references", "runs", "checkpoints"):
+        os.makedirs(os.path.join(out, sub), exist_ok=True)
+    queue = get_queue(device)
+    params = dict(g=g, ra=ra, variants=variants, steps=float(steps), chains=int(chains), seed=int(seed),
+                  precision=precision, reference_samples=float(reference_samples))
+    manifest = dict(format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
+                    python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
+                    params=params, references={}, runs=[])
+    for gi in g:
+        for ri in ra:
+            for v in variants:
+                manifest["runs"].append(dict(id=_run_id(gi, ri, v), g=gi, ra=ri, variant=v, seed=int(seed),
+                                             file=None, sha256=None, status="pending"))
+    _write_manifest(out, manifest)
+    return _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log)
+
+
+def resume(out: str, *, device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
+           checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, log=None) -> dict:
+    """Continue a sweep after an interruption; finished runs are verified, not redone."""
+    manifest = read_manifest(out)
+    for r in manifest["runs"]:
+        if r["status"] == "done":
+            _verify(out, r["file"], r["sha256"], "run file")
+    queue = get_queue(device)
+    return _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log)
+
+
+def _ensure_references(out, manifest, queue, progress, log):
+    p = manifest["params"]
+    for gi in p["g"]:
+        for ri in p["ra"]:
+            name = cell_name(gi, ri)
+            entry = manifest["references"].get(name)
+            if entry is not None:
+                _verify(out, entry["file"], entry["sha256"], "reference")
+                continue
+            rel = os.path.join("references", name + ".npz")
+            if os.path.exists(os.path.join(out, rel)):
+                os.unlink(os.path.join(out, rel))   # our own unlisted leftover of a killed write: recompute
+            ref = compute_reference(scene=Scene.cell(gi, ri), samples=p["reference_samples"], seed=p["seed"],
+                                    precision="f64", queue=queue, progress=progress)
+            save_reference(os.path.join(out, rel), ref)
+            manifest["references"][name] = dict(file=rel, sha256=sha256_file(os.path.join(out, rel)),
+                                                eps_est=ref["eps_est"], samples=ref["samples"])
+            _write_manifest(out, manifest)
+            log(f"reference {name}: eps_est {ref['eps_est']:.3g} ({ref['samples']:.3g} samples)")
+
+
+def _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log):
+    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    bars = False if quiet else progress
+    _ensure_references(out, manifest, queue, bars, log)
+    pending = [r for r in manifest["runs"] if r["status"] != "done"]
+    tasks = {r["id"]: dict(r, reference=manifest["references"][cell_name(r["g"], r["ra"])]) for r in pending}
+    params = manifest["params"]
+    overall = Progress(len(manifest["runs"]), "sweep", "runs", enabled=bars)
+    overall.update(len(manifest["runs"]) - len(pending))
+
+    def finish(r, res):
+        r.update(status="done", file=res["file"], sha256=res["sha256"], summary=res["summary"])
+        _write_manifest(out, manifest)
+        s = res["summary"]
+        overall.update(sum(x["status"] == "done" for x in manifest["runs"]))
+        log(f"{r['id']}: eps {s['eps']:.3g} (mcse {s['eps_mcse']:.3g}), acceptance {s['acceptance']:.3f}, "
+            f"{s['steps_per_s']:.3g} steps/s, {s['seconds']:.1f} s")
+
+    if dask:
+        from .distributed import run_on_dask
+        by_id = {r["id"]: r for r in pending}
+        for run_id, res in run_on_dask(dask, out, [tasks[r["id"]] for r in pending], params, checkpoint_interval):
+            finish(by_id[run_id], res)
+    else:
+        for r in pending:
+            r["status"] = "running"
+            _write_manifest(out, manifest)
+            res = execute_run(out, tasks[r["id"]], params, progress=bars, checkpoint_interval=checkpoint_interval,
+                              _queue=queue)
+            finish(r, res)
+    overall.close()
+    return manifest
+
+
+def load_results(out: str) -> dict:
+    """The manifest, the references and the finished runs of a results
+    directory, every file checked against its recorded sha256."""
+    m = read_manifest(out)
+    refs = {name: load_reference(_verify(out, e["file"], e["sha256"], "reference"))
+            for name, e in m["references"].items()}
+    runs = {}
+    for r in m["runs"]:
+        if r["status"] == "done":
+            runs[r["id"]] = load_run(_verify(out, r["file"], r["sha256"], "run file"))
+    return dict(manifest=m, references=refs, runs=runs)
