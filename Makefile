@@ -11,7 +11,7 @@ SOURCES := pyproject.toml $(wildcard lrt_cl/*.py kernels/*.cl kernels/*.h)
 $(STAMP): $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet ".[pocl,test]"
+	$(PY) -m pip install --quiet ".[pocl,test,distributed]"
 	touch $(STAMP)
 
 demo: $(STAMP)

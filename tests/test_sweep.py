@@ -1,0 +1,114 @@
+"""The sweep's results directory: exact resume after kill -9, tamper and
+foreign-file detection, the Dask path, and the CLI's handling of bad input."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from lrt_cl.sweep import SweepError, load_results, resume, sweep
+
+SMALL = dict(g=[100.0], ra=[0.25], steps=3e5, chains=1024, reference_samples=2e5, seed=3)
+
+
+def _counts(out):
+    res = load_results(out)
+    return {k: r["counts_by_group"] for k, r in res["runs"].items()}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("sweep") / "a")
+    sweep(out, variants=["metropolis", "full"], quiet=True, log=lambda m: None, **SMALL)
+    return out
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "lrt_cl.cli", *args], capture_output=True, text=True, **kw)
+
+
+def test_resume_after_kill_9_gives_identical_counts(uninterrupted, tmp_path):
+    out = str(tmp_path / "b")
+    args = ["sweep", "--g", "100", "--ra", "0.25", "--variants", "metropolis,full", "--steps", "3e5",
+            "--chains", "1024", "--reference-samples", "2e5", "--seed", "3", "--checkpoint-interval", "0.3",
+            "--quiet", "--out", out]
+    proc = subprocess.Popen([sys.executable, "-m", "lrt_cl.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    ptr = os.path.join(out, "checkpoints", "g100_ra0.25_full.json")
+    deadline = time.time() + 240
+    while not os.path.exists(ptr) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the sweep finished before a checkpoint of the second run was written"
+    time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    m = json.load(open(os.path.join(out, "manifest.json")))
+    assert [r["status"] for r in m["runs"]] == ["done", "running"]
+    resume(out, quiet=True, log=lambda msg: None)
+    a, b = _counts(uninterrupted), _counts(out)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    assert os.listdir(os.path.join(out, "checkpoints")) == []
+
+
+def test_tampered_and_foreign_files_are_rejected(uninterrupted, tmp_path):
+    import shutil
+    out = str(tmp_path / "c")
+    shutil.copytree(uninterrupted, out)
+    run_file = os.path.join(out, "runs", "g100_ra0.25_full.npz")
+    data = bytearray(open(run_file, "rb").read())
+    data[len(data) // 2] ^= 0xFF
+    open(run_file, "wb").write(bytes(data))
+    before = open(run_file, "rb").read()
+    with pytest.raises(SweepError, match="sha256"):
+        load_results(out)
+    with pytest.raises(SweepError, match="sha256"):
+        resume(out, quiet=True, log=lambda m: None)
+    assert open(run_file, "rb").read() == before           # never overwritten
+    r = _cli("plot", out)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "sha256" in r.stderr
+    # a directory that is not a sweep, and a manifest of another format
+    with pytest.raises(SweepError, match="not a sweep"):
+        resume(str(tmp_path), quiet=True)
+    json.dump({"format": "something-else"}, open(os.path.join(out, "manifest.json"), "w"))
+    with pytest.raises(SweepError, match="not an lrt_cl sweep"):
+        load_results(out)
+    with pytest.raises(SweepError, match="already holds|not empty"):
+        sweep(out, variants=["metropolis"], quiet=True, **SMALL)
+
+
+def test_dask_path_matches_local(uninterrupted, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out = str(tmp_path / "d")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        sweep(out, variants=["metropolis", "full"], quiet=True, log=lambda m: None, dask=client, **SMALL)
+    a, b = _counts(uninterrupted), _counts(out)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["run", "--variant", "nope", "--g", "100", "--ra", "0.25", "--steps", "10", "--out", "x.npz"], "invalid choice"),
+    (["run", "--variant", "full", "--g", "nan", "--ra", "0.25", "--steps", "10", "--out", "x.npz"], "finite"),
+    (["run", "--variant", "full", "--g", "100", "--ra", "5", "--steps", "10", "--out", "/tmp/x.npz"], "ra must lie"),
+    (["run", "--variant", "full", "--g", "100", "--ra", "0.25", "--steps", "-3", "--out", "x.npz"], "positive"),
+    (["reference", "--g", "100", "--ra", "0.25", "--out", "/nonexistent/dir/r.npz"], "does not exist"),
+    (["run", "--variant", "full", "--g", "100", "--ra", "0.25", "--steps", "10", "--device", "9:9",
+      "--out", "/tmp/x.npz"], "unknown device"),
+    (["sweep", "--steps", "10"], "--out"),
+    (["sweep", "--g", "100,abc", "--steps", "10", "--out", "/tmp/never"], "comma-separated"),
+    (["plot", "/nonexistent"], "not a sweep"),
+    (["bench", "--variants", "bogus"], "unknown variant"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(args, needle, tmp_path):
+    r = _cli(*args, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr
+    assert r.stderr.strip().count("\n") <= 1 or "usage:" in r.stderr   # argparse adds its usage line
+    assert not os.path.exists(tmp_path / "x.npz")
