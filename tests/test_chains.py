@@ -139,8 +139,10 @@ def test_broken_hastings_control_fails(queue, cell_data, g, ra):
 
 
 def test_unadjusted_bias_is_detected(queue, cell_data):
-    """nomala (variant 9) drifts away from the target where its bias is largest
-    (g = 1e4, r_a = 0.025, measured: see docs/results-chains.md)."""
-    sc, ref, states, _ = cell_data(1e4, 0.025)
+    """nomala (variant 9) drifts away from the target where its bias is largest:
+    g = 100, r_a = 0.25 (experiments/unadjusted_bias.py, 1e5 chains, K = 20:
+    chi2/dof 3.95 there, 2.76 / 1.76 / 2.19 on the other cells; run error
+    0.078 against an MCSE of 0.012 after 4e6 steps)."""
+    sc, ref, states, _ = cell_data(100.0, 0.25)
     r = stationarity_test(queue, sc, "nomala", ref, states, steps=20, seed=101)
     assert r["chi2_per_dof"] > 1 + r["band"], r
