@@ -62,8 +62,8 @@ LRT_FN real_t fast_log(real_t x)
 #endif
     real_t r = k * LN2_HI + (log_atanh_series((m - RL(1.0)) / (m + RL(1.0))) + k * LN2_LO);
     r = (x == RL(0.0)) ? -INFINITY : r;
-    r = (x < RL(0.0) || isnan(x)) ? NAN : r;
-    return isinf(x) && x > RL(0.0) ? INFINITY : r;
+    r = (x < RL(0.0) || IS_NAN(x)) ? NAN : r;
+    return x == RL(INFINITY) ? INFINITY : r;
 }
 
 /* ln(1 + x), accurate for tiny |x|. */

@@ -79,7 +79,7 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
     P.valid = (x1.x <= RL(0.0)) && (cos_gamma1 > RL(0.0)) && (om2.x > RL(0.0))
            && (rho_a2 <= SCENE_RA * SCENE_RA) && (t2 > RL(0.0))
            && (cos_gamma2 > RL(0.0)) && (w.x > RL(0.0)) && (cos_theta2 > RL(0.0))
-           && isfinite(P.log_i);
+           && IS_FINITE(P.log_i);
 
 #if LRT_SCALAR_CONSTRAINTS
     P.c[0] = atan2(sqrt(w.y * w.y + w.z * w.z), w.x) / LOBE_TOL_1;

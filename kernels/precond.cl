@@ -35,6 +35,21 @@ typedef struct {
     int ok;           /* all finite, M positive definite */
 } precond_t;
 
+/* An identity preconditioner marked not-ok: what a rejected proposal carries. */
+LRT_FN precond_t precond_none(void)
+{
+    precond_t pc;
+#pragma unroll
+    for (int k = 0; k < 10; ++k) pc.L[k] = RL(0.0);
+    pc.L[0] = pc.L[2] = pc.L[5] = pc.L[9] = RL(1.0);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) pc.b[k] = RL(0.0);
+    pc.dt = RL(1.0);
+    pc.grad_w = pc.div_w = RL(0.0);
+    pc.ok = 0;
+    return pc;
+}
+
 /* Central differences of the constraints and of ln I_sm in the chart ch,
  * around the chart point u0: G[k][j] = dc_k/du_j, grad[j] = d ln I / du_j. */
 LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_t u0_2, real_t u0_3,
@@ -133,7 +148,7 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
     pc.dt = prm->dt_fixed;
 #endif
     real_t chk = pc.dt + pc.b[0] + pc.b[1] + pc.b[2] + pc.b[3] + pc.L[0] + pc.L[2] + pc.L[5] + pc.L[9];
-    pc.ok = pc.ok && isfinite(chk);
+    pc.ok = pc.ok && IS_FINITE(chk);
     return pc;
 }
 

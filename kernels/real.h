@@ -24,6 +24,11 @@ typedef float real_t;
  * only when no call that returns a struct (or is not inlined) remains. */
 #define LRT_FN static inline __attribute__((always_inline))
 
+/* NaN / infinity tests in plain comparisons: PoCL's isnan/isfinite are calls
+ * that its vectoriser cannot widen in every context. */
+#define IS_NAN(x) ((x) != (x))
+#define IS_FINITE(x) (fabs(x) < RL(INFINITY))
+
 /* 3-vectors as structs of scalars, not OpenCL's double3/float3: PoCL
  * vectorises across work-items only after scalarising, and measured 4x
  * slower on code written with the built-in 3-vector types. */

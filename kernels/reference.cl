@@ -71,7 +71,7 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, 
     real_t p_w = (RL(1.0) - hole_frac) * p_lobe + hole_frac * p_hole;
 
     r.log_weight = P.valid ? P.log_i - fast_log(p_v1 * p_w) : -INFINITY;
-    if (!isfinite(r.log_weight)) r.log_weight = -INFINITY;
+    if (!IS_FINITE(r.log_weight)) r.log_weight = -INFINITY;
     return r;
 }
 

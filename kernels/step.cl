@@ -99,11 +99,12 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
 }
 
 kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
-                      global real_t *stats, global uint *hist, uint n_groups, uint seed, ulong step,
+                      global real_t *stats, uint seed, ulong step,
                       real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
 {
+    /* launched with exactly n work-items: no bounds test (a branch around
+     * the stores would stop the vectoriser) */
     uint i = get_global_id(0);
-    if (i >= n) return;
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
 
     /* the current state and its cache */
@@ -135,44 +136,61 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     chart_map(&ch, u[0], u[1], u[2], u[3], &v1n, &wn);
     path_t Pn = eval_path(v1n, wn);
 
-    int accept = 0;
-    if (!Pn.valid) {
-        counts[C_INVALID * n + i] += 1;         /* I(X') = 0: rejected before anything else */
-    } else {
-        precond_t pn = precondition(v1n, wn, &prm);
-#if LRT_HASTINGS
-        /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
-        real_t lq_fwd = log_proposal_density(L, b, dt, u);
-        chart_t chn = chart_at(v1n, wn);
-        real_t ur[4];
-        chart_inverse(&chn, v1, w, ur);
-        real_t lq_rev = log_proposal_density(pn.L, pn.b, pn.dt, ur);
-        real_t log_alpha = Pn.log_i - log_i + lq_rev - lq_fwd;
-        if (!pn.ok || isnan(log_alpha)) {
-            counts[C_NAN * n + i] += 1;
-        } else {
-            accept = fast_log(u_acc) < log_alpha;
-        }
-#else
-        if (!pn.ok || isnan(Pn.log_i)) counts[C_NAN * n + i] += 1;
-        else accept = 1;
+    /* I(X') = 0 rejects before anything else is computed at X' -- unless
+     * LRT_BRANCHLESS: then every lane computes the preconditioner and the
+     * decision is a select, which lets PoCL vectorise the step across chains */
+    int valid = Pn.valid;
+    precond_t pn = precond_none();
+#if !LRT_BRANCHLESS
+    if (valid)
 #endif
-        if (accept) {
-            ST(F_V1) = v1n.x; ST(F_V1 + 1) = v1n.y; ST(F_V1 + 2) = v1n.z;
-            ST(F_W) = wn.x; ST(F_W + 1) = wn.y; ST(F_W + 2) = wn.z;
-            ST(F_LOGI) = Pn.log_i;
-            store_precond(state, n, i, &pn);
-            bin[i] = alpha_bin(Pn.cos_alpha);
-            counts[C_ACCEPTED * n + i] += 1;
-        }
-    }
+        pn = precondition(v1n, wn, &prm);
+#if LRT_HASTINGS
+    /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
+    real_t lq_fwd = log_proposal_density(L, b, dt, u);
+    chart_t chn = chart_at(v1n, wn);
+    real_t ur[4];
+    chart_inverse(&chn, v1, w, ur);
+    real_t lq_rev = log_proposal_density(pn.L, pn.b, pn.dt, ur);
+    real_t log_alpha = Pn.log_i - log_i + lq_rev - lq_fwd;
+    int bad = (!pn.ok) | IS_NAN(log_alpha);
+    int accept = valid & (!bad) & (fast_log(u_acc) < log_alpha);
+#else
+    int bad = (!pn.ok) | IS_NAN(Pn.log_i);
+    int accept = valid & (!bad);
+#endif
+    counts[C_INVALID * n + i] += !valid;
+    counts[C_NAN * n + i] += valid & bad;
+    counts[C_ACCEPTED * n + i] += accept;
 
     /* statistics of the state the step started from */
     stats[S_SUM_DT * n + i] += dt;
     stats[S_MIN_DT * n + i] = fmin(stats[S_MIN_DT * n + i], dt);
     stats[S_MAX_GRAD * n + i] = fmax(stats[S_MAX_GRAD * n + i], ST(F_GRAD_W));
     stats[S_MAX_DIV * n + i] = fmax(stats[S_MAX_DIV * n + i], ST(F_DIV_W));
-    /* every step counts the current state (after the step) */
+
+    /* the next state: selected field by field (no branch around the stores) */
+    ST(F_V1) = accept ? v1n.x : v1.x; ST(F_V1 + 1) = accept ? v1n.y : v1.y; ST(F_V1 + 2) = accept ? v1n.z : v1.z;
+    ST(F_W) = accept ? wn.x : w.x;    ST(F_W + 1) = accept ? wn.y : w.y;    ST(F_W + 2) = accept ? wn.z : w.z;
+    ST(F_LOGI) = accept ? Pn.log_i : log_i;
+#pragma unroll
+    for (int k = 0; k < 10; ++k) ST(F_L + k) = accept ? pn.L[k] : L[k];
+#pragma unroll
+    for (int k = 0; k < 4; ++k) ST(F_B + k) = accept ? pn.b[k] : b[k];
+    ST(F_DT) = accept ? pn.dt : dt;
+    ST(F_GRAD_W) = accept ? pn.grad_w : ST(F_GRAD_W);
+    ST(F_DIV_W) = accept ? pn.div_w : ST(F_DIV_W);
+    int nb = alpha_bin(Pn.cos_alpha);
+    bin[i] = accept ? nb : bin[i];
+}
+
+/* Every step counts the current state: one atomic increment per chain in the
+ * histogram of its group (a kernel of its own, so that the step kernel holds no
+ * atomic and can be vectorised). */
+kernel void count_bins(uint n, global const int *bin, global uint *hist, uint n_groups)
+{
+    uint i = get_global_id(0);
+    if (i >= n) return;
     atomic_inc(&hist[(i % n_groups) * LRT_NBINS + bin[i]]);
 }
 

@@ -32,7 +32,7 @@ class Chains:
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 local_size: int | None = None):
+                 local_size: int | None = None, branchless: bool = False):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
@@ -42,9 +42,11 @@ class Chains:
         self.dtype = real_dtype(precision)
         opts = variant.build_options(drop_det_m)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
+        opts["LRT_BRANCHLESS"] = int(branchless)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = cl.Kernel(prg, "init_chains")
         self._step = cl.Kernel(prg, "mcmc_step")
+        self._count = cl.Kernel(prg, "count_bins")
         self._log_q = cl.Kernel(prg, "proposal_log_q")
         # results never depend on the work-group size (tests check it); None lets the driver choose
         self.local_size = None if local_size is None else (int(local_size),)
@@ -88,8 +90,10 @@ class Chains:
         """Advance every chain by `steps` steps (one launch per step)."""
         for _ in range(int(steps)):
             self._step(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data,
-                       self.counters.data, self.stats.data, self.hist.data, np.uint32(self.groups),
-                       np.uint32(self.seed), np.uint64(self.step_index), *self.params)
+                       self.counters.data, self.stats.data, np.uint32(self.seed), np.uint64(self.step_index),
+                       *self.params)
+            self._count(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.bins.data, self.hist.data,
+                        np.uint32(self.groups))
             self.step_index += 1
             self._unflushed += 1
             if self._unflushed >= self._flush_every:

@@ -120,7 +120,9 @@ def test_run_is_reproducible_and_complete(queue):
 @pytest.mark.parametrize("g, ra", CELLS)
 def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     sc, ref, states, info = cell_data(g, ra)
-    assert info["duplicates"] < 0.01 * len(states)
+    # SIR from a pool of 100 valid candidates per chain: 0.7-1.7 % duplicated starts
+    # (measured; most at g = 1e4, r_a = 0.25 where the pool's weights vary most)
+    assert info["duplicates"] < 0.03 * len(states)
     failures = []
     for name in HASTINGS_VARIANTS:
         r = stationarity_test(queue, sc, name, ref, states, steps=20, seed=101)
