@@ -98,6 +98,10 @@ def _cholesky(v1, w, path, h, reg):
         cols.append((cp - cm) / (2 * h))
     G = np.stack(cols, -1)                        # n x 7 x 4
     M = np.einsum("nki,nkj->nij", G, G) + reg * np.eye(4)
+    # proposals outside the valid region may have no geometry (NaN): they are
+    # rejected anyway; give them the identity so the batched Cholesky runs
+    bad = ~np.all(np.isfinite(M), axis=(1, 2))
+    M[bad] = np.eye(4)
     return np.linalg.cholesky(M)
 
 

@@ -204,8 +204,10 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
         raise SweepError(f"{out} exists and is not empty: refusing to write a sweep into it")
     parent = os.path.dirname(os.path.abspath(out))
-    if not os.access(parent, os.W_OK):
-        raise SweepError(f"cannot create {out}: {parent} is not writable")
+    while not os.path.exists(parent):                  # the nearest existing ancestor decides
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        raise SweepError(f"cannot create {out}: {parent} is not a writable directory")
     for sub in ("", "references", "runs", "checkpoints"):
         os.makedirs(os.path.join(out, sub), exist_ok=True)
     queue = get_queue(device)
