@@ -211,3 +211,24 @@ kernel void proposal_log_q(global const real_t *from, global const real_t *to, g
     chart_inverse(&ch, v3(c[0], c[1], c[2]), v3(c[3], c[4], c[5]), u);
     out[i] = log_proposal_density(pc.L, pc.b, pc.dt, u);
 }
+
+/* Constraint Jacobian and gradient of ln I_sm at u = 0 of each state's chart,
+ * with step h (the finite-difference study of docs/stability.md), and the
+ * drift b of the variant (with LRT_GRAD = 0, LRT_DIV = 1: the divergence term). */
+kernel void chart_derivative_probe(global const real_t *states, global real_t *G, global real_t *grad,
+                                   global real_t *drift,
+                                   real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    size_t i = get_global_id(0);
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    global const real_t *a = states + 6 * i;
+    vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
+    chart_t ch = chart_at(v1, w);
+    real_t Gl[N_CONSTRAINTS][4], gl[4];
+    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), h, Gl, gl);
+    for (int k = 0; k < N_CONSTRAINTS; ++k)
+        for (int j = 0; j < 4; ++j) G[(N_CONSTRAINTS * i + k) * 4 + j] = Gl[k][j];
+    for (int j = 0; j < 4; ++j) grad[4 * i + j] = gl[j];
+    precond_t pc = precondition(v1, w, &prm);
+    for (int j = 0; j < 4; ++j) drift[4 * i + j] = pc.b[j];
+}

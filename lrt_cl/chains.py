@@ -23,6 +23,33 @@ class ChainsError(RuntimeError):
     pass
 
 
+class ResourceError(ValueError):
+    """An ensemble that the device cannot hold or launch; names the limit."""
+
+
+def device_bytes(n: int, groups: int, bins: int, real_size: int) -> tuple[int, int]:
+    """(largest single buffer, total) bytes of an ensemble's device buffers."""
+    state = N_FIELDS * n * real_size
+    total = state + 4 * n + 3 * 4 * n + 4 * n * real_size + 4 * groups * bins
+    return max(state, 4 * groups * bins), total
+
+
+def check_resources(device, n: int, groups: int, bins: int, real_size: int, local_size=None) -> None:
+    """Refuse, before allocating, what exceeds the device's memory or work-group limits."""
+    biggest, total = device_bytes(n, groups, bins, real_size)
+    if biggest > device.max_mem_alloc_size:
+        raise ResourceError(f"{n} chains need a {biggest / 2**20:.0f} MiB state buffer, above the device's "
+                            f"max allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE = {device.max_mem_alloc_size / 2**20:.0f} MiB)")
+    if total > device.global_mem_size:
+        raise ResourceError(f"{n} chains need {total / 2**20:.0f} MiB of device memory, above "
+                            f"CL_DEVICE_GLOBAL_MEM_SIZE = {device.global_mem_size / 2**20:.0f} MiB")
+    if n >= 2 ** 32:
+        raise ResourceError(f"{n} chains exceed the 32-bit chain index of the kernels (max 2**32 - 1)")
+    if local_size is not None and local_size > device.max_work_group_size:
+        raise ResourceError(f"local size {local_size} exceeds CL_DEVICE_MAX_WORK_GROUP_SIZE = "
+                            f"{device.max_work_group_size}")
+
+
 class Chains:
     """An ensemble of n chains of one variant in one scene.
 
@@ -37,6 +64,7 @@ class Chains:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
             raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
+        check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size)
         self.queue, self.scene, self.variant = queue, scene, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         self.dtype = real_dtype(precision)

@@ -156,7 +156,7 @@ def _floats(name, text):
 
 
 def cmd_sweep(a) -> None:
-    from .sweep import resume, sweep
+    from .sweeper import resume, sweep
     quiet = a.quiet
     log = (lambda m: print(m, flush=True))
     if a.resume:
@@ -211,7 +211,7 @@ def cmd_demo(a) -> None:
     """A sweep of the 2x2 grid and all nine variants at a budget that takes
     about ten minutes on a 2-core CPU, then the figures."""
     from .plotting import plot_references, plot_results
-    from .sweep import cell_name, load_results, read_manifest, resume, sweep
+    from .sweeper import cell_name, load_results, read_manifest, resume, sweep
     log = (lambda m: print(m, flush=True))
     if os.path.isfile(os.path.join(a.out, "manifest.json")):
         log(f"continuing the demo sweep in {a.out}")
@@ -254,7 +254,7 @@ def main(argv=None) -> int:
             cmd_bench(a)
         elif a.command == "demo":
             cmd_demo(a)
-    except (ValueError, SceneError, DeviceError, ResultFileError, OSError) as e:
+    except (ValueError, SceneError, DeviceError, ResultFileError, OSError, RuntimeError) as e:
         print(f"lrt-cl: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

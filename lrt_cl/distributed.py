@@ -1,7 +1,7 @@
 """Scale-out of a sweep's independent runs on a Dask distributed cluster
 (optional extra: pip install lrt_cl[distributed]).
 
-Each task is one run, executed by `lrt_cl.sweep.execute_run` in the worker
+Each task is one run, executed by `lrt_cl.sweeper.execute_run` in the worker
 process with its own OpenCL context; workers write their run files and
 checkpoints into the shared results directory, and only the client updates
 the manifest.  Runs are deterministic, so results equal a local sweep's."""
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 
 def _task(out, entry, params, checkpoint_interval):
-    from lrt_cl.sweep import execute_run
+    from lrt_cl.sweeper import execute_run
     return execute_run(out, entry, params, progress=False, checkpoint_interval=checkpoint_interval)
 
 

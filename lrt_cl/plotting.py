@@ -56,12 +56,12 @@ def _grid(n):
 
 
 def _run(results, g, ra, variant):
-    from .sweep import _run_id
+    from .sweeper import _run_id
     return results["runs"].get(_run_id(g, ra, variant))
 
 
 def _ref(results, g, ra):
-    from .sweep import cell_name
+    from .sweeper import cell_name
     return results["references"][cell_name(g, ra)]
 
 
@@ -166,7 +166,7 @@ def plot_results(out: str) -> list[str]:
     import os
 
     from .results_io import write_text_atomic
-    from .sweep import load_results
+    from .sweeper import load_results
     results = load_results(out)
     paths = [os.path.join(out, f) for f in FIGURES]
     _density_figure(results, HASTINGS_ORDER, paths[0], "Fig. 2: densities of variants 1-7 and the reference")

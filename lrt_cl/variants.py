@@ -63,10 +63,12 @@ DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_M
 KAPPA = 1.0                # drift moves at most KAPPA noise sigmas (whitened)
 DT_MAX = 0.3               # dt_max of preconditioned variants
 DT_FIXED_PREPRINT = 0.01   # variant 2
-#: finite-difference steps per precision: (h, h2).  float64 from method.md 11;
-#: float32 larger because rounding, not truncation, dominates there
-#: (measured in docs/stability.md).
-FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 3e-2)}
+#: finite-difference steps per precision: (h, h2).  float64 from method.md 11
+#: (G and grad ln I good to <= 7e-9 relative on every cell); float32 measured
+#: by experiments/fd_steps.py (docs/stability.md): h = 3e-3 keeps G and grad
+#: within 6.6e-4 and, with h2 = 1e-2, gives the most accurate float32
+#: divergence term (0.18-4 % against float64; h2 = 3e-2 gives 0.08-21 %).
+FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
 #: acceptance targets of the pilot: random-walk (0.234) and Langevin (0.574) optima
 PILOT_TARGET_RW = 0.234
 PILOT_TARGET_MALA = 0.574

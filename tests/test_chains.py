@@ -148,3 +148,14 @@ def test_unadjusted_bias_is_detected(queue, cell_data):
     sc, ref, states, _ = cell_data(100.0, 0.25)
     r = stationarity_test(queue, sc, "nomala", ref, states, steps=20, seed=101)
     assert r["chi2_per_dof"] > 1 + r["band"], r
+
+
+def test_resource_limits_are_refused_up_front(queue):
+    from lrt_cl.chains import ResourceError, check_resources
+    dev = queue.device
+    too_many = int(dev.max_mem_alloc_size // (24 * 8)) + 1
+    with pytest.raises(ResourceError, match="MAX_MEM_ALLOC_SIZE"):
+        check_resources(dev, too_many, 64, 180, 8)
+    with pytest.raises(ResourceError, match="MAX_WORK_GROUP_SIZE"):
+        check_resources(dev, 1024, 64, 180, 8, local_size=dev.max_work_group_size * 2)
+    check_resources(dev, 16384, 64, 180, 8)

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from lrt_cl.sweep import SweepError, load_results, resume, sweep
+from lrt_cl.sweeper import SweepError, load_results, resume, sweep
 
 SMALL = dict(g=[100.0], ra=[0.25], steps=3e5, chains=1024, reference_samples=2e5, seed=3)
 
