@@ -82,10 +82,9 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     uint i = get_global_id(0);
     if (i >= n) return;
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    vec3 v1 = v3_unit(v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2)));
-    vec3 w = v3_unit(v3(ST(F_W), ST(F_W + 1), ST(F_W + 2)));
-    ST(F_V1) = v1.x; ST(F_V1 + 1) = v1.y; ST(F_V1 + 2) = v1.z;
-    ST(F_W) = w.x; ST(F_W + 1) = w.y; ST(F_W + 2) = w.z;
+    /* the host normalised the states (chains.prepare_states) */
+    vec3 v1 = v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2));
+    vec3 w = v3(ST(F_W), ST(F_W + 1), ST(F_W + 2));
     path_t P = eval_path(v1, w);
     precond_t pc = precondition(v1, w, &prm);
     ST(F_LOGI) = P.log_i;

@@ -23,6 +23,16 @@ class ChainsError(RuntimeError):
     pass
 
 
+def prepare_states(states, dtype) -> np.ndarray:
+    """States (n x 6) as the chains hold them: v1 and w normalised in float64,
+    then rounded to the working precision (start.py checks validity on exactly
+    these values, so a start state cannot cross an edge by rounding)."""
+    s = np.asarray(states, dtype=np.float64).copy()
+    s[:, :3] /= np.linalg.norm(s[:, :3], axis=1, keepdims=True)
+    s[:, 3:] /= np.linalg.norm(s[:, 3:], axis=1, keepdims=True)
+    return s.astype(dtype)
+
+
 class ResourceError(ValueError):
     """An ensemble that the device cannot hold or launch; names the limit."""
 
@@ -100,7 +110,7 @@ class Chains:
         if states.shape != (self.n, 6):
             raise ValueError(f"states must have shape ({self.n}, 6), got {states.shape}")
         host = np.zeros((N_FIELDS, self.n), self.dtype)
-        host[0:6] = states.T
+        host[0:6] = prepare_states(states, self.dtype).T
         self.state.set(host.ravel())
         ok = cla.zeros(self.queue, self.n, np.int32)
         self._init(self.queue, (self.n,), None, np.uint32(self.n), self.state.data, self.bins.data, ok.data,
@@ -126,6 +136,18 @@ class Chains:
             self._unflushed += 1
             if self._unflushed >= self._flush_every:
                 self.flush()
+
+    def warm_up(self) -> None:
+        """Launch each kernel once on scratch copies of the buffers, so that the
+        driver's lazy compilation is not counted as device time of the run
+        (the ensemble itself does not move)."""
+        scratch = [b.copy() for b in (self.state, self.bins, self.counters, self.stats)]
+        hist = cla.zeros_like(self.hist)
+        self._step(self.queue, (self.n,), self.local_size, np.uint32(self.n), scratch[0].data, scratch[1].data,
+                   scratch[2].data, scratch[3].data, np.uint32(self.seed), np.uint64(self.step_index), *self.params)
+        self._count(self.queue, (self.n,), self.local_size, np.uint32(self.n), scratch[1].data, hist.data,
+                    np.uint32(self.groups))
+        self.queue.finish()
 
     def flush(self) -> np.ndarray:
         """Move the device histograms into the 64-bit host totals; returns the totals."""

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -111,6 +112,7 @@ def _convergence_figure(results, variants, path, title, seconds=True):
                 ok = x > 0
                 ax.loglog(x[ok], np.asarray(rec["err_eps"])[ok], lw=1, label=v)
             ax.axhline(floor, color="k", ls=":", lw=1, label="reference error")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xlabel("chain-steps" if xkey == "err_steps" else "device seconds")
             ax.set_ylabel(r"$\epsilon$")
             ax.set_title(f"g = {g:g}, $r_a$ = {ra:g}")

@@ -132,7 +132,7 @@ class RunSession:
                       device=queue_info(queue).label, version=__version__)
         ens = cls._chains(config, queue)
         ens.set_states(states)
-        ens.finish()
+        ens.warm_up()
         return cls(config, ref, queue, ens)
 
     @staticmethod
@@ -199,6 +199,7 @@ class RunSession:
         ens = cls._chains(config, queue)
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")
                      and k not in ("ckpt_seconds", "ckpt_done")})
+        ens.warm_up()
         series = {k: list(np.asarray(snap["ckpt_series_" + k]).tolist()) for k in SERIES}
         return cls(config, ref, queue, ens, series, float(snap["ckpt_seconds"]), int(snap["ckpt_done"]))
 

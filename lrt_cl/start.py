@@ -43,10 +43,29 @@ def exact_start(queue, scene, n: int, seed: int, precision: str = "f64",
     states, lw_sel = sampler.states_at(pseed, idx)
     if not np.all(np.isfinite(lw_sel)):
         raise RuntimeError("resampled start state with zero weight (sampler not deterministic?)")
+    # a state valid for the sampler may cross an edge when rounded as the chains
+    # hold it (float32, tiny holes): redraw those and count them
+    replaced = 0
+    for _ in range(100):
+        bad = np.flatnonzero(~_valid_as_held(queue, scene, states, precision))
+        if not len(bad):
+            break
+        replaced += len(bad)
+        idx[bad] = rng.choice(len(w), size=len(bad), p=w / w.sum())
+        states[bad], _ = sampler.states_at(pseed, idx[bad])
+    else:
+        raise RuntimeError("could not find start states that stay valid in this precision")
     ess = w.sum() ** 2 / np.sum(w ** 2)
     info = dict(mode="exact", pool=int(len(w)), pool_valid=n_valid, pool_ess=float(ess),
-                duplicates=int(n - len(np.unique(idx))))
+                duplicates=int(n - len(np.unique(idx))), replaced_by_rounding=int(replaced))
     return states, info
+
+
+def _valid_as_held(queue, scene, states, precision) -> np.ndarray:
+    from .chains import prepare_states
+    from .kernel_build import real_dtype
+    from .paths import evaluate_paths
+    return evaluate_paths(queue, scene, prepare_states(states, real_dtype(precision)), precision)["valid"]
 
 
 def preprint_start(queue, scene, n: int, seed: int, precision: str = "f64") -> tuple[np.ndarray, dict]:
@@ -58,6 +77,7 @@ def preprint_start(queue, scene, n: int, seed: int, precision: str = "f64") -> t
     while total < n:
         s, lw = sampler.states(pseed, offset, LAUNCH_SIZE)
         ok = s[np.isfinite(lw)]
+        ok = ok[_valid_as_held(queue, scene, ok, precision)]
         got.append(ok[: n - total])
         total += len(got[-1])
         offset += LAUNCH_SIZE

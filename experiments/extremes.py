@@ -1,0 +1,85 @@
+"""Numerical stability at the extremes of the scene (issue: stability).
+
+For each extreme cell and precision: a float64 reference, an exact start in
+that precision, and for every variant the stationarity test (chains from the
+target, K steps, chi^2 of the final states against the reference), the NaN
+and invalid-proposal counters, and whether every chain state stayed finite.
+Hastings variants must pass the stationarity band; unadjusted ones are biased
+by design and are listed for their NaN counters only.
+
+    python experiments/extremes.py [--chains 20000] [--steps 20] [--precisions f64,f32]
+"""
+import argparse
+import time
+
+import numpy as np
+
+from lrt_cl.chains import Chains
+from lrt_cl.device import get_queue, queue_info
+from lrt_cl.reference import reference
+from lrt_cl.run import resolve_time_steps
+from lrt_cl.scene import Scene
+from lrt_cl.start import exact_start
+from lrt_cl.stats import chi_square_vs_reference
+from lrt_cl.variants import DELTA_MAX, FD_STEPS, KAPPA, VARIANT_NAMES, get_variant
+
+SECTION = Scene().section_radius
+EXTREME_CELLS = [(1.0, 0.25), (1e6, 0.25), (100.0, 1e-3), (1e4, 0.95 * SECTION), (1e6, 1e-3)]
+
+
+def check(queue, scene, ref, states, name, precision, steps, seed=101):
+    v = get_variant(name)
+    h, h2 = FD_STEPS[precision]
+    reg = 1 / DELTA_MAX ** 2
+    ts = resolve_time_steps(v, scene, queue, states, seed, precision, KAPPA, h, h2, reg)
+    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+                 kappa=KAPPA, h=h, h2=h2, reg=reg, groups=1)
+    ens.set_states(states)
+    ens.advance(steps)
+    raw = ens.state.get()
+    finite = bool(np.all(np.isfinite(raw.reshape(-1, len(states))[:6])))
+    counts = np.bincount(ens.bins.get(), minlength=scene.bins)
+    chi = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
+    st = ens.statistics()
+    return dict(chi2=chi["chi2_per_dof"], band=chi["band"], passed=chi["passed"] or not v.hastings,
+                nan=st["nan_count"], invalid=st["invalid_rate"], acceptance=st["acceptance"], finite=finite,
+                hastings=v.hastings)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--chains", type=int, default=20000)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--precisions", default="f64,f32")
+    ap.add_argument("--variants", default=",".join(VARIANT_NAMES))
+    ap.add_argument("--reference-samples", type=float, default=1e7)
+    a = ap.parse_args()
+    q = get_queue()
+    print(f"device: {queue_info(q).label}; {a.chains} chains, K = {a.steps}; band 1 +- 5 sqrt(2/dof)")
+    print("| precision | g | r_a | variant | chi2/dof | band | ok | NaN | invalid | acceptance | states finite |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for g, ra in EXTREME_CELLS:
+        sc = Scene.cell(g, ra)
+        ref = reference(scene=sc, samples=a.reference_samples, seed=0, queue=q)
+        for prec in a.precisions.split(","):
+            try:
+                states, _ = exact_start(q, sc, a.chains, seed=3, precision=prec)
+            except Exception as e:       # report and go on: this is what the table is for
+                print(f"| {prec} | {g:g} | {ra:.4g} | (start) | - | - | FAILED: {e} | | | | |", flush=True)
+                continue
+            for name in a.variants.split(","):
+                t = time.perf_counter()
+                try:
+                    r = check(q, sc, ref, states, name, prec, a.steps)
+                except Exception as e:
+                    print(f"| {prec} | {g:g} | {ra:.4g} | {name} | - | - | FAILED: {e} | | | | |", flush=True)
+                    continue
+                ok = r["passed"] and r["nan"] == 0 and r["finite"]
+                chi = f"{r['chi2']:.3f}" if r["hastings"] else f"({r['chi2']:.2f})"
+                print(f"| {prec} | {g:g} | {ra:.4g} | {name} | {chi} | {r['band']:.3f} | "
+                      f"{'yes' if ok else 'NO'} | {r['nan']} | {r['invalid']:.3f} | {r['acceptance']:.3f} | "
+                      f"{r['finite']} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
