@@ -102,7 +102,21 @@ def _cholesky(v1, w, path, h, reg):
     # rejected anyway; give them the identity so the batched Cholesky runs
     bad = ~np.all(np.isfinite(M), axis=(1, 2))
     M[bad] = np.eye(4)
-    return np.linalg.cholesky(M)
+    return _cholesky4(M)
+
+
+def _cholesky4(M):
+    """Batched 4x4 Cholesky with clamped pivots, as kernels/linalg4.h does
+    (numpy's raises for the whole batch when one far-off proposal is singular)."""
+    L = np.zeros_like(M)
+    for i in range(4):
+        for j in range(i + 1):
+            s = M[:, i, j] - np.sum(L[:, i, :j] * L[:, j, :j], axis=1)
+            if i == j:
+                L[:, i, i] = np.sqrt(np.maximum(s, 1e-300))
+            else:
+                L[:, i, j] = s / L[:, j, j]
+    return L
 
 
 def _log_q(L, u, dt):
