@@ -7,6 +7,8 @@ acceptance band 1 +- 5 sqrt(2/dof) is a ~5-sigma band (false-alarm rate
 below 1e-6 per test by the normal approximation)."""
 from __future__ import annotations
 
+import numpy as np
+
 from .chains import Chains
 from .run import resolve_time_steps
 from .stats import chi_square_vs_reference
@@ -25,9 +27,7 @@ def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, se
                  scalar_constraints=scalar_constraints)
     ens.set_states(states)
     ens.advance(steps)
-    final_bins = ens.bins.get()
-    import numpy as np
-    counts = np.bincount(final_bins, minlength=scene.bins)
+    counts = np.bincount(ens.bins.get(), minlength=scene.bins)
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
     res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                **{k: val for k, val in ens.statistics().items()})
