@@ -74,7 +74,9 @@ LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t 
 }
 
 /* Fill the cached quantities of the states v1, w already in the buffer.
- * ok[i] = 1 if the state is valid and its preconditioner finite. */
+ * ok[i] = 1 if the state is valid and its preconditioner finite, 0 if the
+ * path is not valid, 2 if its preconditioner is not finite (precision too low
+ * for the finite-difference steps, e.g. float32 divergence at a tiny hole). */
 kernel void init_chains(uint n, global real_t *state, global int *bin, global int *ok,
                         global real_t *stats,
                         real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
@@ -90,7 +92,7 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     ST(F_LOGI) = P.log_i;
     store_precond(state, n, i, &pc);
     bin[i] = alpha_bin(P.cos_alpha);
-    ok[i] = P.valid && pc.ok;
+    ok[i] = !P.valid ? 0 : (pc.ok ? 1 : 2);    /* 2: valid path, preconditioner not finite */
     stats[S_SUM_DT * n + i] = RL(0.0);
     stats[S_MIN_DT * n + i] = INFINITY;
     stats[S_MAX_GRAD * n + i] = RL(0.0);

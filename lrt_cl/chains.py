@@ -115,9 +115,15 @@ class Chains:
         ok = cla.zeros(self.queue, self.n, np.int32)
         self._init(self.queue, (self.n,), None, np.uint32(self.n), self.state.data, self.bins.data, ok.data,
                    self.stats.data, *self.params)
-        bad = np.flatnonzero(ok.get() == 0)
+        flags = ok.get()
+        bad = np.flatnonzero(flags == 0)
         if len(bad):
             raise ChainsError(f"{len(bad)} starting states are not valid paths (first: chain {bad[0]})")
+        bad = np.flatnonzero(flags == 2)
+        if len(bad):
+            raise ChainsError(f"the preconditioner is not finite at {len(bad)} starting states (first: chain "
+                              f"{bad[0]}): {self.precision} with h={self.params[0]:g}, h2={self.params[1]:g} "
+                              f"is not accurate enough for this scene; use --precision f64")
 
     def states(self) -> np.ndarray:
         s = self.state.get().reshape(N_FIELDS, self.n)
