@@ -12,38 +12,23 @@ by design and are listed for their NaN counters only.
 import argparse
 import time
 
-import numpy as np
-
-from lrt_cl.chains import Chains
 from lrt_cl.device import get_queue, queue_info
 from lrt_cl.reference import reference
-from lrt_cl.run import resolve_time_steps
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.stats import chi_square_vs_reference
-from lrt_cl.variants import DELTA_MAX, FD_STEPS, KAPPA, VARIANT_NAMES, get_variant
+from lrt_cl.validation import stationarity_test
+from lrt_cl.variants import VARIANT_NAMES
 
 SECTION = Scene().section_radius
 EXTREME_CELLS = [(1.0, 0.25), (1e6, 0.25), (100.0, 1e-3), (1e4, 0.95 * SECTION), (1e6, 1e-3)]
 
 
 def check(queue, scene, ref, states, name, precision, steps, seed=101):
-    v = get_variant(name)
-    h, h2 = FD_STEPS[precision]
-    reg = 1 / DELTA_MAX ** 2
-    ts = resolve_time_steps(v, scene, queue, states, seed, precision, KAPPA, h, h2, reg)
-    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                 kappa=KAPPA, h=h, h2=h2, reg=reg, groups=1)
-    ens.set_states(states)
-    ens.advance(steps)
-    raw = ens.state.get()
-    finite = bool(np.all(np.isfinite(raw.reshape(-1, len(states))[:6])))
-    counts = np.bincount(ens.bins.get(), minlength=scene.bins)
-    chi = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
-    st = ens.statistics()
-    return dict(chi2=chi["chi2_per_dof"], band=chi["band"], passed=chi["passed"] or not v.hastings,
-                nan=st["nan_count"], invalid=st["invalid_rate"], acceptance=st["acceptance"], finite=finite,
-                hastings=v.hastings)
+    """The stationarity test of lrt_cl.validation, read for this table."""
+    r = stationarity_test(queue, scene, name, ref, states, steps=steps, seed=seed, precision=precision)
+    return dict(chi2=r["chi2_per_dof"], band=r["band"], passed=r["passed"] or not r["hastings"],
+                nan=r["nan_count"], invalid=r["invalid_rate"], acceptance=r["acceptance"],
+                finite=r["states_finite"], hastings=r["hastings"])
 
 
 def main():

@@ -232,6 +232,15 @@ def cmd_demo(a) -> None:
         print("  " + p)
 
 
+def cmd_devices(a) -> None:
+    from .device import device_table
+    print(device_table())
+
+
+COMMANDS = {"devices": cmd_devices, "reference": cmd_reference, "run": cmd_run, "sweep": cmd_sweep,
+            "plot": cmd_plot, "bench": cmd_bench, "demo": cmd_demo}
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
@@ -239,21 +248,7 @@ def main(argv=None) -> int:
     from .results_io import ResultFileError
     from .scene import SceneError
     try:
-        if a.command == "devices":
-            from .device import device_table
-            print(device_table())
-        elif a.command == "reference":
-            cmd_reference(a)
-        elif a.command == "run":
-            cmd_run(a)
-        elif a.command == "sweep":
-            cmd_sweep(a)
-        elif a.command == "plot":
-            cmd_plot(a)
-        elif a.command == "bench":
-            cmd_bench(a)
-        elif a.command == "demo":
-            cmd_demo(a)
+        COMMANDS[a.command](a)
     except (ValueError, SceneError, DeviceError, ResultFileError, OSError, RuntimeError) as e:
         print(f"lrt-cl: error: {e}", file=sys.stderr)
         return 2

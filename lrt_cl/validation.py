@@ -29,6 +29,9 @@ def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, se
     ens.advance(steps)
     counts = np.bincount(ens.bins.get(), minlength=scene.bins)
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
+    # no NaN or inf may ever enter a chain state (v1, w)
+    states_finite = bool(np.all(np.isfinite(ens.states())))
     res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+               hastings=v.hastings, states_finite=states_finite,
                **{k: val for k, val in ens.statistics().items()})
     return res
