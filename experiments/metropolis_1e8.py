@@ -4,24 +4,12 @@ with eps_est <= 1e-3; the measured eps next to the reference-free MCSE estimate.
     python experiments/metropolis_1e8.py [--steps 1e8] [--target 1e-3] [--out results/metropolis_1e8]
 """
 import argparse
-import math
 import os
 
 from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference
+from lrt_cl.reference import reference_to_eps
 from lrt_cl.run import run, save_run
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
-
-
-def reference_to(scene, target, queue):
-    """A reference with eps_est <= target: a pilot size, then the projected size (+15 %)."""
-    pilot = reference(scene=scene, samples=2e7, seed=0, queue=queue)
-    n = 2e7
-    ref = pilot
-    while ref["eps_est"] > target:
-        n = math.ceil(n * (ref["eps_est"] / target) ** 2 * 1.15 / 1e6) * 1e6
-        ref = reference(scene=scene, samples=n, seed=0, queue=queue, progress=True)
-    return ref
 
 
 def main():
@@ -40,7 +28,7 @@ def main():
     for g in GRID_G:
         for ra in GRID_RA:
             sc = Scene.cell(g, ra)
-            ref = reference_to(sc, a.target, q)
+            ref = reference_to_eps(a.target, scene=sc, queue=q, progress=True)
             rec = run("metropolis", scene=sc, steps=a.steps, chains=a.chains, seed=11, reference=ref, queue=q)
             save_run(os.path.join(a.out, f"g{g:g}_ra{ra:g}.npz"), rec)
             print(f"| {sc.label()} | {ref['samples']:.3g} | {ref['eps_est']:.3g} | {ref['seconds']:.0f} | "

@@ -82,6 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run")
     p.add_argument("--chains", type=_count, default=16384)
     p.add_argument("--reference-samples", type=_count, default=int(2e7))
+    p.add_argument("--reference-eps", type=_number, default=None,
+                   help="grow each reference until its eps_est is at most this (overrides --reference-samples)")
     p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
     p.add_argument("--out", default=None)
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
@@ -172,7 +174,7 @@ def cmd_sweep(a) -> None:
         variants = [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
         sweep(a.out, _floats("g", a.g), _floats("ra", a.ra), variants, a.steps, chains=a.chains, seed=a.seed,
               precision=a.precision, reference_samples=a.reference_samples,
-              checkpoint_interval=a.checkpoint_interval, device=a.device, dask=a.dask, quiet=quiet, log=log)
+              reference_eps=a.reference_eps, checkpoint_interval=a.checkpoint_interval, device=a.device, dask=a.dask, quiet=quiet, log=log)
         out = a.out
     print(f"results: {out} (plot them with: lrt-cl plot {out})")
 

@@ -194,6 +194,25 @@ def reference(g: float | None = None, ra: float | None = None, samples: float = 
     return _as_result(res)
 
 
+def reference_to_eps(target: float, *, scene: Scene, pilot: float = 2e7, seed: int = 0, max_samples: float = 1e11,
+                     **kw) -> dict:
+    """A reference with eps_est <= target: a pilot of `pilot` samples, then the
+    size projected from eps ~ n^-1/2 (+15 %), repeated until reached.  The sizes
+    are deterministic, so a repeated call finds every step in the cache.  Refuses
+    (ValueError, before sampling) a target whose projection exceeds max_samples."""
+    if not (isinstance(target, (int, float)) and math.isfinite(target) and 0 < target < 1):
+        raise ValueError(f"target eps must lie in (0, 1), got {target!r}")
+    n = _as_count("pilot", pilot)
+    ref = reference(scene=scene, samples=n, seed=seed, **kw)
+    while ref["eps_est"] > target:
+        n = math.ceil(n * (ref["eps_est"] / target) ** 2 * 1.15 / 1e6) * 1e6
+        if n > max_samples:
+            raise ValueError(f"{scene.label()}: eps_est {target:g} needs about {n:.3g} reference samples "
+                             f"(pilot eps_est {ref['eps_est']:.3g}), above max_samples {max_samples:.3g}")
+        ref = reference(scene=scene, samples=n, seed=seed, **kw)
+    return ref
+
+
 def summarize_batches(sums: np.ndarray, scene: Scene) -> dict:
     """rho, rho_err and eps_est from per-batch weight sums (batches x bins)."""
     dom = scene.bin_solid_angles

@@ -28,7 +28,7 @@ import numpy as np
 from . import __version__
 from .device import get_queue, queue_info
 from .progress import Progress
-from .reference import load_reference, reference as compute_reference, save_reference
+from .reference import load_reference, reference as compute_reference, reference_to_eps, save_reference
 from .results_io import ResultFileError, load_npz, save_npz_atomic, write_text_atomic
 from .run import RUN_FIELDS, RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
@@ -183,9 +183,13 @@ def _summary(rec) -> dict:
 # -- the sweep -----------------------------------------------------------------
 def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float = 1e6, *, chains: int = 16384,
           seed: int = 0, precision: str = "f64", reference_samples: float = DEFAULT_REFERENCE_SAMPLES,
-          checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, device=None, dask: str | None = None,
-          progress: bool | None = None, quiet: bool = False, log=None) -> dict:
-    """Run every (cell, variant) into a new results directory `out`; returns the manifest."""
+          reference_eps: float | None = None, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+          device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
+          log=None) -> dict:
+    """Run every (cell, variant) into a new results directory `out`; returns the manifest.
+
+    References have `reference_samples` samples each, or, with `reference_eps`,
+    as many as reach that eps_est (reference.reference_to_eps)."""
     g = _check_list("g", list(g), float)
     ra = _check_list("ra", list(ra), float)
     variants = _check_list("variants", list(variants), lambda v: get_variant(v).name)
@@ -199,6 +203,8 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
             raise ValueError(f"{name} must be a number >= 1, got {val!r}")
     if not 0 <= int(seed) < 2 ** 32:
         raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
+    if reference_eps is not None and not (isinstance(reference_eps, (int, float)) and 0 < reference_eps < 1):
+        raise ValueError(f"reference_eps must lie in (0, 1), got {reference_eps!r}")
     if os.path.exists(out) and (not os.path.isdir(out) or os.listdir(out)):
         if os.path.isfile(os.path.join(out, MANIFEST)):
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
@@ -212,7 +218,8 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
         os.makedirs(os.path.join(out, sub), exist_ok=True)
     queue = get_queue(device)
     params = dict(g=g, ra=ra, variants=variants, steps=float(steps), chains=int(chains), seed=int(seed),
-                  precision=precision, reference_samples=float(reference_samples))
+                  precision=precision, reference_samples=float(reference_samples),
+                  reference_eps=None if reference_eps is None else float(reference_eps))
     manifest = dict(format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
                     python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
                     params=params, references={}, runs=[])
@@ -248,8 +255,12 @@ def _ensure_references(out, manifest, queue, progress, log):
             rel = os.path.join("references", name + ".npz")
             if os.path.exists(os.path.join(out, rel)):
                 os.unlink(os.path.join(out, rel))   # our own unlisted leftover of a killed write: recompute
-            ref = compute_reference(scene=Scene.cell(gi, ri), samples=p["reference_samples"], seed=p["seed"],
-                                    precision="f64", queue=queue, progress=progress)
+            if p.get("reference_eps"):
+                ref = reference_to_eps(p["reference_eps"], scene=Scene.cell(gi, ri), seed=p["seed"],
+                                       precision="f64", queue=queue, progress=progress)
+            else:
+                ref = compute_reference(scene=Scene.cell(gi, ri), samples=p["reference_samples"], seed=p["seed"],
+                                        precision="f64", queue=queue, progress=progress)
             save_reference(os.path.join(out, rel), ref)
             manifest["references"][name] = dict(file=rel, sha256=sha256_file(os.path.join(out, rel)),
                                                 eps_est=ref["eps_est"], samples=ref["samples"])
