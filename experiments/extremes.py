@@ -10,7 +10,6 @@ by design and are listed for their NaN counters only.
     python experiments/extremes.py [--chains 20000] [--steps 20] [--precisions f64,f32]
 """
 import argparse
-import time
 
 from lrt_cl.device import get_queue, queue_info
 from lrt_cl.reference import reference
@@ -53,7 +52,6 @@ def main():
                 print(f"| {prec} | {g:g} | {ra:.4g} | (start) | - | - | FAILED: {e} | | | | |", flush=True)
                 continue
             for name in a.variants.split(","):
-                t = time.perf_counter()
                 try:
                     r = check(q, sc, ref, states, name, prec, a.steps)
                 except Exception as e:

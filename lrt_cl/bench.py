@@ -13,12 +13,11 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from .chains import Chains
-from .device import find_device, get_queue, list_devices, queue_info
-from .run import resolve_time_steps
+from .device import get_queue, list_devices, queue_info
 from .scene import Scene
 from .start import exact_start
-from .variants import DELTA_MAX, FD_STEPS, KAPPA, VARIANT_NAMES, get_variant
+from .tuning import tuned_chains
+from .variants import VARIANT_NAMES, get_variant
 
 #: floating-point operations of one path evaluation including its chart map,
 #: counted by hand from kernels/path.cl, chart.cl, scene.cl, fastmath.h
@@ -79,13 +78,7 @@ def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> f
 
 
 def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1) -> dict:
-    v = get_variant(name)
-    h, h2 = FD_STEPS[precision]
-    reg = 1 / DELTA_MAX ** 2
-    ts = resolve_time_steps(v, scene, queue, states, seed, precision, KAPPA, h, h2, reg)
-    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                 kappa=KAPPA, h=h, h2=h2, reg=reg)
-    ens.set_states(states)
+    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64)
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     rates = []

@@ -20,7 +20,12 @@ DEFAULT_GROUPS = 64
 
 
 class ChainsError(RuntimeError):
-    pass
+    """Chains that cannot be placed or advanced; ``chains`` holds the indices
+    of the offending chains where there are such."""
+
+    def __init__(self, message: str, chains=()):
+        super().__init__(message)
+        self.chains = np.asarray(chains, dtype=np.int64)
 
 
 def prepare_states(states, dtype) -> np.ndarray:
@@ -118,12 +123,19 @@ class Chains:
         flags = ok.get()
         bad = np.flatnonzero(flags == 0)
         if len(bad):
-            raise ChainsError(f"{len(bad)} starting states are not valid paths (first: chain {bad[0]})")
+            raise ChainsError(f"{len(bad)} starting states are not valid paths (first: chain {bad[0]})", bad)
         bad = np.flatnonzero(flags == 2)
         if len(bad):
-            raise ChainsError(f"the preconditioner is not finite at {len(bad)} starting states (first: chain "
-                              f"{bad[0]}): {self.precision} with h={self.params[0]:g}, h2={self.params[1]:g} "
-                              f"is not accurate enough for this scene; use --precision f64")
+            msg = (f"the preconditioner is not finite at {len(bad)} starting states (first: chain {bad[0]}): "
+                   f"{self.precision} with h={self.params[0]:g}, h2={self.params[1]:g} ")
+            if self.precision == "f32":
+                msg += "is not accurate enough for this scene; use --precision f64"
+            else:
+                # measured: states within ~h2 of the E1 cut, whose stencil tilts omega2 across the
+                # diaphragm plane (tests/test_edges.py)
+                msg += ("reaches degenerate paths from these states (e.g. omega2 grazing the diaphragm "
+                        "next to the E1 cut); start them elsewhere")
+            raise ChainsError(msg, bad)
 
     def states(self) -> np.ndarray:
         s = self.state.get().reshape(N_FIELDS, self.n)

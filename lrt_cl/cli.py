@@ -10,8 +10,6 @@ import math
 import os
 import sys
 
-import numpy as np
-
 
 def _number(text: str) -> float:
     try:
@@ -213,7 +211,7 @@ def cmd_demo(a) -> None:
     """A sweep of the 2x2 grid and all nine variants at a budget that takes
     about ten minutes on a 2-core CPU, then the figures."""
     from .plotting import plot_references, plot_results
-    from .sweeper import cell_name, load_results, read_manifest, resume, sweep
+    from .sweeper import cell_name, load_results, resume, sweep
     log = (lambda m: print(m, flush=True))
     if os.path.isfile(os.path.join(a.out, "manifest.json")):
         log(f"continuing the demo sweep in {a.out}")

@@ -233,11 +233,27 @@ def _as_result(data: dict) -> dict:
     return out
 
 
+def check_reference(ref, source: str) -> None:
+    """A reference (loaded or given as a dict) must hold finite, non-negative
+    rho and rho_err of one shape; raises ResultFileError naming `source`."""
+    if not hasattr(ref, "get") or ref.get("rho") is None or ref.get("rho_err") is None:
+        raise ResultFileError(f"{source}: a reference needs 'rho' and 'rho_err' arrays")
+    rho, err = np.asarray(ref["rho"]), np.asarray(ref["rho_err"])
+    if rho.ndim != 1 or rho.shape != err.shape:
+        raise ResultFileError(f"{source}: rho and rho_err must be 1-D arrays of one shape, got {rho.shape}, "
+                              f"{err.shape}")
+    if rho.dtype.kind not in "fiu" or err.dtype.kind not in "fiu":
+        raise ResultFileError(f"{source}: rho and rho_err must be numeric, got {rho.dtype}, {err.dtype}")
+    if not (np.all(np.isfinite(rho)) and np.all(np.isfinite(err)) and rho.min() >= 0 and err.min() >= 0):
+        raise ResultFileError(f"{source}: rho and rho_err must be finite and >= 0")
+
+
 def load_reference(path: str) -> dict:
     """A reference npz written by `lrt-cl reference` (checked, no pickles)."""
     data = load_npz(path, REFERENCE_FIELDS, "reference")
     if data["rho"].shape != data["rho_err"].shape or data["edges_deg"].shape[0] != data["rho"].shape[0] + 1:
         raise ResultFileError(f"{path}: inconsistent shapes of rho, rho_err and edges_deg")
+    check_reference(data, path)
     return _as_result(data)
 
 

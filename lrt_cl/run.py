@@ -13,13 +13,13 @@ from .chains import DEFAULT_GROUPS, Chains
 from .device import get_queue, queue_info
 from .kernel_build import check_precision
 from .progress import Progress
-from .reference import load_reference, reference as compute_reference
+from .reference import check_reference, load_reference, reference as compute_reference
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
 from .scene import Scene
 from .start import START_MODES, start_states
 from .stats import errors_against, group_error
-from .tuning import PILOT_CHAINS, tune_time_step
-from .variants import (DELTA_MAX, DT_FIXED_PREPRINT, DT_MAX, FD_STEPS, KAPPA, get_variant)
+from .tuning import resolve_time_steps
+from .variants import DELTA_MAX, FD_STEPS, KAPPA, get_variant
 
 DEFAULT_CHAINS = 16384
 #: error-series points per decade of steps
@@ -50,26 +50,6 @@ def _positive(name, x, integer=False):
     if not math.isfinite(v) or v <= 0 or (integer and v != int(v)):
         raise ValueError(f"{name} must be a positive {'integer' if integer else 'number'}, got {x!r}")
     return int(v) if integer else v
-
-
-def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h, h2, reg,
-                       dt=None, dt_max=None) -> dict:
-    """dt_fixed, dt_max and the pilot record for a variant (method.md 8, 10)."""
-    pilot = None
-    rule = variant.dt_rule
-    dt_fixed = dt if dt is not None else DT_FIXED_PREPRINT
-    dmax = dt_max if dt_max is not None else DT_MAX
-    if rule == "pilot" and dt is None:
-        pilot = tune_time_step(queue, scene, variant, states[:PILOT_CHAINS], seed, precision,
-                               kappa=kappa, h=h, h2=h2, reg=reg)
-        dt_fixed = pilot["dt"]
-    elif rule.startswith("pilot-max") and dt_max is None:
-        twin = get_variant(rule.split(":", 1)[1]) if ":" in rule else variant
-        pilot = tune_time_step(queue, scene, twin, states[:PILOT_CHAINS], seed, precision,
-                               kappa=kappa, h=h, h2=h2, reg=reg)
-        pilot["tuned_variant"] = twin.name
-        dmax = pilot["dt"]
-    return dict(dt_fixed=dt_fixed, dt_max=dmax, pilot=pilot)
 
 
 class RunSession:
@@ -234,6 +214,7 @@ def _resolve_reference(reference, scene, queue, device) -> dict:
     elif isinstance(reference, str):
         ref = load_reference(reference)
     else:
+        check_reference(reference, "the reference given")
         ref = reference
     if np.asarray(ref["rho"]).shape != (scene.bins,):
         raise ValueError(f"reference has {np.asarray(ref['rho']).shape[0]} bins, the scene {scene.bins}")

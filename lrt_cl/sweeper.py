@@ -30,7 +30,7 @@ from .device import get_queue, queue_info
 from .progress import Progress
 from .reference import load_reference, reference as compute_reference, reference_to_eps, save_reference
 from .results_io import ResultFileError, load_npz, save_npz_atomic, write_text_atomic
-from .run import RUN_FIELDS, RunSession, load_run
+from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
 from .variants import VARIANT_NAMES, get_variant
 
@@ -63,7 +63,15 @@ def _run_id(g, ra, variant) -> str:
 def _check_list(name, values, check):
     if not values:
         raise ValueError(f"{name} must not be empty")
-    return [check(v) for v in values]
+    out = []
+    for v in values:
+        try:
+            out.append(check(v))
+        except (TypeError, ValueError) as e:
+            if name == "variants":
+                raise
+            raise ValueError(f"{name}: {v!r} is not a number ({e})") from None
+    return out
 
 
 # -- manifest ------------------------------------------------------------------

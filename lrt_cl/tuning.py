@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 
 from .chains import Chains
-from .variants import PILOT_TARGET_MALA, PILOT_TARGET_RW, Variant
+from .variants import (DELTA_MAX, DT_FIXED_PREPRINT, DT_MAX, FD_STEPS, KAPPA, PILOT_TARGET_MALA,
+                       PILOT_TARGET_RW, Variant, get_variant)
 
 PILOT_CHAINS = 1024
 PILOT_STEPS = 20
@@ -45,3 +46,39 @@ def tune_time_step(queue, scene, variant: Variant, start_states, seed: int, prec
         else:
             hi = math.log(dt)
     return dict(dt=best[0], acceptance=best[1], target=target, trace=trace, chains=n, steps=steps)
+
+
+def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h, h2, reg,
+                       dt=None, dt_max=None) -> dict:
+    """dt_fixed, dt_max and the pilot record for a variant (method.md 8, 10)."""
+    pilot = None
+    rule = variant.dt_rule
+    dt_fixed = dt if dt is not None else DT_FIXED_PREPRINT
+    dmax = dt_max if dt_max is not None else DT_MAX
+    if rule == "pilot" and dt is None:
+        pilot = tune_time_step(queue, scene, variant, states[:PILOT_CHAINS], seed, precision,
+                               kappa=kappa, h=h, h2=h2, reg=reg)
+        dt_fixed = pilot["dt"]
+    elif rule.startswith("pilot-max") and dt_max is None:
+        twin = get_variant(rule.split(":", 1)[1]) if ":" in rule else variant
+        pilot = tune_time_step(queue, scene, twin, states[:PILOT_CHAINS], seed, precision,
+                               kappa=kappa, h=h, h2=h2, reg=reg)
+        pilot["tuned_variant"] = twin.name
+        dmax = pilot["dt"]
+    return dict(dt_fixed=dt_fixed, dt_max=dmax, pilot=pilot)
+
+
+def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64", *, groups: int = 1,
+                 dt=None, dt_max=None, kappa: float = KAPPA, delta_max: float = DELTA_MAX,
+                 drop_det_m: bool = False, scalar_constraints: bool = False) -> tuple[Chains, dict]:
+    """An ensemble of a variant placed at `states`, its time steps tuned as a
+    run tunes them (default FD steps of the precision); returns (chains, time steps)."""
+    v = get_variant(variant)
+    h, h2 = FD_STEPS[precision]
+    reg = 1.0 / delta_max ** 2
+    ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
+    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+                 kappa=kappa, h=h, h2=h2, reg=reg, groups=groups, drop_det_m=drop_det_m,
+                 scalar_constraints=scalar_constraints)
+    ens.set_states(states)
+    return ens, ts

@@ -9,23 +9,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .chains import Chains
-from .run import resolve_time_steps
 from .stats import chi_square_vs_reference
-from .variants import DELTA_MAX, FD_STEPS, KAPPA, get_variant
+from .tuning import tuned_chains
+from .variants import get_variant
 
 
 def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, seed: int = 1,
                       precision: str = "f64", drop_det_m: bool = False, dt=None, dt_max=None,
                       scalar_constraints: bool = False) -> dict:
     v = get_variant(variant)
-    h, h2 = FD_STEPS[precision]
-    reg = 1.0 / DELTA_MAX ** 2
-    ts = resolve_time_steps(v, scene, queue, states, seed, precision, KAPPA, h, h2, reg, dt, dt_max)
-    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                 kappa=KAPPA, h=h, h2=h2, reg=reg, groups=1, drop_det_m=drop_det_m,
-                 scalar_constraints=scalar_constraints)
-    ens.set_states(states)
+    ens, ts = tuned_chains(queue, scene, v, states, seed, precision, dt=dt, dt_max=dt_max, drop_det_m=drop_det_m,
+                           scalar_constraints=scalar_constraints)
     ens.advance(steps)
     counts = np.bincount(ens.bins.get(), minlength=scene.bins)
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)

@@ -1,7 +1,6 @@
 """The reference estimator: MIS against plain lobe sampling, its own error
 estimate against the spread of independent seeds, caching and the file format."""
 import math
-import os
 
 import numpy as np
 import pytest

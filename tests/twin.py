@@ -91,3 +91,59 @@ def random_states(rng, n, spread=0.05):
     w = np.concatenate([np.ones((n, 1)), sig * rng.normal(size=(n, 2))], axis=1)
     w /= np.linalg.norm(w, axis=1, keepdims=True)
     return np.concatenate([v1, w], axis=1)
+
+
+# -- states at the edges of path space (issue 6) -----------------------------
+EDGE_KINDS = ("cut", "normal", "rim")
+
+
+def _state_aiming(x1, target, a=A_SEMI, f=F):
+    """The state (v1, w) of the path S -> x1 on E1 -> towards `target`."""
+    S = np.array([-2 * f, 0.0, 0.0])
+    v1 = x1 - S
+    v1 /= np.linalg.norm(v1, axis=1, keepdims=True)
+    b = np.sqrt(a * a - f * f)
+    n1 = normal_in(x1, -f, a, b)
+    s1 = v1 - 2 * np.sum(v1 * n1, axis=1, keepdims=True) * n1
+    p, q = rodrigues_frame(s1)
+    om2 = target - x1
+    om2 /= np.linalg.norm(om2, axis=1, keepdims=True)
+    w = np.stack([np.sum(om2 * s1, axis=1), np.sum(om2 * p, axis=1), np.sum(om2 * q, axis=1)], axis=1)
+    return np.concatenate([v1, w], axis=1)
+
+
+def _e1_point(x, phi, a=A_SEMI, f=F):
+    """The point of E1 with abscissa x (-f-a <= x <= 0) at azimuth phi."""
+    b = np.sqrt(a * a - f * f)
+    r = b * np.sqrt(np.maximum(0.0, 1 - ((x + f) / a) ** 2))
+    return np.stack([x, r * np.cos(phi), r * np.sin(phi)], axis=1)
+
+
+def edge_states(kind, deltas, n_per_delta, ra, rng, a=A_SEMI, f=F):
+    """States at distance delta from an edge of path space, aimed through the hole:
+    'cut'    -- x1 on E1 at abscissa -delta (grazing at the E1 cut x = 0),
+    'normal' -- v1 at angle delta from -e_x (the axial path, alpha -> 180 deg),
+    'rim'    -- the aperture crossed at radius r_a (1 - delta).
+    Returns (states, delta of each state)."""
+    out, dl = [], []
+    for d in deltas:
+        n = n_per_delta
+        phi = rng.uniform(0, 2 * np.pi, n)
+        if kind == "cut":
+            x1 = _e1_point(np.full(n, -d), phi, a, f)
+            hole_r = ra * 0.5 * np.sqrt(rng.uniform(0, 1, n))
+        elif kind == "normal":
+            S = np.array([-2 * f, 0.0, 0.0])
+            v1 = np.stack([-np.cos(d) * np.ones(n), np.sin(d) * np.cos(phi), np.sin(d) * np.sin(phi)], axis=1)
+            x1 = S + exit_distance(np.tile(S, (n, 1)), v1, -f, a, np.sqrt(a * a - f * f))[:, None] * v1
+            hole_r = ra * d * rng.uniform(0, 1, n)       # the aperture point closes in on the axis too
+        elif kind == "rim":
+            x1 = _e1_point(rng.uniform(-f - a + 0.05, -0.05, n), phi, a, f)
+            hole_r = np.full(n, ra * (1 - d))
+        else:
+            raise ValueError(kind)
+        psi = rng.uniform(0, 2 * np.pi, n)
+        target = np.stack([np.zeros(n), hole_r * np.cos(psi), hole_r * np.sin(psi)], axis=1)
+        out.append(_state_aiming(x1, target, a, f))
+        dl.append(np.full(n, d))
+    return np.concatenate(out), np.concatenate(dl)
