@@ -233,3 +233,18 @@ kernel void chart_derivative_probe(global const real_t *states, global real_t *G
     precond_t pc = precondition(v1, w, &prm);
     for (int j = 0; j < 4; ++j) drift[4 * i + j] = pc.b[j];
 }
+
+/* Diagnostics (experiments/study_divergence.py): per state, the whitened drift
+ * parts |L^T b_grad|, |L^T b_div|, the chart-unit |b_div| and the time step. */
+kernel void drift_probe(global const real_t *states, global real_t *out,
+                        real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    size_t i = get_global_id(0);
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    global const real_t *a = states + 6 * i;
+    precond_t pc = precondition(v3(a[0], a[1], a[2]), v3(a[3], a[4], a[5]), &prm);
+    out[4 * i + 0] = pc.grad_w;
+    out[4 * i + 1] = pc.div_w;
+    out[4 * i + 2] = pc.dt;
+    out[4 * i + 3] = pc.ok ? RL(1.0) : RL(0.0);
+}

@@ -1,0 +1,127 @@
+"""Issue 7.4: the divergence-term question.  (a) The distribution, over states
+drawn from the target, of the whitened drift parts |L^T b_div| and |L^T b_grad|
+with the vector constraint form (method.md 6) and the preprint's scalar-angle
+form; (b) "full, fix dt" at r_a = 0.025 in both forms: does the scalar form
+bring back the preprint's systematic error above 170 deg?
+
+    python experiments/study_divergence.py [--states 20000] [--steps 2e7] [--out results/study/divergence]
+"""
+import argparse
+import json
+import os
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyopencl as cl  # noqa: E402
+import pyopencl.array as cla  # noqa: E402
+
+from lrt_cl.device import get_queue, queue_info  # noqa: E402
+from lrt_cl.kernel_build import build_program, real_dtype  # noqa: E402
+from lrt_cl.reference import reference_to_eps  # noqa: E402
+from lrt_cl.run import run, save_run  # noqa: E402
+from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
+from lrt_cl.start import exact_start  # noqa: E402
+from lrt_cl.stats import group_error  # noqa: E402
+from lrt_cl.variants import DELTA_MAX, DT_MAX, FD_STEPS, KAPPA, get_variant  # noqa: E402
+
+PCTS = (50, 90, 99, 99.9, 100)
+
+
+def drift_parts(queue, scene, states, scalar, precision="f64"):
+    """(grad_w, div_w, dt, ok) per state for the 'full' variant's preconditioner."""
+    opts = dict(get_variant("full").build_options(), LRT_SCALAR_CONSTRAINTS=int(scalar))
+    prg = build_program(queue.context, scene, precision, "step.cl", opts)
+    dt = real_dtype(precision)
+    h, h2 = FD_STEPS[precision]
+    d_s = cla.to_device(queue, np.ascontiguousarray(states, dt))
+    out = cla.empty(queue, 4 * len(states), dt)
+    cl.Kernel(prg, "drift_probe")(queue, (len(states),), None, d_s.data, out.data,
+                                  *[dt(x) for x in (h, h2, 1 / DELTA_MAX ** 2, 0.01, DT_MAX, KAPPA ** 2)])
+    return out.get().reshape(-1, 4).astype(np.float64).T
+
+
+def high_angle_z(rec, ref, scene, above=170.0):
+    """Deviation of the run from the reference in bins above `above` degrees, in
+    units of the combined one-sigma error (run MCSE from its groups, reference)."""
+    ge = group_error(rec["counts_by_group"], scene.bin_solid_angles)
+    sel = scene.edges_deg[:-1] >= above
+    z = (ge["rho"][sel] - ref["rho"][sel]) / np.sqrt(ge["rho_err"][sel] ** 2 + ref["rho_err"][sel] ** 2)
+    return dict(mean_z=float(z.mean()), chi2_per_bin=float(np.mean(z ** 2)), bins=int(sel.sum()),
+                rel_dev=float(np.sum(ge["rho"][sel] - ref["rho"][sel]) / np.sum(ref["rho"][sel])))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--states", type=int, default=20000)
+    ap.add_argument("--steps", type=float, default=2e7)
+    ap.add_argument("--reference-eps", type=float, default=1e-3)
+    ap.add_argument("--out", default="results/study/divergence")
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    q = get_queue()
+    print(f"device: {queue_info(q).label}")
+    summary = dict(device=queue_info(q).label, distributions={}, fixdt={})
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    print("\n| cell | form | |L^T b_div| p50 | p90 | p99 | p99.9 | max | same, alpha > 170 deg: p99 | max "
+          "| |L^T b_grad| p50 | p99 | dt p1 (adaptive) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for ax, (g, ra) in zip(axes.ravel(), [(g, ra) for g in GRID_G for ra in GRID_RA]):
+        sc = Scene.cell(g, ra)
+        states, _ = exact_start(q, sc, a.states, seed=21)
+        cos_a = None
+        for scalar, colour in ((False, "C0"), (True, "C3")):
+            gw, dw, dts, ok = drift_parts(q, sc, states, scalar)
+            if cos_a is None:
+                from lrt_cl.paths import evaluate_paths
+                cos_a = evaluate_paths(q, sc, states, "f64")["cos_alpha"]
+            hi = cos_a < np.cos(np.radians(170.0))
+            fin = ok > 0
+            form = "scalar" if scalar else "vector"
+            p = np.percentile(dw[fin], PCTS)
+            ph = np.percentile(dw[fin & hi], (99, 100)) if np.any(fin & hi) else (np.nan, np.nan)
+            pg = np.percentile(gw[fin], (50, 99))
+            summary["distributions"][f"{sc.label()} {form}"] = dict(
+                div_w_pct=dict(zip(map(str, PCTS), map(float, p))), div_w_high_alpha=list(map(float, ph)),
+                grad_w_pct=list(map(float, pg)), not_finite=int((~fin).sum()), high_alpha_states=int(hi.sum()))
+            print(f"| {sc.label()} | {form} | " + " | ".join(f"{x:.3g}" for x in p) +
+                  f" | {ph[0]:.3g} | {ph[1]:.3g} | {pg[0]:.3g} | {pg[1]:.3g} | {np.percentile(dts[fin], 1):.3g} |",
+                  flush=True)
+            bins = np.logspace(-4, 6, 81)
+            ax.hist(np.clip(dw[fin], 1e-4, 1e6), bins=bins, histtype="step", color=colour, label=f"{form}: all")
+            ax.hist(np.clip(dw[fin & hi], 1e-4, 1e6), bins=bins, histtype="step", ls="--", color=colour,
+                    label=f"{form}: alpha > 170 deg")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(sc.label())
+        ax.set_xlabel("|L^T b_div| (whitened divergence drift)")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"divergence term over {a.states} target states: vector vs scalar-angle constraints")
+    fig.tight_layout()
+    fig.savefig(os.path.join(a.out, "divergence_hist.png"), dpi=110)
+    print("\n| cell | form | steps | eps | eps_Omega | MCSE | bins >= 170 deg: mean z | mean z^2 | rel. dev. | "
+          "acceptance | max |L^T b_div| seen | NaN |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for g in GRID_G:
+        sc = Scene.cell(g, 0.025)
+        ref = reference_to_eps(a.reference_eps, scene=sc, queue=q)
+        for scalar in (False, True):
+            form = "scalar" if scalar else "vector"
+            rec = run("full-fixdt", scene=sc, steps=a.steps, seed=31, reference=ref, queue=q,
+                      scalar_constraints=scalar, progress=False)
+            save_run(os.path.join(a.out, f"fixdt_{sc.label().replace(' ', '_').replace(',', '')}_{form}.npz"), rec)
+            z = high_angle_z(rec, ref, sc)
+            summary["fixdt"][f"{sc.label()} {form}"] = dict(eps=float(rec["eps"]), eps_mcse=float(rec["eps_mcse"]),
+                                                            **z, acceptance=float(rec["acceptance"]),
+                                                            max_drift_div=float(rec["max_drift_div"]))
+            print(f"| {sc.label()} | {form} | {int(rec['steps']):.3g} | {float(rec['eps']):.4f} | "
+                  f"{float(rec['eps_omega']):.4f} | {float(rec['eps_mcse']):.4f} | {z['mean_z']:+.2f} | "
+                  f"{z['chi2_per_bin']:.2f} | {z['rel_dev']:+.4f} | {float(rec['acceptance']):.3f} | "
+                  f"{float(rec['max_drift_div']):.3g} | {int(rec['nan_count'])} |", flush=True)
+    with open(os.path.join(a.out, "summary.json"), "w") as fh:
+        json.dump(summary, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
