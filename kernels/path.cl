@@ -66,11 +66,13 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
     real_t log_cos_theta1 = RL(0.5) * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY)));
     real_t log_cos_theta2 = fast_log1p(-fmin(RL(0.5) * v3_dot(lobe2, lobe2), RL(1.0) - RL(REAL_TINY)));
     /* one log for the geometric factors (log is the slow part of a path):
-     * 1/2 ln(cos g1 / cos s1) + 1/2 ln(cos g2 / cos s2) - 2 ln r3; the cosines
-     * are clamped so that ln I_sm stays finite beyond the valid region */
+     * 1/2 ln(cos g1 / cos s1) + 1/2 ln(cos g2 / cos s2) - 2 ln r3; the products
+     * are clamped so that ln I_sm stays finite beyond the valid region.  (Clamping
+     * each cosine instead makes isomorphic pairs that LLVM's SLP vectoriser packs
+     * into 2-vectors, and PoCL then refuses to vectorise the kernel.) */
     real_t r3sq = r3 * r3;
-    real_t geom = (fmax(cos_gamma1, RL(REAL_TINY)) * fmax(cos_gamma2, RL(REAL_TINY)))
-                / (fmax(cos_sigma1, RL(REAL_TINY)) * fmax(cos_sigma2, RL(REAL_TINY)) * r3sq * r3sq);
+    real_t geom = fmax(cos_gamma1 * cos_gamma2, RL(REAL_TINY))
+                / fmax(cos_sigma1 * cos_sigma2 * r3sq * r3sq, RL(REAL_TINY));
 
     P.log_i = RL(LRT_G1) * log_cos_theta1 + RL(LRT_G2) * log_cos_theta2 + RL(0.5) * fast_log(geom);
     P.cos_alpha = om3.x;

@@ -86,69 +86,93 @@ LRT_FN void metric_from_jacobian(real_t G[N_CONSTRAINTS][4], real_t reg, real_t 
     }
 }
 
-LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
+/* The assembly of a preconditioner from finite differences, in three parts so
+ * that the fused step (precondition below) and the split step (step_split.cl,
+ * whose stencil paths come from a kernel of their own) share every formula:
+ *   precond_metric      M from G (or M = I) and its Cholesky factor
+ *   precond_div_column  one column of D~ at u = +-h2 e_k, added to b_div
+ *   precond_finish      b = b_grad + b_div, whitened norms, dt, finiteness */
+LRT_FN void precond_metric(real_t G[N_CONSTRAINTS][4], real_t reg, precond_t *pc)
 {
-    precond_t pc;
-    chart_t ch = chart_at(v1, w);
     real_t M[10];
-    real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-#if NEEDS_STENCIL
-    real_t G[N_CONSTRAINTS][4];
-    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, G, grad);
-#endif
 #if LRT_PRECOND
-    metric_from_jacobian(G, prm->reg, M);
+    metric_from_jacobian(G, reg, M);
 #else
 #pragma unroll
     for (int i = 0; i < 10; ++i) M[i] = RL(0.0);
     M[TRI(0, 0)] = M[TRI(1, 1)] = M[TRI(2, 2)] = M[TRI(3, 3)] = RL(1.0);
 #endif
-    pc.ok = cholesky4(M, pc.L);
+    pc->ok = cholesky4(M, pc->L);
+}
 
+/* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = sgn h2 e_k, from the
+ * Jacobian Gs there (in this state's chart), enters with weight sgn / (2 h2). */
+LRT_FN void precond_div_column(real_t Gs[N_CONSTRAINTS][4], real_t reg, int k, real_t sgn_inv2h2,
+                               real_t b_div[4], int *ok)
+{
+    real_t Ms[10], Ls[10], col[4];
+    real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+    ek[k] = RL(1.0);
+    metric_from_jacobian(Gs, reg, Ms);
+    *ok = *ok && cholesky4(Ms, Ls);
+    solve_spd4(Ls, ek, col);
+#pragma unroll
+    for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * sgn_inv2h2 * col[i];
+}
+
+LRT_FN void precond_finish(precond_t *pc, const real_t grad[4], const real_t b_div[4], const step_params_t *prm)
+{
     real_t b_grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-    real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_GRAD
-    solve_spd4(pc.L, grad, b_grad);
+    solve_spd4(pc->L, grad, b_grad);
 #pragma unroll
     for (int i = 0; i < 4; ++i) b_grad[i] *= RL(0.5);
 #endif
+    real_t wg[4], wd[4], wb[4];
+#pragma unroll
+    for (int i = 0; i < 4; ++i) pc->b[i] = b_grad[i] + b_div[i];
+    mul_upper4(pc->L, b_grad, wg);
+    mul_upper4(pc->L, b_div, wd);
+    mul_upper4(pc->L, pc->b, wb);
+    pc->grad_w = sqrt(sumsq4(wg));
+    pc->div_w = sqrt(sumsq4(wd));
+#if LRT_ADAPTIVE
+    real_t bmb = sumsq4(wb);
+    pc->dt = (bmb * prm->dt_max > prm->kappa2) ? prm->kappa2 / bmb : prm->dt_max;
+#else
+    pc->dt = prm->dt_fixed;
+#endif
+    real_t chk = pc->dt + pc->b[0] + pc->b[1] + pc->b[2] + pc->b[3] + pc->L[0] + pc->L[2] + pc->L[5] + pc->L[9];
+    pc->ok = pc->ok && IS_FINITE(chk);
+}
+
+/* Everything a state needs, its stencil paths evaluated here (the fused step). */
+LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
+{
+    precond_t pc;
+    chart_t ch = chart_at(v1, w);
+    real_t G[N_CONSTRAINTS][4];
+    real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if NEEDS_STENCIL
+    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, G, grad);
+#endif
+    precond_metric(G, prm->reg, &pc);
+    real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_DIV
-    /* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = +-h2 e_k, in this state's chart */
     const real_t inv2h2 = RL(0.5) / prm->h2;
 #pragma unroll
     for (int k = 0; k < 4; ++k) {
 #pragma unroll
         for (int sgn = -1; sgn <= 1; sgn += 2) {
             real_t off = (real_t)sgn * prm->h2;
-            real_t Gs[N_CONSTRAINTS][4], gs[4], Ms[10], Ls[10], col[4];
-            real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-            ek[k] = RL(1.0);
+            real_t Gs[N_CONSTRAINTS][4], gs[4];
             chart_derivatives(&ch, (k == 0) ? off : RL(0.0), (k == 1) ? off : RL(0.0),
                               (k == 2) ? off : RL(0.0), (k == 3) ? off : RL(0.0), prm->h, Gs, gs);
-            metric_from_jacobian(Gs, prm->reg, Ms);
-            pc.ok = pc.ok && cholesky4(Ms, Ls);
-            solve_spd4(Ls, ek, col);
-#pragma unroll
-            for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * (real_t)sgn * col[i] * inv2h2;
+            precond_div_column(Gs, prm->reg, k, (real_t)sgn * inv2h2, b_div, &pc.ok);
         }
     }
 #endif
-    real_t wg[4], wd[4], wb[4];
-#pragma unroll
-    for (int i = 0; i < 4; ++i) pc.b[i] = b_grad[i] + b_div[i];
-    mul_upper4(pc.L, b_grad, wg);
-    mul_upper4(pc.L, b_div, wd);
-    mul_upper4(pc.L, pc.b, wb);
-    pc.grad_w = sqrt(sumsq4(wg));
-    pc.div_w = sqrt(sumsq4(wd));
-#if LRT_ADAPTIVE
-    real_t bmb = sumsq4(wb);
-    pc.dt = (bmb * prm->dt_max > prm->kappa2) ? prm->kappa2 / bmb : prm->dt_max;
-#else
-    pc.dt = prm->dt_fixed;
-#endif
-    real_t chk = pc.dt + pc.b[0] + pc.b[1] + pc.b[2] + pc.b[3] + pc.L[0] + pc.L[2] + pc.L[5] + pc.L[9];
-    pc.ok = pc.ok && IS_FINITE(chk);
+    precond_finish(&pc, grad, b_div, prm);
     return pc;
 }
 

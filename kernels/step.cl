@@ -99,65 +99,69 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     stats[S_MAX_DIV * n + i] = RL(0.0);
 }
 
-kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
-                      global real_t *stats, uint seed, ulong step,
-                      real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+/* The current state of chain i and its cache. */
+typedef struct {
+    vec3 v1, w;
+    real_t log_i, L[10], b[4], dt;
+} current_t;
+
+LRT_FN current_t load_current(global const real_t *state, uint n, uint i)
 {
-    /* launched with exactly n work-items: no bounds test (a branch around
-     * the stores would stop the vectoriser) */
-    uint i = get_global_id(0);
-    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-
-    /* the current state and its cache */
-    vec3 v1 = v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2));
-    vec3 w = v3(ST(F_W), ST(F_W + 1), ST(F_W + 2));
-    real_t log_i = ST(F_LOGI);
-    real_t L[10], b[4];
+    current_t X;
+    X.v1 = v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2));
+    X.w = v3(ST(F_W), ST(F_W + 1), ST(F_W + 2));
+    X.log_i = ST(F_LOGI);
 #pragma unroll
-    for (int k = 0; k < 10; ++k) L[k] = ST(F_L + k);
+    for (int k = 0; k < 10; ++k) X.L[k] = ST(F_L + k);
 #pragma unroll
-    for (int k = 0; k < 4; ++k) b[k] = ST(F_B + k);
-    real_t dt = ST(F_DT);
+    for (int k = 0; k < 4; ++k) X.b[k] = ST(F_B + k);
+    X.dt = ST(F_DT);
+    return X;
+}
 
-    /* proposal u = dt b + sqrt(dt) T xi, T xi = z with L^T z = xi */
-    real_t ua, ub, uc, ud, u_acc, u_spare;
+/* The proposal X' = X(u), u = dt b + sqrt(dt) T xi (T xi = z with L^T z = xi),
+ * and the uniform of the acceptance test: a pure function of (seed, chain, step). */
+LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, real_t u[4], vec3 *v1n, vec3 *wn,
+                          real_t *u_acc)
+{
+    real_t ua, ub, uc, ud, u_spare;
     rng_uniform2(seed, STREAM_CHAIN, i, step, 0, &ua, &ub);
     rng_uniform2(seed, STREAM_CHAIN, i, step, 1, &uc, &ud);
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 2, &u_acc, &u_spare);
-    real_t xi[4], z[4], u[4];
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 2, u_acc, &u_spare);
+    real_t xi[4], z[4];
     normal_pair(ua, ub, &xi[0], &xi[1]);
     normal_pair(uc, ud, &xi[2], &xi[3]);
-    solve_upper4(L, xi, z);
-    real_t sdt = sqrt(dt);
+    solve_upper4(X->L, xi, z);
+    real_t sdt = sqrt(X->dt);
 #pragma unroll
-    for (int k = 0; k < 4; ++k) u[k] = dt * b[k] + sdt * z[k];
+    for (int k = 0; k < 4; ++k) u[k] = X->dt * X->b[k] + sdt * z[k];
+    chart_t ch = chart_at(X->v1, X->w);
+    chart_map(&ch, u[0], u[1], u[2], u[3], v1n, wn);
+}
 
-    chart_t ch = chart_at(v1, w);
-    vec3 v1n, wn;
-    chart_map(&ch, u[0], u[1], u[2], u[3], &v1n, &wn);
-    path_t Pn = eval_path(v1n, wn);
-
-    /* I(X') = 0 rejects before anything else is computed at X' -- unless
-     * LRT_BRANCHLESS: then every lane computes the preconditioner and the
-     * decision is a select, which lets PoCL vectorise the step across chains */
-    int valid = Pn.valid;
-    precond_t pn = precond_none();
-#if !LRT_BRANCHLESS
-    if (valid)
-#endif
-        pn = precondition(v1n, wn, &prm);
+/* The decision and the move (shared by the fused and the split step): the
+ * Hastings ratio (or the unadjusted rule), the counters, the statistics of
+ * the state the step started from, and the next state with its cache. */
+LRT_FN void decide_and_move(uint n, uint i, global real_t *state, global int *bin, global uint *counts,
+                            global real_t *stats, const current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
+                            int valid, real_t log_i_new, real_t cos_alpha_new, const precond_t *pn,
+                            real_t u_acc)
+{
+    const vec3 v1 = X->v1, w = X->w;
+    const real_t log_i = X->log_i, dt = X->dt;
+    const real_t *L = X->L, *b = X->b;
 #if LRT_HASTINGS
     /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
     real_t lq_fwd = log_proposal_density(L, b, dt, u);
     chart_t chn = chart_at(v1n, wn);
     real_t ur[4];
     chart_inverse(&chn, v1, w, ur);
-    real_t lq_rev = log_proposal_density(pn.L, pn.b, pn.dt, ur);
-    real_t log_alpha = Pn.log_i - log_i + lq_rev - lq_fwd;
-    int bad = (!pn.ok) | IS_NAN(log_alpha);
+    real_t lq_rev = log_proposal_density(pn->L, pn->b, pn->dt, ur);
+    real_t log_alpha = log_i_new - log_i + lq_rev - lq_fwd;
+    int bad = (!pn->ok) | IS_NAN(log_alpha);
     int accept = valid & (!bad) & (fast_log(u_acc) < log_alpha);
 #else
-    int bad = (!pn.ok) | IS_NAN(Pn.log_i);
+    int bad = (!pn->ok) | IS_NAN(log_i_new);
     int accept = valid & (!bad);
 #endif
     counts[C_INVALID * n + i] += !valid;
@@ -173,16 +177,43 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     /* the next state: selected field by field (no branch around the stores) */
     ST(F_V1) = accept ? v1n.x : v1.x; ST(F_V1 + 1) = accept ? v1n.y : v1.y; ST(F_V1 + 2) = accept ? v1n.z : v1.z;
     ST(F_W) = accept ? wn.x : w.x;    ST(F_W + 1) = accept ? wn.y : w.y;    ST(F_W + 2) = accept ? wn.z : w.z;
-    ST(F_LOGI) = accept ? Pn.log_i : log_i;
+    ST(F_LOGI) = accept ? log_i_new : log_i;
 #pragma unroll
-    for (int k = 0; k < 10; ++k) ST(F_L + k) = accept ? pn.L[k] : L[k];
+    for (int k = 0; k < 10; ++k) ST(F_L + k) = accept ? pn->L[k] : L[k];
 #pragma unroll
-    for (int k = 0; k < 4; ++k) ST(F_B + k) = accept ? pn.b[k] : b[k];
-    ST(F_DT) = accept ? pn.dt : dt;
-    ST(F_GRAD_W) = accept ? pn.grad_w : ST(F_GRAD_W);
-    ST(F_DIV_W) = accept ? pn.div_w : ST(F_DIV_W);
-    int nb = alpha_bin(Pn.cos_alpha);
+    for (int k = 0; k < 4; ++k) ST(F_B + k) = accept ? pn->b[k] : b[k];
+    ST(F_DT) = accept ? pn->dt : dt;
+    ST(F_GRAD_W) = accept ? pn->grad_w : ST(F_GRAD_W);
+    ST(F_DIV_W) = accept ? pn->div_w : ST(F_DIV_W);
+    int nb = alpha_bin(cos_alpha_new);
     bin[i] = accept ? nb : bin[i];
+}
+
+kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
+                      global real_t *stats, uint seed, ulong step,
+                      real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    /* launched with exactly n work-items: no bounds test (a branch around
+     * the stores would stop the vectoriser) */
+    uint i = get_global_id(0);
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+
+    current_t X = load_current(state, n, i);
+    real_t u[4], u_acc;
+    vec3 v1n, wn;
+    draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
+    path_t Pn = eval_path(v1n, wn);
+
+    /* I(X') = 0 rejects before anything else is computed at X' -- unless
+     * LRT_BRANCHLESS: then every lane computes the preconditioner and the
+     * decision is a select */
+    int valid = Pn.valid;
+    precond_t pn = precond_none();
+#if !LRT_BRANCHLESS
+    if (valid)
+#endif
+        pn = precondition(v1n, wn, &prm);
+    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, Pn.cos_alpha, &pn, u_acc);
 }
 
 /* Every step counts the current state: one atomic increment per chain in the

@@ -11,6 +11,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from .kernel_build import build_program, real_dtype
+from .paths import constraint_count
 from .scene import Scene
 from .variants import Variant
 
@@ -42,18 +43,31 @@ class ResourceError(ValueError):
     """An ensemble that the device cannot hold or launch; names the limit."""
 
 
-def device_bytes(n: int, groups: int, bins: int, real_size: int) -> tuple[int, int]:
+#: the split step's scratch (kernels/step_split.cl): proposal fields, and
+#: stencil points x (constraints + ln I) per chain
+N_PROPOSAL_FIELDS = 14
+
+
+def split_scratch_fields(variant: Variant, scalar_constraints: bool = False) -> tuple[int, int]:
+    """(proposal, stencil) reals per chain of the split step of a variant."""
+    points = (72 if variant.div else 8) if (variant.precond or variant.grad) else 0
+    return N_PROPOSAL_FIELDS, points * ((4 if scalar_constraints else 7) + 1)
+
+
+def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
     """(largest single buffer, total) bytes of an ensemble's device buffers."""
     state = N_FIELDS * n * real_size
-    total = state + 4 * n + 3 * 4 * n + 4 * n * real_size + 4 * groups * bins
-    return max(state, 4 * groups * bins), total
+    scratch = scratch_fields * n * real_size
+    total = state + 4 * n + 3 * 4 * n + 4 * n * real_size + 4 * groups * bins + scratch
+    return max(state, 4 * groups * bins, scratch), total
 
 
-def check_resources(device, n: int, groups: int, bins: int, real_size: int, local_size=None) -> None:
+def check_resources(device, n: int, groups: int, bins: int, real_size: int, local_size=None,
+                    scratch_fields: int = 0) -> None:
     """Refuse, before allocating, what exceeds the device's memory or work-group limits."""
-    biggest, total = device_bytes(n, groups, bins, real_size)
+    biggest, total = device_bytes(n, groups, bins, real_size, scratch_fields)
     if biggest > device.max_mem_alloc_size:
-        raise ResourceError(f"{n} chains need a {biggest / 2**20:.0f} MiB state buffer, above the device's "
+        raise ResourceError(f"{n} chains need a {biggest / 2**20:.0f} MiB buffer, above the device's "
                             f"max allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE = {device.max_mem_alloc_size / 2**20:.0f} MiB)")
     if total > device.global_mem_size:
         raise ResourceError(f"{n} chains need {total / 2**20:.0f} MiB of device memory, above "
@@ -74,19 +88,21 @@ class Chains:
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 local_size: int | None = None, branchless: bool = False):
+                 local_size: int | None = None, branchless: bool = False, split: bool = False):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
             raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
-        check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size)
+        scratch = split_scratch_fields(variant, scalar_constraints) if split else (0, 0)
+        check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size,
+                        max(scratch))
         self.queue, self.scene, self.variant = queue, scene, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         self.dtype = real_dtype(precision)
         opts = variant.build_options(drop_det_m)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
         opts["LRT_BRANCHLESS"] = int(branchless)
-        prg = build_program(queue.context, scene, precision, "step.cl", opts)
+        prg = build_program(queue.context, scene, precision, "step_split.cl" if split else "step.cl", opts)
         self._init = cl.Kernel(prg, "init_chains")
         self._step = cl.Kernel(prg, "mcmc_step")
         self._count = cl.Kernel(prg, "count_bins")
@@ -102,6 +118,15 @@ class Chains:
         self.counters = cla.zeros(queue, 3 * n, np.uint32)
         self.stats = cla.zeros(queue, 4 * n, self.dtype)
         self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
+        # the split step (kernels/step_split.cl): three launches per step, its stencil vectorised
+        self.split = bool(split)
+        if self.split:
+            self._propose = cl.Kernel(prg, "propose_step")
+            self._stencil = cl.Kernel(prg, "stencil_paths") if scratch[1] else None
+            self._accept = cl.Kernel(prg, "accept_step")
+            self.stencil_points = scratch[1] // (constraint_count(scalar_constraints) + 1)
+            self.prop = cla.empty(queue, scratch[0] * n, self.dtype)
+            self.sten = cla.empty(queue, max(1, scratch[1] * n), self.dtype)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.step_index = 0
         self._unflushed = 0
@@ -142,12 +167,24 @@ class Chains:
         return s[0:6].T.astype(np.float64)
 
     # -- stepping ------------------------------------------------------------
+    def _launch_step(self, state, bins, counters, stats) -> None:
+        n, seed, step = np.uint32(self.n), np.uint32(self.seed), np.uint64(self.step_index)
+        if not self.split:
+            self._step(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
+                       seed, step, *self.params)
+            return
+        self._propose(self.queue, (self.n,), self.local_size, n, state.data, self.prop.data, seed, step)
+        if self._stencil is not None:
+            ls = None if self.local_size is None else (self.local_size[0], 1)
+            self._stencil(self.queue, (self.n, self.stencil_points), ls, n, self.prop.data, self.sten.data,
+                          self.params[0], self.params[1])
+        self._accept(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
+                     self.prop.data, self.sten.data, *self.params)
+
     def advance(self, steps: int) -> None:
-        """Advance every chain by `steps` steps (one launch per step)."""
+        """Advance every chain by `steps` steps (one step launch, or three split ones, per step)."""
         for _ in range(int(steps)):
-            self._step(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data,
-                       self.counters.data, self.stats.data, np.uint32(self.seed), np.uint64(self.step_index),
-                       *self.params)
+            self._launch_step(self.state, self.bins, self.counters, self.stats)
             self._count(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.bins.data, self.hist.data,
                         np.uint32(self.groups))
             self.step_index += 1
@@ -161,8 +198,7 @@ class Chains:
         (the ensemble itself does not move)."""
         scratch = [b.copy() for b in (self.state, self.bins, self.counters, self.stats)]
         hist = cla.zeros_like(self.hist)
-        self._step(self.queue, (self.n,), self.local_size, np.uint32(self.n), scratch[0].data, scratch[1].data,
-                   scratch[2].data, scratch[3].data, np.uint32(self.seed), np.uint64(self.step_index), *self.params)
+        self._launch_step(*scratch)
         self._count(self.queue, (self.n,), self.local_size, np.uint32(self.n), scratch[1].data, hist.data,
                     np.uint32(self.groups))
         self.queue.finish()

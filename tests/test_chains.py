@@ -37,13 +37,13 @@ def cell_data(queue):
     return get
 
 
-def _ensemble(queue, scene, name, n, seed=5, **kw):
+def _ensemble(queue, scene, name, n, seed=5, precision="f64", **kw):
     v = get_variant(name)
-    h, h2 = FD_STEPS["f64"]
+    h, h2 = FD_STEPS[precision]
     args = dict(dt_fixed=kw.pop("dt", 0.01 if v.precond else 1e-4), dt_max=kw.pop("dt_max", 0.3 if v.precond else 1e-4),
                 kappa=1.0, h=h, h2=h2, reg=4.0)
     args.update(kw)
-    return Chains(queue, scene, v, n, seed, "f64", **args)
+    return Chains(queue, scene, v, n, seed, precision, **args)
 
 
 def test_chart_roundtrip(queue, rng):
@@ -101,6 +101,26 @@ def test_determinism_batching_and_work_group_size(queue):
     other.set_states(states)
     other.advance(12)
     assert not np.array_equal(other.flush(), results[0][0])
+
+
+@pytest.mark.parametrize("variant, precision", [("metropolis-T1", "f64"), ("metropolis", "f64"),
+                                                ("vardt-T1", "f64"), ("full", "f64"), ("nomala", "f64"),
+                                                ("metropolis", "f32"), ("full", "f32")])
+def test_split_step_follows_the_fused_step(queue, variant, precision):
+    """kernels/step_split.cl (three launches, vectorised stencil) against
+    mcmc_step: same random numbers and formulas, so identical chains."""
+    sc = Scene.cell(100.0, 0.025)
+    states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
+    out = []
+    for split in (False, True):
+        ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64)
+        ens.set_states(states)
+        ens.advance(15)
+        out.append((ens.flush().copy(), ens.states(), ens.statistics()))
+    np.testing.assert_array_equal(out[1][0], out[0][0])
+    np.testing.assert_array_equal(out[1][1], out[0][1])
+    assert out[1][2] == out[0][2]
+    assert 0.05 < out[0][2]["acceptance"] < 1.0
 
 
 def test_run_is_reproducible_and_complete(queue):
