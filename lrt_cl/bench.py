@@ -77,8 +77,15 @@ def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> f
     return statistics.median(rates)
 
 
-def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1) -> dict:
-    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64)
+#: step layouts: one fused kernel (step.cl) or the split step (step_split.cl)
+LAYOUTS = ("fused", "split")
+
+
+def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
+                  layout: str = "fused") -> dict:
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, split=layout == "split")
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     rates = []
@@ -92,16 +99,19 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     # valid proposals cost the full step; invalid ones one path and the overhead
     valid = 1.0 - st["invalid_rate"]
     fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
-    return dict(variant=name, precision=precision, steps_per_s=med, min=min(rates), max=max(rates),
+    return dict(variant=name, precision=precision, layout=layout, steps_per_s=med, min=min(rates), max=max(rates),
                 flops_per_step=fl, gflops=med * fl / 1e9, acceptance=st["acceptance"],
                 invalid_rate=st["invalid_rate"], nan_count=st["nan_count"], chains=len(states))
 
 
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
-              emit=print) -> list[dict]:
-    """Benchmark and emit one dict per (device, precision, variant), plus the numpy peer."""
+              layouts=("fused",), emit=print) -> list[dict]:
+    """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
     scene = Scene.cell(g, ra)
+    for lay in layouts:
+        if lay not in LAYOUTS:
+            raise ValueError(f"layout must be one of {LAYOUTS}, got {lay!r}")
     if devices in (None, []):
         queues = [get_queue(None)]
     elif devices == "all":
@@ -117,10 +127,11 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
             peak = measure_peak(q, prec)
             states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
             for name in variants:
-                r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats)
-                r.update(device=info.label, peak_gflops=peak, cell=scene.label())
-                rows.append(r)
-                emit(r)
+                for lay in layouts:
+                    r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats, layout=lay)
+                    r.update(device=info.label, peak_gflops=peak, cell=scene.label())
+                    rows.append(r)
+                    emit(r)
     if numpy_peer:
         from .numpy_peer import bench_numpy_metropolis
         r = bench_numpy_metropolis(scene, chains=min(chains, 16384), steps=max(2, steps // 2), repeats=repeats)

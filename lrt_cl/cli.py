@@ -102,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--g", type=_number, default=100.0)
     p.add_argument("--ra", type=_number, default=0.25)
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
+    p.add_argument("--layouts", default="fused",
+                   help="step layouts to time: fused (one kernel), split (propose/stencil/accept), or both")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
@@ -200,11 +202,12 @@ def cmd_bench(a) -> None:
             print(f"numpy peer (metropolis, f64): {r['steps_per_s']:.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]", flush=True)
         else:
-            print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {r['steps_per_s']:10.3g} steps/s "
+            print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {r['layout']:<5} "
+                  f"{r['steps_per_s']:10.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]  {r['gflops']:6.2f} GFLOP/s of {r['peak_gflops']:.1f} peak"
                   f"  acc {r['acceptance']:.3f}", flush=True)
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
-              numpy_peer=not a.no_numpy, emit=emit)
+              numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit)
 
 
 def cmd_demo(a) -> None:

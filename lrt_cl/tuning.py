@@ -70,7 +70,8 @@ def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h,
 
 def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64", *, groups: int = 1,
                  dt=None, dt_max=None, kappa: float = KAPPA, delta_max: float = DELTA_MAX,
-                 drop_det_m: bool = False, scalar_constraints: bool = False) -> tuple[Chains, dict]:
+                 drop_det_m: bool = False, scalar_constraints: bool = False,
+                 split: bool = False) -> tuple[Chains, dict]:
     """An ensemble of a variant placed at `states`, its time steps tuned as a
     run tunes them (default FD steps of the precision); returns (chains, time steps)."""
     v = get_variant(variant)
@@ -79,6 +80,6 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
     ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                  kappa=kappa, h=h, h2=h2, reg=reg, groups=groups, drop_det_m=drop_det_m,
-                 scalar_constraints=scalar_constraints)
+                 scalar_constraints=scalar_constraints, split=split)
     ens.set_states(states)
     return ens, ts
