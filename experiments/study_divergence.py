@@ -23,7 +23,7 @@ from lrt_cl.reference import reference_to_eps  # noqa: E402
 from lrt_cl.run import run, save_run  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
 from lrt_cl.start import exact_start  # noqa: E402
-from lrt_cl.stats import group_error  # noqa: E402
+from lrt_cl.stats import deviation_above  # noqa: E402
 from lrt_cl.variants import DELTA_MAX, DT_MAX, FD_STEPS, KAPPA, get_variant  # noqa: E402
 
 PCTS = (50, 90, 99, 99.9, 100)
@@ -40,16 +40,6 @@ def drift_parts(queue, scene, states, scalar, precision="f64"):
     cl.Kernel(prg, "drift_probe")(queue, (len(states),), None, d_s.data, out.data,
                                   *[dt(x) for x in (h, h2, 1 / DELTA_MAX ** 2, 0.01, DT_MAX, KAPPA ** 2)])
     return out.get().reshape(-1, 4).astype(np.float64).T
-
-
-def high_angle_z(rec, ref, scene, above=170.0):
-    """Deviation of the run from the reference in bins above `above` degrees, in
-    units of the combined one-sigma error (run MCSE from its groups, reference)."""
-    ge = group_error(rec["counts_by_group"], scene.bin_solid_angles)
-    sel = scene.edges_deg[:-1] >= above
-    z = (ge["rho"][sel] - ref["rho"][sel]) / np.sqrt(ge["rho_err"][sel] ** 2 + ref["rho_err"][sel] ** 2)
-    return dict(mean_z=float(z.mean()), chi2_per_bin=float(np.mean(z ** 2)), bins=int(sel.sum()),
-                rel_dev=float(np.sum(ge["rho"][sel] - ref["rho"][sel]) / np.sum(ref["rho"][sel])))
 
 
 def main():
@@ -111,7 +101,7 @@ def main():
             rec = run("full-fixdt", scene=sc, steps=a.steps, seed=31, reference=ref, queue=q,
                       scalar_constraints=scalar, progress=False)
             save_run(os.path.join(a.out, f"fixdt_{sc.label().replace(' ', '_').replace(',', '')}_{form}.npz"), rec)
-            z = high_angle_z(rec, ref, sc)
+            z = deviation_above(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
             summary["fixdt"][f"{sc.label()} {form}"] = dict(eps=float(rec["eps"]), eps_mcse=float(rec["eps_mcse"]),
                                                             **z, acceptance=float(rec["acceptance"]),
                                                             max_drift_div=float(rec["max_drift_div"]))

@@ -8,7 +8,10 @@
 
     python experiments/study_frontier.py [DIR]     (default results/study/preprint)
 
-Writes DIR/study/frontier.png, calibration.png, frontier.md, calibration.md.
+  * the deviation above 170 deg of every run (the preprint's fixed-dt failure).
+
+Writes DIR/study/frontier.png, calibration.png and frontier.md, calibration.md,
+high_angles.md.
 """
 import argparse
 import os
@@ -19,6 +22,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lrt_cl import load_results  # noqa: E402
+from lrt_cl.scene import Scene  # noqa: E402
+from lrt_cl.stats import deviation_above  # noqa: E402
 from lrt_cl.plotting import HASTINGS_ORDER, UNADJUSTED_ORDER, _cells, _ref, _run, time_to_reach  # noqa: E402
 
 VARIANTS = HASTINGS_ORDER + UNADJUSTED_ORDER
@@ -107,6 +112,23 @@ def calibration(results, out):
     return "\n".join(rows) + "\n"
 
 
+def high_angles(results, out):
+    """Per variant and cell: the deviation from the reference above 170 deg
+    (the preprint's failure region for "full, fix dt" at r_a = 0.025)."""
+    rows = ["| cell | variant | bins | mean z | mean z^2 | relative deviation |", "|---|---|---|---|---|---|"]
+    for (g, ra) in _cells(results):
+        ref = _ref(results, g, ra)
+        sc = Scene.cell(g, ra)
+        for v in VARIANTS:
+            rec = _run(results, g, ra, v)
+            if rec is None:
+                continue
+            d = deviation_above(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
+            rows.append(f"| g={g:g}, r_a={ra:g} | {v} | {d['bins']} | {d['mean_z']:+.2f} | {d['chi2_per_bin']:.2f} | "
+                        f"{d['rel_dev']:+.4f} |")
+    return "\n".join(rows) + "\n"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir", nargs="?", default="results/study/preprint")
@@ -114,7 +136,7 @@ def main(argv=None):
     results = load_results(a.dir)
     out = os.path.join(a.dir, "study")
     os.makedirs(out, exist_ok=True)
-    for name, fn in (("frontier", frontier), ("calibration", calibration)):
+    for name, fn in (("frontier", frontier), ("calibration", calibration), ("high_angles", high_angles)):
         text = fn(results, out)
         with open(os.path.join(out, f"{name}.md"), "w") as fh:
             fh.write(text)
