@@ -5,6 +5,7 @@ form; (b) "full, fix dt" at r_a = 0.025 in both forms: does the scalar form
 bring back the preprint's systematic error above 170 deg?
 
     python experiments/study_divergence.py [--states 20000] [--steps 2e7] [--out results/study/divergence]
+    python experiments/study_divergence.py --fixdt-only --g 100 --steps 1e8     # part (b) alone, longer
 """
 import argparse
 import json
@@ -48,11 +49,23 @@ def main():
     ap.add_argument("--steps", type=float, default=2e7)
     ap.add_argument("--reference-eps", type=float, default=1e-3)
     ap.add_argument("--out", default="results/study/divergence")
+    ap.add_argument("--fixdt-only", action="store_true", help="only part (b), the full-fixdt runs")
+    ap.add_argument("--seed", type=int, default=31, help="seed of the part (b) runs")
+    ap.add_argument("--g", default=",".join(f"{g:g}" for g in GRID_G), help="glossiness values of part (b)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     q = get_queue()
     print(f"device: {queue_info(q).label}")
     summary = dict(device=queue_info(q).label, distributions={}, fixdt={})
+    if not a.fixdt_only:
+        distributions(q, a, summary)
+    fixdt_runs(q, a, summary)
+    name = "summary_fixdt.json" if a.fixdt_only else "summary.json"
+    with open(os.path.join(a.out, name), "w") as fh:
+        json.dump(summary, fh, indent=1)
+
+
+def distributions(q, a, summary):
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     print("\n| cell | form | |L^T b_div| p50 | p90 | p99 | p99.9 | max | same, alpha > 170 deg: p99 | max "
           "| |L^T b_grad| p50 | p99 | dt p1 (adaptive) |")
@@ -90,17 +103,21 @@ def main():
     fig.suptitle(f"divergence term over {a.states} target states: vector vs scalar-angle constraints")
     fig.tight_layout()
     fig.savefig(os.path.join(a.out, "divergence_hist.png"), dpi=110)
+
+
+def fixdt_runs(q, a, summary):
     print("\n| cell | form | steps | eps | eps_Omega | MCSE | bins >= 170 deg: mean z | mean z^2 | rel. dev. | "
           "acceptance | max |L^T b_div| seen | NaN |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for g in GRID_G:
+    for g in (float(x) for x in a.g.split(",")):
         sc = Scene.cell(g, 0.025)
         ref = reference_to_eps(a.reference_eps, scene=sc, queue=q)
         for scalar in (False, True):
             form = "scalar" if scalar else "vector"
-            rec = run("full-fixdt", scene=sc, steps=a.steps, seed=31, reference=ref, queue=q,
+            rec = run("full-fixdt", scene=sc, steps=a.steps, seed=a.seed, reference=ref, queue=q,
                       scalar_constraints=scalar, progress=False)
-            save_run(os.path.join(a.out, f"fixdt_{sc.label().replace(' ', '_').replace(',', '')}_{form}.npz"), rec)
+            save_run(os.path.join(a.out, f"fixdt_{sc.label().replace(' ', '_').replace(',', '')}_{form}"
+                                         f"_{rec['steps']:.0e}.npz"), rec)
             z = deviation_above(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
             summary["fixdt"][f"{sc.label()} {form}"] = dict(eps=float(rec["eps"]), eps_mcse=float(rec["eps_mcse"]),
                                                             **z, acceptance=float(rec["acceptance"]),
@@ -109,8 +126,6 @@ def main():
                   f"{float(rec['eps_omega']):.4f} | {float(rec['eps_mcse']):.4f} | {z['mean_z']:+.2f} | "
                   f"{z['chi2_per_bin']:.2f} | {z['rel_dev']:+.4f} | {float(rec['acceptance']):.3f} | "
                   f"{float(rec['max_drift_div']):.3g} | {int(rec['nan_count'])} |", flush=True)
-    with open(os.path.join(a.out, "summary.json"), "w") as fh:
-        json.dump(summary, fh, indent=1)
 
 
 if __name__ == "__main__":

@@ -77,15 +77,17 @@ def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> f
     return statistics.median(rates)
 
 
-#: step layouts: one fused kernel (step.cl) or the split step (step_split.cl)
-LAYOUTS = ("fused", "split")
+#: step layouts: the variant's default ("auto", Variant.split_step), one fused
+#: kernel (step.cl) or the split step (step_split.cl)
+LAYOUTS = ("auto", "fused", "split")
 
 
 def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
-                  layout: str = "fused") -> dict:
+                  layout: str = "auto") -> dict:
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
-    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, split=layout == "split")
+    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64,
+                          split=None if layout == "auto" else layout == "split")
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     rates = []
@@ -99,14 +101,14 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     # valid proposals cost the full step; invalid ones one path and the overhead
     valid = 1.0 - st["invalid_rate"]
     fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
-    return dict(variant=name, precision=precision, layout=layout, steps_per_s=med, min=min(rates), max=max(rates),
+    return dict(variant=name, precision=precision, layout="split" if ens.split else "fused", steps_per_s=med, min=min(rates), max=max(rates),
                 flops_per_step=fl, gflops=med * fl / 1e9, acceptance=st["acceptance"],
                 invalid_rate=st["invalid_rate"], nan_count=st["nan_count"], chains=len(states))
 
 
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
-              layouts=("fused",), emit=print) -> list[dict]:
+              layouts=("auto",), emit=print) -> list[dict]:
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
     scene = Scene.cell(g, ra)
     for lay in layouts:

@@ -88,11 +88,12 @@ class Chains:
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 local_size: int | None = None, branchless: bool = False, split: bool = False):
+                 local_size: int | None = None, branchless: bool = False, split: bool | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
             raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
+        split = variant.split_step if split is None else bool(split)
         scratch = split_scratch_fields(variant, scalar_constraints) if split else (0, 0)
         check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size,
                         max(scratch))
@@ -119,7 +120,7 @@ class Chains:
         self.stats = cla.zeros(queue, 4 * n, self.dtype)
         self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
         # the split step (kernels/step_split.cl): three launches per step, its stencil vectorised
-        self.split = bool(split)
+        self.split = split
         if self.split:
             self._propose = cl.Kernel(prg, "propose_step")
             self._stencil = cl.Kernel(prg, "stencil_paths") if scratch[1] else None

@@ -102,8 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--g", type=_number, default=100.0)
     p.add_argument("--ra", type=_number, default=0.25)
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
-    p.add_argument("--layouts", default="fused",
-                   help="step layouts to time: fused (one kernel), split (propose/stencil/accept), or both")
+    p.add_argument("--layouts", default="auto",
+                   help="step layouts to time: auto (each variant's default), fused (one kernel), "
+                        "split (propose/stencil/accept), comma-separated")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")

@@ -71,7 +71,7 @@ def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h,
 def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64", *, groups: int = 1,
                  dt=None, dt_max=None, kappa: float = KAPPA, delta_max: float = DELTA_MAX,
                  drop_det_m: bool = False, scalar_constraints: bool = False,
-                 split: bool = False) -> tuple[Chains, dict]:
+                 split: bool | None = None) -> tuple[Chains, dict]:
     """An ensemble of a variant placed at `states`, its time steps tuned as a
     run tunes them (default FD steps of the precision); returns (chains, time steps)."""
     v = get_variant(variant)

@@ -29,6 +29,15 @@ class Variant:
                 "LRT_DROP_DETM": int(drop_det_m)}
 
     @property
+    def split_step(self) -> bool:
+        """The default step layout: the split step (kernels/step_split.cl) where it
+        was measured faster on PoCL CPU -- variants without the divergence term
+        whose accept kernel is light (1.4-2.3x, docs/performance.md); the fused
+        step for the divergence variants and metropolis (0.7-0.9x split).
+        Both layouts give identical chains."""
+        return not self.div and (self.grad or not self.precond)
+
+    @property
     def paths_per_step(self) -> int:
         """Path evaluations per step with a valid proposal (cost model)."""
         stencil = 8 if (self.precond or self.grad) else 0
