@@ -60,7 +60,9 @@ HASTINGS_VARIANTS = tuple(v.name for v in VARIANTS if v.hastings)
 
 
 def get_variant(name) -> Variant:
-    """A variant by name or number (1-9)."""
+    """A variant by name or number (1-9); a Variant is returned as it is."""
+    if isinstance(name, Variant):
+        return name
     for v in VARIANTS:
         if str(name) == v.name or str(name) == str(v.number):
             return v
