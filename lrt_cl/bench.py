@@ -82,10 +82,14 @@ def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> f
 LAYOUTS = ("auto", "fused", "split")
 
 
-def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
-                  layout: str = "auto") -> dict:
+def _check_layout(layout: str) -> None:
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+
+
+def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
+                  layout: str = "auto") -> dict:
+    _check_layout(layout)
     ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64,
                           split=None if layout == "auto" else layout == "split")
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
@@ -111,9 +115,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
               layouts=("auto",), emit=print) -> list[dict]:
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
     scene = Scene.cell(g, ra)
-    for lay in layouts:
-        if lay not in LAYOUTS:
-            raise ValueError(f"layout must be one of {LAYOUTS}, got {lay!r}")
+    for lay in layouts:          # refused before any device work
+        _check_layout(lay)
     if devices in (None, []):
         queues = [get_queue(None)]
     elif devices == "all":

@@ -48,10 +48,14 @@ class ResourceError(ValueError):
 N_PROPOSAL_FIELDS = 14
 
 
+def split_stencil_points(variant: Variant) -> int:
+    """Stencil paths per proposal of the split step: every path of a step but X' itself."""
+    return variant.paths_per_step - 1
+
+
 def split_scratch_fields(variant: Variant, scalar_constraints: bool = False) -> tuple[int, int]:
     """(proposal, stencil) reals per chain of the split step of a variant."""
-    points = (72 if variant.div else 8) if (variant.precond or variant.grad) else 0
-    return N_PROPOSAL_FIELDS, points * ((4 if scalar_constraints else 7) + 1)
+    return N_PROPOSAL_FIELDS, split_stencil_points(variant) * (constraint_count(scalar_constraints) + 1)
 
 
 def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
@@ -125,7 +129,7 @@ class Chains:
             self._propose = cl.Kernel(prg, "propose_step")
             self._stencil = cl.Kernel(prg, "stencil_paths") if scratch[1] else None
             self._accept = cl.Kernel(prg, "accept_step")
-            self.stencil_points = scratch[1] // (constraint_count(scalar_constraints) + 1)
+            self.stencil_points = split_stencil_points(variant)
             self.prop = cla.empty(queue, scratch[0] * n, self.dtype)
             self.sten = cla.empty(queue, max(1, scratch[1] * n), self.dtype)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)

@@ -194,14 +194,20 @@ def reference(g: float | None = None, ra: float | None = None, samples: float = 
     return _as_result(res)
 
 
+def check_target_eps(target, name: str = "target eps") -> float:
+    """A reference error target: a finite number in (0, 1)."""
+    if not (isinstance(target, (int, float)) and math.isfinite(target) and 0 < target < 1):
+        raise ValueError(f"{name} must lie in (0, 1), got {target!r}")
+    return float(target)
+
+
 def reference_to_eps(target: float, *, scene: Scene, pilot: float = 2e7, seed: int = 0, max_samples: float = 1e11,
                      **kw) -> dict:
     """A reference with eps_est <= target: a pilot of `pilot` samples, then the
     size projected from eps ~ n^-1/2 (+15 %), repeated until reached.  The sizes
     are deterministic, so a repeated call finds every step in the cache.  Refuses
     (ValueError, before sampling) a target whose projection exceeds max_samples."""
-    if not (isinstance(target, (int, float)) and math.isfinite(target) and 0 < target < 1):
-        raise ValueError(f"target eps must lie in (0, 1), got {target!r}")
+    target = check_target_eps(target)
     n = _as_count("pilot", pilot)
     ref = reference(scene=scene, samples=n, seed=seed, **kw)
     while ref["eps_est"] > target:

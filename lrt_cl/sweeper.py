@@ -28,7 +28,8 @@ import numpy as np
 from . import __version__
 from .device import get_queue, queue_info
 from .progress import Progress
-from .reference import load_reference, reference as compute_reference, reference_to_eps, save_reference
+from .reference import (check_target_eps, load_reference, reference as compute_reference, reference_to_eps,
+                        save_reference)
 from .results_io import ResultFileError, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
@@ -63,15 +64,17 @@ def _run_id(g, ra, variant) -> str:
 def _check_list(name, values, check):
     if not values:
         raise ValueError(f"{name} must not be empty")
-    out = []
-    for v in values:
+    return [check(v) for v in values]
+
+
+def _number_entry(name):
+    """float() of one list entry, its error naming the list."""
+    def conv(v):
         try:
-            out.append(check(v))
+            return float(v)
         except (TypeError, ValueError) as e:
-            if name == "variants":
-                raise
             raise ValueError(f"{name}: {v!r} is not a number ({e})") from None
-    return out
+    return conv
 
 
 # -- manifest ------------------------------------------------------------------
@@ -198,8 +201,8 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
 
     References have `reference_samples` samples each, or, with `reference_eps`,
     as many as reach that eps_est (reference.reference_to_eps)."""
-    g = _check_list("g", list(g), float)
-    ra = _check_list("ra", list(ra), float)
+    g = _check_list("g", list(g), _number_entry("g"))
+    ra = _check_list("ra", list(ra), _number_entry("ra"))
     variants = _check_list("variants", list(variants), lambda v: get_variant(v).name)
     for gi in g:
         for ri in ra:
@@ -211,8 +214,8 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
             raise ValueError(f"{name} must be a number >= 1, got {val!r}")
     if not 0 <= int(seed) < 2 ** 32:
         raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
-    if reference_eps is not None and not (isinstance(reference_eps, (int, float)) and 0 < reference_eps < 1):
-        raise ValueError(f"reference_eps must lie in (0, 1), got {reference_eps!r}")
+    if reference_eps is not None:
+        reference_eps = check_target_eps(reference_eps, "reference_eps")
     if os.path.exists(out) and (not os.path.isdir(out) or os.listdir(out)):
         if os.path.isfile(os.path.join(out, MANIFEST)):
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
@@ -227,7 +230,7 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
     queue = get_queue(device)
     params = dict(g=g, ra=ra, variants=variants, steps=float(steps), chains=int(chains), seed=int(seed),
                   precision=precision, reference_samples=float(reference_samples),
-                  reference_eps=None if reference_eps is None else float(reference_eps))
+                  reference_eps=reference_eps)
     manifest = dict(format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
                     python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
                     params=params, references={}, runs=[])
