@@ -1,4 +1,5 @@
 /* chart.cl - the path-space state X = (v1, w) and its local charts (method.md 2, 5).
+ * Width-generic (real.h: LRT_WIDTH).
  *
  * v1: unit direction of segment 1 from the source.
  * w:  unit direction of segment 2 in the frame R(s1) = [s1 | p' | q'] of the
@@ -10,6 +11,7 @@
 #define LRT_CHART_CL
 
 #include "real.h"
+#include "fastmath.h"
 
 /* The minimal rotation taking e_x to unit s: returns its 2nd and 3rd columns.
  * Singular only at s = -e_x. */
@@ -55,10 +57,11 @@ LRT_FN void chart_inverse(const chart_t *ch, vec3 v1, vec3 w, real_t u[4])
     u[3] = v3_dot(w, ch->e2) * iw;
 }
 
-/* ln J(u): solid angle per unit chart volume, J = (1+u1^2+u2^2)^-3/2 (1+u3^2+u4^2)^-3/2. */
+/* ln J(u): solid angle per unit chart volume, J = (1+u1^2+u2^2)^-3/2 (1+u3^2+u4^2)^-3/2.
+ * fast_log1p, not the builtin log1p: PoCL's is a scalar library call. */
 LRT_FN real_t chart_log_jacobian(const real_t u[4])
 {
-    return RL(-1.5) * (log1p(u[0] * u[0] + u[1] * u[1]) + log1p(u[2] * u[2] + u[3] * u[3]));
+    return RL(-1.5) * (fast_log1p(u[0] * u[0] + u[1] * u[1]) + fast_log1p(u[2] * u[2] + u[3] * u[3]));
 }
 
 #endif

@@ -42,35 +42,35 @@ LRT_FN real_t fast_log(real_t x)
 {
 #if LRT_DOUBLE
     /* scale subnormals into the normal range */
-    int sub = x < 2.2250738585072014e-308;
+    mask_t sub = x < 2.2250738585072014e-308;
     real_t xs = sub ? x * 18014398509481984.0 : x;            /* 2^54 */
-    long bits = as_long(xs);
-    long e = ((bits >> 52) & 0x7ff) - 1023;
-    real_t m = as_double((bits & 0x000fffffffffffffL) | 0x3ff0000000000000L);
-    int big = m > 1.4142135623730951;
+    bits_t bits = AS_BITS(xs);
+    bits_t e = ((bits >> 52) & 0x7ff) - 1023;
+    real_t m = AS_REAL((bits & 0x000fffffffffffffL) | 0x3ff0000000000000L);
+    mask_t big = m > 1.4142135623730951;
     m = big ? RL(0.5) * m : m;
-    real_t k = (real_t)(e + big) - (sub ? RL(54.0) : RL(0.0));
+    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(54.0) : RL(0.0));
 #else
-    int sub = x < 1.17549435e-38f;
+    mask_t sub = x < 1.17549435e-38f;
     real_t xs = sub ? x * 16777216.0f : x;                      /* 2^24 */
-    int bits = as_int(xs);
-    int e = ((bits >> 23) & 0xff) - 127;
-    real_t m = as_float((bits & 0x007fffff) | 0x3f800000);
-    int big = m > 1.41421356f;
+    bits_t bits = AS_BITS(xs);
+    bits_t e = ((bits >> 23) & 0xff) - 127;
+    real_t m = AS_REAL((bits & 0x007fffff) | 0x3f800000);
+    mask_t big = m > 1.41421356f;
     m = big ? RL(0.5) * m : m;
-    real_t k = (real_t)(e + big) - (sub ? RL(24.0) : RL(0.0));
+    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(24.0) : RL(0.0));
 #endif
     real_t r = k * LN2_HI + (log_atanh_series((m - RL(1.0)) / (m + RL(1.0))) + k * LN2_LO);
-    r = (x == RL(0.0)) ? -INFINITY : r;
-    r = (x < RL(0.0) || IS_NAN(x)) ? NAN : r;
-    return x == RL(INFINITY) ? INFINITY : r;
+    r = (x == RL(0.0)) ? RL(-INFINITY) : r;
+    r = (x < RL(0.0) || IS_NAN(x)) ? RL(NAN) : r;
+    return x == RL(INFINITY) ? RL(INFINITY) : r;
 }
 
 /* ln(1 + x), accurate for tiny |x|. */
 LRT_FN real_t fast_log1p(real_t x)
 {
     /* 1 + x in [sqrt(1/2), sqrt 2]: s = x / (2 + x) has no cancellation */
-    int near = (x > RL(-0.2928932188134524)) && (x < RL(0.41421356237309515));
+    mask_t near = (x > RL(-0.2928932188134524)) && (x < RL(0.41421356237309515));
     return near ? log_atanh_series(x / (RL(2.0) + x)) : fast_log(RL(1.0) + x);
 }
 
@@ -99,7 +99,8 @@ LRT_FN real_t fast_expm1(real_t x)
     return (fabs(x) <= RL(0.35)) ? series : exp(x) - RL(1.0);
 }
 
-/* cos and sin of 2 pi t for t in [0, 1). */
+#if LRT_WIDTH == 1
+/* cos and sin of 2 pi t for t in [0, 1) (the random numbers: scalar code only). */
 LRT_FN real_t sincos_turn(real_t t, real_t *cosine)
 {
     real_t q4 = floor(RL(4.0) * t);
@@ -140,5 +141,7 @@ LRT_FN real_t sincos_turn(real_t t, real_t *cosine)
     *cosine = cr;
     return sr;
 }
+
+#endif
 
 #endif

@@ -1,6 +1,6 @@
 /* linalg4.h - the 4x4 symmetric positive-definite algebra of one step:
  * Cholesky M = L L^T and the triangular solves, on packed lower triangles
- * (index of (i, j), i >= j: i (i + 1) / 2 + j; 10 numbers). */
+ * (index of (i, j), i >= j: i (i + 1) / 2 + j; 10 numbers).  Width-generic (real.h). */
 #ifndef LRT_LINALG4_H
 #define LRT_LINALG4_H
 
@@ -8,10 +8,10 @@
 
 #define TRI(i, j) ((i) * ((i) + 1) / 2 + (j))
 
-/* L from M; returns 0 when M is not (numerically) positive definite. */
-LRT_FN int cholesky4(const real_t M[10], real_t L[10])
+/* L from M; the mask is false where M is not (numerically) positive definite. */
+LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10])
 {
-    int ok = 1;
+    mask_t ok = MASK_TRUE;
 #pragma unroll
     for (int i = 0; i < 4; ++i) {
 #pragma unroll
@@ -20,7 +20,7 @@ LRT_FN int cholesky4(const real_t M[10], real_t L[10])
 #pragma unroll
             for (int k = 0; k < j; ++k) s -= L[TRI(i, k)] * L[TRI(j, k)];
             if (i == j) {
-                ok = ok && (s > RL(0.0));
+                ok &= (s > RL(0.0));
                 L[TRI(i, i)] = sqrt(fmax(s, RL(REAL_TINY)));
             } else {
                 L[TRI(i, j)] = s / L[TRI(j, j)];

@@ -13,13 +13,7 @@
 #include "chart.cl"
 #include "fastmath.h"
 
-/* Constraint form (method.md 6): vector (7 components, default) or the
- * preprint's scalar lobe angles (4 components, with a cone point at 0). */
-#if LRT_SCALAR_CONSTRAINTS
-#define N_CONSTRAINTS 4
-#else
-#define N_CONSTRAINTS 7
-#endif
+#include "constraints.h"
 
 #define LOBE_TOL_1 RL(LRT_DTHETA1)   /* 6 / sqrt(g1) */
 #define LOBE_TOL_2 RL(LRT_DTHETA2)   /* 6 / sqrt(g2) */

@@ -8,22 +8,30 @@
  *   LRT_GRAD     drift has the gradient term
  *   LRT_DIV      drift has the divergence term (needs LRT_PRECOND)
  *   LRT_ADAPTIVE dt = min(dt_max, kappa^2 / b^T M b); else dt = dt_fixed
+ *
+ * The assembly from a Jacobian (precond_metric, precond_div_column,
+ * precond_finish) is width-generic (real.h); the finite differences that
+ * evaluate paths (chart_derivatives, precondition) are scalar code.
  */
 #ifndef LRT_PRECOND_CL
 #define LRT_PRECOND_CL
 
-#include "path.cl"
+#include "constraints.h"
+#include "chart.cl"
 #include "linalg4.h"
+#if LRT_WIDTH == 1
+#include "path.cl"
+#endif
 
 #define NEEDS_STENCIL (LRT_PRECOND || LRT_GRAD)
 
 typedef struct {
-    real_t h;         /* first-derivative step */
-    real_t h2;        /* divergence step */
-    real_t reg;       /* eps = 1 / Delta_max^2 */
-    real_t dt_fixed;
-    real_t dt_max;
-    real_t kappa2;
+    scalar_t h;       /* first-derivative step */
+    scalar_t h2;      /* divergence step */
+    scalar_t reg;     /* eps = 1 / Delta_max^2 */
+    scalar_t dt_fixed;
+    scalar_t dt_max;
+    scalar_t kappa2;
 } step_params_t;
 
 typedef struct {
@@ -32,9 +40,93 @@ typedef struct {
     real_t dt;
     real_t grad_w;    /* |L^T b_grad|: gradient part of the whitened drift */
     real_t div_w;     /* |L^T b_div|: divergence part */
-    int ok;           /* all finite, M positive definite */
+    mask_t ok;        /* all finite, M positive definite */
 } precond_t;
 
+LRT_FN step_params_t make_params(scalar_t h, scalar_t h2, scalar_t reg, scalar_t dt_fixed, scalar_t dt_max,
+                                 scalar_t kappa2)
+{
+    step_params_t p;
+    p.h = h; p.h2 = h2; p.reg = reg; p.dt_fixed = dt_fixed; p.dt_max = dt_max; p.kappa2 = kappa2;
+    return p;
+}
+
+/* M = G^T G + reg I, packed */
+LRT_FN void metric_from_jacobian(real_t G[N_CONSTRAINTS][4], scalar_t reg, real_t M[10])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+#pragma unroll
+        for (int j = 0; j <= i; ++j) {
+            real_t s = RL((i == j) ? reg : SL(0.0));
+#pragma unroll
+            for (int k = 0; k < N_CONSTRAINTS; ++k) s += G[k][i] * G[k][j];
+            M[TRI(i, j)] = s;
+        }
+    }
+}
+
+/* The assembly of a preconditioner from finite differences, in three parts so
+ * that the fused step (precondition below) and the split step (step_split.cl,
+ * whose stencil paths come from a kernel of their own) share every formula:
+ *   precond_metric      M from G (or M = I) and its Cholesky factor
+ *   precond_div_column  one column of D~ at u = +-h2 e_k, added to b_div
+ *   precond_finish      b = b_grad + b_div, whitened norms, dt, finiteness */
+LRT_FN void precond_metric(real_t G[N_CONSTRAINTS][4], scalar_t reg, precond_t *pc)
+{
+    real_t M[10];
+#if LRT_PRECOND
+    metric_from_jacobian(G, reg, M);
+#else
+#pragma unroll
+    for (int i = 0; i < 10; ++i) M[i] = RL(0.0);
+    M[TRI(0, 0)] = M[TRI(1, 1)] = M[TRI(2, 2)] = M[TRI(3, 3)] = RL(1.0);
+#endif
+    pc->ok = cholesky4(M, pc->L);
+}
+
+/* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = sgn h2 e_k, from the
+ * Jacobian Gs there (in this state's chart), enters with weight sgn / (2 h2). */
+LRT_FN void precond_div_column(real_t Gs[N_CONSTRAINTS][4], scalar_t reg, int k, scalar_t sgn_inv2h2,
+                               real_t b_div[4], mask_t *ok)
+{
+    real_t Ms[10], Ls[10], col[4];
+    real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+    ek[k] = RL(1.0);
+    metric_from_jacobian(Gs, reg, Ms);
+    *ok &= cholesky4(Ms, Ls);
+    solve_spd4(Ls, ek, col);
+#pragma unroll
+    for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * sgn_inv2h2 * col[i];
+}
+
+LRT_FN void precond_finish(precond_t *pc, const real_t grad[4], const real_t b_div[4], const step_params_t *prm)
+{
+    real_t b_grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if LRT_GRAD
+    solve_spd4(pc->L, grad, b_grad);
+#pragma unroll
+    for (int i = 0; i < 4; ++i) b_grad[i] *= RL(0.5);
+#endif
+    real_t wg[4], wd[4], wb[4];
+#pragma unroll
+    for (int i = 0; i < 4; ++i) pc->b[i] = b_grad[i] + b_div[i];
+    mul_upper4(pc->L, b_grad, wg);
+    mul_upper4(pc->L, b_div, wd);
+    mul_upper4(pc->L, pc->b, wb);
+    pc->grad_w = sqrt(sumsq4(wg));
+    pc->div_w = sqrt(sumsq4(wd));
+#if LRT_ADAPTIVE
+    real_t bmb = sumsq4(wb);
+    pc->dt = (bmb * prm->dt_max > prm->kappa2) ? prm->kappa2 / bmb : RL(prm->dt_max);
+#else
+    pc->dt = RL(prm->dt_fixed);
+#endif
+    real_t chk = pc->dt + pc->b[0] + pc->b[1] + pc->b[2] + pc->b[3] + pc->L[0] + pc->L[2] + pc->L[5] + pc->L[9];
+    pc->ok &= IS_FINITE(chk);
+}
+
+#if LRT_WIDTH == 1
 /* An identity preconditioner marked not-ok: what a rejected proposal carries. */
 LRT_FN precond_t precond_none(void)
 {
@@ -71,81 +163,6 @@ LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_
     }
 }
 
-/* M = G^T G + reg I, packed */
-LRT_FN void metric_from_jacobian(real_t G[N_CONSTRAINTS][4], real_t reg, real_t M[10])
-{
-#pragma unroll
-    for (int i = 0; i < 4; ++i) {
-#pragma unroll
-        for (int j = 0; j <= i; ++j) {
-            real_t s = (i == j) ? reg : RL(0.0);
-#pragma unroll
-            for (int k = 0; k < N_CONSTRAINTS; ++k) s += G[k][i] * G[k][j];
-            M[TRI(i, j)] = s;
-        }
-    }
-}
-
-/* The assembly of a preconditioner from finite differences, in three parts so
- * that the fused step (precondition below) and the split step (step_split.cl,
- * whose stencil paths come from a kernel of their own) share every formula:
- *   precond_metric      M from G (or M = I) and its Cholesky factor
- *   precond_div_column  one column of D~ at u = +-h2 e_k, added to b_div
- *   precond_finish      b = b_grad + b_div, whitened norms, dt, finiteness */
-LRT_FN void precond_metric(real_t G[N_CONSTRAINTS][4], real_t reg, precond_t *pc)
-{
-    real_t M[10];
-#if LRT_PRECOND
-    metric_from_jacobian(G, reg, M);
-#else
-#pragma unroll
-    for (int i = 0; i < 10; ++i) M[i] = RL(0.0);
-    M[TRI(0, 0)] = M[TRI(1, 1)] = M[TRI(2, 2)] = M[TRI(3, 3)] = RL(1.0);
-#endif
-    pc->ok = cholesky4(M, pc->L);
-}
-
-/* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = sgn h2 e_k, from the
- * Jacobian Gs there (in this state's chart), enters with weight sgn / (2 h2). */
-LRT_FN void precond_div_column(real_t Gs[N_CONSTRAINTS][4], real_t reg, int k, real_t sgn_inv2h2,
-                               real_t b_div[4], int *ok)
-{
-    real_t Ms[10], Ls[10], col[4];
-    real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-    ek[k] = RL(1.0);
-    metric_from_jacobian(Gs, reg, Ms);
-    *ok = *ok && cholesky4(Ms, Ls);
-    solve_spd4(Ls, ek, col);
-#pragma unroll
-    for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * sgn_inv2h2 * col[i];
-}
-
-LRT_FN void precond_finish(precond_t *pc, const real_t grad[4], const real_t b_div[4], const step_params_t *prm)
-{
-    real_t b_grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-#if LRT_GRAD
-    solve_spd4(pc->L, grad, b_grad);
-#pragma unroll
-    for (int i = 0; i < 4; ++i) b_grad[i] *= RL(0.5);
-#endif
-    real_t wg[4], wd[4], wb[4];
-#pragma unroll
-    for (int i = 0; i < 4; ++i) pc->b[i] = b_grad[i] + b_div[i];
-    mul_upper4(pc->L, b_grad, wg);
-    mul_upper4(pc->L, b_div, wd);
-    mul_upper4(pc->L, pc->b, wb);
-    pc->grad_w = sqrt(sumsq4(wg));
-    pc->div_w = sqrt(sumsq4(wd));
-#if LRT_ADAPTIVE
-    real_t bmb = sumsq4(wb);
-    pc->dt = (bmb * prm->dt_max > prm->kappa2) ? prm->kappa2 / bmb : prm->dt_max;
-#else
-    pc->dt = prm->dt_fixed;
-#endif
-    real_t chk = pc->dt + pc->b[0] + pc->b[1] + pc->b[2] + pc->b[3] + pc->L[0] + pc->L[2] + pc->L[5] + pc->L[9];
-    pc->ok = pc->ok && IS_FINITE(chk);
-}
-
 /* Everything a state needs, its stencil paths evaluated here (the fused step). */
 LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
 {
@@ -175,6 +192,8 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
     precond_finish(&pc, grad, b_div, prm);
     return pc;
 }
+
+#endif
 
 /* Sum of ln L_ii = 1/2 ln det M */
 LRT_FN real_t half_log_det(const real_t L[10])

@@ -7,16 +7,93 @@
 #ifndef LRT_REAL_H
 #define LRT_REAL_H
 
+#ifndef LRT_WIDTH
+#define LRT_WIDTH 1
+#endif
+
 #if LRT_DOUBLE
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
-typedef double real_t;
-#define RL(x) ((double)(x))
+typedef double scalar_t;
 #define REAL_TINY 1e-300
 #else
-typedef float real_t;
-#define RL(x) ((float)(x))
+typedef float scalar_t;
 #define REAL_TINY 1e-37f
 #endif
+
+/* LRT_WIDTH (build option) is the number of chains one work-item carries
+ * through the width-generic code (chart.cl, linalg4.h, the assembly of the
+ * preconditioner, decide.cl): 1 -- real_t is a scalar and PoCL vectorises
+ * across work-items where it can; 8 -- real_t is double8 / float8 and the
+ * code is vector code by construction (accept.cl: the decision kernel, which
+ * PoCL could not vectorise, docs/performance.md).
+ *
+ *   real_t    one real per chain             scalar_t  one real
+ *   mask_t    a comparison of real_t: 0 / 1 for width 1, 0 / -1 per lane else
+ *   bits_t    the integer of real_t's size (fast_log's bit operations)
+ *   index_t   int per chain (histogram bins); count_t uint per chain */
+#if LRT_WIDTH == 1
+typedef scalar_t real_t;
+typedef int mask_t;
+typedef int index_t;
+typedef uint count_t;
+#if LRT_DOUBLE
+typedef long bits_t;
+#define AS_BITS(x) as_long(x)
+#define AS_REAL(x) as_double(x)
+#else
+typedef int bits_t;
+#define AS_BITS(x) as_int(x)
+#define AS_REAL(x) as_float(x)
+#endif
+#define CONVERT_REAL(x) ((real_t)(x))
+#define REAL_TO_INDEX(x) ((index_t)(x))
+#define MASK_TO_INDEX(m) (m)
+/* chain k's value of field array p (structure of arrays: p[field * n + chain]) */
+#define LOAD_LANES(k, p) ((p)[k])
+#define STORE_LANES(v, k, p) ((p)[k] = (v))
+#elif LRT_WIDTH == 8
+#if LRT_DOUBLE
+typedef double8 real_t;
+typedef long8 mask_t;
+typedef long8 bits_t;
+#define AS_BITS(x) as_long8(x)
+#define AS_REAL(x) as_double8(x)
+#define CONVERT_REAL(x) convert_double8(x)
+#define MASK_TO_INDEX(m) convert_int8(m)
+#else
+typedef float8 real_t;
+typedef int8 mask_t;
+typedef int8 bits_t;
+#define AS_BITS(x) as_int8(x)
+#define AS_REAL(x) as_float8(x)
+#define CONVERT_REAL(x) convert_float8(x)
+#define MASK_TO_INDEX(m) (m)
+#endif
+#define REAL_TO_INDEX(x) convert_int8(x)
+typedef int8 index_t;
+typedef uint8 count_t;
+/* chains 8k .. 8k+7 of field array p */
+#define LOAD_LANES(k, p) vload8((k), (p))
+#define STORE_LANES(v, k, p) vstore8((v), (k), (p))
+#else
+#error "LRT_WIDTH must be 1 or 8"
+#endif
+
+/* 1 where a mask is true, 0 where false, in either width (a lane's true is -1) */
+#if LRT_WIDTH == 1
+#define MASK_TRUE 1
+#else
+#define MASK_TRUE ((mask_t)(-1))
+#endif
+#define MASK01(m) ((m) & 1)
+#if LRT_WIDTH == 1
+#define MASK_TO_COUNT(m) ((count_t)MASK01(m))
+#else
+#define MASK_TO_COUNT(m) convert_uint8(MASK01(m))
+#endif
+
+#define RL(x) ((real_t)(x))
+#define SL(x) ((scalar_t)(x))
 
 #define PI_R RL(3.14159265358979323846)
 

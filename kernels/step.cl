@@ -1,7 +1,8 @@
 /* step.cl - one Markov step of many independent chains (method.md 5, 9).
  *
- *   scene.cl -> path.cl -> precond.cl -> step.cl
- *   (geometry)  (one path: V, ln I, constraints)  (G, M, L, drift, dt)  (propose, accept)
+ *   scene.cl -> path.cl -> precond.cl -> decide.cl -> step.cl
+ *   (geometry)  (one path: V, ln I, constraints)  (G, M, L, drift, dt)
+ *                                   (density, decision, move)  (propose, the fused step)
  *
  * Each work-item is one chain.  Its state and the cached quantities of that
  * state (ln I, L, b, dt) live in one structure-of-arrays buffer:
@@ -12,55 +13,10 @@
  * Extra switches: LRT_HASTINGS (0: the unadjusted rule, take every valid
  * proposal), LRT_DROP_DETM (the broken-Hastings control: det M terms dropped).
  */
-#include "precond.cl"
+#include "decide.cl"
 #include "rng.cl"
 
-#define F_V1 0
-#define F_W 3
-#define F_LOGI 6
-#define F_L 7
-#define F_B 17
-#define F_DT 21
-#define F_GRAD_W 22   /* |L^T b_grad| */
-#define F_DIV_W 23    /* |L^T b_div| */
-#define N_FIELDS 24
-
-/* per-chain counters (uint) and statistics (real) */
-#define C_ACCEPTED 0
-#define C_INVALID 1
-#define C_NAN 2
-#define S_SUM_DT 0
-#define S_MIN_DT 1
-#define S_MAX_GRAD 2
-#define S_MAX_DIV 3
-
-#define LN_2PI RL(1.8378770664093454836)
-
 #define ST(f) state[(f) * n + i]
-
-/* ln q(X -> X(u)) in the solid-angle measure: the Gaussian N(dt b, dt M^-1) in
- * the chart of X, divided by the chart's Jacobian J(u):
- *   -(u - dt b)^T M (u - dt b) / (2 dt) + 1/2 ln det M - 2 ln(2 pi dt) - ln J(u).
- * LRT_DROP_DETM drops 1/2 ln det M: the broken-Hastings control of method.md 13.1. */
-LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t dt, const real_t u[4])
-{
-    real_t r[4], y[4];
-#pragma unroll
-    for (int k = 0; k < 4; ++k) r[k] = u[k] - dt * b[k];
-    mul_upper4(L, r, y);
-    real_t lq = RL(-0.5) * sumsq4(y) / dt - RL(2.0) * fast_log(RL(2.0) * PI_R * dt) - chart_log_jacobian(u);
-#if !LRT_DROP_DETM
-    lq += half_log_det(L);
-#endif
-    return lq;
-}
-
-LRT_FN step_params_t make_params(real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
-{
-    step_params_t p;
-    p.h = h; p.h2 = h2; p.reg = reg; p.dt_fixed = dt_fixed; p.dt_max = dt_max; p.kappa2 = kappa2;
-    return p;
-}
 
 LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t *pc)
 {
@@ -99,26 +55,6 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     stats[S_MAX_DIV * n + i] = RL(0.0);
 }
 
-/* The current state of chain i and its cache. */
-typedef struct {
-    vec3 v1, w;
-    real_t log_i, L[10], b[4], dt;
-} current_t;
-
-LRT_FN current_t load_current(global const real_t *state, uint n, uint i)
-{
-    current_t X;
-    X.v1 = v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2));
-    X.w = v3(ST(F_W), ST(F_W + 1), ST(F_W + 2));
-    X.log_i = ST(F_LOGI);
-#pragma unroll
-    for (int k = 0; k < 10; ++k) X.L[k] = ST(F_L + k);
-#pragma unroll
-    for (int k = 0; k < 4; ++k) X.b[k] = ST(F_B + k);
-    X.dt = ST(F_DT);
-    return X;
-}
-
 /* The proposal X' = X(u), u = dt b + sqrt(dt) T xi (T xi = z with L^T z = xi),
  * and the uniform of the acceptance test: a pure function of (seed, chain, step). */
 LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, real_t u[4], vec3 *v1n, vec3 *wn,
@@ -137,56 +73,6 @@ LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, rea
     for (int k = 0; k < 4; ++k) u[k] = X->dt * X->b[k] + sdt * z[k];
     chart_t ch = chart_at(X->v1, X->w);
     chart_map(&ch, u[0], u[1], u[2], u[3], v1n, wn);
-}
-
-/* The decision and the move (shared by the fused and the split step): the
- * Hastings ratio (or the unadjusted rule), the counters, the statistics of
- * the state the step started from, and the next state with its cache. */
-LRT_FN void decide_and_move(uint n, uint i, global real_t *state, global int *bin, global uint *counts,
-                            global real_t *stats, const current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
-                            int valid, real_t log_i_new, real_t cos_alpha_new, const precond_t *pn,
-                            real_t u_acc)
-{
-    const vec3 v1 = X->v1, w = X->w;
-    const real_t log_i = X->log_i, dt = X->dt;
-    const real_t *L = X->L, *b = X->b;
-#if LRT_HASTINGS
-    /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
-    real_t lq_fwd = log_proposal_density(L, b, dt, u);
-    chart_t chn = chart_at(v1n, wn);
-    real_t ur[4];
-    chart_inverse(&chn, v1, w, ur);
-    real_t lq_rev = log_proposal_density(pn->L, pn->b, pn->dt, ur);
-    real_t log_alpha = log_i_new - log_i + lq_rev - lq_fwd;
-    int bad = (!pn->ok) | IS_NAN(log_alpha);
-    int accept = valid & (!bad) & (fast_log(u_acc) < log_alpha);
-#else
-    int bad = (!pn->ok) | IS_NAN(log_i_new);
-    int accept = valid & (!bad);
-#endif
-    counts[C_INVALID * n + i] += !valid;
-    counts[C_NAN * n + i] += valid & bad;
-    counts[C_ACCEPTED * n + i] += accept;
-
-    /* statistics of the state the step started from */
-    stats[S_SUM_DT * n + i] += dt;
-    stats[S_MIN_DT * n + i] = fmin(stats[S_MIN_DT * n + i], dt);
-    stats[S_MAX_GRAD * n + i] = fmax(stats[S_MAX_GRAD * n + i], ST(F_GRAD_W));
-    stats[S_MAX_DIV * n + i] = fmax(stats[S_MAX_DIV * n + i], ST(F_DIV_W));
-
-    /* the next state: selected field by field (no branch around the stores) */
-    ST(F_V1) = accept ? v1n.x : v1.x; ST(F_V1 + 1) = accept ? v1n.y : v1.y; ST(F_V1 + 2) = accept ? v1n.z : v1.z;
-    ST(F_W) = accept ? wn.x : w.x;    ST(F_W + 1) = accept ? wn.y : w.y;    ST(F_W + 2) = accept ? wn.z : w.z;
-    ST(F_LOGI) = accept ? log_i_new : log_i;
-#pragma unroll
-    for (int k = 0; k < 10; ++k) ST(F_L + k) = accept ? pn->L[k] : L[k];
-#pragma unroll
-    for (int k = 0; k < 4; ++k) ST(F_B + k) = accept ? pn->b[k] : b[k];
-    ST(F_DT) = accept ? pn->dt : dt;
-    ST(F_GRAD_W) = accept ? pn->grad_w : ST(F_GRAD_W);
-    ST(F_DIV_W) = accept ? pn->div_w : ST(F_DIV_W);
-    int nb = alpha_bin(cos_alpha_new);
-    bin[i] = accept ? nb : bin[i];
 }
 
 kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
@@ -213,7 +99,8 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     if (valid)
 #endif
         pn = precondition(v1n, wn, &prm);
-    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, Pn.cos_alpha, &pn, u_acc);
+    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, alpha_bin(Pn.cos_alpha), &pn,
+                    u_acc);
 }
 
 /* Every step counts the current state: one atomic increment per chain in the

@@ -15,7 +15,7 @@ from .paths import constraint_count
 from .scene import Scene
 from .variants import Variant
 
-N_FIELDS = 24          # kernels/step.cl
+N_FIELDS = 24          # kernels/decide.cl
 F_V1, F_W = 0, 3
 DEFAULT_GROUPS = 64
 
@@ -46,6 +46,20 @@ class ResourceError(ValueError):
 #: the split step's scratch (kernels/step_split.cl): proposal fields, and
 #: stencil points x (constraints + ln I) per chain
 N_PROPOSAL_FIELDS = 14
+
+
+#: chains per work-item of the split step's accept kernel on CPUs (kernels/accept.cl)
+ACCEPT_WIDTH = 8
+
+
+def accept_width(device, n: int) -> int:
+    """Chains per work-item of the accept kernel: 8-lane vector code on CPU
+    devices (PoCL does not vectorise the scalar kernel), one chain per
+    work-item on GPUs, whose SIMT lanes are the chains; 1 where n is not a
+    multiple of 8."""
+    if not device.type & cl.device_type.CPU or n % ACCEPT_WIDTH:
+        return 1
+    return ACCEPT_WIDTH
 
 
 def split_stencil_points(variant: Variant) -> int:
@@ -92,7 +106,8 @@ class Chains:
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 local_size: int | None = None, branchless: bool = False, split: bool | None = None):
+                 local_size: int | None = None, branchless: bool = False, split: bool | None = None,
+                 width: int | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
@@ -123,12 +138,21 @@ class Chains:
         self.counters = cla.zeros(queue, 3 * n, np.uint32)
         self.stats = cla.zeros(queue, 4 * n, self.dtype)
         self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
-        # the split step (kernels/step_split.cl): three launches per step, its stencil vectorised
+        # the split step (kernels/step_split.cl): three launches per step, its stencil vectorised,
+        # its accept kernel (kernels/accept.cl) vector code of `width` chains per work-item
         self.split = split
+        self.width = 1
         if self.split:
+            self.width = accept_width(queue.device, n) if width is None else int(width)
+            if self.width not in (1, ACCEPT_WIDTH) or n % self.width:
+                raise ValueError(f"width must be 1 or {ACCEPT_WIDTH} and divide chains={n}, got {width}")
+            acc = build_program(queue.context, scene, precision, "accept.cl", {**opts, "LRT_WIDTH": self.width})
             self._propose = cl.Kernel(prg, "propose_step")
             self._stencil = cl.Kernel(prg, "stencil_paths") if scratch[1] else None
-            self._accept = cl.Kernel(prg, "accept_step")
+            self._accept = cl.Kernel(acc, "accept_step")
+            items = n // self.width
+            self._accept_local = (self.local_size if self.local_size and items % self.local_size[0] == 0
+                                  else None)
             self.stencil_points = split_stencil_points(variant)
             self.prop = cla.empty(queue, scratch[0] * n, self.dtype)
             self.sten = cla.empty(queue, max(1, scratch[1] * n), self.dtype)
@@ -183,7 +207,7 @@ class Chains:
             ls = None if self.local_size is None else (self.local_size[0], 1)
             self._stencil(self.queue, (self.n, self.stencil_points), ls, n, self.prop.data, self.sten.data,
                           self.params[0], self.params[1])
-        self._accept(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
+        self._accept(self.queue, (self.n // self.width,), self._accept_local, n, state.data, bins.data, counters.data, stats.data,
                      self.prop.data, self.sten.data, *self.params)
 
     def advance(self, steps: int) -> None:

@@ -65,7 +65,7 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
     lines = [f"#define {k} {v}" for k, v in defines.items()]
     lines.append("#include \"real.h\"")
     edges = ", ".join(_literal(c) for c in scene.cos_edges)
-    lines.append(f"__constant real_t COS_EDGES[{scene.bins + 1}] = {{{edges}}};")
+    lines.append(f"__constant scalar_t COS_EDGES[{scene.bins + 1}] = {{{edges}}};")
     return "\n".join(lines) + "\n"
 
 

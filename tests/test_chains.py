@@ -107,19 +107,23 @@ def test_determinism_batching_and_work_group_size(queue):
                                                 ("vardt-T1", "f64"), ("full", "f64"), ("nomala", "f64"),
                                                 ("metropolis", "f32"), ("full", "f32")])
 def test_split_step_follows_the_fused_step(queue, variant, precision):
-    """kernels/step_split.cl (three launches, vectorised stencil) against
-    mcmc_step: same random numbers and formulas, so identical chains."""
+    """kernels/step_split.cl (three launches, vectorised stencil) with the
+    accept kernel of kernels/accept.cl at 1 and 8 chains per work-item,
+    against mcmc_step: same random numbers and formulas, so identical chains."""
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
-    for split in (False, True):
-        ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64)
+    for split, width in ((False, None), (True, 1), (True, 8)):
+        ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64,
+                        width=width)
+        assert ens.width == (width or 1)
         ens.set_states(states)
         ens.advance(15)
         out.append((ens.flush().copy(), ens.states(), ens.statistics()))
-    np.testing.assert_array_equal(out[1][0], out[0][0])
-    np.testing.assert_array_equal(out[1][1], out[0][1])
-    assert out[1][2] == out[0][2]
+    for other in out[1:]:
+        np.testing.assert_array_equal(other[0], out[0][0])
+        np.testing.assert_array_equal(other[1], out[0][1])
+        assert other[2] == out[0][2]
     assert 0.05 < out[0][2]["acceptance"] < 1.0
 
 

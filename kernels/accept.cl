@@ -1,0 +1,74 @@
+/* accept.cl - the last kernel of the split step (step_split.cl): from the
+ * stencil paths around each proposal X', its preconditioner (G, M, L, b, dt),
+ * then the Hastings decision and the move (decide.cl).
+ *
+ * Width-generic (real.h): built with LRT_WIDTH = 8 on CPUs, where each
+ * work-item carries 8 consecutive chains as double8 / float8 vectors.  PoCL
+ * vectorises a scalar kernel across work-items only when LLVM's SLP vectoriser
+ * has packed nothing into 2-vectors first, and in this kernel it always packs
+ * something (the forward and reverse densities, the metric sums, the logs);
+ * written for 8 lanes, the kernel is vector code by construction.  With
+ * LRT_WIDTH = 1 (GPUs, or a chain count that is not a multiple of 8) it is
+ * the scalar kernel; both give the same bits (tests/test_chains.py).
+ */
+#include "decide.cl"
+#include "split_layout.h"
+
+#define PR(f) LOAD_LANES(i, prop + (size_t)(f) * n)
+#define SR(s, f) LOAD_LANES(i, sten + SR_OFFSET(s, f))
+
+/* G and grad ln I by central differences from stencil points base .. base + 7
+ * (the arithmetic of chart_derivatives in precond.cl) */
+LRT_FN void stencil_derivatives(global const scalar_t *sten, uint n, uint i, int base, scalar_t h,
+                                real_t G[N_CONSTRAINTS][4], real_t grad[4])
+{
+    const scalar_t inv2h = SL(0.5) / h;
+#pragma unroll
+    for (int j = 0; j < 4; ++j) {
+        int sp = base + 2 * j, sm = sp + 1;
+#pragma unroll
+        for (int f = 0; f < N_CONSTRAINTS; ++f) G[f][j] = (SR(sp, f) - SR(sm, f)) * inv2h;
+        grad[j] = (SR(sp, N_CONSTRAINTS) - SR(sm, N_CONSTRAINTS)) * inv2h;
+    }
+}
+
+/* Launched with n / LRT_WIDTH work-items: work-item i decides chains
+ * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1. */
+kernel void accept_step(uint n, global scalar_t *state, global int *bin, global uint *counts,
+                        global scalar_t *stats, global const scalar_t *prop, global const scalar_t *sten,
+                        scalar_t h, scalar_t h2, scalar_t reg, scalar_t dt_fixed, scalar_t dt_max,
+                        scalar_t kappa2)
+{
+    uint i = get_global_id(0);
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    current_t X = load_current(state, n, i);
+    vec3 v1n = v3(PR(P_V1), PR(P_V1 + 1), PR(P_V1 + 2));
+    vec3 wn = v3(PR(P_W), PR(P_W + 1), PR(P_W + 2));
+    real_t u[4];
+#pragma unroll
+    for (int k = 0; k < 4; ++k) u[k] = PR(P_U + k);
+    mask_t valid = PR(P_VALID) != RL(0.0);
+
+    /* the preconditioner at X' */
+    precond_t pn;
+    real_t G[N_CONSTRAINTS][4];
+    real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if NEEDS_STENCIL
+    stencil_derivatives(sten, n, i, 0, h, G, grad);
+#endif
+    precond_metric(G, reg, &pn);               /* T = 1 (no LRT_PRECOND): G is not read */
+    real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if LRT_DIV
+    const scalar_t inv2h2 = SL(0.5) / h2;
+#pragma unroll
+    for (int blk = 0; blk < 8; ++blk) {        /* k = blk / 2, sgn = -1 then +1: the fused order */
+        real_t Gs[N_CONSTRAINTS][4], gs[4];
+        stencil_derivatives(sten, n, i, 8 + 8 * blk, h, Gs, gs);
+        precond_div_column(Gs, reg, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pn.ok);
+    }
+#endif
+    precond_finish(&pn, grad, b_div, &prm);
+
+    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, PR(P_LOGI),
+                    REAL_TO_INDEX(PR(P_BIN)), &pn, PR(P_UACC));
+}

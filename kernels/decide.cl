@@ -1,0 +1,132 @@
+/* decide.cl - the chain state in memory, the proposal density and the
+ * Metropolis-Hastings decision with the move (method.md 9), shared by the
+ * fused step (step.cl) and the split step's accept kernel (accept.cl).
+ *
+ * Width-generic (real.h): with LRT_WIDTH = 8 the "chain index" i of these
+ * functions is a block of 8 consecutive chains, loaded and stored as vectors.
+ *
+ * State of the chains, structure of arrays: state[field * n + chain] holds X
+ * and the cached quantities of X (ln I, L, b, dt).
+ */
+#ifndef LRT_DECIDE_CL
+#define LRT_DECIDE_CL
+
+#include "precond.cl"
+
+#define F_V1 0
+#define F_W 3
+#define F_LOGI 6
+#define F_L 7
+#define F_B 17
+#define F_DT 21
+#define F_GRAD_W 22   /* |L^T b_grad| */
+#define F_DIV_W 23    /* |L^T b_div| */
+#define N_FIELDS 24
+
+/* per-chain counters (uint) and statistics (real) */
+#define C_ACCEPTED 0
+#define C_INVALID 1
+#define C_NAN 2
+#define S_SUM_DT 0
+#define S_MIN_DT 1
+#define S_MAX_GRAD 2
+#define S_MAX_DIV 3
+
+/* field f of chain (block) i of a structure-of-arrays buffer p of n chains */
+#define FIELD_LOAD(p, f) LOAD_LANES(i, (p) + (size_t)(f) * n)
+#define FIELD_STORE(v, p, f) STORE_LANES((v), i, (p) + (size_t)(f) * n)
+
+/* ln q(X -> X(u)) in the solid-angle measure: the Gaussian N(dt b, dt M^-1) in
+ * the chart of X, divided by the chart's Jacobian J(u):
+ *   -(u - dt b)^T M (u - dt b) / (2 dt) + 1/2 ln det M - 2 ln(2 pi dt) - ln J(u).
+ * LRT_DROP_DETM drops 1/2 ln det M: the broken-Hastings control of method.md 13.1. */
+LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t dt, const real_t u[4])
+{
+    real_t r[4], y[4];
+#pragma unroll
+    for (int k = 0; k < 4; ++k) r[k] = u[k] - dt * b[k];
+    mul_upper4(L, r, y);
+    real_t lq = RL(-0.5) * sumsq4(y) / dt - RL(2.0) * fast_log(RL(2.0) * PI_R * dt) - chart_log_jacobian(u);
+#if !LRT_DROP_DETM
+    lq += half_log_det(L);
+#endif
+    return lq;
+}
+
+/* The current state of chain i and its cache. */
+typedef struct {
+    vec3 v1, w;
+    real_t log_i, L[10], b[4], dt;
+} current_t;
+
+LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
+{
+    current_t X;
+    X.v1 = v3(FIELD_LOAD(state, F_V1), FIELD_LOAD(state, F_V1 + 1), FIELD_LOAD(state, F_V1 + 2));
+    X.w = v3(FIELD_LOAD(state, F_W), FIELD_LOAD(state, F_W + 1), FIELD_LOAD(state, F_W + 2));
+    X.log_i = FIELD_LOAD(state, F_LOGI);
+#pragma unroll
+    for (int k = 0; k < 10; ++k) X.L[k] = FIELD_LOAD(state, F_L + k);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) X.b[k] = FIELD_LOAD(state, F_B + k);
+    X.dt = FIELD_LOAD(state, F_DT);
+    return X;
+}
+
+/* The decision and the move: the Hastings ratio (or the unadjusted rule),
+ * the counters, the statistics of the state the step started from, and the
+ * next state with its cache.  X' = (v1n, wn) was proposed from X by the chart
+ * offset u; bin_new is its histogram bin, pn its preconditioner. */
+LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *bin, global uint *counts,
+                            global scalar_t *stats, const current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
+                            mask_t valid, real_t log_i_new, index_t bin_new, const precond_t *pn,
+                            real_t u_acc)
+{
+    const vec3 v1 = X->v1, w = X->w;
+    const real_t log_i = X->log_i, dt = X->dt;
+    const real_t *L = X->L, *b = X->b;
+#if LRT_HASTINGS
+    /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
+    real_t lq_fwd = log_proposal_density(L, b, dt, u);
+    chart_t chn = chart_at(v1n, wn);
+    real_t ur[4];
+    chart_inverse(&chn, v1, w, ur);
+    real_t lq_rev = log_proposal_density(pn->L, pn->b, pn->dt, ur);
+    real_t log_alpha = log_i_new - log_i + lq_rev - lq_fwd;
+    mask_t bad = (!pn->ok) | IS_NAN(log_alpha);
+    mask_t accept = valid & (!bad) & (fast_log(u_acc) < log_alpha);
+#else
+    mask_t bad = (!pn->ok) | IS_NAN(log_i_new);
+    mask_t accept = valid & (!bad);
+#endif
+    FIELD_STORE(FIELD_LOAD(counts, C_INVALID) + MASK_TO_COUNT(!valid), counts, C_INVALID);
+    FIELD_STORE(FIELD_LOAD(counts, C_NAN) + MASK_TO_COUNT(valid & bad), counts, C_NAN);
+    FIELD_STORE(FIELD_LOAD(counts, C_ACCEPTED) + MASK_TO_COUNT(accept), counts, C_ACCEPTED);
+
+    /* statistics of the state the step started from */
+    const real_t grad_w = FIELD_LOAD(state, F_GRAD_W), div_w = FIELD_LOAD(state, F_DIV_W);
+    FIELD_STORE(FIELD_LOAD(stats, S_SUM_DT) + dt, stats, S_SUM_DT);
+    FIELD_STORE(fmin(FIELD_LOAD(stats, S_MIN_DT), dt), stats, S_MIN_DT);
+    FIELD_STORE(fmax(FIELD_LOAD(stats, S_MAX_GRAD), grad_w), stats, S_MAX_GRAD);
+    FIELD_STORE(fmax(FIELD_LOAD(stats, S_MAX_DIV), div_w), stats, S_MAX_DIV);
+
+    /* the next state: selected field by field (no branch around the stores) */
+    FIELD_STORE(accept ? v1n.x : v1.x, state, F_V1);
+    FIELD_STORE(accept ? v1n.y : v1.y, state, F_V1 + 1);
+    FIELD_STORE(accept ? v1n.z : v1.z, state, F_V1 + 2);
+    FIELD_STORE(accept ? wn.x : w.x, state, F_W);
+    FIELD_STORE(accept ? wn.y : w.y, state, F_W + 1);
+    FIELD_STORE(accept ? wn.z : w.z, state, F_W + 2);
+    FIELD_STORE(accept ? log_i_new : log_i, state, F_LOGI);
+#pragma unroll
+    for (int k = 0; k < 10; ++k) FIELD_STORE(accept ? pn->L[k] : L[k], state, F_L + k);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) FIELD_STORE(accept ? pn->b[k] : b[k], state, F_B + k);
+    FIELD_STORE(accept ? pn->dt : dt, state, F_DT);
+    FIELD_STORE(accept ? pn->grad_w : grad_w, state, F_GRAD_W);
+    FIELD_STORE(accept ? pn->div_w : div_w, state, F_DIV_W);
+    const index_t bin_old = LOAD_LANES(i, bin);
+    STORE_LANES(MASK_TO_INDEX(accept) ? bin_new : bin_old, i, bin);
+}
+
+#endif

@@ -1,0 +1,58 @@
+/* split_layout.h - the scratch buffers that pass a step between the split
+ * step's kernels (step_split.cl: propose_step, stencil_paths; accept.cl:
+ * accept_step), structure of arrays over the n chains:
+ *   prop[field * n + chain]                       the proposal X' and its path
+ *   sten[(point * N_SFIELDS + field) * n + chain] constraints and ln I at the
+ *                                                 chart-stencil points around X'
+ */
+#ifndef LRT_SPLIT_LAYOUT_H
+#define LRT_SPLIT_LAYOUT_H
+
+#include "constraints.h"
+
+/* the proposal of chain i: prop[field * n + i] */
+#define P_V1 0
+#define P_W 3
+#define P_U 6
+#define P_LOGI 10
+#define P_BIN 11      /* histogram bin of X' (exact in a real) */
+#define P_VALID 12
+#define P_UACC 13
+#define N_PFIELDS 14
+
+/* stencil points: s < 8 -> u = +-h e_j around 0 (j = s / 2, sign by s % 2);
+ * s >= 8 -> around u0 = sgn h2 e_k, block (s - 8) / 8 = 2 k + (sgn > 0) */
+#if LRT_DIV
+#define N_STENCIL 72
+#else
+#define N_STENCIL 8
+#endif
+/* multiples of h2 and h of each stencil point, dimension-major: [m * N_STENCIL + s] */
+#define STENCIL_ROW(m) \
+    /* s < 8: +-h e_j */ \
+    (m == 0 ? 1 : 0), (m == 0 ? -1 : 0), (m == 1 ? 1 : 0), (m == 1 ? -1 : 0), \
+    (m == 2 ? 1 : 0), (m == 2 ? -1 : 0), (m == 3 ? 1 : 0), (m == 3 ? -1 : 0)
+__constant char STENCIL_H[4 * N_STENCIL] = {
+#if LRT_DIV
+#define H_ROW(m) STENCIL_ROW(m), STENCIL_ROW(m), STENCIL_ROW(m), STENCIL_ROW(m), STENCIL_ROW(m), \
+                 STENCIL_ROW(m), STENCIL_ROW(m), STENCIL_ROW(m), STENCIL_ROW(m)
+#else
+#define H_ROW(m) STENCIL_ROW(m)
+#endif
+    H_ROW(0), H_ROW(1), H_ROW(2), H_ROW(3)
+};
+/* block b = 2 k + (sgn > 0) of 8 points around sgn h2 e_k */
+#define BLOCK(m, b) ((b) / 2 == (m) ? ((b) % 2 ? 1 : -1) : 0)
+#define B8(m, b) BLOCK(m, b), BLOCK(m, b), BLOCK(m, b), BLOCK(m, b), BLOCK(m, b), BLOCK(m, b), BLOCK(m, b), BLOCK(m, b)
+#if LRT_DIV
+#define H2_ROW(m) 0, 0, 0, 0, 0, 0, 0, 0, B8(m, 0), B8(m, 1), B8(m, 2), B8(m, 3), B8(m, 4), B8(m, 5), B8(m, 6), B8(m, 7)
+#else
+#define H2_ROW(m) 0, 0, 0, 0, 0, 0, 0, 0
+#endif
+__constant char STENCIL_H2[4 * N_STENCIL] = {H2_ROW(0), H2_ROW(1), H2_ROW(2), H2_ROW(3)};
+
+#define N_SFIELDS (N_CONSTRAINTS + 1)     /* the constraints, then ln I */
+/* field f of stencil point s of chain i */
+#define SR_OFFSET(s, f) (((size_t)(s) * N_SFIELDS + (f)) * n)
+
+#endif
