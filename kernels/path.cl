@@ -17,6 +17,11 @@
 
 #define LOBE_TOL_1 RL(LRT_DTHETA1)   /* 6 / sqrt(g1) */
 #define LOBE_TOL_2 RL(LRT_DTHETA2)   /* 6 / sqrt(g2) */
+/* the constraints are scaled by multiplying with reciprocals: a division is
+ * ~16x the cost of a multiplication here, and a path had 24 of them */
+#define INV_LOBE_TOL_1 RL(1.0 / LRT_DTHETA1)
+#define INV_LOBE_TOL_2 RL(1.0 / LRT_DTHETA2)
+#define INV_RA RL(1.0 / LRT_RA)
 
 typedef struct {
     int valid;                /* V(X) */
@@ -83,13 +88,13 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
     P.c[2] = xa.z / SCENE_RA;
     P.c[3] = RL(2.0) * asin(fmin(RL(0.5) * v3_norm(lobe2), RL(1.0))) / LOBE_TOL_2;
 #else
-    P.c[0] = w.y / LOBE_TOL_1;
-    P.c[1] = w.z / LOBE_TOL_1;
-    P.c[2] = xa.y / SCENE_RA;
-    P.c[3] = xa.z / SCENE_RA;
-    P.c[4] = lobe2.x / LOBE_TOL_2;
-    P.c[5] = lobe2.y / LOBE_TOL_2;
-    P.c[6] = lobe2.z / LOBE_TOL_2;
+    P.c[0] = w.y * INV_LOBE_TOL_1;
+    P.c[1] = w.z * INV_LOBE_TOL_1;
+    P.c[2] = xa.y * INV_RA;
+    P.c[3] = xa.z * INV_RA;
+    P.c[4] = lobe2.x * INV_LOBE_TOL_2;
+    P.c[5] = lobe2.y * INV_LOBE_TOL_2;
+    P.c[6] = lobe2.z * INV_LOBE_TOL_2;
 #endif
     return P;
 }

@@ -16,6 +16,8 @@
 #define SCENE_A RL(LRT_A)
 #define SCENE_B2 RL(LRT_B2)
 #define SCENE_RA RL(LRT_RA)
+#define SCENE_IA2 RL(1.0 / (LRT_A * LRT_A))   /* 1 / a^2 and 1 / b^2: multiplied, not divided by */
+#define SCENE_IB2 RL(1.0 / LRT_B2)
 
 LRT_FN vec3 source_point(void)   { return v3(-RL(2.0) * SCENE_F, RL(0.0), RL(0.0)); }
 LRT_FN vec3 detector_point(void) { return v3( RL(2.0) * SCENE_F, RL(0.0), RL(0.0)); }
@@ -27,8 +29,7 @@ LRT_FN vec3 detector_point(void) { return v3( RL(2.0) * SCENE_F, RL(0.0), RL(0.0
  * Returns a negative value when the ray has no exit (origin outside). */
 LRT_FN real_t ellipsoid_exit(vec3 o, vec3 d, real_t cx)
 {
-    const real_t ia2 = RL(1.0) / (SCENE_A * SCENE_A);
-    const real_t ib2 = RL(1.0) / SCENE_B2;
+    const real_t ia2 = SCENE_IA2, ib2 = SCENE_IB2;
     real_t qx = o.x - cx;
     real_t qa = d.x * d.x * ia2 + (d.y * d.y + d.z * d.z) * ib2;
     real_t qb = qx * d.x * ia2 + (o.y * d.y + o.z * d.z) * ib2;
@@ -42,7 +43,7 @@ LRT_FN real_t ellipsoid_exit(vec3 o, vec3 d, real_t cx)
 /* Inward unit normal of that ellipsoid at a point p on it. */
 LRT_FN vec3 ellipsoid_inward_normal(vec3 p, real_t cx)
 {
-    vec3 grad = v3((p.x - cx) / (SCENE_A * SCENE_A), p.y / SCENE_B2, p.z / SCENE_B2);
+    vec3 grad = v3((p.x - cx) * SCENE_IA2, p.y * SCENE_IB2, p.z * SCENE_IB2);
     return v3_scale(grad, RL(-1.0) / v3_norm(grad));
 }
 
