@@ -14,21 +14,41 @@
 #include "decide.cl"
 #include "split_layout.h"
 
-#define PR(f) LOAD_LANES(i, prop + (size_t)(f) * n)
-#define SR(s, f) LOAD_LANES(i, sten + SR_OFFSET(s, f))
+#define PR(f) LANES_REAL(i, prop + (size_t)(f) * n)
 
-/* G and grad ln I by central differences from stencil points base .. base + 7
- * (the arithmetic of chart_derivatives in precond.cl) */
-LRT_FN void stencil_derivatives(global const scalar_t *sten, uint n, uint i, int base, scalar_t h,
-                                real_t G[N_CONSTRAINTS][4], real_t grad[4])
+/* M = G^T G + reg I (or I for T = 1) and grad ln I at the centre of stencil
+ * points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central differences:
+ * the arithmetic of chart_derivatives and metric_from_jacobian (precond.cl),
+ * with each row of G added to M as it is read, so G is never held whole (its
+ * 28 vectors would not fit the registers with M, and spilled). */
+LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base, scalar_t h, scalar_t reg,
+                           real_t M[10], real_t grad[4])
 {
     const scalar_t inv2h = SL(0.5) / h;
+    /* field 0 of each of the 8 points; a step of n to the next field */
+    global const scalar_t *pt[8];
 #pragma unroll
-    for (int j = 0; j < 4; ++j) {
-        int sp = base + 2 * j, sm = sp + 1;
+    for (int s = 0; s < 8; ++s) pt[s] = sten + SR_OFFSET(base + s, 0);
+#if LRT_PRECOND
+    metric_init(reg, M);
+#else
+    metric_identity(M);
+#endif
 #pragma unroll
-        for (int f = 0; f < N_CONSTRAINTS; ++f) G[f][j] = (SR(sp, f) - SR(sm, f)) * inv2h;
-        grad[j] = (SR(sp, N_CONSTRAINTS) - SR(sm, N_CONSTRAINTS)) * inv2h;
+    for (int f = 0; f <= N_CONSTRAINTS; ++f) {
+        real_t g[4];
+#pragma unroll
+        for (int j = 0; j < 4; ++j) g[j] = (LANES_REAL(i, pt[2 * j]) - LANES_REAL(i, pt[2 * j + 1])) * inv2h;
+        if (f == N_CONSTRAINTS) {              /* the last field is ln I */
+#pragma unroll
+            for (int j = 0; j < 4; ++j) grad[j] = g[j];
+        } else {
+#if LRT_PRECOND
+            metric_add_row(M, g);
+#endif
+        }
+#pragma unroll
+        for (int s = 0; s < 8; ++s) pt[s] += n;
     }
 }
 
@@ -51,20 +71,22 @@ kernel void accept_step(uint n, global scalar_t *state, global int *bin, global 
 
     /* the preconditioner at X' */
     precond_t pn;
-    real_t G[N_CONSTRAINTS][4];
+    real_t M[10];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if NEEDS_STENCIL
-    stencil_derivatives(sten, n, i, 0, h, G, grad);
+    stencil_metric(sten, n, i, 0, h, reg, M, grad);
+#else
+    metric_identity(M);                        /* T = 1, no gradient: no stencil */
 #endif
-    precond_metric(G, reg, &pn);               /* T = 1 (no LRT_PRECOND): G is not read */
+    precond_factor(M, &pn);
     real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_DIV
     const scalar_t inv2h2 = SL(0.5) / h2;
 #pragma unroll
     for (int blk = 0; blk < 8; ++blk) {        /* k = blk / 2, sgn = -1 then +1: the fused order */
-        real_t Gs[N_CONSTRAINTS][4], gs[4];
-        stencil_derivatives(sten, n, i, 8 + 8 * blk, h, Gs, gs);
-        precond_div_column(Gs, reg, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pn.ok);
+        real_t Ms[10], gs[4];
+        stencil_metric(sten, n, i, 8 + 8 * blk, h, reg, Ms, gs);
+        precond_div_column(Ms, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pn.ok);
     }
 #endif
     precond_finish(&pn, grad, b_div, &prm);

@@ -32,9 +32,9 @@
 #define S_MAX_GRAD 2
 #define S_MAX_DIV 3
 
-/* field f of chain (block) i of a structure-of-arrays buffer p of n chains */
-#define FIELD_LOAD(p, f) LOAD_LANES(i, (p) + (size_t)(f) * n)
-#define FIELD_STORE(v, p, f) STORE_LANES((v), i, (p) + (size_t)(f) * n)
+/* field f of chain (block) i of a structure-of-arrays buffer p of n chains, an lvalue */
+#define FIELD(p, f) LANES_REAL(i, (p) + (size_t)(f) * n)
+#define COUNTER(p, f) LANES_COUNT(i, (p) + (size_t)(f) * n)
 
 /* ln q(X -> X(u)) in the solid-angle measure: the Gaussian N(dt b, dt M^-1) in
  * the chart of X, divided by the chart's Jacobian J(u):
@@ -62,14 +62,14 @@ typedef struct {
 LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
 {
     current_t X;
-    X.v1 = v3(FIELD_LOAD(state, F_V1), FIELD_LOAD(state, F_V1 + 1), FIELD_LOAD(state, F_V1 + 2));
-    X.w = v3(FIELD_LOAD(state, F_W), FIELD_LOAD(state, F_W + 1), FIELD_LOAD(state, F_W + 2));
-    X.log_i = FIELD_LOAD(state, F_LOGI);
+    X.v1 = v3(FIELD(state, F_V1), FIELD(state, F_V1 + 1), FIELD(state, F_V1 + 2));
+    X.w = v3(FIELD(state, F_W), FIELD(state, F_W + 1), FIELD(state, F_W + 2));
+    X.log_i = FIELD(state, F_LOGI);
 #pragma unroll
-    for (int k = 0; k < 10; ++k) X.L[k] = FIELD_LOAD(state, F_L + k);
+    for (int k = 0; k < 10; ++k) X.L[k] = FIELD(state, F_L + k);
 #pragma unroll
-    for (int k = 0; k < 4; ++k) X.b[k] = FIELD_LOAD(state, F_B + k);
-    X.dt = FIELD_LOAD(state, F_DT);
+    for (int k = 0; k < 4; ++k) X.b[k] = FIELD(state, F_B + k);
+    X.dt = FIELD(state, F_DT);
     return X;
 }
 
@@ -99,34 +99,33 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
     mask_t bad = (!pn->ok) | IS_NAN(log_i_new);
     mask_t accept = valid & (!bad);
 #endif
-    FIELD_STORE(FIELD_LOAD(counts, C_INVALID) + MASK_TO_COUNT(!valid), counts, C_INVALID);
-    FIELD_STORE(FIELD_LOAD(counts, C_NAN) + MASK_TO_COUNT(valid & bad), counts, C_NAN);
-    FIELD_STORE(FIELD_LOAD(counts, C_ACCEPTED) + MASK_TO_COUNT(accept), counts, C_ACCEPTED);
+    COUNTER(counts, C_INVALID) += MASK_TO_COUNT(!valid);
+    COUNTER(counts, C_NAN) += MASK_TO_COUNT(valid & bad);
+    COUNTER(counts, C_ACCEPTED) += MASK_TO_COUNT(accept);
 
     /* statistics of the state the step started from */
-    const real_t grad_w = FIELD_LOAD(state, F_GRAD_W), div_w = FIELD_LOAD(state, F_DIV_W);
-    FIELD_STORE(FIELD_LOAD(stats, S_SUM_DT) + dt, stats, S_SUM_DT);
-    FIELD_STORE(fmin(FIELD_LOAD(stats, S_MIN_DT), dt), stats, S_MIN_DT);
-    FIELD_STORE(fmax(FIELD_LOAD(stats, S_MAX_GRAD), grad_w), stats, S_MAX_GRAD);
-    FIELD_STORE(fmax(FIELD_LOAD(stats, S_MAX_DIV), div_w), stats, S_MAX_DIV);
+    const real_t grad_w = FIELD(state, F_GRAD_W), div_w = FIELD(state, F_DIV_W);
+    FIELD(stats, S_SUM_DT) += dt;
+    FIELD(stats, S_MIN_DT) = fmin(FIELD(stats, S_MIN_DT), dt);
+    FIELD(stats, S_MAX_GRAD) = fmax(FIELD(stats, S_MAX_GRAD), grad_w);
+    FIELD(stats, S_MAX_DIV) = fmax(FIELD(stats, S_MAX_DIV), div_w);
 
     /* the next state: selected field by field (no branch around the stores) */
-    FIELD_STORE(accept ? v1n.x : v1.x, state, F_V1);
-    FIELD_STORE(accept ? v1n.y : v1.y, state, F_V1 + 1);
-    FIELD_STORE(accept ? v1n.z : v1.z, state, F_V1 + 2);
-    FIELD_STORE(accept ? wn.x : w.x, state, F_W);
-    FIELD_STORE(accept ? wn.y : w.y, state, F_W + 1);
-    FIELD_STORE(accept ? wn.z : w.z, state, F_W + 2);
-    FIELD_STORE(accept ? log_i_new : log_i, state, F_LOGI);
+    FIELD(state, F_V1) = accept ? v1n.x : v1.x;
+    FIELD(state, F_V1 + 1) = accept ? v1n.y : v1.y;
+    FIELD(state, F_V1 + 2) = accept ? v1n.z : v1.z;
+    FIELD(state, F_W) = accept ? wn.x : w.x;
+    FIELD(state, F_W + 1) = accept ? wn.y : w.y;
+    FIELD(state, F_W + 2) = accept ? wn.z : w.z;
+    FIELD(state, F_LOGI) = accept ? log_i_new : log_i;
 #pragma unroll
-    for (int k = 0; k < 10; ++k) FIELD_STORE(accept ? pn->L[k] : L[k], state, F_L + k);
+    for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = accept ? pn->L[k] : L[k];
 #pragma unroll
-    for (int k = 0; k < 4; ++k) FIELD_STORE(accept ? pn->b[k] : b[k], state, F_B + k);
-    FIELD_STORE(accept ? pn->dt : dt, state, F_DT);
-    FIELD_STORE(accept ? pn->grad_w : grad_w, state, F_GRAD_W);
-    FIELD_STORE(accept ? pn->div_w : div_w, state, F_DIV_W);
-    const index_t bin_old = LOAD_LANES(i, bin);
-    STORE_LANES(MASK_TO_INDEX(accept) ? bin_new : bin_old, i, bin);
+    for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = accept ? pn->b[k] : b[k];
+    FIELD(state, F_DT) = accept ? pn->dt : dt;
+    FIELD(state, F_GRAD_W) = accept ? pn->grad_w : grad_w;
+    FIELD(state, F_DIV_W) = accept ? pn->div_w : div_w;
+    LANES_INDEX(i, bin) = MASK_TO_INDEX(accept) ? bin_new : LANES_INDEX(i, bin);
 }
 
 #endif

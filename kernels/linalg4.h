@@ -8,8 +8,12 @@
 
 #define TRI(i, j) ((i) * ((i) + 1) / 2 + (j))
 
-/* L from M; the mask is false where M is not (numerically) positive definite. */
-LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10])
+/* Divisions are by the diagonal of L only, through its reciprocals: a division
+ * costs ~16 multiplications here, and the divergence term factors 9 matrices. */
+
+/* L from M, and inv = 1 / diag L; the mask is false where M is not
+ * (numerically) positive definite. */
+LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10], real_t inv[4])
 {
     mask_t ok = MASK_TRUE;
 #pragma unroll
@@ -22,44 +26,51 @@ LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10])
             if (i == j) {
                 ok &= (s > RL(0.0));
                 L[TRI(i, i)] = sqrt(fmax(s, RL(REAL_TINY)));
+                inv[i] = RL(1.0) / L[TRI(i, i)];
             } else {
-                L[TRI(i, j)] = s / L[TRI(j, j)];
+                L[TRI(i, j)] = s * inv[j];
             }
         }
     }
     return ok;
 }
 
-/* x = L^-1 r */
-LRT_FN void solve_lower4(const real_t L[10], const real_t r[4], real_t x[4])
+LRT_FN void inverse_diagonal(const real_t L[10], real_t inv[4])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) inv[i] = RL(1.0) / L[TRI(i, i)];
+}
+
+/* x = L^-1 r, inv = 1 / diag L */
+LRT_FN void solve_lower4(const real_t L[10], const real_t inv[4], const real_t r[4], real_t x[4])
 {
 #pragma unroll
     for (int i = 0; i < 4; ++i) {
         real_t s = r[i];
 #pragma unroll
         for (int k = 0; k < i; ++k) s -= L[TRI(i, k)] * x[k];
-        x[i] = s / L[TRI(i, i)];
+        x[i] = s * inv[i];
     }
 }
 
 /* x = L^-T r */
-LRT_FN void solve_upper4(const real_t L[10], const real_t r[4], real_t x[4])
+LRT_FN void solve_upper4(const real_t L[10], const real_t inv[4], const real_t r[4], real_t x[4])
 {
 #pragma unroll
     for (int i = 3; i >= 0; --i) {
         real_t s = r[i];
 #pragma unroll
         for (int k = i + 1; k < 4; ++k) s -= L[TRI(k, i)] * x[k];
-        x[i] = s / L[TRI(i, i)];
+        x[i] = s * inv[i];
     }
 }
 
 /* x = M^-1 r = L^-T L^-1 r */
-LRT_FN void solve_spd4(const real_t L[10], const real_t r[4], real_t x[4])
+LRT_FN void solve_spd4(const real_t L[10], const real_t inv[4], const real_t r[4], real_t x[4])
 {
     real_t y[4];
-    solve_lower4(L, r, y);
-    solve_upper4(L, y, x);
+    solve_lower4(L, inv, r, y);
+    solve_upper4(L, inv, y, x);
 }
 
 /* y = L^T x (whitening: |L^T x|^2 = x^T M x) */

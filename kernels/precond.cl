@@ -36,6 +36,7 @@ typedef struct {
 
 typedef struct {
     real_t L[10];     /* Cholesky factor of M */
+    real_t inv_diag[4];  /* 1 / diag L */
     real_t b[4];      /* drift */
     real_t dt;
     real_t grad_w;    /* |L^T b_grad|: gradient part of the whitened drift */
@@ -51,51 +52,73 @@ LRT_FN step_params_t make_params(scalar_t h, scalar_t h2, scalar_t reg, scalar_t
     return p;
 }
 
-/* M = G^T G + reg I, packed */
-LRT_FN void metric_from_jacobian(real_t G[N_CONSTRAINTS][4], scalar_t reg, real_t M[10])
+/* M = G^T G + reg I, packed, summed one constraint row g = dc_k/du at a time
+ * (metric_init, then metric_add_row for k = 0 .. N_CONSTRAINTS - 1): the
+ * accept kernel adds the rows as it reads them, so G is never held whole. */
+LRT_FN void metric_init(scalar_t reg, real_t M[10])
 {
 #pragma unroll
     for (int i = 0; i < 4; ++i) {
 #pragma unroll
-        for (int j = 0; j <= i; ++j) {
-            real_t s = RL((i == j) ? reg : SL(0.0));
-#pragma unroll
-            for (int k = 0; k < N_CONSTRAINTS; ++k) s += G[k][i] * G[k][j];
-            M[TRI(i, j)] = s;
-        }
+        for (int j = 0; j <= i; ++j) M[TRI(i, j)] = RL((i == j) ? reg : SL(0.0));
     }
+}
+
+LRT_FN void metric_add_row(real_t M[10], const real_t g[4])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+#pragma unroll
+        for (int j = 0; j <= i; ++j) M[TRI(i, j)] += g[i] * g[j];
+    }
+}
+
+LRT_FN void metric_from_jacobian(real_t G[N_CONSTRAINTS][4], scalar_t reg, real_t M[10])
+{
+    metric_init(reg, M);
+#pragma unroll
+    for (int k = 0; k < N_CONSTRAINTS; ++k) metric_add_row(M, G[k]);
+}
+
+/* M = I: T = 1 */
+LRT_FN void metric_identity(real_t M[10])
+{
+#pragma unroll
+    for (int i = 0; i < 10; ++i) M[i] = RL(0.0);
+    M[TRI(0, 0)] = M[TRI(1, 1)] = M[TRI(2, 2)] = M[TRI(3, 3)] = RL(1.0);
 }
 
 /* The assembly of a preconditioner from finite differences, in three parts so
  * that the fused step (precondition below) and the split step (step_split.cl,
  * whose stencil paths come from a kernel of their own) share every formula:
- *   precond_metric      M from G (or M = I) and its Cholesky factor
+ *   precond_factor      the Cholesky factor of M (from G, or M = I: precond_metric)
  *   precond_div_column  one column of D~ at u = +-h2 e_k, added to b_div
  *   precond_finish      b = b_grad + b_div, whitened norms, dt, finiteness */
+LRT_FN void precond_factor(const real_t M[10], precond_t *pc)
+{
+    pc->ok = cholesky4(M, pc->L, pc->inv_diag);
+}
+
 LRT_FN void precond_metric(real_t G[N_CONSTRAINTS][4], scalar_t reg, precond_t *pc)
 {
     real_t M[10];
 #if LRT_PRECOND
     metric_from_jacobian(G, reg, M);
 #else
-#pragma unroll
-    for (int i = 0; i < 10; ++i) M[i] = RL(0.0);
-    M[TRI(0, 0)] = M[TRI(1, 1)] = M[TRI(2, 2)] = M[TRI(3, 3)] = RL(1.0);
+    metric_identity(M);
 #endif
-    pc->ok = cholesky4(M, pc->L);
+    precond_factor(M, pc);
 }
 
 /* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = sgn h2 e_k, from the
- * Jacobian Gs there (in this state's chart), enters with weight sgn / (2 h2). */
-LRT_FN void precond_div_column(real_t Gs[N_CONSTRAINTS][4], scalar_t reg, int k, scalar_t sgn_inv2h2,
-                               real_t b_div[4], mask_t *ok)
+ * metric Ms there (in this state's chart), enters with weight sgn / (2 h2). */
+LRT_FN void precond_div_column(const real_t Ms[10], int k, scalar_t sgn_inv2h2, real_t b_div[4], mask_t *ok)
 {
-    real_t Ms[10], Ls[10], col[4];
+    real_t Ls[10], inv[4], col[4];
     real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
     ek[k] = RL(1.0);
-    metric_from_jacobian(Gs, reg, Ms);
-    *ok &= cholesky4(Ms, Ls);
-    solve_spd4(Ls, ek, col);
+    *ok &= cholesky4(Ms, Ls, inv);
+    solve_spd4(Ls, inv, ek, col);
 #pragma unroll
     for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * sgn_inv2h2 * col[i];
 }
@@ -104,7 +127,7 @@ LRT_FN void precond_finish(precond_t *pc, const real_t grad[4], const real_t b_d
 {
     real_t b_grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_GRAD
-    solve_spd4(pc->L, grad, b_grad);
+    solve_spd4(pc->L, pc->inv_diag, grad, b_grad);
 #pragma unroll
     for (int i = 0; i < 4; ++i) b_grad[i] *= RL(0.5);
 #endif
@@ -135,7 +158,7 @@ LRT_FN precond_t precond_none(void)
     for (int k = 0; k < 10; ++k) pc.L[k] = RL(0.0);
     pc.L[0] = pc.L[2] = pc.L[5] = pc.L[9] = RL(1.0);
 #pragma unroll
-    for (int k = 0; k < 4; ++k) pc.b[k] = RL(0.0);
+    for (int k = 0; k < 4; ++k) pc.b[k] = RL(0.0), pc.inv_diag[k] = RL(1.0);
     pc.dt = RL(1.0);
     pc.grad_w = pc.div_w = RL(0.0);
     pc.ok = 0;
@@ -182,10 +205,11 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
 #pragma unroll
         for (int sgn = -1; sgn <= 1; sgn += 2) {
             real_t off = (real_t)sgn * prm->h2;
-            real_t Gs[N_CONSTRAINTS][4], gs[4];
+            real_t Gs[N_CONSTRAINTS][4], gs[4], Ms[10];
             chart_derivatives(&ch, (k == 0) ? off : RL(0.0), (k == 1) ? off : RL(0.0),
                               (k == 2) ? off : RL(0.0), (k == 3) ? off : RL(0.0), prm->h, Gs, gs);
-            precond_div_column(Gs, prm->reg, k, (real_t)sgn * inv2h2, b_div, &pc.ok);
+            metric_from_jacobian(Gs, prm->reg, Ms);
+            precond_div_column(Ms, k, (real_t)sgn * inv2h2, b_div, &pc.ok);
         }
     }
 #endif

@@ -48,9 +48,6 @@ typedef int bits_t;
 #define CONVERT_REAL(x) ((real_t)(x))
 #define REAL_TO_INDEX(x) ((index_t)(x))
 #define MASK_TO_INDEX(m) (m)
-/* chain k's value of field array p (structure of arrays: p[field * n + chain]) */
-#define LOAD_LANES(k, p) ((p)[k])
-#define STORE_LANES(v, k, p) ((p)[k] = (v))
 #elif LRT_WIDTH == 8
 #if LRT_DOUBLE
 typedef double8 real_t;
@@ -72,12 +69,18 @@ typedef int8 bits_t;
 #define REAL_TO_INDEX(x) convert_int8(x)
 typedef int8 index_t;
 typedef uint8 count_t;
-/* chains 8k .. 8k+7 of field array p */
-#define LOAD_LANES(k, p) vload8((k), (p))
-#define STORE_LANES(v, k, p) vstore8((v), (k), (p))
 #else
 #error "LRT_WIDTH must be 1 or 8"
 #endif
+
+/* Element k of a per-chain array p of reals, ints (bins) or uints (counters),
+ * as an lvalue: chain k, or with LRT_WIDTH = 8 chains 8k .. 8k+7 as one aligned
+ * vector access (the chain count is then a multiple of 8, so each field of a
+ * structure-of-arrays buffer starts 64-byte aligned; vload8 compiled to eight
+ * pieces and inserts). */
+#define LANES_REAL(k, p) (((global real_t *)(p))[k])
+#define LANES_INDEX(k, p) (((global index_t *)(p))[k])
+#define LANES_COUNT(k, p) (((global count_t *)(p))[k])
 
 /* 1 where a mask is true, 0 where false, in either width (a lane's true is -1) */
 #if LRT_WIDTH == 1

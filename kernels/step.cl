@@ -67,7 +67,9 @@ LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, rea
     real_t xi[4], z[4];
     normal_pair(ua, ub, &xi[0], &xi[1]);
     normal_pair(uc, ud, &xi[2], &xi[3]);
-    solve_upper4(X->L, xi, z);
+    real_t inv[4];
+    inverse_diagonal(X->L, inv);
+    solve_upper4(X->L, inv, xi, z);
     real_t sdt = sqrt(X->dt);
 #pragma unroll
     for (int k = 0; k < 4; ++k) u[k] = X->dt * X->b[k] + sdt * z[k];
