@@ -5,6 +5,7 @@
  * wherever the geometry exists (the aperture indicator is never part of it,
  * so finite differences may straddle the hole rim); the scaled constraints c
  * that build the preconditioner; and cos(alpha) = omega3_x for the histogram.
+ * Width-generic (real.h: LRT_WIDTH).
  */
 #ifndef LRT_PATH_CL
 #define LRT_PATH_CL
@@ -24,7 +25,7 @@
 #define INV_RA RL(1.0 / LRT_RA)
 
 typedef struct {
-    int valid;                /* V(X) */
+    mask_t valid;             /* V(X) */
     real_t log_i;             /* ln I_sm (no C factors, no 1/4pi) */
     real_t cos_alpha;         /* omega3_x */
     real_t c[N_CONSTRAINTS];  /* constraints scaled by their tolerances */

@@ -1,4 +1,5 @@
 /* scene.cl - the optical scene of method.md section 1, and nothing more.
+ * Width-generic (real.h) but for the histogram bin search (scalar code).
  *
  * Point source S, hole centre A (the common focus) and point detector D on
  * the x axis; mirror E1 (foci S, A; only x <= 0) and mirror E2 (foci A, D;
@@ -50,6 +51,7 @@ LRT_FN vec3 ellipsoid_inward_normal(vec3 p, real_t cx)
 /* Mirror reflection of direction d at unit normal n. */
 LRT_FN vec3 reflect3(vec3 d, vec3 n) { return v3_axpy(RL(-2.0) * v3_dot(d, n), n, d); }
 
+#if LRT_WIDTH == 1
 /* Bin of cos(alpha) among the 1-degree (or LRT_NBINS) bins of alpha:
  * COS_EDGES decreases from 1 to -1; bin i holds COS_EDGES[i] >= c > COS_EDGES[i+1].
  * A fixed-depth binary search: no acos, no data-dependent loop length. */
@@ -61,5 +63,7 @@ LRT_FN int alpha_bin(real_t c)
         if (lo + step < LRT_NBINS && COS_EDGES[lo + step] >= c) lo += step;
     return lo;
 }
+
+#endif
 
 #endif

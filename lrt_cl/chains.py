@@ -138,21 +138,21 @@ class Chains:
         self.counters = cla.zeros(queue, 3 * n, np.uint32)
         self.stats = cla.zeros(queue, 4 * n, self.dtype)
         self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
-        # the split step (kernels/step_split.cl): three launches per step, its stencil vectorised,
-        # its accept kernel (kernels/accept.cl) vector code of `width` chains per work-item
+        # the split step (kernels/step_split.cl): three launches per step; the stencil and accept
+        # kernels (kernels/stencil.cl, accept.cl) are vector code of `width` chains per work-item
         self.split = split
         self.width = 1
         if self.split:
             self.width = accept_width(queue.device, n) if width is None else int(width)
             if self.width not in (1, ACCEPT_WIDTH) or n % self.width:
                 raise ValueError(f"width must be 1 or {ACCEPT_WIDTH} and divide chains={n}, got {width}")
-            acc = build_program(queue.context, scene, precision, "accept.cl", {**opts, "LRT_WIDTH": self.width})
+            wide = {**opts, "LRT_WIDTH": self.width}
             self._propose = cl.Kernel(prg, "propose_step")
-            self._stencil = cl.Kernel(prg, "stencil_paths") if scratch[1] else None
-            self._accept = cl.Kernel(acc, "accept_step")
+            self._stencil = (cl.Kernel(build_program(queue.context, scene, precision, "stencil.cl", wide),
+                                       "stencil_paths") if scratch[1] else None)
+            self._accept = cl.Kernel(build_program(queue.context, scene, precision, "accept.cl", wide), "accept_step")
             items = n // self.width
-            self._accept_local = (self.local_size if self.local_size and items % self.local_size[0] == 0
-                                  else None)
+            self._wide_local = (self.local_size if self.local_size and items % self.local_size[0] == 0 else None)
             self.stencil_points = split_stencil_points(variant)
             self.prop = cla.empty(queue, scratch[0] * n, self.dtype)
             self.sten = cla.empty(queue, max(1, scratch[1] * n), self.dtype)
@@ -204,11 +204,11 @@ class Chains:
             return
         self._propose(self.queue, (self.n,), self.local_size, n, state.data, self.prop.data, seed, step)
         if self._stencil is not None:
-            ls = None if self.local_size is None else (self.local_size[0], 1)
-            self._stencil(self.queue, (self.n, self.stencil_points), ls, n, self.prop.data, self.sten.data,
-                          self.params[0], self.params[1])
-        self._accept(self.queue, (self.n // self.width,), self._accept_local, n, state.data, bins.data, counters.data, stats.data,
-                     self.prop.data, self.sten.data, *self.params)
+            ls = None if self._wide_local is None else (self._wide_local[0], 1)
+            self._stencil(self.queue, (self.n // self.width, self.stencil_points), ls, n, self.prop.data,
+                          self.sten.data, self.params[0], self.params[1])
+        self._accept(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data, counters.data,
+                     stats.data, self.prop.data, self.sten.data, *self.params)
 
     def advance(self, steps: int) -> None:
         """Advance every chain by `steps` steps (one step launch, or three split ones, per step)."""
