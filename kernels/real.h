@@ -48,36 +48,39 @@ typedef int bits_t;
 #define CONVERT_REAL(x) ((real_t)(x))
 #define REAL_TO_INDEX(x) ((index_t)(x))
 #define MASK_TO_INDEX(m) (m)
-#elif LRT_WIDTH == 8
+#elif LRT_WIDTH == 8 || LRT_WIDTH == 16
+#define LRT_CAT_(a, b) a##b
+#define LRT_CAT(a, b) LRT_CAT_(a, b)
+#define VN(t) LRT_CAT(t, LRT_WIDTH)     /* double -> double8, as_long -> as_long8, ... */
 #if LRT_DOUBLE
-typedef double8 real_t;
-typedef long8 mask_t;
-typedef long8 bits_t;
-#define AS_BITS(x) as_long8(x)
-#define AS_REAL(x) as_double8(x)
-#define CONVERT_REAL(x) convert_double8(x)
-#define MASK_TO_INDEX(m) convert_int8(m)
+typedef VN(double) real_t;
+typedef VN(long) mask_t;
+typedef VN(long) bits_t;
+#define AS_BITS(x) VN(as_long)(x)
+#define AS_REAL(x) VN(as_double)(x)
+#define CONVERT_REAL(x) VN(convert_double)(x)
+#define MASK_TO_INDEX(m) VN(convert_int)(m)
 #else
-typedef float8 real_t;
-typedef int8 mask_t;
-typedef int8 bits_t;
-#define AS_BITS(x) as_int8(x)
-#define AS_REAL(x) as_float8(x)
-#define CONVERT_REAL(x) convert_float8(x)
+typedef VN(float) real_t;
+typedef VN(int) mask_t;
+typedef VN(int) bits_t;
+#define AS_BITS(x) VN(as_int)(x)
+#define AS_REAL(x) VN(as_float)(x)
+#define CONVERT_REAL(x) VN(convert_float)(x)
 #define MASK_TO_INDEX(m) (m)
 #endif
-#define REAL_TO_INDEX(x) convert_int8(x)
-typedef int8 index_t;
-typedef uint8 count_t;
+#define REAL_TO_INDEX(x) VN(convert_int)(x)
+typedef VN(int) index_t;
+typedef VN(uint) count_t;
 #else
-#error "LRT_WIDTH must be 1 or 8"
+#error "LRT_WIDTH must be 1, 8 or 16"
 #endif
 
 /* Element k of a per-chain array p of reals, ints (bins) or uints (counters),
- * as an lvalue: chain k, or with LRT_WIDTH = 8 chains 8k .. 8k+7 as one aligned
- * vector access (the chain count is then a multiple of 8, so each field of a
- * structure-of-arrays buffer starts 64-byte aligned; vload8 compiled to eight
- * pieces and inserts). */
+ * as an lvalue: chain k, or chains W k .. W k + W - 1 (W = LRT_WIDTH) as one
+ * aligned vector access (the chain count is then a multiple of W, so each
+ * field of a structure-of-arrays buffer starts W-element aligned; vload8
+ * compiled to eight pieces and inserts). */
 #define LANES_REAL(k, p) (((global real_t *)(p))[k])
 #define LANES_INDEX(k, p) (((global index_t *)(p))[k])
 #define LANES_COUNT(k, p) (((global count_t *)(p))[k])
@@ -92,7 +95,7 @@ typedef uint8 count_t;
 #if LRT_WIDTH == 1
 #define MASK_TO_COUNT(m) ((count_t)MASK01(m))
 #else
-#define MASK_TO_COUNT(m) convert_uint8(MASK01(m))
+#define MASK_TO_COUNT(m) VN(convert_uint)(MASK01(m))
 #endif
 
 #define RL(x) ((real_t)(x))

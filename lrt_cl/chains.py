@@ -48,18 +48,19 @@ class ResourceError(ValueError):
 N_PROPOSAL_FIELDS = 14
 
 
-#: chains per work-item of the split step's accept kernel on CPUs (kernels/accept.cl)
-ACCEPT_WIDTH = 8
+#: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
+WIDTHS = (1, 8, 16)
 
 
-def accept_width(device, n: int) -> int:
-    """Chains per work-item of the accept kernel: 8-lane vector code on CPU
-    devices (PoCL does not vectorise the scalar kernel), one chain per
-    work-item on GPUs, whose SIMT lanes are the chains; 1 where n is not a
-    multiple of 8."""
-    if not device.type & cl.device_type.CPU or n % ACCEPT_WIDTH:
+def lane_width(device, n: int) -> int:
+    """Chains per work-item of the split step's vector kernels: 16 on CPU
+    devices (one 512-bit register per float32 value, two per float64 value;
+    measured faster than 8 in both precisions, docs/performance.md), one chain
+    per work-item on GPUs, whose SIMT lanes are the chains; the widest of
+    16, 8, 1 that divides n."""
+    if not device.type & cl.device_type.CPU:
         return 1
-    return ACCEPT_WIDTH
+    return next(w for w in (16, 8, 1) if n % w == 0)
 
 
 def split_stencil_points(variant: Variant) -> int:
@@ -143,9 +144,9 @@ class Chains:
         self.split = split
         self.width = 1
         if self.split:
-            self.width = accept_width(queue.device, n) if width is None else int(width)
-            if self.width not in (1, ACCEPT_WIDTH) or n % self.width:
-                raise ValueError(f"width must be 1 or {ACCEPT_WIDTH} and divide chains={n}, got {width}")
+            self.width = lane_width(queue.device, n) if width is None else int(width)
+            if self.width not in WIDTHS or n % self.width:
+                raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
             wide = {**opts, "LRT_WIDTH": self.width}
             self._propose = cl.Kernel(prg, "propose_step")
             self._stencil = (cl.Kernel(build_program(queue.context, scene, precision, "stencil.cl", wide),

@@ -108,12 +108,12 @@ def test_determinism_batching_and_work_group_size(queue):
                                                 ("metropolis", "f32"), ("full", "f32")])
 def test_split_step_follows_the_fused_step(queue, variant, precision):
     """kernels/step_split.cl (three launches, vectorised stencil) with the
-    accept kernel of kernels/accept.cl at 1 and 8 chains per work-item,
+    stencil and accept kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
     against mcmc_step: same random numbers and formulas, so identical chains."""
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
-    for split, width in ((False, None), (True, 1), (True, 8)):
+    for split, width in ((False, None), (True, 1), (True, 8), (True, 16)):
         ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64,
                         width=width)
         assert ens.width == (width or 1)
