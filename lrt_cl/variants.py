@@ -30,12 +30,13 @@ class Variant:
 
     @property
     def split_step(self) -> bool:
-        """The default step layout: the split step (kernels/step_split.cl) where it
-        was measured faster on PoCL CPU -- variants without the divergence term
-        whose accept kernel is light (1.4-2.3x, docs/performance.md); the fused
-        step for the divergence variants and metropolis (0.7-0.9x split).
-        Both layouts give identical chains."""
-        return not self.div and (self.grad or not self.precond)
+        """The default step layout: the split step (kernels/step_split.cl) for
+        every variant -- since its stencil and accept kernels became 16-lane
+        vector code it was measured 1.2-2.8x faster than the fused step in
+        float64 on PoCL CPU, and 1.9-3.5x in float32 (docs/performance.md).
+        Both layouts give identical chains; `Chains(split=False)` or
+        `lrt-cl bench --layouts fused` select the fused one."""
+        return True
 
     @property
     def paths_per_step(self) -> int:
