@@ -102,12 +102,16 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
         rates.append(steps * len(states) / (time.perf_counter() - t))
     st = ens.statistics()
     med = statistics.median(rates)
-    # valid proposals cost the full step; invalid ones one path and the overhead
+    # useful work: valid proposals cost the full step, invalid ones one path and the overhead;
+    # executed work: the split step's kernels have no branch, so every proposal costs the full step
     valid = 1.0 - st["invalid_rate"]
     fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
-    return dict(variant=name, precision=precision, layout="split" if ens.split else "fused", steps_per_s=med, min=min(rates), max=max(rates),
-                flops_per_step=fl, gflops=med * fl / 1e9, acceptance=st["acceptance"],
-                invalid_rate=st["invalid_rate"], nan_count=st["nan_count"], chains=len(states))
+    fl_exec = flops_per_step(name) if ens.split else fl
+    return dict(variant=name, precision=precision, layout="split" if ens.split else "fused", width=ens.width,
+                steps_per_s=med, min=min(rates), max=max(rates),
+                flops_per_step=fl, gflops=med * fl / 1e9, gflops_executed=med * fl_exec / 1e9,
+                acceptance=st["acceptance"], invalid_rate=st["invalid_rate"], nan_count=st["nan_count"],
+                chains=len(states))
 
 
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,

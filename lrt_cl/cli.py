@@ -203,10 +203,11 @@ def cmd_bench(a) -> None:
             print(f"numpy peer (metropolis, f64): {r['steps_per_s']:.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]", flush=True)
         else:
-            print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {r['layout']:<5} "
+            layout = r['layout'] + (f"/{r['width']}" if r['layout'] == "split" else "")
+            print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {layout:<8} "
                   f"{r['steps_per_s']:10.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]  {r['gflops']:6.2f} GFLOP/s of {r['peak_gflops']:.1f} peak"
-                  f"  acc {r['acceptance']:.3f}", flush=True)
+                  f" ({r['gflops_executed']:.2f} executed)  acc {r['acceptance']:.3f}", flush=True)
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
               numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit)
 

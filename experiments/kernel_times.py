@@ -1,0 +1,85 @@
+"""Device time of each kernel of a step (OpenCL profiling events), the numbers
+behind docs/performance.md: where a step's time goes, and the stencil kernel's
+path throughput that bounds the step rate of the stencil variants.
+
+    python experiments/kernel_times.py [--precision f64] [--variants full,metropolis]
+                                       [--layout split|fused] [--width 16] [--rounds 3]
+
+Per kernel: the median over the launches of 10 steps, the best of --rounds
+such batches (the machine is shared: the minimum is the least disturbed).
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import statistics
+import time
+
+import lrt_cl.chains as chains_mod
+from lrt_cl.device import get_queue
+from lrt_cl.scene import Scene
+from lrt_cl.start import exact_start
+from lrt_cl.tuning import tuned_chains
+from lrt_cl.variants import VARIANT_NAMES, get_variant
+
+KERNELS = ("_propose", "_stencil", "_accept", "_step", "_count")
+
+
+def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
+    """(best per-kernel median in ms, best wall ms per step) of `rounds` batches of `steps` steps."""
+    events = collections.defaultdict(list)
+    for name in KERNELS:
+        k = getattr(ens, name, None)
+        if k is None:
+            continue
+
+        def recording(*args, _k=k, _name=name, **kw):
+            ev = _k(*args, **kw)
+            events[_name].append(ev)
+            return ev
+        setattr(ens, name, recording)
+    ens.warm_up()
+    ens.advance(2)
+    ens.finish()
+    best, walls = {}, []
+    for _ in range(rounds):
+        events.clear()
+        t = time.perf_counter()
+        ens.advance(steps)
+        ens.finish()
+        walls.append((time.perf_counter() - t) / steps * 1e3)
+        for name, evs in events.items():
+            ms = statistics.median((e.profile.end - e.profile.start) * 1e-6 for e in evs)
+            best[name] = min(best.get(name, float("inf")), ms)
+    return best, min(walls)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--precision", default="f64", choices=("f64", "f32"))
+    ap.add_argument("--variants", default=",".join(VARIANT_NAMES))
+    ap.add_argument("--layout", default="split", choices=("split", "fused"))
+    ap.add_argument("--width", type=int, default=None, help="lanes per work-item of the split step (default: auto)")
+    ap.add_argument("--chains", type=int, default=16384)
+    ap.add_argument("--rounds", type=int, default=3)
+    a = ap.parse_args(argv)
+    if a.width is not None:      # tuned_chains builds the ensemble; the width is fixed for this script
+        chains_mod.lane_width = lambda device, n: a.width
+    q = get_queue()
+    scene = Scene.cell(100.0, 0.25)
+    states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
+    print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
+    for name in a.variants.split(","):
+        ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split")
+        best, wall = kernel_times(ens, rounds=a.rounds)
+        parts = ", ".join(f"{k[1:]} {v:.2f}" for k, v in best.items())
+        line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"
+                f"  kernels [ms]: {parts}")
+        if "_stencil" in best:
+            paths = chains_mod.split_stencil_points(get_variant(name)) * a.chains
+            line += f"  stencil {paths / best['_stencil'] * 1e3:.3g} paths/s"
+        print(line, flush=True)
+
+
+if __name__ == "__main__":
+    main()
