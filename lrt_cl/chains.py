@@ -102,7 +102,11 @@ class Chains:
     """An ensemble of n chains of one variant in one scene.
 
     Parameters are those of method.md 6-11; ``dt_fixed`` is used by fixed-dt
-    variants, ``dt_max`` and ``kappa`` by adaptive ones."""
+    variants, ``dt_max`` and ``kappa`` by adaptive ones.  ``split`` picks the
+    step layout (None: ``variant.split_step``, the three-kernel split step);
+    ``width`` the chains per work-item of the split step's kernels (None:
+    ``lane_width``, 16 on CPUs; 1, 8 or 16, dividing n).  Neither changes the
+    chains, only the speed."""
 
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
