@@ -2,14 +2,14 @@
  * stencil paths around each proposal X', its preconditioner (G, M, L, b, dt),
  * then the Hastings decision and the move (decide.cl).
  *
- * Width-generic (real.h): built with LRT_WIDTH = 8 on CPUs, where each
- * work-item carries 8 consecutive chains as double8 / float8 vectors.  PoCL
- * vectorises a scalar kernel across work-items only when LLVM's SLP vectoriser
- * has packed nothing into 2-vectors first, and in this kernel it always packs
- * something (the forward and reverse densities, the metric sums, the logs);
- * written for 8 lanes, the kernel is vector code by construction.  With
- * LRT_WIDTH = 1 (GPUs, or a chain count that is not a multiple of 8) it is
- * the scalar kernel; both give the same bits (tests/test_chains.py).
+ * Width-generic (real.h): built with LRT_WIDTH = 16 on CPUs (8 where 16 does
+ * not divide the chain count), each work-item carrying that many consecutive
+ * chains as double16 / float16 vectors.  PoCL vectorises a scalar kernel
+ * across work-items only when LLVM's SLP vectoriser has packed nothing into
+ * 2-vectors first, and in this kernel it always packs something (the forward
+ * and reverse densities, the metric sums, the logs); written for lanes, the
+ * kernel is vector code by construction.  With LRT_WIDTH = 1 (GPUs) it is the
+ * scalar kernel; every width gives the same bits (tests/test_chains.py).
  */
 #include "decide.cl"
 #include "split_layout.h"

@@ -2,8 +2,9 @@
  * Metropolis-Hastings decision with the move (method.md 9), shared by the
  * fused step (step.cl) and the split step's accept kernel (accept.cl).
  *
- * Width-generic (real.h): with LRT_WIDTH = 8 the "chain index" i of these
- * functions is a block of 8 consecutive chains, loaded and stored as vectors.
+ * Width-generic (real.h): with LRT_WIDTH > 1 the "chain index" i of these
+ * functions is a block of LRT_WIDTH consecutive chains, loaded and stored as
+ * vectors.
  *
  * State of the chains, structure of arrays: state[field * n + chain] holds X
  * and the cached quantities of X (ln I, L, b, dt).

@@ -23,9 +23,9 @@ typedef float scalar_t;
 /* LRT_WIDTH (build option) is the number of chains one work-item carries
  * through the width-generic code (chart.cl, linalg4.h, the assembly of the
  * preconditioner, decide.cl): 1 -- real_t is a scalar and PoCL vectorises
- * across work-items where it can; 8 -- real_t is double8 / float8 and the
- * code is vector code by construction (accept.cl: the decision kernel, which
- * PoCL could not vectorise, docs/performance.md).
+ * across work-items where it can; 8 or 16 -- real_t is double8 / double16 /
+ * float8 / float16 and the code is vector code by construction (stencil.cl,
+ * accept.cl: the split step's kernels on CPUs, docs/performance.md item 8).
  *
  *   real_t    one real per chain             scalar_t  one real
  *   mask_t    a comparison of real_t: 0 / 1 for width 1, 0 / -1 per lane else

@@ -2,10 +2,11 @@
  * at the chart-stencil points around each proposal X' -- 8 per proposal, 72
  * with the divergence term, most of the work of a step.
  *
- * Width-generic (real.h): built with LRT_WIDTH = 8 on CPUs, where a work-item
- * evaluates one stencil point for 8 consecutive chains as double8 / float8
- * vector code (512-bit registers; PoCL's own vectorisation of the scalar
- * kernel across work-items chose 4 lanes of 256 bits).
+ * Width-generic (real.h): built with LRT_WIDTH = 16 on CPUs (as accept.cl),
+ * where a work-item evaluates one stencil point for 16 consecutive chains as
+ * double16 / float16 vector code in 512-bit registers (PoCL's own
+ * vectorisation of the scalar kernel across work-items chose 4 lanes of 256
+ * bits, and ran 1.3-1.5x slower).
  */
 #include "path.cl"
 #include "split_layout.h"

@@ -4,11 +4,15 @@
  * work-items (the fused step runs scalar, docs/performance.md):
  *
  *   propose_step   (chain)                 draw u, map it to X', the path at X'
- *   stencil_paths  (chain, or 8 chains,    constraints and ln I around X'
+ *   stencil_paths  (block of 16 chains     constraints and ln I around X'
  *                   x stencil point)
  *                  in stencil.cl
- *   accept_step    (chain, or 8 chains)    G, M, L, b, dt at X' from the stencil;
+ *   accept_step    (block of 16 chains)    G, M, L, b, dt at X' from the stencil;
  *                  in accept.cl            the decision and the move
+ *
+ * propose_step is scalar code that PoCL vectorises across work-items; the
+ * other two are built as width-generic vector code (real.h: LRT_WIDTH; 16 on
+ * CPUs, 1 on GPUs), in programs of their own.
  *
  * Same random numbers, same formulas (precond_metric / precond_div_column /
  * precond_finish / decide_and_move are shared), same stencil points: the
