@@ -127,6 +127,26 @@ def test_split_step_follows_the_fused_step(queue, variant, precision):
     assert 0.05 < out[0][2]["acceptance"] < 1.0
 
 
+@pytest.mark.parametrize("n, width", [(1000, 8), (1001, 1)])
+def test_split_width_follows_the_chain_count(queue, n, width):
+    """16 lanes need 16 | n: 1000 chains run 8 to a work-item, 1001 one, and
+    both follow the fused step."""
+    sc = Scene.cell(100.0, 0.25)
+    states, _ = exact_start(queue, sc, n, seed=3)
+    out = []
+    for split in (False, True):
+        ens = _ensemble(queue, sc, "metropolis", n, seed=4, split=split)
+        ens.set_states(states)
+        ens.advance(5)
+        out.append((ens.width, ens.flush().copy(), ens.states()))
+    expected = width if queue.device.type & cl.device_type.CPU else 1
+    assert (out[0][0], out[1][0]) == (1, expected)
+    np.testing.assert_array_equal(out[1][1], out[0][1])
+    np.testing.assert_array_equal(out[1][2], out[0][2])
+    with pytest.raises(ValueError, match="width must be one of"):
+        _ensemble(queue, sc, "metropolis", n, split=True, width=16)
+
+
 def test_run_is_reproducible_and_complete(queue):
     ref = reference(100, 0.25, 2e6, seed=1, queue=queue)
     recs = [run("metropolis", 100, 0.25, 2e5, chains=2048, seed=42, reference=ref, queue=queue) for _ in range(2)]
