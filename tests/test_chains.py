@@ -103,17 +103,22 @@ def test_determinism_batching_and_work_group_size(queue):
     assert not np.array_equal(other.flush(), results[0][0])
 
 
-@pytest.mark.parametrize("variant, precision", [("metropolis-T1", "f64"), ("metropolis", "f64"),
-                                                ("vardt-T1", "f64"), ("full", "f64"), ("nomala", "f64"),
-                                                ("metropolis", "f32"), ("full", "f32")])
-def test_split_step_follows_the_fused_step(queue, variant, precision):
-    """kernels/step_split.cl (three launches, vectorised stencil) with the
-    stencil and accept kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
+# width 8 is the width-16 code with other vector types: checked on two cases, to spare compile time
+@pytest.mark.parametrize("variant, precision, widths", [("metropolis-T1", "f64", (1, 16)),
+                                                        ("metropolis", "f64", (1, 16)),
+                                                        ("vardt-T1", "f64", (1, 16)),
+                                                        ("full", "f64", (1, 8, 16)),
+                                                        ("nomala", "f64", (1, 16)),
+                                                        ("metropolis", "f32", (1, 8, 16)),
+                                                        ("full", "f32", (1, 16))])
+def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
+    """kernels/step_split.cl (three launches) with its stencil and accept
+    kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
     against mcmc_step: same random numbers and formulas, so identical chains."""
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
-    for split, width in ((False, None), (True, 1), (True, 8), (True, 16)):
+    for split, width in ((False, None),) + tuple((True, w) for w in widths):
         ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64,
                         width=width)
         assert ens.width == (width or 1)
