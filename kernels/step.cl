@@ -15,6 +15,7 @@
  */
 #include "decide.cl"
 #include "rng.cl"
+#include "split_layout.h"
 
 #define ST(f) state[(f) * n + i]
 
@@ -104,6 +105,30 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, alpha_bin(Pn.cos_alpha), &pn,
                     u_acc);
 }
+
+/* The first kernel of the split step (step_split.cl): the proposal of chain i
+ * and its path, into the scratch prop[field * n + i] (split_layout.h). */
+#define PR(f) prop[(f) * n + i]
+
+kernel void propose_step(uint n, global const real_t *state, global real_t *prop, uint seed, ulong step)
+{
+    uint i = get_global_id(0);
+    current_t X = load_current(state, n, i);
+    real_t u[4], u_acc;
+    vec3 v1n, wn;
+    draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
+    path_t Pn = eval_path(v1n, wn);
+    PR(P_V1) = v1n.x; PR(P_V1 + 1) = v1n.y; PR(P_V1 + 2) = v1n.z;
+    PR(P_W) = wn.x;   PR(P_W + 1) = wn.y;   PR(P_W + 2) = wn.z;
+#pragma unroll
+    for (int k = 0; k < 4; ++k) PR(P_U + k) = u[k];
+    PR(P_LOGI) = Pn.log_i;
+    PR(P_BIN) = (real_t)alpha_bin(Pn.cos_alpha);
+    PR(P_VALID) = (real_t)Pn.valid;
+    PR(P_UACC) = u_acc;
+}
+
+#undef PR
 
 /* Every step counts the current state: one atomic increment per chain in the
  * histogram of its group (a kernel of its own, so that the step kernel holds no

@@ -4,39 +4,20 @@
  * work-items (the fused step runs scalar, docs/performance.md):
  *
  *   propose_step   (chain)                 draw u, map it to X', the path at X'
+ *                  in step.cl
  *   stencil_paths  (block of 16 chains     constraints and ln I around X'
  *                   x stencil point)
  *                  in stencil.cl
  *   accept_step    (block of 16 chains)    G, M, L, b, dt at X' from the stencil;
  *                  in accept.cl            the decision and the move
  *
- * propose_step is scalar code that PoCL vectorises across work-items; the
- * other two are built as width-generic vector code (real.h: LRT_WIDTH; 16 on
- * CPUs, 1 on GPUs), in programs of their own.
+ * propose_step is scalar code that PoCL vectorises across work-items, in the
+ * program of step.cl; this file is the program of the other two, built as
+ * width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1 on GPUs).
  *
  * Same random numbers, same formulas (precond_metric / precond_div_column /
  * precond_finish / decide_and_move are shared), same stencil points: the
  * chains follow the fused step (tests/test_chains.py compares them).
  */
-#include "step.cl"
-#include "split_layout.h"
-
-#define PR(f) prop[(f) * n + i]
-
-kernel void propose_step(uint n, global const real_t *state, global real_t *prop, uint seed, ulong step)
-{
-    uint i = get_global_id(0);
-    current_t X = load_current(state, n, i);
-    real_t u[4], u_acc;
-    vec3 v1n, wn;
-    draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path(v1n, wn);
-    PR(P_V1) = v1n.x; PR(P_V1 + 1) = v1n.y; PR(P_V1 + 2) = v1n.z;
-    PR(P_W) = wn.x;   PR(P_W + 1) = wn.y;   PR(P_W + 2) = wn.z;
-#pragma unroll
-    for (int k = 0; k < 4; ++k) PR(P_U + k) = u[k];
-    PR(P_LOGI) = Pn.log_i;
-    PR(P_BIN) = (real_t)alpha_bin(Pn.cos_alpha);
-    PR(P_VALID) = (real_t)Pn.valid;
-    PR(P_UACC) = u_acc;
-}
+#include "stencil.cl"
+#include "accept.cl"

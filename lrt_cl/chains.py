@@ -127,7 +127,7 @@ class Chains:
         opts = variant.build_options(drop_det_m)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
         opts["LRT_BRANCHLESS"] = int(branchless)
-        prg = build_program(queue.context, scene, precision, "step_split.cl" if split else "step.cl", opts)
+        prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = cl.Kernel(prg, "init_chains")
         self._step = cl.Kernel(prg, "mcmc_step")
         self._count = cl.Kernel(prg, "count_bins")
@@ -151,11 +151,11 @@ class Chains:
             self.width = lane_width(queue.device, n) if width is None else int(width)
             if self.width not in WIDTHS or n % self.width:
                 raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
-            wide = {**opts, "LRT_WIDTH": self.width}
+            # propose_step is scalar (step.cl); stencil and accept are one width-generic program
+            wide = build_program(queue.context, scene, precision, "step_split.cl", {**opts, "LRT_WIDTH": self.width})
             self._propose = cl.Kernel(prg, "propose_step")
-            self._stencil = (cl.Kernel(build_program(queue.context, scene, precision, "stencil.cl", wide),
-                                       "stencil_paths") if scratch[1] else None)
-            self._accept = cl.Kernel(build_program(queue.context, scene, precision, "accept.cl", wide), "accept_step")
+            self._stencil = cl.Kernel(wide, "stencil_paths") if scratch[1] else None
+            self._accept = cl.Kernel(wide, "accept_step")
             items = n // self.width
             self._wide_local = (self.local_size if self.local_size and items % self.local_size[0] == 0 else None)
             self.stencil_points = split_stencil_points(variant)
