@@ -14,7 +14,6 @@
 #include "decide.cl"
 #include "split_layout.h"
 
-#define PR(f) LANES_REAL(i, prop + (size_t)(f) * n)
 
 /* M = G^T G + reg I (or I for T = 1) and grad ln I at the centre of stencil
  * points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central differences:

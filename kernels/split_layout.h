@@ -1,6 +1,6 @@
 /* split_layout.h - the scratch buffers that pass a step between the split
- * step's kernels (step_split.cl: propose_step, stencil_paths; accept.cl:
- * accept_step), structure of arrays over the n chains:
+ * step's kernels (propose_step in step.cl; stencil_paths and accept_step in
+ * stencil.cl, accept.cl), structure of arrays over the n chains:
  *   prop[field * n + chain]                       the proposal X' and its path
  *   sten[(point * N_SFIELDS + field) * n + chain] constraints and ln I at the
  *                                                 chart-stencil points around X'
@@ -54,5 +54,8 @@ __constant char STENCIL_H2[4 * N_STENCIL] = {H2_ROW(0), H2_ROW(1), H2_ROW(2), H2
 #define N_SFIELDS (N_CONSTRAINTS + 1)     /* the constraints, then ln I */
 /* field f of stencil point s of chain i */
 #define SR_OFFSET(s, f) (((size_t)(s) * N_SFIELDS + (f)) * n)
+
+/* field f of the proposal of chain (block) i, an lvalue */
+#define PR(f) LANES_REAL(i, prop + (size_t)(f) * n)
 
 #endif

@@ -11,7 +11,6 @@
 #include "path.cl"
 #include "split_layout.h"
 
-#define PR(f) LANES_REAL(i, prop + (size_t)(f) * n)
 
 /* Launched as (n / LRT_WIDTH, N_STENCIL): work-item (i, s) evaluates stencil
  * point s of the proposals of chain (block) i, in the chart of X' (invalid

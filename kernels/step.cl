@@ -17,17 +17,15 @@
 #include "rng.cl"
 #include "split_layout.h"
 
-#define ST(f) state[(f) * n + i]
-
 LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t *pc)
 {
 #pragma unroll
-    for (int k = 0; k < 10; ++k) ST(F_L + k) = pc->L[k];
+    for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = pc->L[k];
 #pragma unroll
-    for (int k = 0; k < 4; ++k) ST(F_B + k) = pc->b[k];
-    ST(F_DT) = pc->dt;
-    ST(F_GRAD_W) = pc->grad_w;
-    ST(F_DIV_W) = pc->div_w;
+    for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = pc->b[k];
+    FIELD(state, F_DT) = pc->dt;
+    FIELD(state, F_GRAD_W) = pc->grad_w;
+    FIELD(state, F_DIV_W) = pc->div_w;
 }
 
 /* Fill the cached quantities of the states v1, w already in the buffer.
@@ -42,18 +40,18 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     if (i >= n) return;
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
     /* the host normalised the states (chains.prepare_states) */
-    vec3 v1 = v3(ST(F_V1), ST(F_V1 + 1), ST(F_V1 + 2));
-    vec3 w = v3(ST(F_W), ST(F_W + 1), ST(F_W + 2));
+    vec3 v1 = v3(FIELD(state, F_V1), FIELD(state, F_V1 + 1), FIELD(state, F_V1 + 2));
+    vec3 w = v3(FIELD(state, F_W), FIELD(state, F_W + 1), FIELD(state, F_W + 2));
     path_t P = eval_path(v1, w);
     precond_t pc = precondition(v1, w, &prm);
-    ST(F_LOGI) = P.log_i;
+    FIELD(state, F_LOGI) = P.log_i;
     store_precond(state, n, i, &pc);
     bin[i] = alpha_bin(P.cos_alpha);
     ok[i] = !P.valid ? 0 : (pc.ok ? 1 : 2);    /* 2: valid path, preconditioner not finite */
-    stats[S_SUM_DT * n + i] = RL(0.0);
-    stats[S_MIN_DT * n + i] = INFINITY;
-    stats[S_MAX_GRAD * n + i] = RL(0.0);
-    stats[S_MAX_DIV * n + i] = RL(0.0);
+    FIELD(stats, S_SUM_DT) = RL(0.0);
+    FIELD(stats, S_MIN_DT) = RL(INFINITY);
+    FIELD(stats, S_MAX_GRAD) = RL(0.0);
+    FIELD(stats, S_MAX_DIV) = RL(0.0);
 }
 
 /* The proposal X' = X(u), u = dt b + sqrt(dt) T xi (T xi = z with L^T z = xi),
@@ -108,8 +106,6 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
 
 /* The first kernel of the split step (step_split.cl): the proposal of chain i
  * and its path, into the scratch prop[field * n + i] (split_layout.h). */
-#define PR(f) prop[(f) * n + i]
-
 kernel void propose_step(uint n, global const real_t *state, global real_t *prop, uint seed, ulong step)
 {
     uint i = get_global_id(0);
@@ -127,8 +123,6 @@ kernel void propose_step(uint n, global const real_t *state, global real_t *prop
     PR(P_VALID) = (real_t)Pn.valid;
     PR(P_UACC) = u_acc;
 }
-
-#undef PR
 
 /* Every step counts the current state: one atomic increment per chain in the
  * histogram of its group (a kernel of its own, so that the step kernel holds no
