@@ -77,7 +77,7 @@ def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> f
     return statistics.median(rates)
 
 
-#: step layouts: the variant's default ("auto", Variant.split_step), one fused
+#: step layouts: the default ("auto", chains.DEFAULT_SPLIT), one fused
 #: kernel (step.cl) or the split step (step_split.cl)
 LAYOUTS = ("auto", "fused", "split")
 

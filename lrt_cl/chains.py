@@ -48,6 +48,11 @@ class ResourceError(ValueError):
 N_PROPOSAL_FIELDS = 14
 
 
+#: the default step layout of every variant: the split step (propose in kernels/step.cl, stencil and
+#: accept in step_split.cl), measured 1.2-2.8x the fused step in float64 on PoCL CPU and 2.3-4.5x in
+#: float32 (docs/performance.md); both layouts give identical chains
+DEFAULT_SPLIT = True
+
 #: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
 WIDTHS = (1, 8, 16)
 
@@ -103,7 +108,7 @@ class Chains:
 
     Parameters are those of method.md 6-11; ``dt_fixed`` is used by fixed-dt
     variants, ``dt_max`` and ``kappa`` by adaptive ones.  ``split`` picks the
-    step layout (None: ``variant.split_step``, the three-kernel split step);
+    step layout (None: ``DEFAULT_SPLIT``, the three-kernel split step);
     ``width`` the chains per work-item of the split step's kernels (None:
     ``lane_width``, 16 on CPUs; 1, 8 or 16, dividing n).  Neither changes the
     chains, only the speed."""
@@ -117,7 +122,7 @@ class Chains:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
             raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
-        split = variant.split_step if split is None else bool(split)
+        split = DEFAULT_SPLIT if split is None else bool(split)
         scratch = split_scratch_fields(variant, scalar_constraints) if split else (0, 0)
         check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size,
                         max(scratch))

@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ra", type=_number, default=0.25)
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
     p.add_argument("--layouts", default="auto",
-                   help="step layouts to time: auto (each variant's default), fused (one kernel), "
+                   help="step layouts to time: auto (the default layout), fused (one kernel), "
                         "split (propose/stencil/accept), comma-separated")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 

@@ -29,16 +29,6 @@ class Variant:
                 "LRT_DROP_DETM": int(drop_det_m)}
 
     @property
-    def split_step(self) -> bool:
-        """The default step layout: the split step (kernels/step_split.cl) for
-        every variant -- since its stencil and accept kernels became 16-lane
-        vector code it was measured 1.2-2.8x faster than the fused step in
-        float64 on PoCL CPU, and 1.9-3.5x in float32 (docs/performance.md).
-        Both layouts give identical chains; `Chains(split=False)` or
-        `lrt-cl bench --layouts fused` select the fused one."""
-        return True
-
-    @property
     def paths_per_step(self) -> int:
         """Path evaluations per step with a valid proposal (cost model)."""
         stencil = 8 if (self.precond or self.grad) else 0
