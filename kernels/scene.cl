@@ -37,7 +37,16 @@ LRT_FN real_t ellipsoid_exit(vec3 o, vec3 d, real_t cx)
     real_t qc = qx * qx * ia2 + (o.y * o.y + o.z * o.z) * ib2 - RL(1.0);
     real_t disc = qb * qb - qa * qc;
     real_t sq = sqrt(fmax(disc, RL(0.0)));
+#if LRT_WIDTH > 1
+    /* vector code: the root's numerator and denominator are selected, then one
+     * division (the same bits as dividing in each branch); in scalar code
+     * LLVM's SLP vectoriser packs the two selects and PoCL then no longer
+     * vectorises the kernel (docs/performance.md) */
+    mask_t pos = qb > RL(0.0);
+    real_t t = (pos ? -qc : sq - qb) / (pos ? qb + sq : qa);
+#else
     real_t t = (qb > RL(0.0)) ? -qc / (qb + sq) : (sq - qb) / qa;
+#endif
     return (disc < RL(0.0)) ? RL(-1.0) : t;
 }
 

@@ -27,6 +27,7 @@
 #else
 #define N_STENCIL 8
 #endif
+#define STENCIL_BLOCK 8   /* points per work-item of stencil_paths (it divides N_STENCIL) */
 /* multiples of h2 and h of each stencil point, dimension-major: [m * N_STENCIL + s] */
 #define STENCIL_ROW(m) \
     /* s < 8: +-h e_j */ \

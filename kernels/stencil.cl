@@ -12,33 +12,34 @@
 #include "split_layout.h"
 
 
-/* Launched as (n / LRT_WIDTH, N_STENCIL): work-item (i, s) evaluates stencil
- * point s of the proposals of chain (block) i, in the chart of X' (invalid
- * proposals too: no branch). */
+/* Launched as (n / LRT_WIDTH, N_STENCIL / STENCIL_BLOCK): work-item (i, blk)
+ * evaluates the STENCIL_BLOCK points blk * STENCIL_BLOCK ... of the proposals
+ * of chain (block) i, in the chart of X' (invalid proposals too: no branch).
+ * A work-item takes several points so that the chart frame at X' (two
+ * divisions) is built once for them. */
 kernel void stencil_paths(uint n, global const scalar_t *prop, global scalar_t *sten, scalar_t h, scalar_t h2)
 {
     uint i = get_global_id(0);
-    int s = (int)get_global_id(1);
+    int first = (int)get_global_id(1) * STENCIL_BLOCK;
     vec3 v1n = v3(PR(P_V1), PR(P_V1 + 1), PR(P_V1 + 2));
     vec3 wn = v3(PR(P_W), PR(P_W + 1), PR(P_W + 2));
     chart_t ch = chart_at(v1n, wn);
-    /* the offset of point s, one dimension at a time from a strided table (four
-     * adjacent loads would be packed by LLVM's SLP vectoriser into one 4-vector,
-     * which stops PoCL's vectoriser across work-items in the scalar build) */
-    scalar_t o[4];
+#pragma unroll 1
+    for (int s = first; s < first + STENCIL_BLOCK; ++s) {
+        /* the offset of point s, one dimension at a time from a strided table */
+        scalar_t o[4];
 #pragma unroll
-    for (int m = 0; m < 4; ++m)
-        o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
-    vec3 v1p, wp;
-    chart_map(&ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp);
-    path_t P = eval_path(v1p, wp);
-    /* a walking pointer: indices computed side by side are packed into an
-     * integer 4-vector by SLP, which again stops the vectoriser */
-    global scalar_t *out = sten + SR_OFFSET(s, 0);
+        for (int m = 0; m < 4; ++m)
+            o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
+        vec3 v1p, wp;
+        chart_map(&ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp);
+        path_t P = eval_path(v1p, wp);
+        global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
-    for (int f = 0; f < N_CONSTRAINTS; ++f) {
-        LANES_REAL(i, out) = P.c[f];
-        out += n;
+        for (int f = 0; f < N_CONSTRAINTS; ++f) {
+            LANES_REAL(i, out) = P.c[f];
+            out += n;
+        }
+        LANES_REAL(i, out) = P.log_i;
     }
-    LANES_REAL(i, out) = P.log_i;
 }

@@ -124,14 +124,26 @@ kernel void propose_step(uint n, global const real_t *state, global real_t *prop
     PR(P_UACC) = u_acc;
 }
 
-/* Every step counts the current state: one atomic increment per chain in the
- * histogram of its group (a kernel of its own, so that the step kernel holds no
- * atomic and can be vectorised). */
+/* Every step counts the current state of each chain in the histogram of its
+ * group (chain i is in group i % n_groups), in a kernel of its own, so that the
+ * step kernels hold no atomic and can be vectorised.  Two forms, the same counts:
+ * count_bins, one atomic increment per chain (GPUs), and count_groups, one
+ * work-item per group that owns its histogram row and needs no atomic (CPUs:
+ * the atomics of count_bins cost ~4x more there, their histogram rows
+ * bouncing between the cores; docs/performance.md). */
 kernel void count_bins(uint n, global const int *bin, global uint *hist, uint n_groups)
 {
     uint i = get_global_id(0);
     if (i >= n) return;
     atomic_inc(&hist[(i % n_groups) * LRT_NBINS + bin[i]]);
+}
+
+kernel void count_groups(uint n, global const int *bin, global uint *hist, uint n_groups)
+{
+    uint g = get_global_id(0);
+    if (g >= n_groups) return;
+    global uint *row = hist + (size_t)g * LRT_NBINS;
+    for (uint i = g; i < n; i += n_groups) row[bin[i]] += 1;
 }
 
 

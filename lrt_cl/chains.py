@@ -53,6 +53,9 @@ N_PROPOSAL_FIELDS = 14
 #: float32 (docs/performance.md); both layouts give identical chains
 DEFAULT_SPLIT = True
 
+#: stencil points per work-item of the stencil kernel (kernels/split_layout.h)
+STENCIL_BLOCK = 8
+
 #: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
 WIDTHS = (1, 8, 16)
 
@@ -110,14 +113,15 @@ class Chains:
     variants, ``dt_max`` and ``kappa`` by adaptive ones.  ``split`` picks the
     step layout (None: ``DEFAULT_SPLIT``, the three-kernel split step);
     ``width`` the chains per work-item of the split step's kernels (None:
-    ``lane_width``, 16 on CPUs; 1, 8 or 16, dividing n).  Neither changes the
-    chains, only the speed."""
+    ``lane_width``, 16 on CPUs; 1, 8 or 16, dividing n); ``atomic_count`` the
+    histogram count (None: atomic increments on GPUs, a work-item per group
+    on CPUs).  None of them changes the chains or the counts, only the speed."""
 
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
                  local_size: int | None = None, branchless: bool = False, split: bool | None = None,
-                 width: int | None = None):
+                 width: int | None = None, atomic_count: bool | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
@@ -135,7 +139,11 @@ class Chains:
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = cl.Kernel(prg, "init_chains")
         self._step = cl.Kernel(prg, "mcmc_step")
-        self._count = cl.Kernel(prg, "count_bins")
+        # the histogram count: without atomics on CPUs (one work-item per group), atomics on GPUs
+        if atomic_count is None:
+            atomic_count = not queue.device.type & cl.device_type.CPU
+        self._count_by_group = not atomic_count
+        self._count = cl.Kernel(prg, "count_groups" if self._count_by_group else "count_bins")
         self._log_q = cl.Kernel(prg, "proposal_log_q")
         # results never depend on the work-group size (tests check it); None lets the driver choose
         self.local_size = None if local_size is None else (int(local_size),)
@@ -215,17 +223,24 @@ class Chains:
         self._propose(self.queue, (self.n,), self.local_size, n, state.data, self.prop.data, seed, step)
         if self._stencil is not None:
             ls = None if self._wide_local is None else (self._wide_local[0], 1)
-            self._stencil(self.queue, (self.n // self.width, self.stencil_points), ls, n, self.prop.data,
-                          self.sten.data, self.params[0], self.params[1])
+            self._stencil(self.queue, (self.n // self.width, self.stencil_points // STENCIL_BLOCK), ls, n,
+                          self.prop.data, self.sten.data, self.params[0], self.params[1])
         self._accept(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data, counters.data,
                      stats.data, self.prop.data, self.sten.data, *self.params)
+
+    def _launch_count(self, bins, hist) -> None:
+        """Add every chain's current bin to its group's histogram."""
+        args = (np.uint32(self.n), bins.data, hist.data, np.uint32(self.groups))
+        if self._count_by_group:
+            self._count(self.queue, (self.groups,), (1,), *args)
+        else:
+            self._count(self.queue, (self.n,), self.local_size, *args)
 
     def advance(self, steps: int) -> None:
         """Advance every chain by `steps` steps (one step launch, or three split ones, per step)."""
         for _ in range(int(steps)):
             self._launch_step(self.state, self.bins, self.counters, self.stats)
-            self._count(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.bins.data, self.hist.data,
-                        np.uint32(self.groups))
+            self._launch_count(self.bins, self.hist)
             self.step_index += 1
             self._unflushed += 1
             if self._unflushed >= self._flush_every:
@@ -238,8 +253,7 @@ class Chains:
         scratch = [b.copy() for b in (self.state, self.bins, self.counters, self.stats)]
         hist = cla.zeros_like(self.hist)
         self._launch_step(*scratch)
-        self._count(self.queue, (self.n,), self.local_size, np.uint32(self.n), scratch[1].data, hist.data,
-                    np.uint32(self.groups))
+        self._launch_count(scratch[1], hist)
         self.queue.finish()
 
     def flush(self) -> np.ndarray:

@@ -103,6 +103,23 @@ def test_determinism_batching_and_work_group_size(queue):
     assert not np.array_equal(other.flush(), results[0][0])
 
 
+def test_histogram_count_forms_agree(queue):
+    """count_groups (a work-item per group, CPUs) and count_bins (atomics,
+    GPUs) give the same histogram of every group, for groups that do not
+    divide the chain count."""
+    sc = Scene.cell(100.0, 0.25)
+    states, _ = exact_start(queue, sc, 1001, seed=6)
+    counts = []
+    for atomic in (False, True):
+        ens = _ensemble(queue, sc, "metropolis-T1", 1001, seed=8, groups=7, atomic_count=atomic)
+        ens.set_states(states)
+        ens.advance(9)
+        counts.append(ens.flush().copy())
+    np.testing.assert_array_equal(counts[0], counts[1])
+    assert counts[0].sum() == 9 * 1001
+    assert (counts[0].sum(axis=1) == [9 * len(range(g, 1001, 7)) for g in range(7)]).all()
+
+
 # width 8 is the width-16 code with other vector types: checked on two cases, to spare compile time
 @pytest.mark.parametrize("variant, precision, widths", [("metropolis-T1", "f64", (1, 16)),
                                                         ("metropolis", "f64", (1, 16)),
