@@ -61,6 +61,8 @@ def main(argv=None) -> None:
     ap.add_argument("--layout", default="split", choices=("split", "fused"))
     ap.add_argument("--width", type=int, default=None, help="lanes per work-item of the split step (default: auto)")
     ap.add_argument("--chains", type=int, default=16384)
+    ap.add_argument("--groups", type=int, default=64, help="histogram groups (as lrt-cl bench)")
+    ap.add_argument("--local-size", type=int, default=None, help="work-group size (default: the driver's)")
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args(argv)
     if a.width is not None:      # tuned_chains builds the ensemble; the width is fixed for this script
@@ -70,7 +72,8 @@ def main(argv=None) -> None:
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
     print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
     for name in a.variants.split(","):
-        ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split")
+        ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split", groups=a.groups,
+                              local_size=a.local_size)
         best, wall = kernel_times(ens, rounds=a.rounds)
         parts = ", ".join(f"{k[1:]} {v:.2f}" for k, v in best.items())
         line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"

@@ -31,23 +31,44 @@ FLOPS_PER_CHOLESKY = 90
 PEAK_SRC = """
 #if LRT_DOUBLE
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
-typedef double real_t;
+typedef double scalar_t;
 #else
-typedef float real_t;
+typedef float scalar_t;
 #endif
-kernel void peak(global real_t *out, real_t a, real_t b)
+#if PEAK_WIDTH == 1
+typedef scalar_t real_t;
+#else
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#if LRT_DOUBLE
+typedef CAT(double, PEAK_WIDTH) real_t;
+#else
+typedef CAT(float, PEAK_WIDTH) real_t;
+#endif
+#endif
+kernel void peak(global real_t *out, scalar_t a_, scalar_t b_)
 {
-    /* 8 independent multiply-add chains of 32 steps each: 512 flops, no loop */
-    real_t x0 = (real_t)get_global_id(0), x1 = x0 + 1, x2 = x0 + 2, x3 = x0 + 3,
-           x4 = x0 + 4, x5 = x0 + 5, x6 = x0 + 6, x7 = x0 + 7;
+    /* 16 independent multiply-add chains of 16 steps each: 512 flops per lane, no
+     * loop (16 chains: enough in flight to hide the multiply-add latency on every
+     * port, and 32 registers of 512 bits hold them at double16) */
+    real_t a = (real_t)(a_), b = (real_t)(b_);
+    real_t x0 = (real_t)((scalar_t)get_global_id(0)), x1 = x0 + 1, x2 = x0 + 2, x3 = x0 + 3,
+           x4 = x0 + 4, x5 = x0 + 5, x6 = x0 + 6, x7 = x0 + 7, y0 = x0 + 8, y1 = x0 + 9, y2 = x0 + 10,
+           y3 = x0 + 11, y4 = x0 + 12, y5 = x0 + 13, y6 = x0 + 14, y7 = x0 + 15;
 #define MA x0 = x0 * a + b; x1 = x1 * a + b; x2 = x2 * a + b; x3 = x3 * a + b; \\
-           x4 = x4 * a + b; x5 = x5 * a + b; x6 = x6 * a + b; x7 = x7 * a + b;
+           x4 = x4 * a + b; x5 = x5 * a + b; x6 = x6 * a + b; x7 = x7 * a + b; \\
+           y0 = y0 * a + b; y1 = y1 * a + b; y2 = y2 * a + b; y3 = y3 * a + b; \\
+           y4 = y4 * a + b; y5 = y5 * a + b; y6 = y6 * a + b; y7 = y7 * a + b;
 #define MA4 MA MA MA MA
-    MA4 MA4 MA4 MA4 MA4 MA4 MA4 MA4
-    out[get_global_id(0)] = x0 + x1 + x2 + x3 + x4 + x5 + x6 + x7;
+    MA4 MA4 MA4 MA4
+    out[get_global_id(0)] = (x0 + x1 + x2 + x3) + (x4 + x5 + x6 + x7) + (y0 + y1 + y2 + y3) + (y4 + y5 + y6 + y7);
 }
 """
-PEAK_FLOPS_PER_ITEM = 8 * 32 * 2
+PEAK_FLOPS_PER_LANE = 16 * 16 * 2
+#: lanes per work-item of the peak kernel: 1 (scalar code, which PoCL vectorises
+#: across work-items with 256-bit registers on this project's CPU) and explicit
+#: vectors (8, 16: 512-bit registers, ~3.5x faster there); the peak is the fastest
+PEAK_WIDTHS = (1, 8, 16)
 
 
 def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
@@ -59,22 +80,27 @@ def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
     return float(f)
 
 
-def measure_peak(queue, precision: str, n: int = 1 << 22, repeats: int = 5) -> float:
-    """GFLOP/s of a loop-free multiply-add kernel (median of repeats)."""
+def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
+                 widths=PEAK_WIDTHS) -> tuple[float, int]:
+    """(GFLOP/s, lanes per work-item) of the fastest multiply-add kernel: loop-free,
+    scalar or explicit vectors, the median of `repeats` launches of n lanes each."""
     dt = np.float64 if precision == "f64" else np.float32
-    prg = cl.Program(queue.context, f"#define LRT_DOUBLE {int(precision == 'f64')}\n" + PEAK_SRC).build()
-    k = cl.Kernel(prg, "peak")
     out = cla.empty(queue, n, dt)
     args = (out.data, dt(0.999999), dt(1e-7))
-    k(queue, (n,), None, *args)
-    queue.finish()
-    rates = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        k(queue, (n,), None, *args)
+    best = (0.0, 1)
+    for w in widths:
+        src = f"#define LRT_DOUBLE {int(precision == 'f64')}\n#define PEAK_WIDTH {w}\n" + PEAK_SRC
+        k = cl.Kernel(cl.Program(queue.context, src).build(), "peak")
+        k(queue, (n // w,), None, *args)
         queue.finish()
-        rates.append(n * PEAK_FLOPS_PER_ITEM / (time.perf_counter() - t) / 1e9)
-    return statistics.median(rates)
+        rates = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            k(queue, (n // w,), None, *args)
+            queue.finish()
+            rates.append(n * PEAK_FLOPS_PER_LANE / (time.perf_counter() - t) / 1e9)
+        best = max(best, (statistics.median(rates), w))
+    return best
 
 
 #: step layouts: the default ("auto", chains.DEFAULT_SPLIT), one fused
@@ -133,12 +159,12 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
         for prec in precisions:
             if prec == "f64" and not info.fp64:
                 continue
-            peak = measure_peak(q, prec)
+            peak, peak_width = measure_peak(q, prec)
             states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
             for name in variants:
                 for lay in layouts:
                     r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats, layout=lay)
-                    r.update(device=info.label, peak_gflops=peak, cell=scene.label())
+                    r.update(device=info.label, peak_gflops=peak, peak_width=peak_width, cell=scene.label())
                     rows.append(r)
                     emit(r)
     if numpy_peer:

@@ -71,15 +71,16 @@ def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h,
 def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64", *, groups: int = 1,
                  dt=None, dt_max=None, kappa: float = KAPPA, delta_max: float = DELTA_MAX,
                  drop_det_m: bool = False, scalar_constraints: bool = False,
-                 split: bool | None = None) -> tuple[Chains, dict]:
+                 split: bool | None = None, **layout) -> tuple[Chains, dict]:
     """An ensemble of a variant placed at `states`, its time steps tuned as a
-    run tunes them (default FD steps of the precision); returns (chains, time steps)."""
+    run tunes them (default FD steps of the precision); returns (chains, time steps).
+    `layout`: Chains' keywords that change only the speed (local_size, width, atomic_count)."""
     v = get_variant(variant)
     h, h2 = FD_STEPS[precision]
     reg = 1.0 / delta_max ** 2
     ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
     ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                  kappa=kappa, h=h, h2=h2, reg=reg, groups=groups, drop_det_m=drop_det_m,
-                 scalar_constraints=scalar_constraints, split=split)
+                 scalar_constraints=scalar_constraints, split=split, **layout)
     ens.set_states(states)
     return ens, ts

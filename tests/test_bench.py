@@ -3,10 +3,10 @@ layout they describe (no timing is asserted: speed targets live in the
 benchmark, docs/performance.md)."""
 import pyopencl as cl
 
-from lrt_cl.bench import run_bench
+from lrt_cl.bench import PEAK_WIDTHS, run_bench
 
 KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops", "peak_gflops", "layout",
-        "width", "gflops_executed"}
+        "width", "gflops_executed", "peak_width"}
 
 
 def test_bench_rows_carry_the_documented_fields(queue):
@@ -17,6 +17,7 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert KEYS <= set(r)
         assert r["min"] <= r["steps_per_s"] <= r["max"] and r["steps_per_s"] > 0
         assert 0 < r["gflops"] <= r["gflops_executed"] and r["peak_gflops"] > 0
+        assert r["peak_width"] in PEAK_WIDTHS
     assert (fused["layout"], fused["width"]) == ("fused", 1)
     cpu = bool(queue.device.type & cl.device_type.CPU)
     assert (split["layout"], split["width"]) == ("split", 16 if cpu else 1)
