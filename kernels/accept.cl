@@ -15,13 +15,15 @@
 #include "split_layout.h"
 
 
-/* M = G^T G + reg I (or I for T = 1) and grad ln I at the centre of stencil
- * points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central differences:
- * the arithmetic of chart_derivatives and metric_from_jacobian (precond.cl),
- * with each row of G added to M as it is read, so G is never held whole (its
- * 28 vectors would not fit the registers with M, and spilled). */
+/* M = G^T G + reg I (or I for T = 1) and, if with_grad, grad ln I at the centre
+ * of stencil points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central
+ * differences: the arithmetic of chart_derivatives and metric_from_jacobian
+ * (precond.cl), with each row of G added to M as it is read, so G is never
+ * held whole (its 28 vectors would not fit the registers with M, and spilled).
+ * Without with_grad the ln I field is not read: stencil_paths stores it only
+ * where the step uses the gradient. */
 LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base, scalar_t h, scalar_t reg,
-                           real_t M[10], real_t grad[4])
+                           int with_grad, real_t M[10], real_t grad[4])
 {
     const scalar_t inv2h = SL(0.5) / h;
     /* field 0 of each of the 8 points; a step of n to the next field */
@@ -35,6 +37,7 @@ LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base
 #endif
 #pragma unroll
     for (int f = 0; f <= N_CONSTRAINTS; ++f) {
+        if (f == N_CONSTRAINTS && !with_grad) break;
         real_t g[4];
 #pragma unroll
         for (int j = 0; j < 4; ++j) g[j] = (LANES_REAL(i, pt[2 * j]) - LANES_REAL(i, pt[2 * j + 1])) * inv2h;
@@ -73,7 +76,7 @@ kernel void accept_step(uint n, global scalar_t *state, global int *bin, global 
     real_t M[10];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if NEEDS_STENCIL
-    stencil_metric(sten, n, i, 0, h, reg, M, grad);
+    stencil_metric(sten, n, i, 0, h, reg, LRT_GRAD, M, grad);
 #else
     metric_identity(M);                        /* T = 1, no gradient: no stencil */
 #endif
@@ -84,7 +87,7 @@ kernel void accept_step(uint n, global scalar_t *state, global int *bin, global 
 #pragma unroll
     for (int blk = 0; blk < 8; ++blk) {        /* k = blk / 2, sgn = -1 then +1: the fused order */
         real_t Ms[10], gs[4];
-        stencil_metric(sten, n, i, 8 + 8 * blk, h, reg, Ms, gs);
+        stencil_metric(sten, n, i, 8 + 8 * blk, h, reg, 0, Ms, gs);
         precond_div_column(Ms, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pn.ok);
     }
 #endif

@@ -12,18 +12,14 @@
 #include "split_layout.h"
 
 
-/* Launched as (n / LRT_WIDTH, N_STENCIL / STENCIL_BLOCK): work-item (i, blk)
- * evaluates the STENCIL_BLOCK points blk * STENCIL_BLOCK ... of the proposals
- * of chain (block) i, in the chart of X' (invalid proposals too: no branch).
- * A work-item takes several points so that the chart frame at X' (two
- * divisions) is built once for them. */
-kernel void stencil_paths(uint n, global const scalar_t *prop, global scalar_t *sten, scalar_t h, scalar_t h2)
+/* Stencil points first .. first + STENCIL_BLOCK - 1 of chain (block) i.  ln I
+ * is stored only where the step differentiates it (store_log_i, a constant
+ * after inlining): at the 8 points of G when the drift has the gradient term,
+ * never at the 64 points of the divergence term, which differentiates only the
+ * constraints.  The path's logarithms are then dead code, and are not computed. */
+LRT_FN void stencil_block(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
+                          int first, int store_log_i)
 {
-    uint i = get_global_id(0);
-    int first = (int)get_global_id(1) * STENCIL_BLOCK;
-    vec3 v1n = v3(PR(P_V1), PR(P_V1 + 1), PR(P_V1 + 2));
-    vec3 wn = v3(PR(P_W), PR(P_W + 1), PR(P_W + 2));
-    chart_t ch = chart_at(v1n, wn);
 #pragma unroll 1
     for (int s = first; s < first + STENCIL_BLOCK; ++s) {
         /* the offset of point s, one dimension at a time from a strided table */
@@ -32,7 +28,7 @@ kernel void stencil_paths(uint n, global const scalar_t *prop, global scalar_t *
         for (int m = 0; m < 4; ++m)
             o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
         vec3 v1p, wp;
-        chart_map(&ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp);
+        chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp);
         path_t P = eval_path(v1p, wp);
         global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
@@ -40,6 +36,24 @@ kernel void stencil_paths(uint n, global const scalar_t *prop, global scalar_t *
             LANES_REAL(i, out) = P.c[f];
             out += n;
         }
-        LANES_REAL(i, out) = P.log_i;
+        if (store_log_i) LANES_REAL(i, out) = P.log_i;
     }
+}
+
+/* Launched as (n / LRT_WIDTH, N_STENCIL / STENCIL_BLOCK): work-item (i, blk)
+ * evaluates the STENCIL_BLOCK points blk * STENCIL_BLOCK ... of the proposals
+ * of chain (block) i, in the chart of X' (invalid proposals too: no branch
+ * on the chains).  A work-item takes several points so that the chart frame
+ * at X' (two divisions) is built once for them. */
+kernel void stencil_paths(uint n, global const scalar_t *prop, global scalar_t *sten, scalar_t h, scalar_t h2)
+{
+    uint i = get_global_id(0);
+    int blk = (int)get_global_id(1);
+    vec3 v1n = v3(PR(P_V1), PR(P_V1 + 1), PR(P_V1 + 2));
+    vec3 wn = v3(PR(P_W), PR(P_W + 1), PR(P_W + 2));
+    chart_t ch = chart_at(v1n, wn);
+    if (blk == 0)                              /* the 8 points of G (and grad ln I) */
+        stencil_block(n, i, &ch, sten, h, h2, 0, LRT_GRAD);
+    else                                       /* the divergence term's blocks */
+        stencil_block(n, i, &ch, sten, h, h2, blk * STENCIL_BLOCK, 0);
 }
