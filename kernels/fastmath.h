@@ -71,7 +71,40 @@ LRT_FN real_t fast_log1p(real_t x)
 {
     /* 1 + x in [sqrt(1/2), sqrt 2]: s = x / (2 + x) has no cancellation */
     mask_t near = (x > RL(-0.2928932188134524)) && (x < RL(0.41421356237309515));
+#if LRT_WIDTH == 1
     return near ? log_atanh_series(x / (RL(2.0) + x)) : fast_log(RL(1.0) + x);
+#else
+    /* vector code computes both sides of a select: here the two forms share one
+     * division and one series, s = x / (2 + x) near 0, else fast_log's
+     * (m - 1) / (m + 1) of y = 1 + x = m 2^k (the same operations, so the same
+     * value as the scalar form but for the sign of a zero result) */
+    real_t y = RL(1.0) + x;
+#if LRT_DOUBLE
+    mask_t sub = y < 2.2250738585072014e-308;
+    real_t ys = sub ? y * 18014398509481984.0 : y;            /* 2^54 */
+    bits_t bits = AS_BITS(ys);
+    bits_t e = ((bits >> 52) & 0x7ff) - 1023;
+    real_t m = AS_REAL((bits & 0x000fffffffffffffL) | 0x3ff0000000000000L);
+    mask_t big = m > 1.4142135623730951;
+    m = big ? RL(0.5) * m : m;
+    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(54.0) : RL(0.0));
+#else
+    mask_t sub = y < 1.17549435e-38f;
+    real_t ys = sub ? y * 16777216.0f : y;                      /* 2^24 */
+    bits_t bits = AS_BITS(ys);
+    bits_t e = ((bits >> 23) & 0xff) - 127;
+    real_t m = AS_REAL((bits & 0x007fffff) | 0x3f800000);
+    mask_t big = m > 1.41421356f;
+    m = big ? RL(0.5) * m : m;
+    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(24.0) : RL(0.0));
+#endif
+    k = near ? RL(0.0) : k;
+    real_t r = k * LN2_HI + (log_atanh_series((near ? x : m - RL(1.0)) / (near ? RL(2.0) + x : m + RL(1.0)))
+                             + k * LN2_LO);
+    r = (y == RL(0.0)) ? RL(-INFINITY) : r;
+    r = (y < RL(0.0) || IS_NAN(y)) ? RL(NAN) : r;
+    return y == RL(INFINITY) ? RL(INFINITY) : r;
+#endif
 }
 
 /* exp(x) - 1, accurate for tiny |x| (PoCL's expm1 is a scalar call). */

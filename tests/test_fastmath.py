@@ -47,3 +47,37 @@ def test_fastmath_against_numpy(queue, precision, dtype, rtol):
     t = xd - np.floor(xd)
     assert np.max(np.abs(c - np.cos(2 * np.pi * t))) < 8 * rtol
     assert np.max(np.abs(s - np.sin(2 * np.pi * t))) < 8 * rtol
+
+
+LOG1P_SRC = """
+#include "fastmath.h"
+kernel void f(global const scalar_t *y, global scalar_t *out)
+{
+    size_t i = get_global_id(0);
+    LANES_REAL(i, out) = fast_log1p(LANES_REAL(i, y));
+}
+"""
+
+
+@pytest.mark.parametrize("precision, dtype", [("f64", np.float64), ("f32", np.float32)])
+def test_vector_log1p_is_the_scalar_log1p(queue, precision, dtype):
+    """fast_log1p of width-16 code (one division for both of its forms) gives the
+    values of the scalar form, over both forms' ranges and the special values."""
+    rng = np.random.default_rng(8)
+    y = np.concatenate([np.exp(rng.uniform(-60, 40, 30000)) * rng.choice([-1, 1], 30000) - 1,
+                        rng.uniform(-0.99, 3, 30000), np.exp(rng.uniform(-60, -1, 30000)) * rng.choice([-1, 1], 30000),
+                        [0.0, -0.0, -1.0, -2.0, np.inf, -np.inf, np.nan, -0.2928932188134524, 0.41421356237309515]])
+    y = np.resize(y, -(-y.size // 16) * 16).astype(dtype)
+    out = []
+    for width in (1, 16):
+        header = scene_header(Scene(), precision, {"LRT_WIDTH": width})
+        prg = cl.Program(queue.context, header + LOG1P_SRC).build(options=["-I", kernel_dir()])
+        d, o = cla.to_device(queue, y), cla.empty(queue, y.size, dtype)
+        prg.f(queue, (y.size // width,), None, d.data, o.data)
+        out.append(o.get())
+    np.testing.assert_array_equal(out[1], out[0])      # NaN where NaN; +0 and -0 compare equal
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ref = np.log1p(y.astype(np.float64))
+    fin = np.isfinite(ref)
+    assert np.array_equal(np.isnan(out[1]), np.isnan(ref)) and (out[1][~fin & ~np.isnan(ref)] == ref[~fin & ~np.isnan(ref)]).all()
+    assert np.max(np.abs(out[1][fin] - ref[fin]) / np.maximum(np.abs(ref[fin]), 1e-300)) < (3e-15 if precision == "f64" else 2e-6)
