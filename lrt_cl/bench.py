@@ -23,6 +23,11 @@ from .variants import VARIANT_NAMES, get_variant
 #: counted by hand from kernels/path.cl, chart.cl, scene.cl, fastmath.h
 #: (adds, multiplies, divides and square roots count 1 each; see docs/performance.md)
 FLOPS_PER_PATH = 380
+#: of which only ln I needs these (the lobe and geometric factors, their three
+#: logarithms, the validity tests): a stencil point that is differentiated only
+#: for the constraints -- the divergence term's 64, and G's 8 without the
+#: gradient term -- does not compute them (kernels/stencil.cl)
+FLOPS_PER_PATH_LOG_I = 110
 #: per step beyond the paths: Box-Muller, triangular solves, Hastings terms
 FLOPS_STEP_OVERHEAD = 250
 #: per Cholesky + solve of the divergence term (8 per step)
@@ -74,7 +79,9 @@ PEAK_WIDTHS = (1, 8, 16)
 def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
     """Operations of one step when the proposal is valid (the cost model)."""
     v = get_variant(variant)
-    f = FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * v.paths_per_step
+    with_log_i = 1 + (8 if v.grad else 0)           # X' itself, and G's 8 points for grad ln I
+    f = (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * with_log_i
+         + (FLOPS_PER_PATH - FLOPS_PER_PATH_LOG_I) * (v.paths_per_step - with_log_i))
     if v.div:
         f += 8 * FLOPS_PER_CHOLESKY
     return float(f)
