@@ -3,7 +3,7 @@
  * with the divergence term, most of the work of a step.
  *
  * Width-generic (real.h): built with LRT_WIDTH = 16 on CPUs (as accept.cl),
- * where a work-item evaluates one stencil point for 16 consecutive chains as
+ * where a work-item evaluates 8 stencil points for 16 consecutive chains as
  * double16 / float16 vector code in 512-bit registers (PoCL's own
  * vectorisation of the scalar kernel across work-items chose 4 lanes of 256
  * bits, and ran 1.3-1.5x slower).

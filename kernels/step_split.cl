@@ -5,8 +5,8 @@
  *
  *   propose_step   (chain)                 draw u, map it to X', the path at X'
  *                  in step.cl
- *   stencil_paths  (block of 16 chains     constraints and ln I around X'
- *                   x stencil point)
+ *   stencil_paths  (block of 16 chains     constraints (and ln I where the
+ *                   x 8 stencil points)    gradient needs it) around X'
  *                  in stencil.cl
  *   accept_step    (block of 16 chains)    G, M, L, b, dt at X' from the stencil;
  *                  in accept.cl            the decision and the move
