@@ -37,19 +37,17 @@ LRT_FN real_t log_atanh_series(real_t s)
 #define LN2_HI RL(6.93147180369123816490e-01)
 #define LN2_LO RL(1.90821492927058770002e-10)
 
-/* ln x for x > 0 (x = 0 gives -inf, x < 0 or NaN gives NaN, +inf gives +inf). */
-LRT_FN real_t fast_log(real_t x)
+/* x = m 2^k with m in [sqrt(1/2), sqrt 2), for x > 0 (subnormals included) */
+LRT_FN real_t log_reduce(real_t x, real_t *k)
 {
 #if LRT_DOUBLE
-    /* scale subnormals into the normal range */
     mask_t sub = x < 2.2250738585072014e-308;
     real_t xs = sub ? x * 18014398509481984.0 : x;            /* 2^54 */
     bits_t bits = AS_BITS(xs);
     bits_t e = ((bits >> 52) & 0x7ff) - 1023;
     real_t m = AS_REAL((bits & 0x000fffffffffffffL) | 0x3ff0000000000000L);
     mask_t big = m > 1.4142135623730951;
-    m = big ? RL(0.5) * m : m;
-    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(54.0) : RL(0.0));
+    *k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(54.0) : RL(0.0));
 #else
     mask_t sub = x < 1.17549435e-38f;
     real_t xs = sub ? x * 16777216.0f : x;                      /* 2^24 */
@@ -57,13 +55,27 @@ LRT_FN real_t fast_log(real_t x)
     bits_t e = ((bits >> 23) & 0xff) - 127;
     real_t m = AS_REAL((bits & 0x007fffff) | 0x3f800000);
     mask_t big = m > 1.41421356f;
-    m = big ? RL(0.5) * m : m;
-    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(24.0) : RL(0.0));
+    *k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(24.0) : RL(0.0));
 #endif
-    real_t r = k * LN2_HI + (log_atanh_series((m - RL(1.0)) / (m + RL(1.0))) + k * LN2_LO);
+    return big ? RL(0.5) * m : m;
+}
+
+/* ln x from ln x = k ln 2 + 2 atanh((m - 1) / (m + 1)) written as k ln2_hi +
+ * (series(num / den) + k ln2_lo), and the values at 0, < 0, NaN and +inf */
+LRT_FN real_t log_assemble(real_t x, real_t k, real_t num, real_t den)
+{
+    real_t r = k * LN2_HI + (log_atanh_series(num / den) + k * LN2_LO);
     r = (x == RL(0.0)) ? RL(-INFINITY) : r;
     r = (x < RL(0.0) || IS_NAN(x)) ? RL(NAN) : r;
     return x == RL(INFINITY) ? RL(INFINITY) : r;
+}
+
+/* ln x for x > 0 (x = 0 gives -inf, x < 0 or NaN gives NaN, +inf gives +inf). */
+LRT_FN real_t fast_log(real_t x)
+{
+    real_t k;
+    real_t m = log_reduce(x, &k);
+    return log_assemble(x, k, m - RL(1.0), m + RL(1.0));
 }
 
 /* ln(1 + x), accurate for tiny |x|. */
@@ -78,32 +90,9 @@ LRT_FN real_t fast_log1p(real_t x)
      * division and one series, s = x / (2 + x) near 0, else fast_log's
      * (m - 1) / (m + 1) of y = 1 + x = m 2^k (the same operations, so the same
      * value as the scalar form but for the sign of a zero result) */
-    real_t y = RL(1.0) + x;
-#if LRT_DOUBLE
-    mask_t sub = y < 2.2250738585072014e-308;
-    real_t ys = sub ? y * 18014398509481984.0 : y;            /* 2^54 */
-    bits_t bits = AS_BITS(ys);
-    bits_t e = ((bits >> 52) & 0x7ff) - 1023;
-    real_t m = AS_REAL((bits & 0x000fffffffffffffL) | 0x3ff0000000000000L);
-    mask_t big = m > 1.4142135623730951;
-    m = big ? RL(0.5) * m : m;
-    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(54.0) : RL(0.0));
-#else
-    mask_t sub = y < 1.17549435e-38f;
-    real_t ys = sub ? y * 16777216.0f : y;                      /* 2^24 */
-    bits_t bits = AS_BITS(ys);
-    bits_t e = ((bits >> 23) & 0xff) - 127;
-    real_t m = AS_REAL((bits & 0x007fffff) | 0x3f800000);
-    mask_t big = m > 1.41421356f;
-    m = big ? RL(0.5) * m : m;
-    real_t k = CONVERT_REAL(e + MASK01(big)) - (sub ? RL(24.0) : RL(0.0));
-#endif
-    k = near ? RL(0.0) : k;
-    real_t r = k * LN2_HI + (log_atanh_series((near ? x : m - RL(1.0)) / (near ? RL(2.0) + x : m + RL(1.0)))
-                             + k * LN2_LO);
-    r = (y == RL(0.0)) ? RL(-INFINITY) : r;
-    r = (y < RL(0.0) || IS_NAN(y)) ? RL(NAN) : r;
-    return y == RL(INFINITY) ? RL(INFINITY) : r;
+    real_t y = RL(1.0) + x, k;
+    real_t m = log_reduce(y, &k);
+    return log_assemble(y, near ? RL(0.0) : k, near ? x : m - RL(1.0), near ? RL(2.0) + x : m + RL(1.0));
 #endif
 }
 

@@ -10,7 +10,7 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from .kernel_build import build_program, real_dtype
+from .kernel_build import build_program, real_dtype, typed_kernel
 from .paths import constraint_count
 from .scene import Scene
 from .variants import Variant
@@ -137,14 +137,15 @@ class Chains:
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
         opts["LRT_BRANCHLESS"] = int(branchless)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
-        self._init = cl.Kernel(prg, "init_chains")
-        self._step = cl.Kernel(prg, "mcmc_step")
+        # one letter per kernel argument (kernel_build.typed_kernel): b buffer, u uint, U ulong, r real
+        self._init = typed_kernel(prg, "init_chains", "ubbbbrrrrrr", precision)
+        self._step = typed_kernel(prg, "mcmc_step", "ubbbbuUrrrrrr", precision)
         # the histogram count: without atomics on CPUs (one work-item per group), atomics on GPUs
         if atomic_count is None:
             atomic_count = not queue.device.type & cl.device_type.CPU
         self._count_by_group = not atomic_count
-        self._count = cl.Kernel(prg, "count_groups" if self._count_by_group else "count_bins")
-        self._log_q = cl.Kernel(prg, "proposal_log_q")
+        self._count = typed_kernel(prg, "count_groups" if self._count_by_group else "count_bins", "ubbu", precision)
+        self._log_q = typed_kernel(prg, "proposal_log_q", "bbbrrrrrr", precision)
         # results never depend on the work-group size (tests check it); None lets the driver choose
         self.local_size = None if local_size is None else (int(local_size),)
         if self.local_size and n % self.local_size[0]:
@@ -166,9 +167,9 @@ class Chains:
                 raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
             # propose_step is scalar (step.cl); stencil and accept are one width-generic program
             wide = build_program(queue.context, scene, precision, "step_split.cl", {**opts, "LRT_WIDTH": self.width})
-            self._propose = cl.Kernel(prg, "propose_step")
-            self._stencil = cl.Kernel(wide, "stencil_paths") if scratch[1] else None
-            self._accept = cl.Kernel(wide, "accept_step")
+            self._propose = typed_kernel(prg, "propose_step", "ubbuU", precision)
+            self._stencil = typed_kernel(wide, "stencil_paths", "ubbrr", precision) if scratch[1] else None
+            self._accept = typed_kernel(wide, "accept_step", "ubbbbbbrrrrrr", precision)
             items = n // self.width
             self._wide_local = (self.local_size if self.local_size and items % self.local_size[0] == 0 else None)
             self.stencil_points = split_stencil_points(variant)
