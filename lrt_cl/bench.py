@@ -110,6 +110,25 @@ def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
     return best
 
 
+def cpu_times() -> tuple[int, int] | None:
+    """(steal, total) jiffies of all CPUs so far (Linux /proc/stat; None elsewhere)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    # user nice system idle iowait irq softirq steal [guest guest_nice: counted in user]
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def steal_fraction(before, after) -> float | None:
+    """Share of the CPUs' time the hypervisor gave to other machines between two
+    `cpu_times` readings: timings taken while it is large are not this machine's."""
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / (after[1] - before[1])
+
+
 #: step layouts: the default ("auto", chains.DEFAULT_SPLIT), one fused
 #: kernel (step.cl) or the split step (step_split.cl)
 LAYOUTS = ("auto", "fused", "split")
@@ -128,11 +147,13 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     rates = []
+    cpu0 = cpu_times()
     for _ in range(repeats):
         t = time.perf_counter()
         ens.advance(steps)
         ens.finish()
         rates.append(steps * len(states) / (time.perf_counter() - t))
+    steal = steal_fraction(cpu0, cpu_times())
     st = ens.statistics()
     med = statistics.median(rates)
     # useful work: valid proposals cost the full step, invalid ones one path and the overhead;
@@ -144,7 +165,7 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
                 steps_per_s=med, min=min(rates), max=max(rates),
                 flops_per_step=fl, gflops=med * fl / 1e9, gflops_executed=med * fl_exec / 1e9,
                 acceptance=st["acceptance"], invalid_rate=st["invalid_rate"], nan_count=st["nan_count"],
-                chains=len(states))
+                chains=len(states), steal=steal)
 
 
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
@@ -176,8 +197,9 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
                     emit(r)
     if numpy_peer:
         from .numpy_peer import bench_numpy_metropolis
+        cpu0 = cpu_times()
         r = bench_numpy_metropolis(scene, chains=min(chains, 16384), steps=max(2, steps // 2), repeats=repeats)
-        r.update(peer="numpy", variant="metropolis", precision="f64", device="numpy (host CPU)")
+        r.update(steal=steal_fraction(cpu0, cpu_times()), peer="numpy", variant="metropolis", precision="f64", device="numpy (host CPU)")
         rows.append(r)
         emit(r)
     return rows

@@ -18,6 +18,7 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert r["min"] <= r["steps_per_s"] <= r["max"] and r["steps_per_s"] > 0
         assert 0 < r["gflops"] <= r["gflops_executed"] and r["peak_gflops"] > 0
         assert r["peak_width"] in PEAK_WIDTHS
+        assert r["steal"] is None or 0 <= r["steal"] <= 1
     assert (fused["layout"], fused["width"]) == ("fused", 1)
     cpu = bool(queue.device.type & cl.device_type.CPU)
     assert (split["layout"], split["width"]) == ("split", 16 if cpu else 1)
