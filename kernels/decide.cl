@@ -54,6 +54,15 @@ LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t
     return lq;
 }
 
+/* Cached quantities that are constants of the variant are neither loaded nor
+ * stored: init_chains writes them once, and every move would write the same
+ * values back (L = I without the preconditioner, b = 0 without a drift,
+ * |L^T b_grad| = 0 without the gradient, |L^T b_div| = 0 without the
+ * divergence).  Less memory traffic per step, and the compiler folds the
+ * arithmetic with the constants (the T = 1 proposal's triangular solve). */
+#define CONST_L (!LRT_PRECOND)
+#define CONST_B (!LRT_GRAD && !LRT_DIV)
+
 /* The current state of chain i and its cache. */
 typedef struct {
     vec3 v1, w;
@@ -66,10 +75,17 @@ LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
     X.v1 = v3(FIELD(state, F_V1), FIELD(state, F_V1 + 1), FIELD(state, F_V1 + 2));
     X.w = v3(FIELD(state, F_W), FIELD(state, F_W + 1), FIELD(state, F_W + 2));
     X.log_i = FIELD(state, F_LOGI);
+#if CONST_L && LRT_WIDTH > 1
+    metric_identity(X.L);                      /* I, packed as L is */
+#else
+    /* (scalar code loads it: with L = I folded into the T = 1 proposal, LLVM's
+     * SLP vectoriser packs the four equal offsets u_k, and PoCL then runs
+     * propose_step unvectorised, 3.5x slower) */
 #pragma unroll
     for (int k = 0; k < 10; ++k) X.L[k] = FIELD(state, F_L + k);
+#endif
 #pragma unroll
-    for (int k = 0; k < 4; ++k) X.b[k] = FIELD(state, F_B + k);
+    for (int k = 0; k < 4; ++k) X.b[k] = CONST_B ? RL(0.0) : FIELD(state, F_B + k);
     X.dt = FIELD(state, F_DT);
     return X;
 }
@@ -105,7 +121,8 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
     COUNTER(counts, C_ACCEPTED) += MASK_TO_COUNT(accept);
 
     /* statistics of the state the step started from */
-    const real_t grad_w = FIELD(state, F_GRAD_W), div_w = FIELD(state, F_DIV_W);
+    const real_t grad_w = LRT_GRAD ? FIELD(state, F_GRAD_W) : RL(0.0);
+    const real_t div_w = LRT_DIV ? FIELD(state, F_DIV_W) : RL(0.0);
     FIELD(stats, S_SUM_DT) += dt;
     FIELD(stats, S_MIN_DT) = fmin(FIELD(stats, S_MIN_DT), dt);
     FIELD(stats, S_MAX_GRAD) = fmax(FIELD(stats, S_MAX_GRAD), grad_w);
@@ -119,13 +136,21 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
     FIELD(state, F_W + 1) = accept ? wn.y : w.y;
     FIELD(state, F_W + 2) = accept ? wn.z : w.z;
     FIELD(state, F_LOGI) = accept ? log_i_new : log_i;
+#if !CONST_L
 #pragma unroll
     for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = accept ? pn->L[k] : L[k];
+#endif
+#if !CONST_B
 #pragma unroll
     for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = accept ? pn->b[k] : b[k];
+#endif
     FIELD(state, F_DT) = accept ? pn->dt : dt;
+#if LRT_GRAD
     FIELD(state, F_GRAD_W) = accept ? pn->grad_w : grad_w;
+#endif
+#if LRT_DIV
     FIELD(state, F_DIV_W) = accept ? pn->div_w : div_w;
+#endif
     LANES_INDEX(i, bin) = MASK_TO_INDEX(accept) ? bin_new : LANES_INDEX(i, bin);
 }
 
