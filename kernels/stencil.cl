@@ -22,7 +22,9 @@ LRT_FN void stencil_block(uint n, uint i, const chart_t *ch, global scalar_t *st
 {
 #pragma unroll 1
     for (int s = first; s < first + STENCIL_BLOCK; ++s) {
-        /* the offset of point s, one dimension at a time from a strided table */
+        /* the offset of point s, one dimension at a time from a strided table (four
+         * adjacent loads would be packed by LLVM's SLP vectoriser into one
+         * 4-vector, which stops PoCL's vectoriser in the scalar build, width 1) */
         scalar_t o[4];
 #pragma unroll
         for (int m = 0; m < 4; ++m)
@@ -30,6 +32,7 @@ LRT_FN void stencil_block(uint n, uint i, const chart_t *ch, global scalar_t *st
         vec3 v1p, wp;
         chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp);
         path_t P = eval_path(v1p, wp);
+        /* a walking pointer: indices computed side by side are packed by SLP too */
         global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
         for (int f = 0; f < N_CONSTRAINTS; ++f) {
