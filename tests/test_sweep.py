@@ -12,7 +12,10 @@ import pytest
 
 from lrt_cl.sweeper import SweepError, load_results, resume, sweep
 
-SMALL = dict(g=[100.0], ra=[0.25], steps=3e5, chains=1024, reference_samples=2e5, seed=3)
+#: 1e6 steps: long enough that the second run of the kill -9 test (full, ~1000
+#: steps of 1024 chains, seconds) is still running 0.1 s after its first
+#: checkpoint (with 3e5 it finished in that window once the kernels got faster)
+SMALL = dict(g=[100.0], ra=[0.25], steps=1e6, chains=1024, reference_samples=2e5, seed=3)
 
 
 def _counts(out):
@@ -33,7 +36,7 @@ def _cli(*args, **kw):
 
 def test_resume_after_kill_9_gives_identical_counts(uninterrupted, tmp_path):
     out = str(tmp_path / "b")
-    args = ["sweep", "--g", "100", "--ra", "0.25", "--variants", "metropolis,full", "--steps", "3e5",
+    args = ["sweep", "--g", "100", "--ra", "0.25", "--variants", "metropolis,full", "--steps", f"{SMALL['steps']:g}",
             "--chains", "1024", "--reference-samples", "2e5", "--seed", "3", "--checkpoint-interval", "0.3",
             "--quiet", "--out", out]
     proc = subprocess.Popen([sys.executable, "-m", "lrt_cl.cli", *args], stdout=subprocess.PIPE,
