@@ -12,10 +12,11 @@ import pytest
 
 from lrt_cl.sweeper import SweepError, load_results, resume, sweep
 
-#: 1e6 steps: long enough that the second run of the kill -9 test (full, ~1000
-#: steps of 1024 chains, seconds) is still running 0.1 s after its first
-#: checkpoint (with 3e5 it finished in that window once the kernels got faster)
-SMALL = dict(g=[100.0], ra=[0.25], steps=1e6, chains=1024, reference_samples=2e5, seed=3)
+#: 2e6 steps: long enough that the second run of the kill -9 test (full: ~2000
+#: steps of 1024 chains, 2.6 s at the measured 7.4e5 steps/s) is still running
+#: 0.1 s after its first checkpoint (0.3 s in); with 3e5 steps the faster
+#: kernels finished it inside that window
+SMALL = dict(g=[100.0], ra=[0.25], steps=2e6, chains=1024, reference_samples=2e5, seed=3)
 
 
 def _counts(out):
