@@ -15,6 +15,14 @@
 #include "split_layout.h"
 
 
+/* The central differences (x(u0 + h e_j) - x(u0 - h e_j)) / 2h, j = 0 .. 3, of
+ * one field from the 8 stencil points pt[2 j], pt[2 j + 1]. */
+LRT_FN void stencil_difference(global const scalar_t *const pt[8], uint n, uint i, scalar_t inv2h, real_t d[4])
+{
+#pragma unroll
+    for (int j = 0; j < 4; ++j) d[j] = (LANES_REAL(i, pt[2 * j]) - LANES_REAL(i, pt[2 * j + 1])) * inv2h;
+}
+
 /* M = G^T G + reg I (or I for T = 1) and, if with_grad, grad ln I at the centre
  * of stencil points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central
  * differences: the arithmetic of chart_derivatives and metric_from_jacobian
@@ -36,22 +44,16 @@ LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base
     metric_identity(M);
 #endif
 #pragma unroll
-    for (int f = 0; f <= N_CONSTRAINTS; ++f) {
-        if (f == N_CONSTRAINTS && !with_grad) break;
+    for (int f = 0; f < N_CONSTRAINTS; ++f) {  /* the rows of G */
         real_t g[4];
-#pragma unroll
-        for (int j = 0; j < 4; ++j) g[j] = (LANES_REAL(i, pt[2 * j]) - LANES_REAL(i, pt[2 * j + 1])) * inv2h;
-        if (f == N_CONSTRAINTS) {              /* the last field is ln I */
-#pragma unroll
-            for (int j = 0; j < 4; ++j) grad[j] = g[j];
-        } else {
+        stencil_difference(pt, n, i, inv2h, g);
 #if LRT_PRECOND
-            metric_add_row(M, g);
+        metric_add_row(M, g);
 #endif
-        }
 #pragma unroll
         for (int s = 0; s < 8; ++s) pt[s] += n;
     }
+    if (with_grad) stencil_difference(pt, n, i, inv2h, grad);   /* the last field, ln I */
 }
 
 /* Launched with n / LRT_WIDTH work-items: work-item i decides chains
