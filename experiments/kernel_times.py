@@ -22,11 +22,14 @@ from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import VARIANT_NAMES, get_variant
 
-KERNELS = ("_propose", "_stencil", "_accept", "_step", "_count")
+KERNELS = ("_propose", "_stencil", "_accept", "_walk", "_step", "_count")
 
 
 def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
-    """(best per-kernel median in ms, best wall ms per step) of `rounds` batches of `steps` steps."""
+    """(best per-kernel median in ms per step, best wall ms per step) of `rounds` batches of
+    `steps` steps (of two launches of the walk kernel, which runs many steps per launch)."""
+    if ens.walk_steps > 1:
+        steps = 2 * ens.walk_steps
     events = collections.defaultdict(list)
     for name in KERNELS:
         k = getattr(ens, name, None)
@@ -49,7 +52,7 @@ def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
         ens.finish()
         walls.append((time.perf_counter() - t) / steps * 1e3)
         for name, evs in events.items():
-            ms = statistics.median((e.profile.end - e.profile.start) * 1e-6 for e in evs)
+            ms = statistics.median((e.profile.end - e.profile.start) * 1e-6 for e in evs) * len(evs) / steps
             best[name] = min(best.get(name, float("inf")), ms)
     return best, min(walls)
 
@@ -63,6 +66,8 @@ def main(argv=None) -> None:
     ap.add_argument("--chains", type=int, default=16384)
     ap.add_argument("--groups", type=int, default=64, help="histogram groups (as lrt-cl bench)")
     ap.add_argument("--local-size", type=int, default=None, help="work-group size (default: the driver's)")
+    ap.add_argument("--walk-steps", type=int, default=None,
+                    help="steps per launch of the walk kernel (variants without a stencil; 1: propose + accept)")
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args(argv)
     if a.width is not None:      # tuned_chains builds the ensemble; the width is fixed for this script
@@ -73,7 +78,7 @@ def main(argv=None) -> None:
     print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
     for name in a.variants.split(","):
         ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split", groups=a.groups,
-                              local_size=a.local_size)
+                              local_size=a.local_size, walk_steps=a.walk_steps)
         best, wall = kernel_times(ens, rounds=a.rounds)
         parts = ", ".join(f"{k[1:]} {v:.2f}" for k, v in best.items())
         line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"

@@ -90,10 +90,32 @@ LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
     return X;
 }
 
-/* The decision and the move: the Hastings ratio (or the unadjusted rule),
- * the counters, the statistics of the state the step started from, and the
- * next state with its cache.  X' = (v1n, wn) was proposed from X by the chart
- * offset u; bin_new is its histogram bin, pn its preconditioner. */
+/* The Metropolis-Hastings decision (or the unadjusted rule) on X' = (v1n, wn),
+ * proposed from X by the chart offset u, with path log_i_new, validity `valid`
+ * and preconditioner pn: returns where X' is accepted; *bad marks the valid
+ * proposals refused for a value that is not finite. */
+LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, mask_t valid, real_t log_i_new,
+                     const precond_t *pn, real_t u_acc, mask_t *bad)
+{
+#if LRT_HASTINGS
+    /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
+    real_t lq_fwd = log_proposal_density(X->L, X->b, X->dt, u);
+    chart_t chn = chart_at(v1n, wn);
+    real_t ur[4];
+    chart_inverse(&chn, X->v1, X->w, ur);
+    real_t lq_rev = log_proposal_density(pn->L, pn->b, pn->dt, ur);
+    real_t log_alpha = log_i_new - X->log_i + lq_rev - lq_fwd;
+    *bad = (!pn->ok) | IS_NAN(log_alpha);
+    return valid & (!*bad) & (fast_log(u_acc) < log_alpha);
+#else
+    *bad = (!pn->ok) | IS_NAN(log_i_new);
+    return valid & (!*bad);
+#endif
+}
+
+/* The decision and the move: the counters, the statistics of the state the
+ * step started from, and the next state with its cache.  bin_new is the
+ * histogram bin of X'. */
 LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *bin, global uint *counts,
                             global scalar_t *stats, const current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
                             mask_t valid, real_t log_i_new, index_t bin_new, const precond_t *pn,
@@ -102,20 +124,8 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
     const vec3 v1 = X->v1, w = X->w;
     const real_t log_i = X->log_i, dt = X->dt;
     const real_t *L = X->L, *b = X->b;
-#if LRT_HASTINGS
-    /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
-    real_t lq_fwd = log_proposal_density(L, b, dt, u);
-    chart_t chn = chart_at(v1n, wn);
-    real_t ur[4];
-    chart_inverse(&chn, v1, w, ur);
-    real_t lq_rev = log_proposal_density(pn->L, pn->b, pn->dt, ur);
-    real_t log_alpha = log_i_new - log_i + lq_rev - lq_fwd;
-    mask_t bad = (!pn->ok) | IS_NAN(log_alpha);
-    mask_t accept = valid & (!bad) & (fast_log(u_acc) < log_alpha);
-#else
-    mask_t bad = (!pn->ok) | IS_NAN(log_i_new);
-    mask_t accept = valid & (!bad);
-#endif
+    mask_t bad;
+    mask_t accept = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc, &bad);
     COUNTER(counts, C_INVALID) += MASK_TO_COUNT(!valid);
     COUNTER(counts, C_NAN) += MASK_TO_COUNT(valid & bad);
     COUNTER(counts, C_ACCEPTED) += MASK_TO_COUNT(accept);

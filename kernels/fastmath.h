@@ -121,8 +121,8 @@ LRT_FN real_t fast_expm1(real_t x)
     return (fabs(x) <= RL(0.35)) ? series : exp(x) - RL(1.0);
 }
 
-#if LRT_WIDTH == 1
-/* cos and sin of 2 pi t for t in [0, 1) (the random numbers: scalar code only). */
+/* cos and sin of 2 pi t for t in [0, 1) (the random numbers): a polynomial on
+ * the octant |th| <= pi / 4 around (q4 + 1/2) pi / 2, then the quarter turns. */
 LRT_FN real_t sincos_turn(real_t t, real_t *cosine)
 {
     real_t q4 = floor(RL(4.0) * t);
@@ -154,16 +154,18 @@ LRT_FN real_t sincos_turn(real_t t, real_t *cosine)
     /* rotate by the octant centre (q4 + 1/2) pi / 2 */
     const real_t h = RL(0.70710678118654752440);
     real_t cb = h * (c - s), sb = h * (c + s);     /* angle pi/4 + th */
-    /* quarter turns q (0..3) as arithmetic, not a switch (which stops PoCL's vectoriser) */
+    /* quarter turns q4 (0..3) as arithmetic, not a switch (which stops PoCL's vectoriser) */
+#if LRT_WIDTH == 1
     int q = (int)q4 & 3;
-    int odd = q & 1;
-    real_t a = odd ? -sb : cb, b = odd ? cb : sb;        /* rotate by 90 deg if q is odd */
-    real_t sign = (q & 2) ? RL(-1.0) : RL(1.0);           /* and by 180 deg if q >= 2 */
+    int odd = q & 1, turned = q & 2;
+#else
+    mask_t odd = (q4 == RL(1.0)) | (q4 == RL(3.0)), turned = q4 >= RL(2.0);
+#endif
+    real_t a = odd ? -sb : cb, b = odd ? cb : sb;        /* rotate by 90 deg if q4 is odd */
+    real_t sign = turned ? RL(-1.0) : RL(1.0);             /* and by 180 deg if q4 >= 2 */
     real_t cr = sign * a, sr = sign * b;
     *cosine = cr;
     return sr;
 }
-
-#endif
 
 #endif

@@ -14,6 +14,7 @@
 #define STREAM_REFERENCE 1u
 #define STREAM_CHAIN 2u
 
+#if LRT_WIDTH == 1
 /* Uniform in the open interval (0, 1) from two words. */
 LRT_FN real_t uniform_open(uint hi, uint lo)
 {
@@ -37,6 +38,58 @@ LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint s
     *u0 = uniform_open(r.v[0], r.v[1]);
     *u1 = uniform_open(r.v[2], r.v[3]);
 }
+
+#else
+/* The same draws for the LRT_WIDTH chains of block `index` (chains
+ * W index .. W index + W - 1), one lane each: Random123's Philox4x32-10
+ * written on uint vectors (philox.cl's is scalar), the same bits. */
+typedef VN(uint) lanes_uint_t;
+#define VN_ULONG VN(ulong)
+#define CONVERT_ULONG VN(convert_ulong)
+
+LRT_FN real_t uniform_open(lanes_uint_t hi, lanes_uint_t lo)
+{
+#if LRT_DOUBLE
+    VN_ULONG bits = (CONVERT_ULONG(hi) << 21) ^ CONVERT_ULONG(lo >> 11);   /* 53 bits */
+    return (CONVERT_REAL(bits) + RL(0.5)) * RL(1.1102230246251565e-16);
+#else
+    return (CONVERT_REAL(hi >> 8) + RL(0.5)) * RL(5.9604644775390625e-08);
+#endif
+}
+
+LRT_FN void philox4x32_10_lanes(lanes_uint_t c[4], lanes_uint_t k0, lanes_uint_t k1)
+{
+#pragma unroll
+    for (int r = 0; r < 10; ++r) {
+        if (r > 0) { k0 += 0x9E3779B9u; k1 += 0xBB67AE85u; }          /* PHILOX_W32_0, _1 */
+        const lanes_uint_t a = c[0], b = c[2];
+        const lanes_uint_t hi0 = mul_hi((lanes_uint_t)0xD2511F53u, a);   /* PHILOX_M4x32_0 */
+        const lanes_uint_t hi1 = mul_hi((lanes_uint_t)0xCD9E8D57u, b);   /* PHILOX_M4x32_1 */
+        c[0] = hi1 ^ c[1] ^ k0;
+        c[2] = hi0 ^ c[3] ^ k1;
+        c[1] = b * 0xCD9E8D57u;
+        c[3] = a * 0xD2511F53u;
+    }
+}
+
+LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint slot,
+                         real_t *u0, real_t *u1)
+{
+#if LRT_WIDTH == 8
+    const lanes_uint_t lane = (lanes_uint_t)(0, 1, 2, 3, 4, 5, 6, 7);
+#else
+    const lanes_uint_t lane = (lanes_uint_t)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+#endif
+    /* chain indices below 2^32 (chains.check_resources): the index's high word, in the
+     * third counter word of the scalar form, is 0 */
+    lanes_uint_t c[4] = {(lanes_uint_t)(uint)step, (lanes_uint_t)(uint)(step >> 32), (lanes_uint_t)slot,
+                         (lanes_uint_t)stream};
+    philox4x32_10_lanes(c, (lanes_uint_t)((uint)index * LRT_WIDTH) + lane, (lanes_uint_t)seed);
+    *u0 = uniform_open(c[0], c[1]);
+    *u1 = uniform_open(c[2], c[3]);
+}
+
+#endif
 
 /* Two independent standard normals (Box-Muller) from two uniforms. */
 LRT_FN void normal_pair(real_t u1, real_t u2, real_t *z0, real_t *z1)

@@ -60,11 +60,10 @@ LRT_FN vec3 ellipsoid_inward_normal(vec3 p, real_t cx)
 /* Mirror reflection of direction d at unit normal n. */
 LRT_FN vec3 reflect3(vec3 d, vec3 n) { return v3_axpy(RL(-2.0) * v3_dot(d, n), n, d); }
 
-#if LRT_WIDTH == 1
 /* Bin of cos(alpha) among the 1-degree (or LRT_NBINS) bins of alpha:
  * COS_EDGES decreases from 1 to -1; bin i holds COS_EDGES[i] >= c > COS_EDGES[i+1].
  * A fixed-depth binary search: no acos, no data-dependent loop length. */
-LRT_FN int alpha_bin(real_t c)
+LRT_FN int cos_bin(scalar_t c)
 {
     int lo = 0;
 #pragma unroll
@@ -73,6 +72,59 @@ LRT_FN int alpha_bin(real_t c)
     return lo;
 }
 
+#if LRT_WIDTH == 1
+LRT_FN int alpha_bin(real_t c) { return cos_bin(c); }
+#else
+/* COS_EDGES[k] for each lane's k: a gather, as scalar loads */
+LRT_FN real_t cos_edge_lanes(index_t k)
+{
+    int ks[LRT_WIDTH];
+    scalar_t e[LRT_WIDTH];
+    VN(vstore)(k, 0, ks);
+#pragma unroll
+    for (int l = 0; l < LRT_WIDTH; ++l) e[l] = COS_EDGES[ks[l]];
+    return VN(vload)(0, e);
+}
+
+#if LRT_NBINS <= 100000
+/* Vector code has no cheap form of the search's dependent table lookups
+ * (per lane they were branches, mispredicted on random bins): the bin from
+ * an approximate alpha = acos(c), within 2e-8 rad (Abramowitz & Stegun
+ * 4.4.46) and so within one bin of the true one while bins are wider than
+ * 3e-5 rad, then set exactly by comparing c with the two edges next to it:
+ * the search's result bit for bit. */
+LRT_FN index_t alpha_bin(real_t c)
+{
+    real_t x = fmin(fabs(c), RL(1.0));                       /* NaN -> 1: bin 0, as the search */
+    real_t p = RL(-0.0012624911);
+    p = p * x + RL(0.0066700901);
+    p = p * x + RL(-0.0170881256);
+    p = p * x + RL(0.0308918810);
+    p = p * x + RL(-0.0501743046);
+    p = p * x + RL(0.0889789874);
+    p = p * x + RL(-0.2145988016);
+    p = p * x + RL(1.5707963050);
+    real_t a = sqrt(RL(1.0) - x) * p;                         /* acos |c| */
+    a = c < RL(0.0) ? PI_R - a : a;
+    index_t k = REAL_TO_INDEX(fmin(fmax(a * RL(LRT_NBINS / 3.14159265358979323846), RL(0.0)),
+                                   RL(LRT_NBINS - 1)));
+    /* bin k holds COS_EDGES[k] >= c > COS_EDGES[k + 1]; bin 0 and the last bin take what lies beyond */
+    k = ((k > 0) & MASK_TO_INDEX(cos_edge_lanes(k) < c)) ? k - 1 : k;
+    k = ((k < LRT_NBINS - 1) & MASK_TO_INDEX(cos_edge_lanes(k + 1) >= c)) ? k + 1 : k;
+    return k;
+}
+#else
+/* bins narrower than the estimate above can resolve: one search per lane */
+LRT_FN index_t alpha_bin(real_t c)
+{
+    scalar_t lanes[LRT_WIDTH];
+    int bins[LRT_WIDTH];
+    VN(vstore)(c, 0, lanes);
+#pragma unroll
+    for (int k = 0; k < LRT_WIDTH; ++k) bins[k] = cos_bin(lanes[k]);
+    return VN(vload)(0, bins);
+}
+#endif
 #endif
 
 #endif

@@ -1,8 +1,8 @@
 /* step.cl - one Markov step of many independent chains (method.md 5, 9).
  *
- *   scene.cl -> path.cl -> precond.cl -> decide.cl -> step.cl
+ *   scene.cl -> path.cl -> precond.cl -> decide.cl -> propose.cl -> step.cl
  *   (geometry)  (one path: V, ln I, constraints)  (G, M, L, drift, dt)
- *                                   (density, decision, move)  (propose, the fused step)
+ *                                   (density, decision, move)  (draw X')  (the kernels)
  *
  * Each work-item is one chain.  Its state and the cached quantities of that
  * state (ln I, L, b, dt) live in one structure-of-arrays buffer:
@@ -13,8 +13,7 @@
  * Extra switches: LRT_HASTINGS (0: the unadjusted rule, take every valid
  * proposal), LRT_DROP_DETM (the broken-Hastings control: det M terms dropped).
  */
-#include "decide.cl"
-#include "rng.cl"
+#include "propose.cl"
 #include "split_layout.h"
 
 LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t *pc)
@@ -52,28 +51,6 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     FIELD(stats, S_MIN_DT) = RL(INFINITY);
     FIELD(stats, S_MAX_GRAD) = RL(0.0);
     FIELD(stats, S_MAX_DIV) = RL(0.0);
-}
-
-/* The proposal X' = X(u), u = dt b + sqrt(dt) T xi (T xi = z with L^T z = xi),
- * and the uniform of the acceptance test: a pure function of (seed, chain, step). */
-LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, real_t u[4], vec3 *v1n, vec3 *wn,
-                          real_t *u_acc)
-{
-    real_t ua, ub, uc, ud, u_spare;
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 0, &ua, &ub);
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 1, &uc, &ud);
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 2, u_acc, &u_spare);
-    real_t xi[4], z[4];
-    normal_pair(ua, ub, &xi[0], &xi[1]);
-    normal_pair(uc, ud, &xi[2], &xi[3]);
-    real_t inv[4];
-    inverse_diagonal(X->L, inv);
-    solve_upper4(X->L, inv, xi, z);
-    real_t sdt = sqrt(X->dt);
-#pragma unroll
-    for (int k = 0; k < 4; ++k) u[k] = X->dt * X->b[k] + sdt * z[k];
-    chart_t ch = chart_at(X->v1, X->w);
-    chart_map(&ch, u[0], u[1], u[2], u[3], v1n, wn);
 }
 
 kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
@@ -130,20 +107,25 @@ kernel void propose_step(uint n, global const real_t *state, global real_t *prop
  * count_bins, one atomic increment per chain (GPUs), and count_groups, one
  * work-item per group that owns its histogram row and needs no atomic (CPUs:
  * the atomics of count_bins cost ~4x more there, their histogram rows
- * bouncing between the cores; docs/performance.md). */
+ * bouncing between the cores; docs/performance.md).  bin holds `rows` rows of
+ * n bins (one per step of a walk_steps launch, walk.cl; else one): count_bins
+ * is launched over (n, rows) work-items. */
 kernel void count_bins(uint n, global const int *bin, global uint *hist, uint n_groups)
 {
     uint i = get_global_id(0);
     if (i >= n) return;
-    atomic_inc(&hist[(i % n_groups) * LRT_NBINS + bin[i]]);
+    atomic_inc(&hist[(i % n_groups) * LRT_NBINS + bin[get_global_id(1) * n + i]]);
 }
 
-kernel void count_groups(uint n, global const int *bin, global uint *hist, uint n_groups)
+kernel void count_groups(uint n, global const int *bin, global uint *hist, uint n_groups, uint rows)
 {
     uint g = get_global_id(0);
     if (g >= n_groups) return;
     global uint *row = hist + (size_t)g * LRT_NBINS;
-    for (uint i = g; i < n; i += n_groups) row[bin[i]] += 1;
+    for (uint r = 0; r < rows; ++r) {
+        global const int *step_bins = bin + (size_t)r * n;
+        for (uint i = g; i < n; i += n_groups) row[step_bins[i]] += 1;
+    }
 }
 
 

@@ -59,6 +59,17 @@ STENCIL_BLOCK = 8
 #: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
 WIDTHS = (1, 8, 16)
 
+#: steps per launch of the walk kernel (kernels/walk.cl), the split step of the variants without a
+#: stencil: the chains stay in registers for that many steps, and the histogram count reads as many
+#: rows of bins (4 bytes per chain and step) after each launch (docs/performance.md)
+WALK_STEPS = 16
+
+
+def walks(variant: Variant) -> bool:
+    """Whether the variant's step needs no stencil (T = 1, no drift: metropolis-T1), so
+    that the split layout runs it as the many-step walk kernel (kernels/walk.cl)."""
+    return not (variant.precond or variant.grad)
+
 
 def lane_width(device, n: int) -> int:
     """Chains per work-item of the split step's vector kernels: 16 on CPU
@@ -115,21 +126,29 @@ class Chains:
     ``width`` the chains per work-item of the split step's kernels (None:
     ``lane_width``, 16 on CPUs; 1, 8 or 16, dividing n); ``atomic_count`` the
     histogram count (None: atomic increments on GPUs, a work-item per group
-    on CPUs).  None of them changes the chains or the counts, only the speed."""
+    on CPUs); ``walk_steps`` the steps per launch of the walk kernel, the split
+    layout of the variants without a stencil (None: ``WALK_STEPS``; 1: the
+    propose and accept kernels of the other variants instead).  None of them
+    changes the chains or the counts, only the speed."""
 
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
                  local_size: int | None = None, branchless: bool = False, split: bool | None = None,
-                 width: int | None = None, atomic_count: bool | None = None):
+                 width: int | None = None, atomic_count: bool | None = None, walk_steps: int | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
             raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
         split = DEFAULT_SPLIT if split is None else bool(split)
-        scratch = split_scratch_fields(variant, scalar_constraints) if split else (0, 0)
+        walk_steps = WALK_STEPS if walk_steps is None else walk_steps
+        if isinstance(walk_steps, bool) or int(walk_steps) != walk_steps or walk_steps < 1:
+            raise ValueError(f"walk_steps must be an integer >= 1, got {walk_steps!r}")
+        self.walk_steps = int(walk_steps) if split and walks(variant) and walk_steps > 1 else 1
+        scratch = (split_scratch_fields(variant, scalar_constraints) if split and self.walk_steps == 1
+                   else (0, 0))
         check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size,
-                        max(scratch))
+                        max(max(scratch), self.walk_steps * 4 // real_dtype(precision)().itemsize))
         self.queue, self.scene, self.variant = queue, scene, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         self.dtype = real_dtype(precision)
@@ -144,7 +163,8 @@ class Chains:
         if atomic_count is None:
             atomic_count = not queue.device.type & cl.device_type.CPU
         self._count_by_group = not atomic_count
-        self._count = typed_kernel(prg, "count_groups" if self._count_by_group else "count_bins", "ubbu", precision)
+        self._count = (typed_kernel(prg, "count_groups", "ubbuu", precision) if self._count_by_group
+                       else typed_kernel(prg, "count_bins", "ubbu", precision))
         self._log_q = typed_kernel(prg, "proposal_log_q", "bbbrrrrrr", precision)
         # results never depend on the work-group size (tests check it); None lets the driver choose
         self.local_size = None if local_size is None else (int(local_size),)
@@ -165,13 +185,20 @@ class Chains:
             self.width = lane_width(queue.device, n) if width is None else int(width)
             if self.width not in WIDTHS or n % self.width:
                 raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
+        items = n // self.width
+        self._wide_local = (self.local_size if self.local_size and items % self.local_size[0] == 0 else None)
+        if self.walk_steps > 1:
+            # the walk kernel (kernels/walk.cl): walk_steps steps per launch, vector code of `width` chains
+            # per work-item; the bins of every step into rows that the count reads after the launch
+            walk = build_program(queue.context, scene, precision, "walk.cl", {**opts, "LRT_WIDTH": self.width})
+            self._walk = typed_kernel(walk, "walk_steps", "ubbbbbuUurrrrrr", precision)
+            self.bin_rows = cla.empty(queue, self.walk_steps * n, np.int32)
+        elif self.split:
             # propose_step is scalar (step.cl); stencil and accept are one width-generic program
             wide = build_program(queue.context, scene, precision, "step_split.cl", {**opts, "LRT_WIDTH": self.width})
             self._propose = typed_kernel(prg, "propose_step", "ubbuU", precision)
             self._stencil = typed_kernel(wide, "stencil_paths", "ubbrr", precision) if scratch[1] else None
             self._accept = typed_kernel(wide, "accept_step", "ubbbbbbrrrrrr", precision)
-            items = n // self.width
-            self._wide_local = (self.local_size if self.local_size and items % self.local_size[0] == 0 else None)
             self.stencil_points = split_stencil_points(variant)
             self.prop = cla.empty(queue, scratch[0] * n, self.dtype)
             self.sten = cla.empty(queue, max(1, scratch[1] * n), self.dtype)
@@ -215,8 +242,14 @@ class Chains:
         return s[0:6].T.astype(np.float64)
 
     # -- stepping ------------------------------------------------------------
-    def _launch_step(self, state, bins, counters, stats) -> None:
+    def _launch_step(self, state, bins, counters, stats, steps: int = 1) -> None:
+        """Enqueue `steps` steps from step_index (more than one only for the walk kernel)."""
         n, seed, step = np.uint32(self.n), np.uint32(self.seed), np.uint64(self.step_index)
+        if self.walk_steps > 1:
+            self._walk(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data,
+                       self.bin_rows.data, counters.data, stats.data, seed, step, np.uint32(steps), *self.params)
+            return
+        assert steps == 1
         if not self.split:
             self._step(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
                        seed, step, *self.params)
@@ -229,21 +262,30 @@ class Chains:
         self._accept(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data, counters.data,
                      stats.data, self.prop.data, self.sten.data, *self.params)
 
-    def _launch_count(self, bins, hist) -> None:
-        """Add every chain's current bin to its group's histogram."""
+    def _launch_count(self, bins, hist, rows: int = 1) -> None:
+        """Add every chain's bin after each of the last `rows` steps to its group's histogram
+        (the walk kernel's rows of bins, else the current bins)."""
+        if self.walk_steps > 1:
+            bins = self.bin_rows
         args = (np.uint32(self.n), bins.data, hist.data, np.uint32(self.groups))
         if self._count_by_group:
-            self._count(self.queue, (self.groups,), (1,), *args)
+            self._count(self.queue, (self.groups,), (1,), *args, np.uint32(rows))
         else:
-            self._count(self.queue, (self.n,), self.local_size, *args)
+            ls = None if self.local_size is None else (self.local_size[0], 1)
+            self._count(self.queue, (self.n, rows), ls, *args)
 
     def advance(self, steps: int) -> None:
-        """Advance every chain by `steps` steps (one step launch, or three split ones, per step)."""
-        for _ in range(int(steps)):
-            self._launch_step(self.state, self.bins, self.counters, self.stats)
-            self._launch_count(self.bins, self.hist)
-            self.step_index += 1
-            self._unflushed += 1
+        """Advance every chain by `steps` steps (per step one fused launch or the split
+        step's launches; the walk kernel up to walk_steps steps per launch)."""
+        left = int(steps)
+        while left > 0:
+            # a launch never takes the 32-bit histogram counters past a flush
+            k = min(left, self.walk_steps, self._flush_every - self._unflushed)
+            self._launch_step(self.state, self.bins, self.counters, self.stats, k)
+            self._launch_count(self.bins, self.hist, k)
+            self.step_index += k
+            self._unflushed += k
+            left -= k
             if self._unflushed >= self._flush_every:
                 self.flush()
 

@@ -6,6 +6,7 @@ import pyopencl.array as cla
 import pytest
 
 from conftest import FULL
+import lrt_cl.chains as chains_mod
 from lrt_cl.chains import Chains
 from lrt_cl.kernel_build import build_program
 from lrt_cl.reference import reference
@@ -147,6 +148,34 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
         np.testing.assert_array_equal(other[1], out[0][1])
         assert other[2] == out[0][2]
     assert 0.05 < out[0][2]["acceptance"] < 1.0
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_walk_follows_the_fused_step(queue, precision):
+    """The walk kernel (kernels/walk.cl: many steps per launch, the chains in
+    registers) of a variant without a stencil, at 16, 8 and 1 chains per
+    work-item, with launches that do not divide the steps and both histogram
+    counts, against mcmc_step and the propose + accept kernels: identical
+    chains, histograms, counters and statistics."""
+    sc = Scene.cell(100.0, 0.025)
+    states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
+    out = []
+    for kw in (dict(split=False), dict(split=True, walk_steps=1), dict(split=True, width=16),
+               dict(split=True, width=8, walk_steps=5), dict(split=True, width=1, walk_steps=7, groups=7),
+               dict(split=True, width=16, walk_steps=4, atomic_count=True)):
+        ens = _ensemble(queue, sc, "metropolis-T1", 1024, seed=5, precision=precision, local_size=64, **kw)
+        assert ens.walk_steps == kw.get("walk_steps", chains_mod.WALK_STEPS if kw["split"] else 1)
+        ens.set_states(states)
+        ens.advance(15)
+        ens.advance(22)
+        out.append((ens.flush().sum(axis=0), ens.states(), ens.counters.get(), ens.stats.get(), ens.bins.get()))
+    for other in out[1:]:
+        for a, b in zip(other, out[0]):
+            np.testing.assert_array_equal(a, b)
+    assert out[0][0].sum() == 37 * 1024
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="walk_steps"):
+            _ensemble(queue, sc, "metropolis-T1", 1024, walk_steps=bad)
 
 
 @pytest.mark.parametrize("n, width", [(1000, 8), (1001, 1)])

@@ -81,3 +81,58 @@ def test_vector_log1p_is_the_scalar_log1p(queue, precision, dtype):
     fin = np.isfinite(ref)
     assert np.array_equal(np.isnan(out[1]), np.isnan(ref)) and (out[1][~fin & ~np.isnan(ref)] == ref[~fin & ~np.isnan(ref)]).all()
     assert np.max(np.abs(out[1][fin] - ref[fin]) / np.maximum(np.abs(ref[fin]), 1e-300)) < (3e-15 if precision == "f64" else 2e-6)
+
+
+LANES_SRC = """
+#include "rng.cl"
+#include "scene.cl"
+kernel void f(uint n, global const scalar_t *t, global const scalar_t *c, global scalar_t *cs, global scalar_t *sn,
+              global int *bin, global scalar_t *u)
+{
+    size_t i = get_global_id(0);
+    real_t cc;
+    LANES_REAL(i, sn) = sincos_turn(LANES_REAL(i, t), &cc);
+    LANES_REAL(i, cs) = cc;
+    LANES_INDEX(i, bin) = alpha_bin(LANES_REAL(i, c));
+    /* one step per block of 16 chains, in both widths; the step's high word set */
+    ulong step = (ulong)(i * LRT_WIDTH / 16) * 977u + ((ulong)3 << 32);
+    real_t u0, u1;
+    rng_uniform2(12345u, STREAM_CHAIN, i, step, 5, &u0, &u1);
+    LANES_REAL(i, u) = u0;
+    LANES_REAL(i, u + n) = u1;
+}
+"""
+
+
+@pytest.mark.parametrize("precision, dtype", [("f64", np.float64), ("f32", np.float32)])
+@pytest.mark.parametrize("bins", [180, 7, 200000])
+def test_vector_forms_are_the_scalar_forms(queue, precision, dtype, bins):
+    """The width-16 forms of the walk kernel's helpers (kernels/walk.cl) give the
+    scalar forms' bits: sincos_turn, the Philox uniforms on uint vectors, and
+    alpha_bin -- the estimate-and-fix-up bin (and the per-lane search beyond
+    1e5 bins) against the binary search, at every edge, next to it, at +-1 and
+    beyond, and at NaN."""
+    rng = np.random.default_rng(11)
+    edges = Scene(bins=bins).cos_edges.astype(dtype)
+    near = np.concatenate([edges, np.nextafter(edges, dtype(2)), np.nextafter(edges, dtype(-2))])
+    c = np.concatenate([rng.uniform(-1, 1, 20000), np.cos(rng.uniform(0, np.pi, 20000)),
+                        rng.choice(near, 20000), near[:30000],
+                        [1.0, -1.0, 0.0, -0.0, 1.0000001, -1.0000001, np.nan, np.inf, -np.inf]]).astype(dtype)
+    n = -(-c.size // 16) * 16
+    c = np.resize(c, n)
+    t = np.concatenate([rng.uniform(0, 1, n - 8), [0.0, 0.25, 0.5, 0.75, 0.125, 0.999999, 1e-300, 0.5 - 1e-9]])
+    t = t.astype(dtype)
+    out = []
+    for width in (1, 16):
+        header = scene_header(Scene(bins=bins), precision, {"LRT_WIDTH": width})
+        prg = cl.Program(queue.context, header + LANES_SRC).build(options=["-I", kernel_dir()])
+        dt_, dc = cla.to_device(queue, t), cla.to_device(queue, c)
+        cs, sn, u = cla.empty(queue, n, dtype), cla.empty(queue, n, dtype), cla.empty(queue, 2 * n, dtype)
+        b = cla.empty(queue, n, np.int32)
+        prg.f(queue, (n // width,), None, np.uint32(n), dt_.data, dc.data, cs.data, sn.data, b.data, u.data)
+        out.append([a.get() for a in (cs, sn, b, u)])
+    for scalar, vector in zip(*out):
+        np.testing.assert_array_equal(vector, scalar)
+    bins_found = out[0][2]
+    assert bins_found.min() == 0 and bins_found.max() == bins - 1
+    assert 0 < out[0][3].min() and out[0][3].max() < 1 and len(np.unique(out[0][3])) > 1.9 * n

@@ -1,0 +1,36 @@
+/* propose.cl - the proposal of a step (method.md 9): X' = X(u) in the chart
+ * of X, u = dt b + sqrt(dt) T xi, and the uniform of its acceptance test,
+ * from the chain's counter-based random numbers (rng.cl).
+ *
+ * Width-generic (real.h): the scalar propose_step and mcmc_step (step.cl)
+ * and the vector walk_steps (walk.cl) draw the same numbers for a chain.
+ */
+#ifndef LRT_PROPOSE_CL
+#define LRT_PROPOSE_CL
+
+#include "decide.cl"
+#include "rng.cl"
+
+/* The proposal X' = X(u), u = dt b + sqrt(dt) T xi (T xi = z with L^T z = xi),
+ * and the uniform of the acceptance test: a pure function of (seed, chain, step). */
+LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, real_t u[4], vec3 *v1n, vec3 *wn,
+                          real_t *u_acc)
+{
+    real_t ua, ub, uc, ud, u_spare;
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 0, &ua, &ub);
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 1, &uc, &ud);
+    rng_uniform2(seed, STREAM_CHAIN, i, step, 2, u_acc, &u_spare);
+    real_t xi[4], z[4];
+    normal_pair(ua, ub, &xi[0], &xi[1]);
+    normal_pair(uc, ud, &xi[2], &xi[3]);
+    real_t inv[4];
+    inverse_diagonal(X->L, inv);
+    solve_upper4(X->L, inv, xi, z);
+    real_t sdt = sqrt(X->dt);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) u[k] = X->dt * X->b[k] + sdt * z[k];
+    chart_t ch = chart_at(X->v1, X->w);
+    chart_map(&ch, u[0], u[1], u[2], u[3], v1n, wn);
+}
+
+#endif
