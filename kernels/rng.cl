@@ -62,13 +62,14 @@ LRT_FN void philox4x32_10_lanes(lanes_uint_t c[4], lanes_uint_t k0, lanes_uint_t
 #pragma unroll
     for (int r = 0; r < 10; ++r) {
         if (r > 0) { k0 += 0x9E3779B9u; k1 += 0xBB67AE85u; }          /* PHILOX_W32_0, _1 */
-        const lanes_uint_t a = c[0], b = c[2];
-        const lanes_uint_t hi0 = mul_hi((lanes_uint_t)0xD2511F53u, a);   /* PHILOX_M4x32_0 */
-        const lanes_uint_t hi1 = mul_hi((lanes_uint_t)0xCD9E8D57u, b);   /* PHILOX_M4x32_1 */
-        c[0] = hi1 ^ c[1] ^ k0;
-        c[2] = hi0 ^ c[3] ^ k1;
-        c[1] = b * 0xCD9E8D57u;
-        c[3] = a * 0xD2511F53u;
+        /* 32 x 32 -> 64-bit products, split into words (mul_hi on uint vectors
+         * has no instruction of its own: LLVM built it of shuffles, slower) */
+        const VN_ULONG p0 = CONVERT_ULONG(c[0]) * 0xD2511F53ul;   /* PHILOX_M4x32_0 */
+        const VN_ULONG p1 = CONVERT_ULONG(c[2]) * 0xCD9E8D57ul;   /* PHILOX_M4x32_1 */
+        c[0] = VN(convert_uint)(p1 >> 32) ^ c[1] ^ k0;
+        c[2] = VN(convert_uint)(p0 >> 32) ^ c[3] ^ k1;
+        c[1] = VN(convert_uint)(p1);
+        c[3] = VN(convert_uint)(p0);
     }
 }
 

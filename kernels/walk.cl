@@ -26,14 +26,82 @@
 #error "walk.cl is the step of variants without a stencil (LRT_PRECOND = LRT_GRAD = 0)"
 #endif
 
+/* One chain block's walk: its state and what the launch adds up for it. */
+typedef struct {
+    current_t X;
+    index_t bin;
+    count_t accepted, invalid, not_finite;
+    real_t sum_dt, min_dt;      /* S_MAX_GRAD and S_MAX_DIV stay 0: no drift */
+} walker_t;
+
+LRT_FN walker_t load_walker(uint n, uint i, global const scalar_t *state, global const int *bin,
+                            global const uint *counts, global const scalar_t *stats)
+{
+    walker_t c;
+    c.X = load_current(state, n, i);
+    c.bin = LANES_INDEX(i, bin);
+    c.accepted = COUNTER(counts, C_ACCEPTED);
+    c.invalid = COUNTER(counts, C_INVALID);
+    c.not_finite = COUNTER(counts, C_NAN);
+    c.sum_dt = FIELD(stats, S_SUM_DT);
+    c.min_dt = FIELD(stats, S_MIN_DT);
+    return c;
+}
+
+LRT_FN void store_walker(uint n, uint i, const walker_t *c, global scalar_t *state, global int *bin,
+                         global uint *counts, global scalar_t *stats)
+{
+    FIELD(state, F_V1) = c->X.v1.x;
+    FIELD(state, F_V1 + 1) = c->X.v1.y;
+    FIELD(state, F_V1 + 2) = c->X.v1.z;
+    FIELD(state, F_W) = c->X.w.x;
+    FIELD(state, F_W + 1) = c->X.w.y;
+    FIELD(state, F_W + 2) = c->X.w.z;
+    FIELD(state, F_LOGI) = c->X.log_i;
+    FIELD(state, F_DT) = c->X.dt;
+    LANES_INDEX(i, bin) = c->bin;
+    COUNTER(counts, C_ACCEPTED) = c->accepted;
+    COUNTER(counts, C_INVALID) = c->invalid;
+    COUNTER(counts, C_NAN) = c->not_finite;
+    FIELD(stats, S_SUM_DT) = c->sum_dt;
+    FIELD(stats, S_MIN_DT) = c->min_dt;
+}
+
+/* Step `step` of chain block i: the proposal, its path, the decision, the move. */
+LRT_FN void walk_step(walker_t *c, uint i, uint seed, ulong step, const precond_t *pn)
+{
+    current_t *X = &c->X;
+    real_t u[4], u_acc;
+    vec3 v1n, wn;
+    draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
+    path_t Pn = eval_path(v1n, wn);
+    mask_t bad;
+    mask_t accept = decide(X, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &bad);
+    c->invalid += MASK_TO_COUNT(!Pn.valid);
+    c->not_finite += MASK_TO_COUNT(Pn.valid & bad);
+    c->accepted += MASK_TO_COUNT(accept);
+    c->sum_dt += X->dt;                         /* statistics of the state the step started from */
+    c->min_dt = fmin(c->min_dt, X->dt);
+    X->v1.x = accept ? v1n.x : X->v1.x;
+    X->v1.y = accept ? v1n.y : X->v1.y;
+    X->v1.z = accept ? v1n.z : X->v1.z;
+    X->w.x = accept ? wn.x : X->w.x;
+    X->w.y = accept ? wn.y : X->w.y;
+    X->w.z = accept ? wn.z : X->w.z;
+    X->log_i = accept ? Pn.log_i : X->log_i;
+    X->dt = accept ? pn->dt : X->dt;
+    c->bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : c->bin;
+}
+
+/* Launched with n / LRT_WIDTH work-items: work-item i walks chains
+ * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1. */
 kernel void walk_steps(uint n, global scalar_t *state, global int *bin, global int *bin_rows,
                        global uint *counts, global scalar_t *stats, uint seed, ulong step0, uint n_steps,
                        scalar_t h, scalar_t h2, scalar_t reg, scalar_t dt_fixed, scalar_t dt_max,
                        scalar_t kappa2)
 {
-    uint i = get_global_id(0);
+    const uint i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    current_t X = load_current(state, n, i);
     /* T = 1 and no drift: every proposal has the same preconditioner */
     precond_t pn;
     real_t M[10];
@@ -42,48 +110,10 @@ kernel void walk_steps(uint n, global scalar_t *state, global int *bin, global i
     precond_factor(M, &pn);
     precond_finish(&pn, zero, zero, &prm);
 
-    index_t b = LANES_INDEX(i, bin);
-    count_t accepted = COUNTER(counts, C_ACCEPTED), invalid = COUNTER(counts, C_INVALID),
-            not_finite = COUNTER(counts, C_NAN);
-    /* S_MAX_GRAD and S_MAX_DIV stay 0: no drift */
-    real_t sum_dt = FIELD(stats, S_SUM_DT), min_dt = FIELD(stats, S_MIN_DT);
-
+    walker_t c = load_walker(n, i, state, bin, counts, stats);
     for (uint k = 0; k < n_steps; ++k) {
-        real_t u[4], u_acc;
-        vec3 v1n, wn;
-        draw_proposal(&X, seed, i, step0 + k, u, &v1n, &wn, &u_acc);
-        path_t Pn = eval_path(v1n, wn);
-        mask_t bad;
-        mask_t accept = decide(&X, u, v1n, wn, Pn.valid, Pn.log_i, &pn, u_acc, &bad);
-        invalid += MASK_TO_COUNT(!Pn.valid);
-        not_finite += MASK_TO_COUNT(Pn.valid & bad);
-        accepted += MASK_TO_COUNT(accept);
-        sum_dt += X.dt;                         /* statistics of the state the step started from */
-        min_dt = fmin(min_dt, X.dt);
-        X.v1.x = accept ? v1n.x : X.v1.x;
-        X.v1.y = accept ? v1n.y : X.v1.y;
-        X.v1.z = accept ? v1n.z : X.v1.z;
-        X.w.x = accept ? wn.x : X.w.x;
-        X.w.y = accept ? wn.y : X.w.y;
-        X.w.z = accept ? wn.z : X.w.z;
-        X.log_i = accept ? Pn.log_i : X.log_i;
-        X.dt = accept ? pn.dt : X.dt;
-        b = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : b;
-        LANES_INDEX(i, bin_rows + (size_t)k * n) = b;
+        walk_step(&c, i, seed, step0 + k, &pn);
+        LANES_INDEX(i, bin_rows + (size_t)k * n) = c.bin;
     }
-
-    FIELD(state, F_V1) = X.v1.x;
-    FIELD(state, F_V1 + 1) = X.v1.y;
-    FIELD(state, F_V1 + 2) = X.v1.z;
-    FIELD(state, F_W) = X.w.x;
-    FIELD(state, F_W + 1) = X.w.y;
-    FIELD(state, F_W + 2) = X.w.z;
-    FIELD(state, F_LOGI) = X.log_i;
-    FIELD(state, F_DT) = X.dt;
-    LANES_INDEX(i, bin) = b;
-    COUNTER(counts, C_ACCEPTED) = accepted;
-    COUNTER(counts, C_INVALID) = invalid;
-    COUNTER(counts, C_NAN) = not_finite;
-    FIELD(stats, S_SUM_DT) = sum_dt;
-    FIELD(stats, S_MIN_DT) = min_dt;
+    store_walker(n, i, &c, state, bin, counts, stats);
 }
