@@ -14,7 +14,6 @@
  * proposal), LRT_DROP_DETM (the broken-Hastings control: det M terms dropped).
  */
 #include "propose.cl"
-#include "split_layout.h"
 
 LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t *pc)
 {
@@ -79,26 +78,6 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
         pn = precondition(v1n, wn, &prm);
     decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, alpha_bin(Pn.cos_alpha), &pn,
                     u_acc);
-}
-
-/* The first kernel of the split step (step_split.cl): the proposal of chain i
- * and its path, into the scratch prop[field * n + i] (split_layout.h). */
-kernel void propose_step(uint n, global const real_t *state, global real_t *prop, uint seed, ulong step)
-{
-    uint i = get_global_id(0);
-    current_t X = load_current(state, n, i);
-    real_t u[4], u_acc;
-    vec3 v1n, wn;
-    draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path(v1n, wn);
-    PR(P_V1) = v1n.x; PR(P_V1 + 1) = v1n.y; PR(P_V1 + 2) = v1n.z;
-    PR(P_W) = wn.x;   PR(P_W + 1) = wn.y;   PR(P_W + 2) = wn.z;
-#pragma unroll
-    for (int k = 0; k < 4; ++k) PR(P_U + k) = u[k];
-    PR(P_LOGI) = Pn.log_i;
-    PR(P_BIN) = (real_t)alpha_bin(Pn.cos_alpha);
-    PR(P_VALID) = (real_t)Pn.valid;
-    PR(P_UACC) = u_acc;
 }
 
 /* Every step counts the current state of each chain in the histogram of its

@@ -48,8 +48,8 @@ class ResourceError(ValueError):
 N_PROPOSAL_FIELDS = 14
 
 
-#: the default step layout of every variant: the split step (propose in kernels/step.cl, stencil and
-#: accept in step_split.cl), measured 1.2-2.8x the fused step in float64 on PoCL CPU and 2.3-4.5x in
+#: the default step layout of every variant: the split step (propose, stencil and accept kernels,
+#: kernels/step_split.cl; the walk kernel for the variants without a stencil), measured 1.2-2.8x the fused step in float64 on PoCL CPU and 2.3-4.5x in
 #: float32 (docs/performance.md); both layouts give identical chains
 DEFAULT_SPLIT = True
 
@@ -194,9 +194,9 @@ class Chains:
             self._walk = typed_kernel(walk, "walk_steps", "ubbbbbuUurrrrrr", precision)
             self.bin_rows = cla.empty(queue, self.walk_steps * n, np.int32)
         elif self.split:
-            # propose_step is scalar (step.cl); stencil and accept are one width-generic program
+            # propose, stencil and accept: one width-generic program (kernels/step_split.cl)
             wide = build_program(queue.context, scene, precision, "step_split.cl", {**opts, "LRT_WIDTH": self.width})
-            self._propose = typed_kernel(prg, "propose_step", "ubbuU", precision)
+            self._propose = typed_kernel(wide, "propose_step", "ubbuU", precision)
             self._stencil = typed_kernel(wide, "stencil_paths", "ubbrr", precision) if scratch[1] else None
             self._accept = typed_kernel(wide, "accept_step", "ubbbbbbrrrrrr", precision)
             self.stencil_points = split_stencil_points(variant)
@@ -254,7 +254,7 @@ class Chains:
             self._step(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
                        seed, step, *self.params)
             return
-        self._propose(self.queue, (self.n,), self.local_size, n, state.data, self.prop.data, seed, step)
+        self._propose(self.queue, (self.n // self.width,), self._wide_local, n, state.data, self.prop.data, seed, step)
         if self._stencil is not None:
             ls = None if self._wide_local is None else (self._wide_local[0], 1)
             self._stencil(self.queue, (self.n // self.width, self.stencil_points // STENCIL_BLOCK), ls, n,
