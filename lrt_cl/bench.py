@@ -6,6 +6,7 @@ Timings exclude compilation and a warm-up; each figure is the median of
 `repeats` timed batches (min and max reported too)."""
 from __future__ import annotations
 
+import math
 import statistics
 import time
 
@@ -16,6 +17,7 @@ import pyopencl.array as cla
 from .device import get_queue, list_devices, queue_info
 from .scene import Scene
 from .start import exact_start
+from .chains import walks
 from .tuning import tuned_chains
 from .variants import VARIANT_NAMES, get_variant
 
@@ -129,9 +131,13 @@ def steal_fraction(before, after) -> float | None:
     return (after[0] - before[0]) / (after[1] - before[1])
 
 
-#: step layouts: the default ("auto", chains.DEFAULT_SPLIT), one fused
-#: kernel (step.cl) or the split step (step_split.cl)
-LAYOUTS = ("auto", "fused", "split")
+#: step layouts: the default ("auto": chains.DEFAULT_SPLIT, the walk kernel where the variant has
+#: no stencil), one fused kernel (step.cl), the split step's propose/stencil/accept kernels
+#: (step_split.cl), or the walk kernel (walk.cl: variants without a stencil only, others are skipped)
+LAYOUTS = ("auto", "fused", "split", "walk")
+#: a timed batch lasts at least this long: a batch of the shortest steps (metropolis-T1 f32: 0.4 ms
+#: per step for 16384 chains, 4 ms for 10 steps) is otherwise within the machine's scheduling jitter
+MIN_BATCH_S = 0.05
 
 
 def _check_layout(layout: str) -> None:
@@ -140,12 +146,19 @@ def _check_layout(layout: str) -> None:
 
 
 def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
-                  layout: str = "auto") -> dict:
+                  layout: str = "auto", min_batch_s: float = MIN_BATCH_S) -> dict:
+    """One row: `repeats` timed batches of at least `steps` steps (more where a batch would
+    last less than min_batch_s), after a warm-up batch."""
     _check_layout(layout)
-    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64,
-                          split=None if layout == "auto" else layout == "split")
+    layout_kw = {"auto": {}, "fused": dict(split=False), "split": dict(split=True, walk_steps=1),
+                 "walk": dict(split=True)}[layout]
+    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, **layout_kw)
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
+    t = time.perf_counter()
+    ens.advance(steps)      # how long a batch lasts
+    ens.finish()
+    steps = max(steps, math.ceil(steps * min_batch_s / max(time.perf_counter() - t, 1e-9)))
     rates = []
     cpu0 = cpu_times()
     for _ in range(repeats):
@@ -161,7 +174,8 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     valid = 1.0 - st["invalid_rate"]
     fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
     fl_exec = flops_per_step(name) if ens.split else fl
-    return dict(variant=name, precision=precision, layout="split" if ens.split else "fused", width=ens.width,
+    return dict(variant=name, precision=precision, width=ens.width, steps_per_batch=steps,
+                layout="walk" if ens.walk_steps > 1 else ("split" if ens.split else "fused"),
                 steps_per_s=med, min=min(rates), max=max(rates),
                 flops_per_step=fl, gflops=med * fl / 1e9, gflops_executed=med * fl_exec / 1e9,
                 acceptance=st["acceptance"], invalid_rate=st["invalid_rate"], nan_count=st["nan_count"],
@@ -170,7 +184,7 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
 
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
-              layouts=("auto",), emit=print) -> list[dict]:
+              layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S) -> list[dict]:
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
     scene = Scene.cell(g, ra)
     for lay in layouts:          # refused before any device work
@@ -191,7 +205,10 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
             states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
             for name in variants:
                 for lay in layouts:
-                    r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats, layout=lay)
+                    if lay == "walk" and not walks(get_variant(name)):
+                        continue
+                    r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats, layout=lay,
+                                      min_batch_s=min_batch_s)
                     r.update(device=info.label, peak_gflops=peak, peak_width=peak_width, cell=scene.label())
                     rows.append(r)
                     emit(r)

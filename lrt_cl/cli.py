@@ -97,14 +97,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", action="append", default=None,
                    help="device spec (repeatable), or 'all' for every device; default: the default device")
     p.add_argument("--chains", type=_count, default=16384)
-    p.add_argument("--steps", type=_count, default=10, help="steps per timed repeat")
+    p.add_argument("--steps", type=_count, default=10,
+                   help="steps per timed repeat (at least; more where a repeat would last under 50 ms)")
     p.add_argument("--repeats", type=_count, default=5)
     p.add_argument("--g", type=_number, default=100.0)
     p.add_argument("--ra", type=_number, default=0.25)
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
     p.add_argument("--layouts", default="auto",
                    help="step layouts to time: auto (the default layout), fused (one kernel), "
-                        "split (propose/stencil/accept), comma-separated")
+                        "split (propose/stencil/accept), walk (many steps per launch; variants "
+                        "without a stencil), comma-separated")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
@@ -203,7 +205,7 @@ def cmd_bench(a) -> None:
             print(f"numpy peer (metropolis, f64): {r['steps_per_s']:.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]", flush=True)
         else:
-            layout = r['layout'] + (f"/{r['width']}" if r['layout'] == "split" else "")
+            layout = r['layout'] + (f"/{r['width']}" if r['layout'] != "fused" else "")
             print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {layout:<8} "
                   f"{r['steps_per_s']:10.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]  {r['gflops']:6.2f} GFLOP/s of {r['peak_gflops']:.1f} peak"

@@ -6,22 +6,26 @@ import pyopencl as cl
 from lrt_cl.bench import PEAK_WIDTHS, run_bench
 
 KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops", "peak_gflops", "layout",
-        "width", "gflops_executed", "peak_width"}
+        "width", "gflops_executed", "peak_width", "steps_per_batch"}
 
 
 def test_bench_rows_carry_the_documented_fields(queue):
-    rows = run_bench(variants=["metropolis-T1"], precisions=("f64",), chains=1024, steps=2, repeats=2,
-                     layouts=("fused", "split"), emit=lambda r: None)
-    fused, split, peer = rows
-    for r in (fused, split):
+    # min_batch_s=0: every row times the same steps, so that the layouts' statistics can be compared
+    rows = run_bench(variants=["metropolis-T1", "metropolis"], precisions=("f64",), chains=1024, steps=2, repeats=2,
+                     layouts=("fused", "split", "walk"), emit=lambda r: None, min_batch_s=0)
+    fused, split, walk, fused_m, split_m, peer = rows     # no walk row for metropolis: it has a stencil
+    for r in (fused, split, walk, fused_m, split_m):
         assert KEYS <= set(r)
         assert r["min"] <= r["steps_per_s"] <= r["max"] and r["steps_per_s"] > 0
         assert 0 < r["gflops"] <= r["gflops_executed"] and r["peak_gflops"] > 0
         assert r["peak_width"] in PEAK_WIDTHS
         assert r["steal"] is None or 0 <= r["steal"] <= 1
+        assert r["steps_per_batch"] == 2
     assert (fused["layout"], fused["width"]) == ("fused", 1)
     cpu = bool(queue.device.type & cl.device_type.CPU)
     assert (split["layout"], split["width"]) == ("split", 16 if cpu else 1)
-    # the same chains in both layouts (tests/test_chains.py checks them bit for bit)
-    assert fused["acceptance"] == split["acceptance"]
+    assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", 16 if cpu else 1, "split")
+    # the same chains in every layout (tests/test_chains.py checks them bit for bit)
+    assert fused["acceptance"] == split["acceptance"] == walk["acceptance"]
+    assert fused_m["acceptance"] == split_m["acceptance"]
     assert peer["peer"] == "numpy" and peer["variant"] == "metropolis" and peer["steps_per_s"] > 0
