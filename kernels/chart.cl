@@ -13,14 +13,15 @@
 #include "real.h"
 #include "fastmath.h"
 
-/* The minimal rotation taking e_x to unit s: returns its 2nd and 3rd columns.
- * Singular only at s = -e_x. */
-LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q)
+/* The minimal rotation taking e_x to unit s, given k = 1 / (1 + s.x): returns
+ * its 2nd and 3rd columns.  Singular only at s = -e_x. */
+LRT_FN void rotation_frame_k(vec3 s, real_t k, vec3 *p, vec3 *q)
 {
-    real_t k = RL(1.0) / (RL(1.0) + s.x);
     *p = v3(-s.y, RL(1.0) - s.y * s.y * k, -s.y * s.z * k);
     *q = v3(-s.z, -s.y * s.z * k, RL(1.0) - s.z * s.z * k);
 }
+
+LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q) { rotation_frame_k(s, RL(1.0) / (RL(1.0) + s.x), p, q); }
 
 typedef struct {
     vec3 v1, w;         /* the chart's centre X */
@@ -38,11 +39,15 @@ LRT_FN chart_t chart_at(vec3 v1, vec3 w)
     return ch;
 }
 
-/* X(u) for the chart centred at X. */
+/* X(u) for the chart centred at X.  With unit_v1 = 0 (a constant after
+ * inlining) v1 is left unnormalised: a path's geometry and its constraints do
+ * not depend on the length of its first direction, only ln I does (path.cl),
+ * and a square root and a division are the costly part of a path here. */
 LRT_FN void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4,
-                      vec3 *v1, vec3 *w)
+                      vec3 *v1, vec3 *w, int unit_v1)
 {
-    *v1 = v3_unit(v3_comb(RL(1.0), ch->v1, u1, ch->p1, u2, ch->q1));
+    *v1 = v3_comb(RL(1.0), ch->v1, u1, ch->p1, u2, ch->q1);
+    if (unit_v1) *v1 = v3_unit(*v1);
     *w  = v3_unit(v3_comb(RL(1.0), ch->w,  u3, ch->e1, u4, ch->e2));
 }
 

@@ -39,22 +39,28 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
 
     /* segment 1: S -> x1 on E1 (centre -f), x1 must lie on the existing part x <= 0 */
     vec3 x1 = v3_axpy(ellipsoid_exit(S, v1, -SCENE_F), v1, S);
-    vec3 n1 = ellipsoid_inward_normal(x1, -SCENE_F);
-    vec3 s1 = v3_unit(v3_neg(x1));         /* focal property: specular ray goes through A = 0 */
+    vec3 n1 = ellipsoid_inward_gradient(x1, -SCENE_F);
+    /* focal property: the specular ray goes through A = 0, s1 = -x1 / |x1|; its
+     * frame's k = 1 / (1 + s1.x) = |x1| / (|x1| - x1.x): both from one division */
+    real_t l1 = v3_norm(x1);
+    real_t inv = RL(1.0) / (l1 * (l1 - x1.x));
+    vec3 s1 = v3_scale(x1, -(l1 - x1.x) * inv);
     vec3 pp, qq;
-    rotation_frame(s1, &pp, &qq);
+    rotation_frame_k(s1, l1 * l1 * inv, &pp, &qq);
     vec3 om2 = v3_comb(w.x, s1, w.y, pp, w.z, qq);
 
     /* segment 2 crosses the diaphragm x = 0 at x_a, then exits E2 (centre +f) at x2 */
     vec3 xa = v3_axpy(-x1.x / om2.x, om2, x1);
     real_t t2 = ellipsoid_exit(xa, om2, SCENE_F);
     vec3 x2 = v3_axpy(t2, om2, xa);
-    vec3 n2 = ellipsoid_inward_normal(x2, SCENE_F);
+    vec3 n2 = ellipsoid_inward_gradient(x2, SCENE_F);
     vec3 s2 = reflect3(om2, n2);
     vec3 to_d = v3_sub(D, x2);
     real_t r3 = v3_norm(to_d);
     vec3 om3 = v3_scale(to_d, RL(1.0) / r3);
 
+    /* the cosines at the mirrors, times the lengths of n1 and n2: used only in
+     * the ratios of the geometric factor and in V's signs */
     real_t cos_sigma1 = -v3_dot(v1, n1);
     real_t cos_gamma1 = v3_dot(om2, n1);
     real_t cos_sigma2 = -v3_dot(om2, n2);

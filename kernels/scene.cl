@@ -50,15 +50,17 @@ LRT_FN real_t ellipsoid_exit(vec3 o, vec3 d, real_t cx)
     return (disc < RL(0.0)) ? RL(-1.0) : t;
 }
 
-/* Inward unit normal of that ellipsoid at a point p on it. */
-LRT_FN vec3 ellipsoid_inward_normal(vec3 p, real_t cx)
+/* An inward normal of that ellipsoid at a point p on it, not normalised (minus
+ * half the gradient of its quadric): the path uses normals only in ratios,
+ * signs and a reflection that divides by the length squared (path.cl), so it
+ * takes no square root for them. */
+LRT_FN vec3 ellipsoid_inward_gradient(vec3 p, real_t cx)
 {
-    vec3 grad = v3((p.x - cx) * SCENE_IA2, p.y * SCENE_IB2, p.z * SCENE_IB2);
-    return v3_scale(grad, RL(-1.0) / v3_norm(grad));
+    return v3(-(p.x - cx) * SCENE_IA2, -p.y * SCENE_IB2, -p.z * SCENE_IB2);
 }
 
-/* Mirror reflection of direction d at unit normal n. */
-LRT_FN vec3 reflect3(vec3 d, vec3 n) { return v3_axpy(RL(-2.0) * v3_dot(d, n), n, d); }
+/* Mirror reflection of direction d at a normal n of any length. */
+LRT_FN vec3 reflect3(vec3 d, vec3 n) { return v3_axpy(RL(-2.0) * v3_dot(d, n) / v3_dot(n, n), n, d); }
 
 /* Bin of cos(alpha) among the 1-degree (or LRT_NBINS) bins of alpha:
  * COS_EDGES decreases from 1 to -1; bin i holds COS_EDGES[i] >= c > COS_EDGES[i+1].

@@ -53,7 +53,9 @@ def test_chains_started_at_edges_stay_valid_and_finite(queue, g, ra, precision):
     states = np.concatenate([edge_states(k, DELTAS, 200, ra, rng)[0] for k in EDGE_KINDS])
     dtype = np.float32 if precision == "f32" else np.float64
     held = prepare_states(states, dtype).astype(np.float64)
-    keep = evaluate_paths(queue, sc, held, precision)["valid"].astype(bool)
+    # valid as the chains will hold them: set_states prepares held once more (normalised again in
+    # float64 and rounded, which can move a float32 component by an ulp, across an edge 1e-10 away)
+    keep = evaluate_paths(queue, sc, prepare_states(held, dtype), precision)["valid"].astype(bool)
     # float64 holds all of them; float32 loses the ones rounding moves off the path space
     assert keep.all() if precision == "f64" else keep.mean() > 0.5
     held = held[keep]
