@@ -31,18 +31,26 @@ typedef struct {
     real_t c[N_CONSTRAINTS];  /* constraints scaled by their tolerances */
 } path_t;
 
-LRT_FN path_t eval_path(vec3 v1, vec3 w)
+/* The path of X = (v1, w) whose first direction v1 has length len_v1: any
+ * length (its geometry does not depend on it), so that callers need not
+ * normalise v1: square roots and divisions are the costly part of a path
+ * here (its constraints take 2 and 6 given |v1|, ln I 5 more divisions). */
+LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
 {
     path_t P;
     const vec3 S = source_point();
     const vec3 D = detector_point();
 
-    /* segment 1: S -> x1 on E1 (centre -f), x1 must lie on the existing part x <= 0 */
-    vec3 x1 = v3_axpy(ellipsoid_exit(S, v1, -SCENE_F), v1, S);
+    /* segment 1: S -> x1 on E1 (centre -f), x1 must lie on the existing part x <= 0.
+     * S and A = 0 are E1's foci, |x1 - S| + |x1 - A| = 2a: from the focus the
+     * distance is b^2 / (a - f cos theta), x1 = S + t v1 with t = b^2 / (a |v1| - f v1.x),
+     * and |x1| = 2a - t |v1| (no square root). */
+    real_t t1 = SCENE_B2 / (SCENE_A * len_v1 - SCENE_F * v1.x);
+    vec3 x1 = v3_axpy(t1, v1, S);
     vec3 n1 = ellipsoid_inward_gradient(x1, -SCENE_F);
-    /* focal property: the specular ray goes through A = 0, s1 = -x1 / |x1|; its
+    /* focal property: the specular ray goes through A, s1 = -x1 / |x1|; its
      * frame's k = 1 / (1 + s1.x) = |x1| / (|x1| - x1.x): both from one division */
-    real_t l1 = v3_norm(x1);
+    real_t l1 = RL(2.0) * SCENE_A - t1 * len_v1;
     real_t inv = RL(1.0) / (l1 * (l1 - x1.x));
     vec3 s1 = v3_scale(x1, -(l1 - x1.x) * inv);
     vec3 pp, qq;
@@ -59,8 +67,8 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
     real_t r3 = v3_norm(to_d);
     vec3 om3 = v3_scale(to_d, RL(1.0) / r3);
 
-    /* the cosines at the mirrors, times the lengths of n1 and n2: used only in
-     * the ratios of the geometric factor and in V's signs */
+    /* the cosines at the mirrors, times the lengths of n1 and n2 (and cos_sigma1
+     * times |v1|): used only in the ratios of the geometric factor and in V's signs */
     real_t cos_sigma1 = -v3_dot(v1, n1);
     real_t cos_gamma1 = v3_dot(om2, n1);
     real_t cos_sigma2 = -v3_dot(om2, n2);
@@ -77,7 +85,7 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
      * each cosine instead makes isomorphic pairs that LLVM's SLP vectoriser packs
      * into 2-vectors, and PoCL then refuses to vectorise the kernel.) */
     real_t r3sq = r3 * r3;
-    real_t geom = fmax(cos_gamma1 * cos_gamma2, RL(REAL_TINY))
+    real_t geom = fmax(cos_gamma1 * cos_gamma2 * len_v1, RL(REAL_TINY))
                 / fmax(cos_sigma1 * cos_sigma2 * r3sq * r3sq, RL(REAL_TINY));
 
     P.log_i = RL(LRT_G1) * log_cos_theta1 + RL(LRT_G2) * log_cos_theta2 + RL(0.5) * fast_log(geom);
@@ -105,5 +113,8 @@ LRT_FN path_t eval_path(vec3 v1, vec3 w)
 #endif
     return P;
 }
+
+/* The path of X = (v1, w) for a v1 of any length. */
+LRT_FN path_t eval_path(vec3 v1, vec3 w) { return eval_path_scaled(v1, v3_norm(v1), w); }
 
 #endif

@@ -165,12 +165,11 @@ LRT_FN precond_t precond_none(void)
     return pc;
 }
 
-/* Central differences of the constraints and, if with_log_i, of ln I_sm in the
- * chart ch, around the chart point u0: G[k][j] = dc_k/du_j, grad[j] = d ln I / du_j.
- * (Without with_log_i the paths' first directions are not normalised, as in the
- * split step's stencil: chart_map.) */
+/* Central differences of the constraints and of ln I_sm in the chart ch,
+ * around the chart point u0: G[k][j] = dc_k/du_j, grad[j] = d ln I / du_j.
+ * (The paths' first directions are not normalised: eval_path takes any length.) */
 LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_t u0_2, real_t u0_3,
-                              real_t h, int with_log_i, real_t G[N_CONSTRAINTS][4], real_t grad[4])
+                              real_t h, real_t G[N_CONSTRAINTS][4], real_t grad[4])
 {
     const real_t inv2h = RL(0.5) / h;
 #pragma unroll
@@ -178,13 +177,13 @@ LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_
         vec3 v1p, wp, v1m, wm;
         real_t dp0 = (j == 0) ? h : RL(0.0), dp1 = (j == 1) ? h : RL(0.0);
         real_t dp2 = (j == 2) ? h : RL(0.0), dp3 = (j == 3) ? h : RL(0.0);
-        chart_map(ch, u0_0 + dp0, u0_1 + dp1, u0_2 + dp2, u0_3 + dp3, &v1p, &wp, with_log_i);
-        chart_map(ch, u0_0 - dp0, u0_1 - dp1, u0_2 - dp2, u0_3 - dp3, &v1m, &wm, with_log_i);
+        chart_map(ch, u0_0 + dp0, u0_1 + dp1, u0_2 + dp2, u0_3 + dp3, &v1p, &wp, 0);
+        chart_map(ch, u0_0 - dp0, u0_1 - dp1, u0_2 - dp2, u0_3 - dp3, &v1m, &wm, 0);
         path_t Pp = eval_path(v1p, wp);
         path_t Pm = eval_path(v1m, wm);
 #pragma unroll
         for (int k = 0; k < N_CONSTRAINTS; ++k) G[k][j] = (Pp.c[k] - Pm.c[k]) * inv2h;
-        grad[j] = with_log_i ? (Pp.log_i - Pm.log_i) * inv2h : RL(0.0);
+        grad[j] = (Pp.log_i - Pm.log_i) * inv2h;
     }
 }
 
@@ -196,7 +195,7 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
     real_t G[N_CONSTRAINTS][4];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if NEEDS_STENCIL
-    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, LRT_GRAD, G, grad);
+    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, G, grad);
 #endif
     precond_metric(G, prm->reg, &pc);
     real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
@@ -209,7 +208,7 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
             real_t off = (real_t)sgn * prm->h2;
             real_t Gs[N_CONSTRAINTS][4], gs[4], Ms[10];
             chart_derivatives(&ch, (k == 0) ? off : RL(0.0), (k == 1) ? off : RL(0.0),
-                              (k == 2) ? off : RL(0.0), (k == 3) ? off : RL(0.0), prm->h, 0, Gs, gs);
+                              (k == 2) ? off : RL(0.0), (k == 3) ? off : RL(0.0), prm->h, Gs, gs);
             metric_from_jacobian(Gs, prm->reg, Ms);
             precond_div_column(Ms, k, (real_t)sgn * inv2h2, b_div, &pc.ok);
         }

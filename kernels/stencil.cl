@@ -30,7 +30,7 @@ LRT_FN void stencil_block(uint n, uint i, const chart_t *ch, global scalar_t *st
         for (int m = 0; m < 4; ++m)
             o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
         vec3 v1p, wp;
-        chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp, store_log_i);
+        chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp, 0);   /* any |v1|: eval_path */
         path_t P = eval_path(v1p, wp);
         /* a walking pointer: indices computed side by side are packed by SLP too */
         global scalar_t *out = sten + SR_OFFSET(s, 0);

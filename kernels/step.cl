@@ -65,7 +65,7 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path(v1n, wn);
+    path_t Pn = eval_path_scaled(v1n, RL(1.0), wn);    /* chart_map: |v1n| = 1 */
 
     /* I(X') = 0 rejects before anything else is computed at X' -- unless
      * LRT_BRANCHLESS: then every lane computes the preconditioner and the
@@ -138,7 +138,7 @@ kernel void chart_derivative_probe(global const real_t *states, global real_t *G
     vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
     chart_t ch = chart_at(v1, w);
     real_t Gl[N_CONSTRAINTS][4], gl[4];
-    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), h, 1, Gl, gl);
+    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), h, Gl, gl);
     for (int k = 0; k < N_CONSTRAINTS; ++k)
         for (int j = 0; j < 4; ++j) G[(N_CONSTRAINTS * i + k) * 4 + j] = Gl[k][j];
     for (int j = 0; j < 4; ++j) grad[4 * i + j] = gl[j];
