@@ -57,19 +57,40 @@ LRT_FN real_t uniform_open(lanes_uint_t hi, lanes_uint_t lo)
 #endif
 }
 
+/* The high and low words of a * m (m < 2^32) for each 32-bit lane of a: the
+ * even lanes and the odd ones (shifted down) multiplied as the 64-bit lanes
+ * of the same register -- one 32 x 32 -> 64-bit multiply instruction each --
+ * and the words put back in place, with no conversion between the widths. */
+#if LRT_WIDTH == 16
+#define LANE_PAIRS_T ulong8
+#define AS_LANE_PAIRS as_ulong8
+#define AS_LANES_UINT as_uint16
+#else
+#define LANE_PAIRS_T ulong4
+#define AS_LANE_PAIRS as_ulong4
+#define AS_LANES_UINT as_uint8
+#endif
+LRT_FN void mul_wide_lanes(lanes_uint_t a, ulong m, lanes_uint_t *hi, lanes_uint_t *lo)
+{
+    const LANE_PAIRS_T pairs = AS_LANE_PAIRS(a);
+    const LANE_PAIRS_T low32 = (LANE_PAIRS_T)0xFFFFFFFFul;
+    const LANE_PAIRS_T even = (pairs & low32) * m, odd = (pairs >> 32) * m;
+    *lo = AS_LANES_UINT((even & low32) | (odd << 32));
+    *hi = AS_LANES_UINT((even >> 32) | (odd & ~low32));
+}
+
 LRT_FN void philox4x32_10_lanes(lanes_uint_t c[4], lanes_uint_t k0, lanes_uint_t k1)
 {
 #pragma unroll
     for (int r = 0; r < 10; ++r) {
         if (r > 0) { k0 += 0x9E3779B9u; k1 += 0xBB67AE85u; }          /* PHILOX_W32_0, _1 */
-        /* 32 x 32 -> 64-bit products, split into words (mul_hi on uint vectors
-         * has no instruction of its own: LLVM built it of shuffles, slower) */
-        const VN_ULONG p0 = CONVERT_ULONG(c[0]) * 0xD2511F53ul;   /* PHILOX_M4x32_0 */
-        const VN_ULONG p1 = CONVERT_ULONG(c[2]) * 0xCD9E8D57ul;   /* PHILOX_M4x32_1 */
-        c[0] = VN(convert_uint)(p1 >> 32) ^ c[1] ^ k0;
-        c[2] = VN(convert_uint)(p0 >> 32) ^ c[3] ^ k1;
-        c[1] = VN(convert_uint)(p1);
-        c[3] = VN(convert_uint)(p0);
+        lanes_uint_t hi0, lo0, hi1, lo1;
+        mul_wide_lanes(c[0], 0xD2511F53ul, &hi0, &lo0);      /* PHILOX_M4x32_0 */
+        mul_wide_lanes(c[2], 0xCD9E8D57ul, &hi1, &lo1);      /* PHILOX_M4x32_1 */
+        c[0] = hi1 ^ c[1] ^ k0;
+        c[2] = hi0 ^ c[3] ^ k1;
+        c[1] = lo1;
+        c[3] = lo0;
     }
 }
 
