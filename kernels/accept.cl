@@ -16,11 +16,11 @@
 
 
 /* The central differences (x(u0 + h e_j) - x(u0 - h e_j)) / 2h, j = 0 .. 3, of
- * one field from the 8 stencil points pt[2 j], pt[2 j + 1]. */
-LRT_FN void stencil_difference(global const scalar_t *const pt[8], uint n, uint i, scalar_t inv2h, real_t d[4])
+ * one field from the numerators pt[j] that stencil_paths stored. */
+LRT_FN void stencil_difference(global const scalar_t *const pt[4], uint n, uint i, scalar_t inv2h, real_t d[4])
 {
 #pragma unroll
-    for (int j = 0; j < 4; ++j) d[j] = (LANES_REAL(i, pt[2 * j]) - LANES_REAL(i, pt[2 * j + 1])) * inv2h;
+    for (int j = 0; j < 4; ++j) d[j] = LANES_REAL(i, pt[j]) * inv2h;
 }
 
 /* M = G^T G + reg I (or I for T = 1) and, if with_grad, grad ln I at the centre
@@ -34,10 +34,10 @@ LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base
                            int with_grad, real_t M[10], real_t grad[4])
 {
     const scalar_t inv2h = SL(0.5) / h;
-    /* field 0 of each of the 8 points; a step of n to the next field */
-    global const scalar_t *pt[8];
+    /* field 0 of each of the 4 pairs of points; a step of n to the next field */
+    global const scalar_t *pt[4];
 #pragma unroll
-    for (int s = 0; s < 8; ++s) pt[s] = sten + SR_OFFSET(base + s, 0);
+    for (int j = 0; j < 4; ++j) pt[j] = sten + SR_OFFSET(base + 2 * j, 0);
 #if LRT_PRECOND
     metric_init(reg, M);
 #else
@@ -51,7 +51,7 @@ LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base
         metric_add_row(M, g);
 #endif
 #pragma unroll
-        for (int s = 0; s < 8; ++s) pt[s] += n;
+        for (int j = 0; j < 4; ++j) pt[j] += n;
     }
     if (with_grad) stencil_difference(pt, n, i, inv2h, grad);   /* the last field, ln I */
 }

@@ -2,8 +2,9 @@
  * step's kernels (propose_step in step.cl; stencil_paths and accept_step in
  * stencil.cl, accept.cl), structure of arrays over the n chains:
  *   prop[field * n + chain]                       the proposal X' and its path
- *   sten[(point * N_SFIELDS + field) * n + chain] constraints and ln I at the
- *                                                 chart-stencil points around X'
+ *   sten[(pair * N_SFIELDS + field) * n + chain]  differences of the constraints
+ *                                                 and ln I between the two chart-
+ *                                                 stencil points of each pair around X'
  */
 #ifndef LRT_SPLIT_LAYOUT_H
 #define LRT_SPLIT_LAYOUT_H
@@ -53,8 +54,10 @@ __constant char STENCIL_H[4 * N_STENCIL] = {
 __constant char STENCIL_H2[4 * N_STENCIL] = {H2_ROW(0), H2_ROW(1), H2_ROW(2), H2_ROW(3)};
 
 #define N_SFIELDS (N_CONSTRAINTS + 1)     /* the constraints, then ln I */
-/* field f of stencil point s of chain i */
-#define SR_OFFSET(s, f) (((size_t)(s) * N_SFIELDS + (f)) * n)
+/* field f of the pair of stencil points s, s + 1 (s even: u0 + h e_j and u0 - h e_j)
+ * of chain i: x(point s) - x(point s + 1), the numerator of a central difference
+ * (stored instead of the two values: half the memory traffic, the same bits) */
+#define SR_OFFSET(s, f) (((size_t)((s) / 2) * N_SFIELDS + (f)) * n)
 
 /* field f of the proposal of chain (block) i, an lvalue */
 #define PR(f) LANES_REAL(i, prop + (size_t)(f) * n)

@@ -12,34 +12,41 @@
 #include "split_layout.h"
 
 
-/* Stencil points first .. first + STENCIL_BLOCK - 1 of chain (block) i.  ln I
- * is stored only where the step differentiates it (store_log_i, a constant
- * after inlining): at the 8 points of G when the drift has the gradient term,
- * never at the 64 points of the divergence term, which differentiates only the
- * constraints.  The path's logarithms are then dead code, and are not computed. */
+/* The path at stencil point s in the chart ch. */
+LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
+{
+    /* the offset of point s, one dimension at a time from a strided table (four
+     * adjacent loads would be packed by LLVM's SLP vectoriser into one
+     * 4-vector, which stops PoCL's vectoriser in the scalar build, width 1) */
+    scalar_t o[4];
+#pragma unroll
+    for (int m = 0; m < 4; ++m)
+        o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
+    vec3 v1p, wp;
+    chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp, 0);   /* any |v1|: eval_path */
+    return eval_path(v1p, wp);
+}
+
+/* Stencil points first .. first + STENCIL_BLOCK - 1 of chain (block) i, as the
+ * differences of their pairs.  ln I is stored only where the step
+ * differentiates it (store_log_i, a constant after inlining): at the 8 points
+ * of G when the drift has the gradient term, never at the 64 points of the
+ * divergence term, which differentiates only the constraints.  The path's
+ * logarithms are then dead code, and are not computed. */
 LRT_FN void stencil_block(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
                           int first, int store_log_i)
 {
 #pragma unroll 1
-    for (int s = first; s < first + STENCIL_BLOCK; ++s) {
-        /* the offset of point s, one dimension at a time from a strided table (four
-         * adjacent loads would be packed by LLVM's SLP vectoriser into one
-         * 4-vector, which stops PoCL's vectoriser in the scalar build, width 1) */
-        scalar_t o[4];
-#pragma unroll
-        for (int m = 0; m < 4; ++m)
-            o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
-        vec3 v1p, wp;
-        chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp, 0);   /* any |v1|: eval_path */
-        path_t P = eval_path(v1p, wp);
+    for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
+        path_t Pp = stencil_point(ch, s, h, h2), Pm = stencil_point(ch, s + 1, h, h2);
         /* a walking pointer: indices computed side by side are packed by SLP too */
         global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
         for (int f = 0; f < N_CONSTRAINTS; ++f) {
-            LANES_REAL(i, out) = P.c[f];
+            LANES_REAL(i, out) = Pp.c[f] - Pm.c[f];
             out += n;
         }
-        if (store_log_i) LANES_REAL(i, out) = P.log_i;
+        if (store_log_i) LANES_REAL(i, out) = Pp.log_i - Pm.log_i;
     }
 }
 

@@ -88,8 +88,9 @@ def split_stencil_points(variant: Variant) -> int:
 
 
 def split_scratch_fields(variant: Variant, scalar_constraints: bool = False) -> tuple[int, int]:
-    """(proposal, stencil) reals per chain of the split step of a variant."""
-    return N_PROPOSAL_FIELDS, split_stencil_points(variant) * (constraint_count(scalar_constraints) + 1)
+    """(proposal, stencil) reals per chain of the split step of a variant (the stencil
+    holds the differences of its pairs of points: kernels/split_layout.h)."""
+    return N_PROPOSAL_FIELDS, split_stencil_points(variant) // 2 * (constraint_count(scalar_constraints) + 1)
 
 
 def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
