@@ -114,7 +114,14 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
     return P;
 }
 
-/* The path of X = (v1, w) for a v1 of any length. */
-LRT_FN path_t eval_path(vec3 v1, vec3 w) { return eval_path_scaled(v1, v3_norm(v1), w); }
+/* The path of a state X = (v1, w): v1 is a unit vector (the host normalises
+ * the states it sets, chart_map the proposals), and every evaluation of a
+ * state takes it as such -- so that the validity of a state at an edge is the
+ * same wherever it is evaluated. */
+LRT_FN path_t eval_path(vec3 v1, vec3 w) { return eval_path_scaled(v1, RL(1.0), w); }
+
+/* The path of (v1, w) for a v1 of any length: the stencil's points, which
+ * chart_map leaves unnormalised (a square root instead of a square root and a division). */
+LRT_FN path_t eval_path_unnormalised(vec3 v1, vec3 w) { return eval_path_scaled(v1, v3_norm(v1), w); }
 
 #endif

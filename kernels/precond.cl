@@ -167,7 +167,7 @@ LRT_FN precond_t precond_none(void)
 
 /* Central differences of the constraints and of ln I_sm in the chart ch,
  * around the chart point u0: G[k][j] = dc_k/du_j, grad[j] = d ln I / du_j.
- * (The paths' first directions are not normalised: eval_path takes any length.) */
+ * (The paths' first directions are not normalised, as in the split step's stencil.) */
 LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_t u0_2, real_t u0_3,
                               real_t h, real_t G[N_CONSTRAINTS][4], real_t grad[4])
 {
@@ -179,8 +179,8 @@ LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_
         real_t dp2 = (j == 2) ? h : RL(0.0), dp3 = (j == 3) ? h : RL(0.0);
         chart_map(ch, u0_0 + dp0, u0_1 + dp1, u0_2 + dp2, u0_3 + dp3, &v1p, &wp, 0);
         chart_map(ch, u0_0 - dp0, u0_1 - dp1, u0_2 - dp2, u0_3 - dp3, &v1m, &wm, 0);
-        path_t Pp = eval_path(v1p, wp);
-        path_t Pm = eval_path(v1m, wm);
+        path_t Pp = eval_path_unnormalised(v1p, wp);
+        path_t Pm = eval_path_unnormalised(v1m, wm);
 #pragma unroll
         for (int k = 0; k < N_CONSTRAINTS; ++k) G[k][j] = (Pp.c[k] - Pm.c[k]) * inv2h;
         grad[j] = (Pp.log_i - Pm.log_i) * inv2h;

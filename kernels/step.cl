@@ -65,7 +65,7 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path_scaled(v1n, RL(1.0), wn);    /* chart_map: |v1n| = 1 */
+    path_t Pn = eval_path(v1n, wn);
 
     /* I(X') = 0 rejects before anything else is computed at X' -- unless
      * LRT_BRANCHLESS: then every lane computes the preconditioner and the

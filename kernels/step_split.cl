@@ -34,7 +34,7 @@ kernel void propose_step(uint n, global const scalar_t *state, global scalar_t *
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path_scaled(v1n, RL(1.0), wn);    /* chart_map: |v1n| = 1 */
+    path_t Pn = eval_path(v1n, wn);
     PR(P_V1) = v1n.x; PR(P_V1 + 1) = v1n.y; PR(P_V1 + 2) = v1n.z;
     PR(P_W) = wn.x;   PR(P_W + 1) = wn.y;   PR(P_W + 2) = wn.z;
 #pragma unroll

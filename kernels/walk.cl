@@ -74,7 +74,7 @@ LRT_FN void walk_step(walker_t *c, uint i, uint seed, ulong step, const precond_
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path_scaled(v1n, RL(1.0), wn);    /* chart_map: |v1n| = 1 */
+    path_t Pn = eval_path(v1n, wn);
     mask_t bad;
     mask_t accept = decide(X, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &bad);
     c->invalid += MASK_TO_COUNT(!Pn.valid);
