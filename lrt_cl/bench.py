@@ -21,19 +21,24 @@ from .chains import walks
 from .tuning import tuned_chains
 from .variants import VARIANT_NAMES, get_variant
 
-#: floating-point operations of one path evaluation including its chart map,
-#: counted by hand from kernels/path.cl, chart.cl, scene.cl, fastmath.h
-#: (adds, multiplies, divides and square roots count 1 each; see docs/performance.md)
-FLOPS_PER_PATH = 380
+#: Floating-point operations per chain, counted in the kernels as PoCL compiles
+#: them (float64, width 16: the 512-bit vector arithmetic instructions of each
+#: kernel's loop-free body or loop, objdump of the cached binaries; a fused
+#: multiply-add counts 2, a division or square root 1; docs/performance.md).
+#: One path evaluation with its chart map:
+FLOPS_PER_PATH = 330
 #: of which only ln I needs these (the lobe and geometric factors, their three
 #: logarithms, the validity tests): a stencil point that is differentiated only
 #: for the constraints -- the divergence term's 64, and G's 8 without the
-#: gradient term -- does not compute them (kernels/stencil.cl)
-FLOPS_PER_PATH_LOG_I = 110
-#: per step beyond the paths: Box-Muller, triangular solves, Hastings terms
-FLOPS_STEP_OVERHEAD = 250
-#: per Cholesky + solve of the divergence term (8 per step)
-FLOPS_PER_CHOLESKY = 90
+#: gradient term -- does not compute them (kernels/stencil.cl): 180 remain
+FLOPS_PER_PATH_LOG_I = 150
+#: per step beyond the paths: the random numbers, Box-Muller, the chart maps, the
+#: Hastings terms (the walk kernel's step: 922, less its path)
+FLOPS_STEP_OVERHEAD = 590
+#: with a preconditioner: M from the stencil's differences, its Cholesky factor, the drift and dt
+FLOPS_PER_METRIC = 260
+#: per metric, Cholesky factor and solve of the divergence term (8 per step)
+FLOPS_PER_CHOLESKY = 230
 
 PEAK_SRC = """
 #if LRT_DOUBLE
@@ -84,6 +89,8 @@ def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
     with_log_i = 1 + (8 if v.grad else 0)           # X' itself, and G's 8 points for grad ln I
     f = (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * with_log_i
          + (FLOPS_PER_PATH - FLOPS_PER_PATH_LOG_I) * (v.paths_per_step - with_log_i))
+    if v.precond:
+        f += FLOPS_PER_METRIC
     if v.div:
         f += 8 * FLOPS_PER_CHOLESKY
     return float(f)
