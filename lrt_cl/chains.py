@@ -49,8 +49,9 @@ N_PROPOSAL_FIELDS = 14
 
 
 #: the default step layout of every variant: the split step (propose, stencil and accept kernels,
-#: kernels/step_split.cl; the walk kernel for the variants without a stencil), measured 1.2-2.8x the fused step in float64 on PoCL CPU and 2.3-4.5x in
-#: float32 (docs/performance.md); both layouts give identical chains
+#: kernels/step_split.cl; the walk kernel for the variants without a stencil), measured 1.2-2.8x
+#: the fused step in float64 on PoCL CPU and 2.3-4.5x in float32 (docs/performance.md); all
+#: layouts give identical chains
 DEFAULT_SPLIT = True
 
 #: stencil points per work-item of the stencil kernel (kernels/split_layout.h)
@@ -129,8 +130,9 @@ class Chains:
     histogram count (None: atomic increments on GPUs, a work-item per group
     on CPUs); ``walk_steps`` the steps per launch of the walk kernel, the split
     layout of the variants without a stencil (None: ``WALK_STEPS``; 1: the
-    propose and accept kernels of the other variants instead).  None of them
-    changes the chains or the counts, only the speed."""
+    propose and accept kernels of the other variants instead; the variants
+    with a stencil ignore it).  None of them changes the chains or the
+    counts, only the speed."""
 
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
@@ -148,8 +150,10 @@ class Chains:
         self.walk_steps = int(walk_steps) if split and walks(variant) and walk_steps > 1 else 1
         scratch = (split_scratch_fields(variant, scalar_constraints) if split and self.walk_steps == 1
                    else (0, 0))
-        check_resources(queue.device, n, groups, scene.bins, real_dtype(precision)().itemsize, local_size,
-                        max(max(scratch), self.walk_steps * 4 // real_dtype(precision)().itemsize))
+        real_size = real_dtype(precision)().itemsize
+        # the largest scratch buffer, in reals per chain: the split step's, or the walk's rows of bins
+        scratch_fields = max(max(scratch), -(-self.walk_steps * 4 // real_size) if self.walk_steps > 1 else 0)
+        check_resources(queue.device, n, groups, scene.bins, real_size, local_size, scratch_fields)
         self.queue, self.scene, self.variant = queue, scene, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         self.dtype = real_dtype(precision)
