@@ -2,8 +2,9 @@
  * of X, u = dt b + sqrt(dt) T xi, and the uniform of its acceptance test,
  * from the chain's counter-based random numbers (rng.cl).
  *
- * Width-generic (real.h): the scalar propose_step and mcmc_step (step.cl)
- * and the vector walk_steps (walk.cl) draw the same numbers for a chain.
+ * Width-generic (real.h): the scalar mcmc_step (step.cl) and the vector
+ * propose_step (step_split.cl) and walk_steps (walk.cl) draw the same
+ * numbers for a chain.
  */
 #ifndef LRT_PROPOSE_CL
 #define LRT_PROPOSE_CL

@@ -1,6 +1,6 @@
 /* split_layout.h - the scratch buffers that pass a step between the split
- * step's kernels (propose_step in step.cl; stencil_paths and accept_step in
- * stencil.cl, accept.cl), structure of arrays over the n chains:
+ * step's kernels (propose_step in step_split.cl; stencil_paths and accept_step
+ * in stencil.cl, accept.cl), structure of arrays over the n chains:
  *   prop[field * n + chain]                       the proposal X' and its path
  *   sten[(pair * N_SFIELDS + field) * n + chain]  differences of the constraints
  *                                                 and ln I between the two chart-
