@@ -90,6 +90,49 @@ LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
     return X;
 }
 
+/* X <- X' = (v1n, wn) with its cache where accepted: selected field by field
+ * (no branch).  The constant caches (CONST_L, CONST_B) stay as they are. */
+LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t log_i_new, const precond_t *pn)
+{
+    X->v1.x = accept ? v1n.x : X->v1.x;
+    X->v1.y = accept ? v1n.y : X->v1.y;
+    X->v1.z = accept ? v1n.z : X->v1.z;
+    X->w.x = accept ? wn.x : X->w.x;
+    X->w.y = accept ? wn.y : X->w.y;
+    X->w.z = accept ? wn.z : X->w.z;
+    X->log_i = accept ? log_i_new : X->log_i;
+#if !CONST_L
+#pragma unroll
+    for (int k = 0; k < 10; ++k) X->L[k] = accept ? pn->L[k] : X->L[k];
+#endif
+#if !CONST_B
+#pragma unroll
+    for (int k = 0; k < 4; ++k) X->b[k] = accept ? pn->b[k] : X->b[k];
+#endif
+    X->dt = accept ? pn->dt : X->dt;
+}
+
+/* X and the caches a step can change into chain i of the state buffer. */
+LRT_FN void store_current(global scalar_t *state, uint n, uint i, const current_t *X)
+{
+    FIELD(state, F_V1) = X->v1.x;
+    FIELD(state, F_V1 + 1) = X->v1.y;
+    FIELD(state, F_V1 + 2) = X->v1.z;
+    FIELD(state, F_W) = X->w.x;
+    FIELD(state, F_W + 1) = X->w.y;
+    FIELD(state, F_W + 2) = X->w.z;
+    FIELD(state, F_LOGI) = X->log_i;
+#if !CONST_L
+#pragma unroll
+    for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = X->L[k];
+#endif
+#if !CONST_B
+#pragma unroll
+    for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = X->b[k];
+#endif
+    FIELD(state, F_DT) = X->dt;
+}
+
 /* The Metropolis-Hastings decision (or the unadjusted rule) on X' = (v1n, wn),
  * proposed from X by the chart offset u, with path log_i_new, validity `valid`
  * and preconditioner pn: returns where X' is accepted; *bad marks the valid
@@ -117,13 +160,11 @@ LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, m
  * step started from, and the next state with its cache.  bin_new is the
  * histogram bin of X'. */
 LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *bin, global uint *counts,
-                            global scalar_t *stats, const current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
+                            global scalar_t *stats, current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
                             mask_t valid, real_t log_i_new, index_t bin_new, const precond_t *pn,
                             real_t u_acc)
 {
-    const vec3 v1 = X->v1, w = X->w;
-    const real_t log_i = X->log_i, dt = X->dt;
-    const real_t *L = X->L, *b = X->b;
+    const real_t dt = X->dt;
     mask_t bad;
     mask_t accept = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc, &bad);
     COUNTER(counts, C_INVALID) += MASK_TO_COUNT(!valid);
@@ -138,23 +179,9 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
     FIELD(stats, S_MAX_GRAD) = fmax(FIELD(stats, S_MAX_GRAD), grad_w);
     FIELD(stats, S_MAX_DIV) = fmax(FIELD(stats, S_MAX_DIV), div_w);
 
-    /* the next state: selected field by field (no branch around the stores) */
-    FIELD(state, F_V1) = accept ? v1n.x : v1.x;
-    FIELD(state, F_V1 + 1) = accept ? v1n.y : v1.y;
-    FIELD(state, F_V1 + 2) = accept ? v1n.z : v1.z;
-    FIELD(state, F_W) = accept ? wn.x : w.x;
-    FIELD(state, F_W + 1) = accept ? wn.y : w.y;
-    FIELD(state, F_W + 2) = accept ? wn.z : w.z;
-    FIELD(state, F_LOGI) = accept ? log_i_new : log_i;
-#if !CONST_L
-#pragma unroll
-    for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = accept ? pn->L[k] : L[k];
-#endif
-#if !CONST_B
-#pragma unroll
-    for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = accept ? pn->b[k] : b[k];
-#endif
-    FIELD(state, F_DT) = accept ? pn->dt : dt;
+    /* the next state, in X (no branch around the stores) */
+    move_current(X, accept, v1n, wn, log_i_new, pn);
+    store_current(state, n, i, X);
 #if LRT_GRAD
     FIELD(state, F_GRAD_W) = accept ? pn->grad_w : grad_w;
 #endif

@@ -51,14 +51,7 @@ LRT_FN walker_t load_walker(uint n, uint i, global const scalar_t *state, global
 LRT_FN void store_walker(uint n, uint i, const walker_t *c, global scalar_t *state, global int *bin,
                          global uint *counts, global scalar_t *stats)
 {
-    FIELD(state, F_V1) = c->X.v1.x;
-    FIELD(state, F_V1 + 1) = c->X.v1.y;
-    FIELD(state, F_V1 + 2) = c->X.v1.z;
-    FIELD(state, F_W) = c->X.w.x;
-    FIELD(state, F_W + 1) = c->X.w.y;
-    FIELD(state, F_W + 2) = c->X.w.z;
-    FIELD(state, F_LOGI) = c->X.log_i;
-    FIELD(state, F_DT) = c->X.dt;
+    store_current(state, n, i, &c->X);
     LANES_INDEX(i, bin) = c->bin;
     COUNTER(counts, C_ACCEPTED) = c->accepted;
     COUNTER(counts, C_INVALID) = c->invalid;
@@ -82,14 +75,7 @@ LRT_FN void walk_step(walker_t *c, uint i, uint seed, ulong step, const precond_
     c->accepted += MASK_TO_COUNT(accept);
     c->sum_dt += X->dt;                         /* statistics of the state the step started from */
     c->min_dt = fmin(c->min_dt, X->dt);
-    X->v1.x = accept ? v1n.x : X->v1.x;
-    X->v1.y = accept ? v1n.y : X->v1.y;
-    X->v1.z = accept ? v1n.z : X->v1.z;
-    X->w.x = accept ? wn.x : X->w.x;
-    X->w.y = accept ? wn.y : X->w.y;
-    X->w.z = accept ? wn.z : X->w.z;
-    X->log_i = accept ? Pn.log_i : X->log_i;
-    X->dt = accept ? pn->dt : X->dt;
+    move_current(X, accept, v1n, wn, Pn.log_i, pn);
     c->bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : c->bin;
 }
 
