@@ -54,6 +54,40 @@ LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t
     return lq;
 }
 
+/* ln q(X' -> X) - ln q(X -> X'), the two proposal densities of the Hastings
+ * ratio (each as log_proposal_density: (L, b, dt) of X with the forward offset
+ * u, those of X' with the reverse offset ur), their logarithms merged: a
+ * logarithm is the largest piece of a step's vector code (~35 operations with
+ * a division), and the two densities took six, eight with ln det M; here one
+ * (the Jacobians), two with ln det M, one more where dt varies.
+ *   ln J(u) - ln J(ur) = 3/2 ln(j(ur) / j(u)), j(u) = (1 + u1^2 + u2^2)(1 + u3^2 + u4^2),
+ * each j clamped at REAL_MAX so that the ratio stays finite: where j(ur) is that
+ * large, |ur|^2 > sqrt(REAL_MAX) and the Gaussian term has already refused X'.
+ * Without LRT_ADAPTIVE, dt is dt_fixed for every state and -2 ln(dt_r / dt_f) = 0. */
+LRT_FN real_t log_proposal_ratio(const real_t Lf[10], const real_t bf[4], real_t dtf, const real_t u[4],
+                                 const real_t Lr[10], const real_t br[4], real_t dtr, const real_t ur[4])
+{
+    real_t rf[4], rr[4], yf[4], yr[4];
+#pragma unroll
+    for (int k = 0; k < 4; ++k) {
+        rf[k] = u[k] - dtf * bf[k];
+        rr[k] = ur[k] - dtr * br[k];
+    }
+    mul_upper4(Lf, rf, yf);
+    mul_upper4(Lr, rr, yr);
+    real_t lr = RL(-0.5) * (sumsq4(yr) / dtr - sumsq4(yf) / dtf);
+    const real_t jf = (RL(1.0) + u[0] * u[0] + u[1] * u[1]) * (RL(1.0) + u[2] * u[2] + u[3] * u[3]);
+    const real_t jr = (RL(1.0) + ur[0] * ur[0] + ur[1] * ur[1]) * (RL(1.0) + ur[2] * ur[2] + ur[3] * ur[3]);
+    lr += RL(1.5) * fast_log(fmin(jr, RL(REAL_MAX)) / fmin(jf, RL(REAL_MAX)));
+#if LRT_ADAPTIVE
+    lr -= RL(2.0) * fast_log(dtr / dtf);
+#endif
+#if LRT_PRECOND && !LRT_DROP_DETM
+    lr += fast_log(diagonal_product(Lr) / diagonal_product(Lf));   /* 1/2 ln det M_r - 1/2 ln det M_f */
+#endif
+    return lr;
+}
+
 /* Cached quantities that are constants of the variant are neither loaded nor
  * stored: init_chains writes them once, and every move would write the same
  * values back (L = I without the preconditioner, b = 0 without a drift,
@@ -142,12 +176,10 @@ LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, m
 {
 #if LRT_HASTINGS
     /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
-    real_t lq_fwd = log_proposal_density(X->L, X->b, X->dt, u);
     chart_t chn = chart_at(v1n, wn);
     real_t ur[4];
     chart_inverse(&chn, X->v1, X->w, ur);
-    real_t lq_rev = log_proposal_density(pn->L, pn->b, pn->dt, ur);
-    real_t log_alpha = log_i_new - X->log_i + lq_rev - lq_fwd;
+    real_t log_alpha = log_i_new - X->log_i + log_proposal_ratio(X->L, X->b, X->dt, u, pn->L, pn->b, pn->dt, ur);
     *bad = (!pn->ok) | IS_NAN(log_alpha);
     return valid & (!*bad) & (fast_log(u_acc) < log_alpha);
 #else

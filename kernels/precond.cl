@@ -220,10 +220,13 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
 
 #endif
 
-/* Sum of ln L_ii = 1/2 ln det M */
-LRT_FN real_t half_log_det(const real_t L[10])
+/* prod L_ii = sqrt(det M) */
+LRT_FN real_t diagonal_product(const real_t L[10])
 {
-    return fast_log(L[TRI(0, 0)] * L[TRI(1, 1)] * L[TRI(2, 2)] * L[TRI(3, 3)]);
+    return L[TRI(0, 0)] * L[TRI(1, 1)] * L[TRI(2, 2)] * L[TRI(3, 3)];
 }
+
+/* Sum of ln L_ii = 1/2 ln det M */
+LRT_FN real_t half_log_det(const real_t L[10]) { return fast_log(diagonal_product(L)); }
 
 #endif

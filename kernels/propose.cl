@@ -17,13 +17,16 @@
 LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, real_t u[4], vec3 *v1n, vec3 *wn,
                           real_t *u_acc)
 {
-    real_t ua, ub, uc, ud, u_spare;
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 0, &ua, &ub);
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 1, &uc, &ud);
-    rng_uniform2(seed, STREAM_CHAIN, i, step, 2, u_acc, &u_spare);
+    /* two Philox blocks, eight words: the Box-Muller radii and the acceptance
+     * uniform at full resolution (53 bits in float64: normals to 8.6 sigma), the
+     * two Box-Muller angles from one word each (2^-32 of a turn in float64) */
+    lanes_uint_t w0[4], w1[4];
+    rng_words(seed, STREAM_CHAIN, i, step, 0, w0);
+    rng_words(seed, STREAM_CHAIN, i, step, 1, w1);
     real_t xi[4], z[4];
-    normal_pair(ua, ub, &xi[0], &xi[1]);
-    normal_pair(uc, ud, &xi[2], &xi[3]);
+    normal_pair(uniform_open(w0[0], w0[1]), uniform_open_word(w0[2]), &xi[0], &xi[1]);
+    normal_pair(uniform_open(w1[0], w1[1]), uniform_open_word(w0[3]), &xi[2], &xi[3]);
+    *u_acc = uniform_open(w1[2], w1[3]);
     real_t inv[4];
     inverse_diagonal(X->L, inv);
     solve_upper4(X->L, inv, xi, z);

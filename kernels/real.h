@@ -15,9 +15,11 @@
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
 typedef double scalar_t;
 #define REAL_TINY 1e-300
+#define REAL_MAX DBL_MAX
 #else
 typedef float scalar_t;
 #define REAL_TINY 1e-37f
+#define REAL_MAX FLT_MAX
 #endif
 
 /* LRT_WIDTH (build option) is the number of chains one work-item carries

@@ -15,6 +15,8 @@
 #define STREAM_CHAIN 2u
 
 #if LRT_WIDTH == 1
+typedef uint lanes_uint_t;
+
 /* Uniform in the open interval (0, 1) from two words. */
 LRT_FN real_t uniform_open(uint hi, uint lo)
 {
@@ -26,17 +28,26 @@ LRT_FN real_t uniform_open(uint hi, uint lo)
 #endif
 }
 
-/* Two uniforms on (0, 1) for (index, step, slot < 256) under (seed, stream):
- * one Philox4x32-10 block.  Scalars out, not a uint4: a vector-typed value
- * stops PoCL's vectoriser across work-items. */
-LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint slot,
-                         real_t *u0, real_t *u1)
+/* Uniform in (0, 1) from one word: 32 bits in float64 (24 in float32, as above). */
+LRT_FN real_t uniform_open_word(uint w)
+{
+#if LRT_DOUBLE
+    return ((real_t)w + RL(0.5)) * RL(2.3283064365386963e-10);
+#else
+    return uniform_open(w, 0u);
+#endif
+}
+
+/* The four words of Philox4x32-10 block (index, step, slot < 256) under
+ * (seed, stream).  An array out, not a uint4: a vector-typed value stops
+ * PoCL's vectoriser across work-items. */
+LRT_FN void rng_words(uint seed, uint stream, ulong index, ulong step, uint slot, uint w[4])
 {
     philox4x32_key_t key = {{(uint)index, seed}};
     philox4x32_ctr_t ctr = {{(uint)step, (uint)(step >> 32), slot | ((uint)(index >> 32) << 8), stream}};
     philox4x32_ctr_t r = philox4x32(ctr, key);
-    *u0 = uniform_open(r.v[0], r.v[1]);
-    *u1 = uniform_open(r.v[2], r.v[3]);
+#pragma unroll
+    for (int k = 0; k < 4; ++k) w[k] = r.v[k];
 }
 
 #else
@@ -54,6 +65,15 @@ LRT_FN real_t uniform_open(lanes_uint_t hi, lanes_uint_t lo)
     return (CONVERT_REAL(bits) + RL(0.5)) * RL(1.1102230246251565e-16);
 #else
     return (CONVERT_REAL(hi >> 8) + RL(0.5)) * RL(5.9604644775390625e-08);
+#endif
+}
+
+LRT_FN real_t uniform_open_word(lanes_uint_t w)
+{
+#if LRT_DOUBLE
+    return (CONVERT_REAL(w) + RL(0.5)) * RL(2.3283064365386963e-10);
+#else
+    return uniform_open(w, w);
 #endif
 }
 
@@ -94,8 +114,7 @@ LRT_FN void philox4x32_10_lanes(lanes_uint_t c[4], lanes_uint_t k0, lanes_uint_t
     }
 }
 
-LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint slot,
-                         real_t *u0, real_t *u1)
+LRT_FN void rng_words(uint seed, uint stream, ulong index, ulong step, uint slot, lanes_uint_t w[4])
 {
 #if LRT_WIDTH == 8
     const lanes_uint_t lane = (lanes_uint_t)(0, 1, 2, 3, 4, 5, 6, 7);
@@ -104,14 +123,24 @@ LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint s
 #endif
     /* chain indices below 2^32 (chains.check_resources): the index's high word, in the
      * third counter word of the scalar form, is 0 */
-    lanes_uint_t c[4] = {(lanes_uint_t)(uint)step, (lanes_uint_t)(uint)(step >> 32), (lanes_uint_t)slot,
-                         (lanes_uint_t)stream};
-    philox4x32_10_lanes(c, (lanes_uint_t)((uint)index * LRT_WIDTH) + lane, (lanes_uint_t)seed);
-    *u0 = uniform_open(c[0], c[1]);
-    *u1 = uniform_open(c[2], c[3]);
+    w[0] = (lanes_uint_t)(uint)step;
+    w[1] = (lanes_uint_t)(uint)(step >> 32);
+    w[2] = (lanes_uint_t)slot;
+    w[3] = (lanes_uint_t)stream;
+    philox4x32_10_lanes(w, (lanes_uint_t)((uint)index * LRT_WIDTH) + lane, (lanes_uint_t)seed);
 }
 
 #endif
+
+/* Two uniforms on (0, 1) of full resolution from one block. */
+LRT_FN void rng_uniform2(uint seed, uint stream, ulong index, ulong step, uint slot,
+                         real_t *u0, real_t *u1)
+{
+    lanes_uint_t w[4];
+    rng_words(seed, stream, index, step, slot, w);
+    *u0 = uniform_open(w[0], w[1]);
+    *u1 = uniform_open(w[2], w[3]);
+}
 
 /* Two independent standard normals (Box-Muller) from two uniforms. */
 LRT_FN void normal_pair(real_t u1, real_t u2, real_t *z0, real_t *z1)

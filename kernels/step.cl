@@ -125,6 +125,25 @@ kernel void proposal_log_q(global const real_t *from, global const real_t *to, g
     out[i] = log_proposal_density(pc.L, pc.b, pc.dt, u);
 }
 
+/* ln q(X' -> X) - ln q(X -> X') as the decision computes it (log_proposal_ratio),
+ * for pairs of states X -> X' (tests: against two proposal_log_q). states: n x 6 each. */
+kernel void proposal_log_ratio(global const real_t *from, global const real_t *to, global real_t *out,
+                               real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+{
+    size_t i = get_global_id(0);
+    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    global const real_t *a = from + 6 * i;
+    global const real_t *c = to + 6 * i;
+    vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
+    vec3 v1n = v3(c[0], c[1], c[2]), wn = v3(c[3], c[4], c[5]);
+    precond_t pc = precondition(v1, w, &prm), pn = precondition(v1n, wn, &prm);
+    chart_t ch = chart_at(v1, w), chn = chart_at(v1n, wn);
+    real_t u[4], ur[4];
+    chart_inverse(&ch, v1n, wn, u);
+    chart_inverse(&chn, v1, w, ur);
+    out[i] = log_proposal_ratio(pc.L, pc.b, pc.dt, u, pn.L, pn.b, pn.dt, ur);
+}
+
 /* Constraint Jacobian and gradient of ln I_sm at u = 0 of each state's chart,
  * with step h (the finite-difference study of docs/stability.md), and the
  * drift b of the variant (with LRT_GRAD = 0, LRT_DIV = 1: the divergence term). */

@@ -171,6 +171,7 @@ class Chains:
         self._count = (typed_kernel(prg, "count_groups", "ubbuu", precision) if self._count_by_group
                        else typed_kernel(prg, "count_bins", "ubbu", precision))
         self._log_q = typed_kernel(prg, "proposal_log_q", "bbbrrrrrr", precision)
+        self._log_q_ratio = typed_kernel(prg, "proposal_log_ratio", "bbbrrrrrr", precision)
         # results never depend on the work-group size (tests check it); None lets the driver choose
         self.local_size = None if local_size is None else (int(local_size),)
         if self.local_size and n % self.local_size[0]:
@@ -321,6 +322,15 @@ class Chains:
         b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
         out = cla.empty(self.queue, len(from_states), self.dtype)
         self._log_q(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
+        return out.get().astype(np.float64)
+
+    def proposal_log_ratio(self, from_states, to_states) -> np.ndarray:
+        """ln q(X' -> X) - ln q(X -> X') of this variant for pairs X -> X' (n x 6 each),
+        as the Metropolis-Hastings decision computes it."""
+        a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
+        b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
+        out = cla.empty(self.queue, len(from_states), self.dtype)
+        self._log_q_ratio(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
         return out.get().astype(np.float64)
 
     # -- statistics ----------------------------------------------------------

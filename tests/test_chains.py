@@ -83,6 +83,41 @@ def test_metropolis_T1_proposal_is_symmetric(queue, rng):
     assert np.median(np.abs(fwd - rev)) > 1e-3
 
 
+@pytest.mark.parametrize("name, precision", [("metropolis-T1", "f64"), ("metropolis", "f64"), ("full", "f64"),
+                                             ("full", "f32")])
+def test_merged_log_ratio_is_the_two_densities(queue, rng, name, precision):
+    """The decision's ln q(X' -> X) - ln q(X -> X') (log_proposal_ratio: the two
+    densities' logarithms merged into one to three) against the difference of
+    the two densities as log_proposal_density gives them, for pairs from chart
+    offsets of 1e-6 to 3 (the far ones beyond the proposals' reach): within
+    rounding of the densities' size in both precisions; the variants cover
+    T = 1, the preconditioner with fixed dt and the adaptive dt with the drift."""
+    sc = Scene.cell(100, 0.25)
+    n = 4000
+    dtype = np.float64 if precision == "f64" else np.float32
+    states, _ = exact_start(queue, sc, n, seed=21)
+    u = rng.normal(size=(n, 4)) * np.exp(rng.uniform(np.log(1e-6), np.log(3.0), (n, 1)))
+    prg = build_program(queue.context, sc, precision, "path_kernels.cl")
+    d_s, d_u = cla.to_device(queue, states.astype(dtype)), cla.to_device(queue, u.astype(dtype))
+    back, mapped = cla.empty(queue, 4 * n, dtype), cla.empty(queue, 6 * n, dtype)
+    cl.Kernel(prg, "chart_roundtrip")(queue, (n,), None, d_s.data, d_u.data, back.data, mapped.data)
+    a, b = states.astype(dtype), mapped.get().reshape(n, 6)
+    ens = _ensemble(queue, sc, name, 64, precision=precision, dt=0.01 if name != "metropolis-T1" else 3e-3)
+    fwd, rev = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a)
+    ratio = ens.proposal_log_ratio(a, b)
+    ok = np.isfinite(fwd) & np.isfinite(rev)
+    assert ok.mean() > 0.95
+    assert np.isfinite(ratio[ok]).all()
+    tol = (1e-12 if precision == "f64" else 3e-6) * (np.abs(fwd) + np.abs(rev) + 1.0)
+    err = np.abs(ratio - (rev - fwd))[ok]
+    assert (err <= tol[ok]).all(), f"worst {err.max():.3g} at {tol[ok][err.argmax()]:.3g}"
+    if name != "metropolis-T1":
+        # the check separates: ln det M and the drift make the ratio far from 0 there
+        assert np.mean(np.abs(rev - fwd)[ok] > 1e-2) > 0.3
+    # (at T = 1 the proposal is symmetric: the merged Jacobian term cancels the
+    # Gaussian's |ur|^2 - |u|^2, each of size |u|^2 / 2 dt, to rounding)
+
+
 def test_determinism_batching_and_work_group_size(queue):
     sc = Scene.cell(1e4, 0.025)
     states, _ = exact_start(queue, sc, 2048, seed=4)
