@@ -33,10 +33,10 @@ FLOPS_PER_PATH = 330
 #: gradient term -- does not compute them (kernels/stencil.cl): 180 remain
 FLOPS_PER_PATH_LOG_I = 150
 #: per step beyond the paths: the random numbers, Box-Muller, the chart maps, the
-#: Hastings terms (the walk kernel's step: 922, less its path)
-FLOPS_STEP_OVERHEAD = 590
+#: Hastings terms (the walk kernel's step: 783, less its path)
+FLOPS_STEP_OVERHEAD = 450
 #: with a preconditioner: M from the stencil's differences, its Cholesky factor, the drift and dt
-FLOPS_PER_METRIC = 260
+FLOPS_PER_METRIC = 230
 #: per metric, Cholesky factor and solve of the divergence term (8 per step)
 FLOPS_PER_CHOLESKY = 230
 
