@@ -34,7 +34,7 @@ typedef struct {
 /* The path of X = (v1, w) whose first direction v1 has length len_v1: any
  * length (its geometry does not depend on it), so that callers need not
  * normalise v1: square roots and divisions are the costly part of a path
- * here (its constraints take 2 and 6 given |v1|, ln I 5 more divisions). */
+ * here (its constraints take 2 and 3 given |v1|, ln I 5 more divisions). */
 LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
 {
     path_t P;
@@ -43,32 +43,44 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
 
     /* segment 1: S -> x1 on E1 (centre -f), x1 must lie on the existing part x <= 0.
      * S and A = 0 are E1's foci, |x1 - S| + |x1 - A| = 2a: from the focus the
-     * distance is b^2 / (a - f cos theta), x1 = S + t v1 with t = b^2 / (a |v1| - f v1.x),
-     * and |x1| = 2a - t |v1| (no square root). */
-    real_t t1 = SCENE_B2 / (SCENE_A * len_v1 - SCENE_F * v1.x);
-    vec3 x1 = v3_axpy(t1, v1, S);
-    vec3 n1 = ellipsoid_inward_gradient(x1, -SCENE_F);
-    /* focal property: the specular ray goes through A, s1 = -x1 / |x1|; its
-     * frame's k = 1 / (1 + s1.x) = |x1| / (|x1| - x1.x): both from one division */
-    real_t l1 = RL(2.0) * SCENE_A - t1 * len_v1;
-    real_t inv = RL(1.0) / (l1 * (l1 - x1.x));
-    vec3 s1 = v3_scale(x1, -(l1 - x1.x) * inv);
-    vec3 pp, qq;
-    rotation_frame_k(s1, l1 * l1 * inv, &pp, &qq);
-    vec3 om2 = v3_comb(w.x, s1, w.y, pp, w.z, qq);
+     * distance is b^2 / (a - f cos theta), so x1 = S + t1 v1 with t1 = b^2 / den,
+     * den = a |v1| - f v1.x > 0, and |x1| = l1 = 2a - t1 |v1|.  The path is built
+     * from den x1 and den l1 (x1s, l1s: no division), each later quantity up to a
+     * positive factor where only its direction or sign matters, and the scales are
+     * divided out where a unit vector is needed (divisions and square roots are
+     * the costly part of a path; this one takes 3 divisions and 2 square roots) */
+    const real_t den = SCENE_A * len_v1 - SCENE_F * v1.x;
+    const vec3 x1s = v3_axpy(SCENE_B2, v1, v3_scale(S, den));
+    const real_t l1s = RL(2.0) * SCENE_A * den - SCENE_B2 * len_v1;
+    const vec3 n1 = v3(-(x1s.x + SCENE_F * den) * SCENE_IA2, -x1s.y * SCENE_IB2, -x1s.z * SCENE_IB2);  /* den n(x1) */
+    /* focal property: the specular ray goes through A, s1 = -x1 / l1.  omega2 =
+     * w.x s1 + w.y p' + w.z q' in s1's frame (rotation_frame_k, k = l1 / (l1 - x1.x)),
+     * times Ds = den^2 l1 (l1 - x1.x) > 0: a polynomial of x1s and l1s */
+    const real_t ms = l1s - x1s.x;
+    const real_t Ds = l1s * ms;
+    const real_t yz = x1s.y * x1s.z;
+    const vec3 om2 = v3(ms * (w.y * x1s.y + w.z * x1s.z - w.x * x1s.x),
+                        w.y * (Ds - x1s.y * x1s.y) - ms * w.x * x1s.y - w.z * yz,
+                        w.z * (Ds - x1s.z * x1s.z) - ms * w.x * x1s.z - w.y * yz);   /* Ds omega2 */
 
-    /* segment 2 crosses the diaphragm x = 0 at x_a, then exits E2 (centre +f) at x2 */
-    vec3 xa = v3_axpy(-x1.x / om2.x, om2, x1);
+    /* segment 2 crosses the diaphragm x = 0 at x_a = x1 - (x1.x / om2.x) om2, then exits E2
+     * (centre +f) at x2; ellipsoid_exit takes a direction of any length */
+    const real_t ia = RL(1.0) / (den * om2.x);
+    vec3 xa = v3_scale(v3_sub(v3_scale(x1s, om2.x), v3_scale(om2, x1s.x)), ia);
     real_t t2 = ellipsoid_exit(xa, om2, SCENE_F);
     vec3 x2 = v3_axpy(t2, om2, xa);
     vec3 n2 = ellipsoid_inward_gradient(x2, SCENE_F);
-    vec3 s2 = reflect3(om2, n2);
     vec3 to_d = v3_sub(D, x2);
     real_t r3 = v3_norm(to_d);
-    vec3 om3 = v3_scale(to_d, RL(1.0) / r3);
+    /* one division for 1 / r3 (omega3), 1 / |n2|^2 (the reflection) and 1 / Ds (the unit s2) */
+    const real_t nn = v3_dot(n2, n2);
+    const real_t rec = RL(1.0) / (nn * r3 * Ds);
+    vec3 om3 = v3_scale(to_d, rec * nn * Ds);
+    vec3 s2 = v3_axpy(RL(-2.0) * v3_dot(om2, n2) * (rec * r3), n2, v3_scale(om2, rec * nn * r3));
 
-    /* the cosines at the mirrors, times the lengths of n1 and n2 (and cos_sigma1
-     * times |v1|): used only in the ratios of the geometric factor and in V's signs */
+    /* the cosines at the mirrors times positive factors (the lengths of n1, n2 and
+     * om2, den, and |v1| for cos_sigma1): used only in the ratios of the geometric
+     * factor, where the factors cancel, and in V's signs */
     real_t cos_sigma1 = -v3_dot(v1, n1);
     real_t cos_gamma1 = v3_dot(om2, n1);
     real_t cos_sigma2 = -v3_dot(om2, n2);
@@ -92,7 +104,7 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
     P.cos_alpha = om3.x;
 
     real_t rho_a2 = xa.y * xa.y + xa.z * xa.z;
-    P.valid = (x1.x <= RL(0.0)) && (cos_gamma1 > RL(0.0)) && (om2.x > RL(0.0))
+    P.valid = (x1s.x <= RL(0.0)) && (cos_gamma1 > RL(0.0)) && (om2.x > RL(0.0))
            && (rho_a2 <= SCENE_RA * SCENE_RA) && (t2 > RL(0.0))
            && (cos_gamma2 > RL(0.0)) && (w.x > RL(0.0)) && (cos_theta2 > RL(0.0))
            && IS_FINITE(P.log_i);
