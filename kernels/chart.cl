@@ -39,16 +39,30 @@ LRT_FN chart_t chart_at(vec3 v1, vec3 w)
     return ch;
 }
 
-/* X(u) for the chart centred at X.  With unit_v1 = 0 (a constant after
- * inlining) v1 is left unnormalised: a path's geometry and its constraints do
- * not depend on the length of its first direction, only ln I does (path.cl),
- * and a square root and a division are the costly part of a path here. */
-LRT_FN void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4,
-                      vec3 *v1, vec3 *w, int unit_v1)
+/* X(u) for the chart centred at X. */
+LRT_FN void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4, vec3 *v1, vec3 *w)
+{
+    *v1 = v3_unit(v3_comb(RL(1.0), ch->v1, u1, ch->p1, u2, ch->q1));
+    *w  = v3_unit(v3_comb(RL(1.0), ch->w,  u3, ch->e1, u4, ch->e2));
+}
+
+/* The lengths of a chart point's sums before normalisation: sqrt(1 + u1^2 + u2^2)
+ * and sqrt(1 + u3^2 + u4^2), the chart's frames being orthonormal.  Functions of
+ * the offsets alone: lanes that share their offsets (the split step's stencil)
+ * compute them once, in scalar operations. */
+LRT_FN scalar_t chart_len_v1(scalar_t u1, scalar_t u2) { return sqrt(1 + u1 * u1 + u2 * u2); }
+LRT_FN scalar_t chart_inv_len_w(scalar_t u3, scalar_t u4) { return 1 / sqrt(1 + u3 * u3 + u4 * u4); }
+
+/* X(u) with v1 left unnormalised (its length is chart_len_v1) and w scaled by
+ * inv_len_w = chart_inv_len_w(u3, u4): the stencil's points.  A path's geometry
+ * and its constraints do not depend on the length of its first direction, only
+ * ln I does (path.cl), and square roots and divisions are the costly part of a
+ * path here. */
+LRT_FN void chart_map_stencil(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4, real_t inv_len_w,
+                              vec3 *v1, vec3 *w)
 {
     *v1 = v3_comb(RL(1.0), ch->v1, u1, ch->p1, u2, ch->q1);
-    if (unit_v1) *v1 = v3_unit(*v1);
-    *w  = v3_unit(v3_comb(RL(1.0), ch->w,  u3, ch->e1, u4, ch->e2));
+    *w  = v3_scale(v3_comb(RL(1.0), ch->w, u3, ch->e1, u4, ch->e2), inv_len_w);
 }
 
 /* u such that X(u) = (v1, w): the inverse gnomonic map. */

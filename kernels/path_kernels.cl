@@ -30,7 +30,7 @@ kernel void chart_roundtrip(global const real_t *states, global const real_t *u_
     global const real_t *u = u_in + 4 * i;
     chart_t ch = chart_at(v3(s[0], s[1], s[2]), v3(s[3], s[4], s[5]));
     vec3 v1, w;
-    chart_map(&ch, u[0], u[1], u[2], u[3], &v1, &w, 1);
+    chart_map(&ch, u[0], u[1], u[2], u[3], &v1, &w);
     real_t back[4];
     chart_inverse(&ch, v1, w, back);
     u_out[4 * i] = back[0]; u_out[4 * i + 1] = back[1]; u_out[4 * i + 2] = back[2]; u_out[4 * i + 3] = back[3];

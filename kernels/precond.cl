@@ -174,13 +174,12 @@ LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_
     const real_t inv2h = RL(0.5) / h;
 #pragma unroll
     for (int j = 0; j < 4; ++j) {
-        vec3 v1p, wp, v1m, wm;
         real_t dp0 = (j == 0) ? h : RL(0.0), dp1 = (j == 1) ? h : RL(0.0);
         real_t dp2 = (j == 2) ? h : RL(0.0), dp3 = (j == 3) ? h : RL(0.0);
-        chart_map(ch, u0_0 + dp0, u0_1 + dp1, u0_2 + dp2, u0_3 + dp3, &v1p, &wp, 0);
-        chart_map(ch, u0_0 - dp0, u0_1 - dp1, u0_2 - dp2, u0_3 - dp3, &v1m, &wm, 0);
-        path_t Pp = eval_path_unnormalised(v1p, wp);
-        path_t Pm = eval_path_unnormalised(v1m, wm);
+        real_t p0 = u0_0 + dp0, p1 = u0_1 + dp1, p2 = u0_2 + dp2, p3 = u0_3 + dp3;
+        real_t m0 = u0_0 - dp0, m1 = u0_1 - dp1, m2 = u0_2 - dp2, m3 = u0_3 - dp3;
+        path_t Pp = eval_path_stencil(ch, p0, p1, p2, p3, chart_len_v1(p0, p1), chart_inv_len_w(p2, p3));
+        path_t Pm = eval_path_stencil(ch, m0, m1, m2, m3, chart_len_v1(m0, m1), chart_inv_len_w(m2, m3));
 #pragma unroll
         for (int k = 0; k < N_CONSTRAINTS; ++k) G[k][j] = (Pp.c[k] - Pm.c[k]) * inv2h;
         grad[j] = (Pp.log_i - Pm.log_i) * inv2h;

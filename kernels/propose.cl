@@ -34,7 +34,7 @@ LRT_FN void draw_proposal(const current_t *X, uint seed, uint i, ulong step, rea
 #pragma unroll
     for (int k = 0; k < 4; ++k) u[k] = X->dt * X->b[k] + sdt * z[k];
     chart_t ch = chart_at(X->v1, X->w);
-    chart_map(&ch, u[0], u[1], u[2], u[3], v1n, wn, 1);
+    chart_map(&ch, u[0], u[1], u[2], u[3], v1n, wn);
 }
 
 #endif

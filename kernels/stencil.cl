@@ -22,9 +22,9 @@ LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
 #pragma unroll
     for (int m = 0; m < 4; ++m)
         o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
-    vec3 v1p, wp;
-    chart_map(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), &v1p, &wp, 0);
-    return eval_path_unnormalised(v1p, wp);
+    /* the lengths, shared by the lanes: scalar operations */
+    return eval_path_stencil(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), RL(chart_len_v1(o[0], o[1])),
+                             RL(chart_inv_len_w(o[2], o[3])));
 }
 
 /* Stencil points first .. first + STENCIL_BLOCK - 1 of chain (block) i, as the
