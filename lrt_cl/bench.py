@@ -26,19 +26,19 @@ from .variants import VARIANT_NAMES, get_variant
 #: kernel's loop-free body or loop, objdump of the cached binaries; a fused
 #: multiply-add counts 2, a division or square root 1; docs/performance.md).
 #: One path evaluation with its chart map:
-FLOPS_PER_PATH = 330
+FLOPS_PER_PATH = 320
 #: of which only ln I needs these (the lobe and geometric factors, their three
 #: logarithms, the validity tests): a stencil point that is differentiated only
 #: for the constraints -- the divergence term's 64, and G's 8 without the
-#: gradient term -- does not compute them (kernels/stencil.cl): 180 remain
+#: gradient term -- does not compute them (kernels/stencil.cl): 170 remain
 FLOPS_PER_PATH_LOG_I = 150
 #: per step beyond the paths: the random numbers, Box-Muller, the chart maps, the
-#: Hastings terms (the walk kernel's step: 783, less its path)
-FLOPS_STEP_OVERHEAD = 450
+#: Hastings terms (the walk kernel's step: 792, less its path)
+FLOPS_STEP_OVERHEAD = 470
 #: with a preconditioner: M from the stencil's differences, its Cholesky factor, the drift and dt
-FLOPS_PER_METRIC = 230
+FLOPS_PER_METRIC = 270
 #: per metric, Cholesky factor and solve of the divergence term (8 per step)
-FLOPS_PER_CHOLESKY = 230
+FLOPS_PER_CHOLESKY = 270
 
 PEAK_SRC = """
 #if LRT_DOUBLE
