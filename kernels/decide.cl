@@ -175,11 +175,17 @@ LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, m
                      const precond_t *pn, real_t u_acc, mask_t *bad)
 {
 #if LRT_HASTINGS
+#if SYMMETRIC_PROPOSAL
+    /* plain Metropolis: the proposal densities cancel (precond.cl; the kernel's
+     * two densities agree to rounding, tests/test_chains.py) */
+    real_t log_alpha = log_i_new - X->log_i;
+#else
     /* ln q(X -> X') and ln q(X' -> X), u_rev = X seen from the chart of X' */
     chart_t chn = chart_at(v1n, wn);
     real_t ur[4];
     chart_inverse(&chn, X->v1, X->w, ur);
     real_t log_alpha = log_i_new - X->log_i + log_proposal_ratio(X->L, X->b, X->dt, u, pn->L, pn->b, pn->dt, ur);
+#endif
     *bad = (!pn->ok) | IS_NAN(log_alpha);
     return valid & (!*bad) & (fast_log(u_acc) < log_alpha);
 #else

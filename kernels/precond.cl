@@ -24,6 +24,10 @@
 #endif
 
 #define NEEDS_STENCIL (LRT_PRECOND || LRT_GRAD)
+/* T = 1, no drift, fixed dt (metropolis-T1): the proposal is symmetric,
+ * q(X' -> X) = q(X -> X') -- the gnomonic charts give |ur| = |u| on each sphere,
+ * so the Gaussian and the chart Jacobian are the same both ways */
+#define SYMMETRIC_PROPOSAL (!LRT_PRECOND && !LRT_GRAD && !LRT_DIV && !LRT_ADAPTIVE)
 
 typedef struct {
     scalar_t h;       /* first-derivative step */

@@ -71,6 +71,9 @@ def _proposal_pairs(queue, sc, ens, rng, n):
 
 
 def test_metropolis_T1_proposal_is_symmetric(queue, rng):
+    """The premise of SYMMETRIC_PROPOSAL (kernels/precond.cl): at T = 1 with fixed
+    dt the decision takes ln I(X') - ln I(X) alone, since the kernel's own
+    densities q(X -> X') and q(X' -> X) agree."""
     sc = Scene.cell(100, 0.25)
     ens = _ensemble(queue, sc, "metropolis-T1", 4096, dt=3e-3)
     a, b = _proposal_pairs(queue, sc, ens, rng, 4096)
