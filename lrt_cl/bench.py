@@ -32,9 +32,12 @@ FLOPS_PER_PATH = 320
 #: for the constraints -- the divergence term's 64, and G's 8 without the
 #: gradient term -- does not compute them (kernels/stencil.cl): 170 remain
 FLOPS_PER_PATH_LOG_I = 150
-#: per step beyond the paths: the random numbers, Box-Muller, the chart maps, the
-#: Hastings terms (the walk kernel's step: 792, less its path)
-FLOPS_STEP_OVERHEAD = 470
+#: per step beyond the paths: the random numbers, Box-Muller, the chart map, the
+#: decision and the move (the walk kernel's step: 616, less its path)
+FLOPS_STEP_OVERHEAD = 290
+#: the two proposal densities of the Hastings ratio, where they do not cancel
+#: (every Hastings variant but metropolis-T1: kernels/precond.cl SYMMETRIC_PROPOSAL)
+FLOPS_PROPOSAL_DENSITIES = 180
 #: with a preconditioner: M from the stencil's differences, its Cholesky factor, the drift and dt
 FLOPS_PER_METRIC = 270
 #: per metric, Cholesky factor and solve of the divergence term (8 per step)
@@ -89,6 +92,8 @@ def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
     with_log_i = 1 + (8 if v.grad else 0)           # X' itself, and G's 8 points for grad ln I
     f = (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * with_log_i
          + (FLOPS_PER_PATH - FLOPS_PER_PATH_LOG_I) * (v.paths_per_step - with_log_i))
+    if v.hastings and (v.precond or v.grad or v.div or v.adaptive):
+        f += FLOPS_PROPOSAL_DENSITIES
     if v.precond:
         f += FLOPS_PER_METRIC
     if v.div:
