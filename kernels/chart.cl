@@ -50,8 +50,8 @@ LRT_FN void chart_map(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t
  * and sqrt(1 + u3^2 + u4^2), the chart's frames being orthonormal.  Functions of
  * the offsets alone: lanes that share their offsets (the split step's stencil)
  * compute them once, in scalar operations. */
-LRT_FN scalar_t chart_len_v1(scalar_t u1, scalar_t u2) { return sqrt(1 + u1 * u1 + u2 * u2); }
-LRT_FN scalar_t chart_inv_len_w(scalar_t u3, scalar_t u4) { return 1 / sqrt(1 + u3 * u3 + u4 * u4); }
+LRT_FN scalar_t chart_len_v1(scalar_t u1, scalar_t u2) { return sqrt(SL(1.0) + u1 * u1 + u2 * u2); }
+LRT_FN scalar_t chart_inv_len_w(scalar_t u3, scalar_t u4) { return SL(1.0) / sqrt(SL(1.0) + u3 * u3 + u4 * u4); }
 
 /* X(u) with v1 left unnormalised (its length is chart_len_v1) and w scaled by
  * inv_len_w = chart_inv_len_w(u3, u4): the stencil's points.  A path's geometry

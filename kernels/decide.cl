@@ -37,8 +37,10 @@
 #define FIELD(p, f) LANES_REAL(i, (p) + (size_t)(f) * n)
 #define COUNTER(p, f) LANES_COUNT(i, (p) + (size_t)(f) * n)
 
-/* ln q(X -> X(u)) in the solid-angle measure: the Gaussian N(dt b, dt M^-1) in
- * the chart of X, divided by the chart's Jacobian J(u):
+/* ln q(X -> X(u)) in the solid-angle measure, as method.md 9 writes it (the
+ * decision takes the ratio of two of them, log_proposal_ratio below; this form
+ * is its reference in the tests, kernel proposal_log_q): the Gaussian
+ * N(dt b, dt M^-1) in the chart of X, divided by the chart's Jacobian J(u):
  *   -(u - dt b)^T M (u - dt b) / (2 dt) + 1/2 ln det M - 2 ln(2 pi dt) - ln J(u).
  * LRT_DROP_DETM drops 1/2 ln det M: the broken-Hastings control of method.md 13.1. */
 LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t dt, const real_t u[4])

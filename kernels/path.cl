@@ -34,7 +34,8 @@ typedef struct {
 /* The path of X = (v1, w) whose first direction v1 has length len_v1: any
  * length (its geometry does not depend on it), so that callers need not
  * normalise v1: square roots and divisions are the costly part of a path
- * here (its constraints take 2 and 3 given |v1|, ln I 5 more divisions). */
+ * here (its constraints take 2 square roots and 3 divisions given |v1|, ln I
+ * 5 more divisions). */
 LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
 {
     path_t P;
