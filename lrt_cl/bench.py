@@ -92,7 +92,7 @@ def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
     with_log_i = 1 + (8 if v.grad else 0)           # X' itself, and G's 8 points for grad ln I
     f = (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * with_log_i
          + (FLOPS_PER_PATH - FLOPS_PER_PATH_LOG_I) * (v.paths_per_step - with_log_i))
-    if v.hastings and (v.precond or v.grad or v.div or v.adaptive):
+    if v.hastings and not v.symmetric_proposal:
         f += FLOPS_PROPOSAL_DENSITIES
     if v.precond:
         f += FLOPS_PER_METRIC

@@ -316,22 +316,22 @@ class Chains:
     def finish(self) -> None:
         self.queue.finish()
 
-    def proposal_log_q(self, from_states, to_states) -> np.ndarray:
-        """ln q(X -> X') of this variant for pairs of states (n x 6 each)."""
+    def _pair_kernel(self, kernel, from_states, to_states) -> np.ndarray:
         a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
         b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
         out = cla.empty(self.queue, len(from_states), self.dtype)
-        self._log_q(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
+        kernel(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
         return out.get().astype(np.float64)
+
+    def proposal_log_q(self, from_states, to_states) -> np.ndarray:
+        """ln q(X -> X') of this variant for pairs of states (n x 6 each)."""
+        return self._pair_kernel(self._log_q, from_states, to_states)
 
     def proposal_log_ratio(self, from_states, to_states) -> np.ndarray:
         """ln q(X' -> X) - ln q(X -> X') of this variant for pairs X -> X' (n x 6 each),
-        as the Metropolis-Hastings decision computes it."""
-        a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
-        b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
-        out = cla.empty(self.queue, len(from_states), self.dtype)
-        self._log_q_ratio(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
-        return out.get().astype(np.float64)
+        as the Metropolis-Hastings decision computes it (except at metropolis-T1,
+        whose decision leaves it out: its proposal is symmetric)."""
+        return self._pair_kernel(self._log_q_ratio, from_states, to_states)
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:

@@ -29,6 +29,12 @@ class Variant:
                 "LRT_DROP_DETM": int(drop_det_m)}
 
     @property
+    def symmetric_proposal(self) -> bool:
+        """T = 1, no drift, fixed dt: q(X -> X') = q(X' -> X), and the decision
+        takes ln I(X') - ln I(X) alone (kernels/precond.cl SYMMETRIC_PROPOSAL)."""
+        return not (self.precond or self.grad or self.div or self.adaptive)
+
+    @property
     def paths_per_step(self) -> int:
         """Path evaluations per step with a valid proposal (cost model)."""
         stencil = 8 if (self.precond or self.grad) else 0

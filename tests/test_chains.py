@@ -15,7 +15,7 @@ from lrt_cl.run import run
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.validation import stationarity_test
-from lrt_cl.variants import FD_STEPS, HASTINGS_VARIANTS, get_variant
+from lrt_cl.variants import FD_STEPS, HASTINGS_VARIANTS, VARIANT_NAMES, get_variant
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: chains of the stationarity test: 1e5 is the spec's size (make test-full);
@@ -74,6 +74,7 @@ def test_metropolis_T1_proposal_is_symmetric(queue, rng):
     """The premise of SYMMETRIC_PROPOSAL (kernels/precond.cl): at T = 1 with fixed
     dt the decision takes ln I(X') - ln I(X) alone, since the kernel's own
     densities q(X -> X') and q(X' -> X) agree."""
+    assert [v for v in VARIANT_NAMES if get_variant(v).symmetric_proposal] == ["metropolis-T1"]
     sc = Scene.cell(100, 0.25)
     ens = _ensemble(queue, sc, "metropolis-T1", 4096, dt=3e-3)
     a, b = _proposal_pairs(queue, sc, ens, rng, 4096)
