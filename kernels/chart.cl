@@ -13,15 +13,14 @@
 #include "real.h"
 #include "fastmath.h"
 
-/* The minimal rotation taking e_x to unit s, given k = 1 / (1 + s.x): returns
- * its 2nd and 3rd columns.  Singular only at s = -e_x. */
-LRT_FN void rotation_frame_k(vec3 s, real_t k, vec3 *p, vec3 *q)
+/* The minimal rotation taking e_x to unit s: returns its 2nd and 3rd columns.
+ * Singular only at s = -e_x. */
+LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q)
 {
+    const real_t k = RL(1.0) / (RL(1.0) + s.x);
     *p = v3(-s.y, RL(1.0) - s.y * s.y * k, -s.y * s.z * k);
     *q = v3(-s.z, -s.y * s.z * k, RL(1.0) - s.z * s.z * k);
 }
-
-LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q) { rotation_frame_k(s, RL(1.0) / (RL(1.0) + s.x), p, q); }
 
 typedef struct {
     vec3 v1, w;         /* the chart's centre X */

@@ -59,9 +59,6 @@ LRT_FN vec3 ellipsoid_inward_gradient(vec3 p, real_t cx)
     return v3(-(p.x - cx) * SCENE_IA2, -p.y * SCENE_IB2, -p.z * SCENE_IB2);
 }
 
-/* Mirror reflection of direction d at a normal n of any length. */
-LRT_FN vec3 reflect3(vec3 d, vec3 n) { return v3_axpy(RL(-2.0) * v3_dot(d, n) / v3_dot(n, n), n, d); }
-
 /* Bin of cos(alpha) among the 1-degree (or LRT_NBINS) bins of alpha:
  * COS_EDGES decreases from 1 to -1; bin i holds COS_EDGES[i] >= c > COS_EDGES[i+1].
  * A fixed-depth binary search: no acos, no data-dependent loop length. */
