@@ -22,6 +22,17 @@ LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q)
     *q = v3(-s.z, -s.y * s.z * k, RL(1.0) - s.z * s.z * k);
 }
 
+#if LRT_WIDTH == 1
+/* State i of an array of n x 6 rows (v1, w): the layout in which the host
+ * passes states to the test and probe kernels (path_kernels.cl, step.cl). */
+LRT_FN void state_row(global const real_t *states, size_t i, vec3 *v1, vec3 *w)
+{
+    global const real_t *s = states + 6 * i;
+    *v1 = v3(s[0], s[1], s[2]);
+    *w = v3(s[3], s[4], s[5]);
+}
+#endif
+
 typedef struct {
     vec3 v1, w;         /* the chart's centre X */
     vec3 p1, q1;        /* tangent basis at v1: (p', q')(-v1) */

@@ -7,8 +7,9 @@ kernel void eval_paths(global const real_t *states, global int *valid, global re
                        global real_t *cos_alpha, global int *bin, global real_t *constraints)
 {
     size_t i = get_global_id(0);
-    global const real_t *s = states + 6 * i;
-    path_t P = eval_path(v3(s[0], s[1], s[2]), v3(s[3], s[4], s[5]));
+    vec3 v1, w;
+    state_row(states, i, &v1, &w);
+    path_t P = eval_path(v1, w);
     valid[i] = P.valid;
     log_i[i] = P.log_i;
     cos_alpha[i] = P.cos_alpha;
@@ -26,14 +27,15 @@ kernel void chart_roundtrip(global const real_t *states, global const real_t *u_
                             global real_t *mapped)
 {
     size_t i = get_global_id(0);
-    global const real_t *s = states + 6 * i;
     global const real_t *u = u_in + 4 * i;
-    chart_t ch = chart_at(v3(s[0], s[1], s[2]), v3(s[3], s[4], s[5]));
     vec3 v1, w;
-    chart_map(&ch, u[0], u[1], u[2], u[3], &v1, &w);
+    state_row(states, i, &v1, &w);
+    chart_t ch = chart_at(v1, w);
+    vec3 v1m, wm;
+    chart_map(&ch, u[0], u[1], u[2], u[3], &v1m, &wm);
     real_t back[4];
-    chart_inverse(&ch, v1, w, back);
+    chart_inverse(&ch, v1m, wm, back);
     u_out[4 * i] = back[0]; u_out[4 * i + 1] = back[1]; u_out[4 * i + 2] = back[2]; u_out[4 * i + 3] = back[3];
     global real_t *m = mapped + 6 * i;
-    m[0] = v1.x; m[1] = v1.y; m[2] = v1.z; m[3] = w.x; m[4] = w.y; m[5] = w.z;
+    m[0] = v1m.x; m[1] = v1m.y; m[2] = v1m.z; m[3] = wm.x; m[4] = wm.y; m[5] = wm.z;
 }

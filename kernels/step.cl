@@ -115,13 +115,13 @@ kernel void proposal_log_q(global const real_t *from, global const real_t *to, g
 {
     size_t i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    global const real_t *a = from + 6 * i;
-    global const real_t *c = to + 6 * i;
-    vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
+    vec3 v1, w, v1n, wn;
+    state_row(from, i, &v1, &w);
+    state_row(to, i, &v1n, &wn);
     precond_t pc = precondition(v1, w, &prm);
     chart_t ch = chart_at(v1, w);
     real_t u[4];
-    chart_inverse(&ch, v3(c[0], c[1], c[2]), v3(c[3], c[4], c[5]), u);
+    chart_inverse(&ch, v1n, wn, u);
     out[i] = log_proposal_density(pc.L, pc.b, pc.dt, u);
 }
 
@@ -132,10 +132,9 @@ kernel void proposal_log_ratio(global const real_t *from, global const real_t *t
 {
     size_t i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    global const real_t *a = from + 6 * i;
-    global const real_t *c = to + 6 * i;
-    vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
-    vec3 v1n = v3(c[0], c[1], c[2]), wn = v3(c[3], c[4], c[5]);
+    vec3 v1, w, v1n, wn;
+    state_row(from, i, &v1, &w);
+    state_row(to, i, &v1n, &wn);
     precond_t pc = precondition(v1, w, &prm), pn = precondition(v1n, wn, &prm);
     chart_t ch = chart_at(v1, w), chn = chart_at(v1n, wn);
     real_t u[4], ur[4];
@@ -153,8 +152,8 @@ kernel void chart_derivative_probe(global const real_t *states, global real_t *G
 {
     size_t i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    global const real_t *a = states + 6 * i;
-    vec3 v1 = v3(a[0], a[1], a[2]), w = v3(a[3], a[4], a[5]);
+    vec3 v1, w;
+    state_row(states, i, &v1, &w);
     chart_t ch = chart_at(v1, w);
     real_t Gl[N_CONSTRAINTS][4], gl[4];
     chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), h, Gl, gl);
@@ -172,8 +171,9 @@ kernel void drift_probe(global const real_t *states, global real_t *out,
 {
     size_t i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    global const real_t *a = states + 6 * i;
-    precond_t pc = precondition(v3(a[0], a[1], a[2]), v3(a[3], a[4], a[5]), &prm);
+    vec3 v1, w;
+    state_row(states, i, &v1, &w);
+    precond_t pc = precondition(v1, w, &prm);
     out[4 * i + 0] = pc.grad_w;
     out[4 * i + 1] = pc.div_w;
     out[4 * i + 2] = pc.dt;
