@@ -8,7 +8,7 @@ import pytest
 from conftest import FULL
 import lrt_cl.chains as chains_mod
 from lrt_cl.chains import Chains
-from lrt_cl.kernel_build import build_program
+from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.reference import reference
 from lrt_cl.run import run
@@ -48,17 +48,22 @@ def _ensemble(queue, scene, name, n, seed=5, precision="f64", **kw):
     return Chains(queue, scene, v, n, seed, precision, **args)
 
 
+def _chart_roundtrip(queue, sc, states, u, precision="f64"):
+    """(u -> X(u) -> u, X(u)) in the chart of each state: kernel chart_roundtrip."""
+    n, dtype = len(states), real_dtype(precision)
+    prg = build_program(queue.context, sc, precision, "path_kernels.cl")
+    d_s, d_u = cla.to_device(queue, states.astype(dtype)), cla.to_device(queue, u.astype(dtype))
+    back, mapped = cla.empty(queue, 4 * n, dtype), cla.empty(queue, 6 * n, dtype)
+    cl.Kernel(prg, "chart_roundtrip")(queue, (n,), None, d_s.data, d_u.data, back.data, mapped.data)
+    return back.get().reshape(n, 4), mapped.get().reshape(n, 6)
+
+
 def test_chart_roundtrip(queue, rng):
     sc = Scene.cell(100, 0.25)
     states, _ = exact_start(queue, sc, 2000, seed=9)
     u = rng.normal(size=(2000, 4)) * np.exp(rng.uniform(-8, 0, (2000, 1)))
-    prg = build_program(queue.context, sc, "f64", "path_kernels.cl")
-    d_s, d_u = cla.to_device(queue, states), cla.to_device(queue, u)
-    back, mapped = cla.empty(queue, 4 * 2000, np.float64), cla.empty(queue, 6 * 2000, np.float64)
-    cl.Kernel(prg, "chart_roundtrip")(queue, (2000,), None, d_s.data, d_u.data, back.data, mapped.data)
-    back = back.get().reshape(2000, 4)
+    back, m = _chart_roundtrip(queue, sc, states, u)
     assert np.max(np.abs(back - u) / np.maximum(1, np.abs(u))) < 1e-12
-    m = mapped.get().reshape(2000, 6)
     np.testing.assert_allclose(np.linalg.norm(m[:, :3], axis=1), 1, atol=1e-15)
     np.testing.assert_allclose(np.linalg.norm(m[:, 3:], axis=1), 1, atol=1e-15)
 
@@ -102,11 +107,7 @@ def test_merged_log_ratio_is_the_two_densities(queue, rng, name, precision):
     dtype = np.float64 if precision == "f64" else np.float32
     states, _ = exact_start(queue, sc, n, seed=21)
     u = rng.normal(size=(n, 4)) * np.exp(rng.uniform(np.log(1e-6), np.log(3.0), (n, 1)))
-    prg = build_program(queue.context, sc, precision, "path_kernels.cl")
-    d_s, d_u = cla.to_device(queue, states.astype(dtype)), cla.to_device(queue, u.astype(dtype))
-    back, mapped = cla.empty(queue, 4 * n, dtype), cla.empty(queue, 6 * n, dtype)
-    cl.Kernel(prg, "chart_roundtrip")(queue, (n,), None, d_s.data, d_u.data, back.data, mapped.data)
-    a, b = states.astype(dtype), mapped.get().reshape(n, 6)
+    a, b = states.astype(dtype), _chart_roundtrip(queue, sc, states, u, precision)[1]
     ens = _ensemble(queue, sc, name, 64, precision=precision, dt=0.01 if name != "metropolis-T1" else 3e-3)
     fwd, rev = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a)
     ratio = ens.proposal_log_ratio(a, b)
