@@ -53,7 +53,7 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
     const real_t den = SCENE_A * len_v1 - SCENE_F * v1.x;
     const vec3 x1s = v3_axpy(SCENE_B2, v1, v3_scale(S, den));
     const real_t l1s = RL(2.0) * SCENE_A * den - SCENE_B2 * len_v1;
-    const vec3 n1 = v3(-(x1s.x + SCENE_F * den) * SCENE_IA2, -x1s.y * SCENE_IB2, -x1s.z * SCENE_IB2);  /* den n(x1) */
+    const vec3 n1 = ellipsoid_inward_gradient(x1s, -SCENE_F * den);   /* den n(x1): E1's centre -f, scaled */
     /* focal property: the specular ray goes through A, s1 = -x1 / l1.  omega2 =
      * w.x s1 + w.y p' + w.z q' in s1's frame (rotation_frame, 1 / (1 + s1.x) = l1 / (l1 - x1.x)),
      * times Ds = den^2 l1 (l1 - x1.x) > 0: a polynomial of x1s and l1s */
