@@ -10,6 +10,7 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
+from .device import local_size_for
 from .kernel_build import build_program, real_dtype, typed_kernel
 from .paths import constraint_count
 from .scene import Scene
@@ -172,10 +173,10 @@ class Chains:
                        else typed_kernel(prg, "count_bins", "ubbu", precision))
         self._log_q = typed_kernel(prg, "proposal_log_q", "bbbrrrrrr", precision)
         self._log_q_ratio = typed_kernel(prg, "proposal_log_ratio", "bbbrrrrrr", precision)
-        # results never depend on the work-group size (tests check it); None lets the driver choose
-        self.local_size = None if local_size is None else (int(local_size),)
-        if self.local_size and n % self.local_size[0]:
+        # results never depend on the work-group size (tests check it); None: local_size_for
+        if local_size is not None and n % int(local_size):
             raise ValueError(f"chains ({n}) must be a multiple of local_size ({local_size})")
+        self.local_size = (int(local_size),) if local_size else local_size_for(queue.device, (n,))
         r = self.dtype
         self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
         self.state = cla.zeros(queue, N_FIELDS * n, self.dtype)
@@ -192,7 +193,8 @@ class Chains:
             if self.width not in WIDTHS or n % self.width:
                 raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
         items = n // self.width
-        self._wide_local = (self.local_size if self.local_size and items % self.local_size[0] == 0 else None)
+        self._wide_local = (self.local_size if local_size and items % self.local_size[0] == 0
+                            else local_size_for(queue.device, (items,)))
         if self.walk_steps > 1:
             # the walk kernel (kernels/walk.cl): walk_steps steps per launch, vector code of `width` chains
             # per work-item; the bins of every step into rows that the count reads after the launch
@@ -224,7 +226,7 @@ class Chains:
         host[0:6] = prepare_states(states, self.dtype).T
         self.state.set(host.ravel())
         ok = cla.zeros(self.queue, self.n, np.int32)
-        self._init(self.queue, (self.n,), None, np.uint32(self.n), self.state.data, self.bins.data, ok.data,
+        self._init(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data, ok.data,
                    self.stats.data, *self.params)
         flags = ok.get()
         bad = np.flatnonzero(flags == 0)
@@ -262,7 +264,7 @@ class Chains:
             return
         self._propose(self.queue, (self.n // self.width,), self._wide_local, n, state.data, self.prop.data, seed, step)
         if self._stencil is not None:
-            ls = None if self._wide_local is None else (self._wide_local[0], 1)
+            ls = None if self._wide_local is None else self._wide_local + (1,)
             self._stencil(self.queue, (self.n // self.width, self.stencil_points // STENCIL_BLOCK), ls, n,
                           self.prop.data, self.sten.data, self.params[0], self.params[1])
         self._accept(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data, counters.data,
@@ -277,7 +279,7 @@ class Chains:
         if self._count_by_group:
             self._count(self.queue, (self.groups,), (1,), *args, np.uint32(rows))
         else:
-            ls = None if self.local_size is None else (self.local_size[0], 1)
+            ls = None if self.local_size is None else self.local_size + (1,)
             self._count(self.queue, (self.n, rows), ls, *args)
 
     def advance(self, steps: int) -> None:
@@ -320,7 +322,7 @@ class Chains:
         a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
         b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
         out = cla.empty(self.queue, len(from_states), self.dtype)
-        kernel(self.queue, (len(from_states),), None, a.data, b.data, out.data, *self.params)
+        kernel(self.queue, (len(from_states),), local_size_for(self.queue.device, (len(from_states),)), a.data, b.data, out.data, *self.params)
         return out.get().astype(np.float64)
 
     def proposal_log_q(self, from_states, to_states) -> np.ndarray:

@@ -47,7 +47,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="lrt-cl", description="Langevin Monte Carlo ray tracing on OpenCL")
     sub = ap.add_subparsers(dest="command", required=True)
 
-    sub.add_parser("devices", help="list OpenCL devices and what they support")
+    p = sub.add_parser("devices", help="list OpenCL devices and what they support")
+    p.add_argument("--check", action="store_true",
+                   help="run every variant x precision x step layout on each device, each case in a child "
+                        "process (a driver crash fails its case only), and print steps/s")
+    p.add_argument("--device", default=None, help="check only this device (P:D or a name substring)")
+    p.add_argument("--chains", type=_count, default=None, help="chains per case (default: a run's default)")
 
     p = sub.add_parser("reference", help="reference density by independent importance sampling")
     p.add_argument("--g", type=_number, required=True, help="glossiness of both mirrors")
@@ -241,8 +246,29 @@ def cmd_demo(a) -> None:
 
 
 def cmd_devices(a) -> None:
-    from .device import device_table
+    from .device import device_table, find_device, list_devices
     print(device_table())
+    if not a.check:
+        if a.device or a.chains:
+            raise ValueError("--device and --chains go with --check")
+        return
+    from .device_check import check_case
+    from .run import DEFAULT_CHAINS
+    from .variants import VARIANT_NAMES
+    chains = a.chains or DEFAULT_CHAINS
+    devices = [i for i, d in list_devices() if a.device is None or d.int_ptr == find_device(a.device).int_ptr]
+    print(f"\n{'device':6s} {'variant':14s} {'prec':4s} {'result':8s} steps/s by layout ({chains} chains)")
+    failed = 0
+    for info in devices:
+        for prec in ("f64", "f32") if info.fp64 else ("f32",):
+            for name in VARIANT_NAMES:
+                r = check_case(info.spec, name, prec, chains)
+                rates = "  ".join(f"{row['layout']} {row['steps_per_s']:.3g}" for row in r["rows"])
+                print(f"{info.spec:6s} {name:14s} {prec:4s} {'runs' if r['ok'] else 'FAILS':8s} {rates}"
+                      + (f"  ({r['reason']})" if r["reason"] else ""), flush=True)
+                failed += not r["ok"]
+    if failed:
+        raise RuntimeError(f"{failed} cases failed")
 
 
 COMMANDS = {"devices": cmd_devices, "reference": cmd_reference, "run": cmd_run, "sweep": cmd_sweep,

@@ -129,6 +129,27 @@ def find_device(spec: str | None = None) -> "cl.Device | None":
     raise DeviceError(f"unknown device {spec!r}; available: {known}")
 
 
+#: work-items per work-group that the host asks of CPU devices.  PoCL runs a work-group
+#: on one worker thread and keeps the private values that live across the kernel's loops
+#: in per-group context arrays on that thread's stack (8 MiB: glibc's default from
+#: RLIMIT_STACK); left to choose, PoCL 3.0 takes groups of up to 4096 work-items, and the
+#: split step's full f64 stencil (2304 of 16-chain work-items) overflows it
+#: (docs/stability.md, experiments/pocl_stack.py).  64 leaves 128 KiB of stack per work-item.
+CPU_GROUP_ITEMS = 64
+
+
+def local_size_for(device, global_size) -> tuple | None:
+    """The local size of a launch of `global_size` work-items (a tuple) on `device`:
+    on CPUs the largest group of at most CPU_GROUP_ITEMS work-items along the first
+    dimension that divides it (1 along the others); on other devices None, the driver's
+    choice.  Results never depend on the work-group size (tests/test_chains.py)."""
+    if not device.type & cl.device_type.CPU:
+        return None
+    first = int(global_size[0])
+    items = next(k for k in range(min(CPU_GROUP_ITEMS, first), 0, -1) if first % k == 0) if first else 1
+    return (items,) + (1,) * (len(global_size) - 1)
+
+
 _CONTEXTS: dict = {}
 
 

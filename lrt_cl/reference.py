@@ -20,8 +20,8 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import __version__
-from .device import get_queue, queue_info
-from .kernel_build import build_program, check_precision, real_dtype
+from .device import get_queue, local_size_for, queue_info
+from .kernel_build import build_program, check_precision, real_dtype, sources_hash
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
 from .scene import Scene
@@ -95,13 +95,13 @@ class ReferenceSampler:
     def weights(self, seed: int, offset: int, n: int):
         w = cla.empty(self.queue, n, self.dtype)
         b = cla.empty(self.queue, n, np.int32)
-        self._weights(self.queue, (n,), None, *self._args(seed, offset), w.data, b.data)
+        self._weights(self.queue, (n,), local_size_for(self.queue.device, (n,)), *self._args(seed, offset), w.data, b.data)
         return w.get().astype(np.float64), b.get()
 
     def states(self, seed: int, offset: int, n: int):
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
-        self._states(self.queue, (n,), None, *self._args(seed, offset), s.data, lw.data)
+        self._states(self.queue, (n,), local_size_for(self.queue.device, (n,)), *self._args(seed, offset), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 
     def states_at(self, seed: int, index) -> tuple:
@@ -113,7 +113,7 @@ class ReferenceSampler:
         d_index = cla.to_device(self.queue, index)
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
-        self._states_at(self.queue, (n,), None, np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
+        self._states_at(self.queue, (n,), local_size_for(self.queue.device, (n,)), np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
                         self.dtype(self.theta_fraction), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 
@@ -138,7 +138,8 @@ def reference(g: float | None = None, ra: float | None = None, samples: float = 
     per bin, from independent batches), ``edges_deg``, ``samples``, ``seconds``,
     ``eps_est`` (estimated relative RMS error of rho), ``valid_fraction`` and
     ``config`` (JSON text).  Cached under $LRT_CL_CACHE (default
-    ~/.cache/lrt_cl) keyed by everything that changes the result.
+    ~/.cache/lrt_cl) keyed by everything that changes the result, the kernel
+    sources and the package version among them.
     """
     if scene is None:
         if g is None or ra is None:
@@ -155,7 +156,7 @@ def reference(g: float | None = None, ra: float | None = None, samples: float = 
     per_batch = -(-samples // batches)
     config = dict(scene=scene.as_dict(), precision=precision, seed=seed, samples=per_batch * batches,
                   batches=batches, hole_fraction=float(hole_fraction), theta_fraction=float(theta_fraction),
-                  estimator_version=ESTIMATOR_VERSION)
+                  estimator_version=ESTIMATOR_VERSION, kernels=sources_hash(), version=__version__)
     path = os.path.join(cache_dir(), "reference", _cache_key(config) + ".npz")
     if cache and os.path.isfile(path):
         try:

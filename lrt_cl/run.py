@@ -12,6 +12,7 @@ from . import __version__
 from .chains import DEFAULT_GROUPS, Chains
 from .device import get_queue, queue_info
 from .kernel_build import check_precision
+from .layout_probe import choose_split
 from .progress import Progress
 from .reference import check_reference, load_reference, reference as compute_reference
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
@@ -110,18 +111,24 @@ class RunSession:
                       reference=dict(eps_est=float(ref.get("eps_est", float("nan"))),
                                      samples=int(ref.get("samples", 0))),
                       device=queue_info(queue).label, version=__version__)
+        config["layout"] = "split" if choose_split(queue, scene, v.name, precision, states, seed,
+                                                   **cls._chain_keywords(config)) else "fused"
         ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()
         return cls(config, ref, queue, ens)
 
     @staticmethod
-    def _chains(config, queue) -> Chains:
+    def _chain_keywords(config) -> dict:
+        return {k: config[k] for k in ("dt_fixed", "dt_max", "kappa", "h", "h2", "reg", "groups", "drop_det_m",
+                                       "scalar_constraints")}
+
+    @classmethod
+    def _chains(cls, config, queue) -> Chains:
+        # a checkpoint from before the layout was recorded: the chooser's default layout
+        split = {"split": True, "fused": False}.get(config.get("layout"))
         return Chains(queue, Scene(**config["scene"]), get_variant(config["variant"]), config["chains"],
-                      config["seed"], config["precision"], dt_fixed=config["dt_fixed"], dt_max=config["dt_max"],
-                      kappa=config["kappa"], h=config["h"], h2=config["h2"], reg=config["reg"],
-                      groups=config["groups"], drop_det_m=config["drop_det_m"],
-                      scalar_constraints=config["scalar_constraints"])
+                      config["seed"], config["precision"], split=split, **cls._chain_keywords(config))
 
     @property
     def finished(self) -> bool:

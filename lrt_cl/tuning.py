@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from .chains import Chains
+from .layout_probe import choose_split
 from .variants import (DELTA_MAX, DT_FIXED_PREPRINT, DT_MAX, FD_STEPS, KAPPA, PILOT_TARGET_MALA,
                        PILOT_TARGET_RW, Variant, get_variant)
 
@@ -74,13 +75,16 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
                  split: bool | None = None, **layout) -> tuple[Chains, dict]:
     """An ensemble of a variant placed at `states`, its time steps tuned as a
     run tunes them (default FD steps of the precision); returns (chains, time steps).
+    ``split=None``: the layout chooser's choice (layout_probe.choose_split).
     `layout`: Chains' keywords that change only the speed (local_size, width, atomic_count)."""
     v = get_variant(variant)
     h, h2 = FD_STEPS[precision]
     reg = 1.0 / delta_max ** 2
     ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
-    ens = Chains(queue, scene, v, len(states), seed, precision, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                 kappa=kappa, h=h, h2=h2, reg=reg, groups=groups, drop_det_m=drop_det_m,
-                 scalar_constraints=scalar_constraints, split=split, **layout)
+    kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
+              drop_det_m=drop_det_m, scalar_constraints=scalar_constraints)
+    if split is None:
+        split = choose_split(queue, scene, v.name, precision, states, seed, **kw)
+    ens = Chains(queue, scene, v, len(states), seed, precision, split=split, **kw, **layout)
     ens.set_states(states)
     return ens, ts

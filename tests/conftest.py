@@ -24,6 +24,14 @@ def _cache_dir(tmp_path_factory):
         os.environ["LRT_CL_CACHE"] = str(tmp_path_factory.mktemp("lrt_cl_cache"))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _no_layout_probe():
+    # the layout chooser's child-process probe (lrt_cl/layout_probe.py) would run once per
+    # variant x precision x chain count of every test run; tests/test_devices.py runs every
+    # layout in child processes and tests the probe itself
+    os.environ.setdefault("LRT_CL_PROBE", "0")
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)

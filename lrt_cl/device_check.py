@@ -1,0 +1,88 @@
+"""Every variant x precision x step layout on one device, each case in a child process,
+so that a driver crash is a failed case that names device, variant and precision.
+
+`lrt-cl devices --check` and tests/test_devices.py run it.  A child places the
+default number of chains at exact start states, advances each layout the chooser
+may pick (the split step, or the walk kernel for variants without a stencil; the
+fused step, its fallback) a few steps, checks that they stay finite, valid and
+identical between layouts, and prints one JSON line per layout with its steps/s.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+#: steps of each layout in a child (after two warm-up steps that compile the kernels)
+CHECK_STEPS = 4
+CHECK_TIMEOUT_S = 900
+
+
+def check_case(spec: str, variant: str, precision: str, chains: int, timeout: float = CHECK_TIMEOUT_S) -> dict:
+    """Run one case in a child process; returns dict(ok, reason, rows) where rows are the
+    child's per-layout results (layout, steps_per_s, ...)."""
+    cmd = [sys.executable, "-m", "lrt_cl.device_check", spec, variant, precision, str(int(chains))]
+    t = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return dict(ok=False, reason=f"no result in {timeout:g} s", rows=[])
+    rows = [json.loads(x) for x in proc.stdout.splitlines() if x.startswith("{")]
+    if proc.returncode < 0:
+        reason = f"killed by {signal.Signals(-proc.returncode).name}"
+    elif proc.returncode:
+        reason = f"exit {proc.returncode}: " + " | ".join(proc.stderr.strip().splitlines()[-3:])
+    else:
+        reason = ""
+    return dict(ok=proc.returncode == 0, reason=reason, rows=rows, seconds=time.perf_counter() - t)
+
+
+def _child(spec: str, variant: str, precision: str, chains: int) -> None:
+    import numpy as np
+
+    from .chains import Chains, walks
+    from .device import get_queue
+    from .scene import Scene
+    from .start import exact_start
+    from .tuning import resolve_time_steps
+    from .variants import DELTA_MAX, FD_STEPS, KAPPA, get_variant
+
+    queue = get_queue(spec)
+    scene = Scene.cell(100.0, 0.25)
+    v = get_variant(variant)
+    states, _ = exact_start(queue, scene, chains, seed=5, precision=precision)
+    h, h2 = FD_STEPS[precision]
+    reg = 1.0 / DELTA_MAX ** 2
+    ts = resolve_time_steps(v, scene, queue, states[:1024], 5, precision, KAPPA, h, h2, reg, None, None)
+    kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=KAPPA, h=h, h2=h2, reg=reg)
+    layouts = {"walk" if walks(v) else "split": dict(split=True), "fused": dict(split=False)}
+    finals = {}
+    for name, layout in layouts.items():
+        ens = Chains(queue, scene, v, chains, 5, precision, **kw, **layout)
+        ens.set_states(states)
+        ens.advance(2)
+        ens.finish()
+        t = time.perf_counter()
+        ens.advance(CHECK_STEPS)
+        ens.finish()
+        rate = CHECK_STEPS * chains / (time.perf_counter() - t)
+        st = ens.statistics()
+        s = ens.states()
+        if not np.all(np.isfinite(s)) or st["nan_count"]:
+            raise SystemExit(f"{name}: non-finite states or {st['nan_count']} NaN events")
+        finals[name] = s
+        print(json.dumps(dict(layout=name, steps_per_s=rate, acceptance=st["acceptance"],
+                              invalid_rate=st["invalid_rate"])), flush=True)
+    a, b = finals.values()
+    # the layouts follow the same chains (tests/test_chains.py holds them to the last bit on
+    # smaller ensembles); here, after the driver's own choices, to rounding
+    tol = 1e-9 if precision == "f64" else 1e-3
+    diff = float(np.max(np.abs(a - b)))
+    if diff > tol:
+        raise SystemExit(f"the layouts' chains differ by {diff:.3g} after {CHECK_STEPS + 2} steps")
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]))
