@@ -15,6 +15,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from .device import get_queue, list_devices, local_size_for, queue_info
+from .progress import Progress
 from .scene import Scene
 from .start import exact_start
 from .chains import walks
@@ -196,7 +197,8 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
 
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
-              layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S) -> list[dict]:
+              layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S,
+              progress: bool | None = None) -> list[dict]:
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
     scene = Scene.cell(g, ra)
     for lay in layouts:          # refused before any device work
@@ -208,6 +210,10 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
     else:
         queues = [get_queue(d) for d in devices]
     rows = []
+    cases = [(q, prec, name, lay) for q in queues for prec in precisions if prec == "f32" or queue_info(q).fp64
+             for name in variants for lay in layouts if lay != "walk" or walks(get_variant(name))]
+    # plain lines (no bar redrawn in place) between the rows printed on stdout
+    bar = Progress(len(cases), "bench", "cases", enabled=progress, lines=True)
     for q in queues:
         info = queue_info(q)
         for prec in precisions:
@@ -219,11 +225,14 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
                 for lay in layouts:
                     if lay == "walk" and not walks(get_variant(name)):
                         continue
+                    bar.update(len(rows), f"next: {name} {prec} {lay}")
                     r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats, layout=lay,
                                       min_batch_s=min_batch_s)
                     r.update(device=info.label, peak_gflops=peak, peak_width=peak_width, cell=scene.label())
                     rows.append(r)
                     emit(r)
+    bar.update(len(rows))
+    bar.close()
     if numpy_peer:
         from .numpy_peer import bench_numpy_metropolis
         cpu0 = cpu_times()

@@ -1,7 +1,9 @@
 """The command line: lrt-cl devices | reference | run | demo.
 
-Every user error prints one line `lrt-cl: error: ...` and exits with code 2;
-outputs are checked for writability before any computation starts."""
+Every user error prints one line `lrt-cl: error: ...` and exits with code 2; an
+internal error (a bug, a driver failure) prints a short message naming a file that
+holds its traceback and exits with code 3.  Outputs are checked for writability
+before any computation starts."""
 from __future__ import annotations
 
 import argparse
@@ -35,10 +37,13 @@ def _seed(text: str) -> int:
     return int(v)
 
 
-def _add_common(p):
+def _add_common(p, defaults: bool = True):
+    """--device, --precision, --seed, --quiet; defaults=False leaves --precision and --seed
+    None when not given (a resumed sweep checks what was given against its manifest)."""
     p.add_argument("--device", default=None, help="OpenCL device: P:D or a name substring (see `lrt-cl devices`)")
-    p.add_argument("--precision", choices=("f64", "f32"), default="f64")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--precision", choices=("f64", "f32"), default="f64" if defaults else None,
+                   help="default: f64")
+    p.add_argument("--seed", type=_seed, default=0 if defaults else None, help="default: 0")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -68,30 +73,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one of: " + ", ".join(VARIANT_NAMES))
     p.add_argument("--g", type=_number, required=True)
     p.add_argument("--ra", type=_number, required=True)
-    p.add_argument("--steps", type=_count, required=True, help="total chain-steps")
+    p.add_argument("--steps", type=_count, default=None,
+                   help="total chain-steps (rounded up to a multiple of --chains)")
+    p.add_argument("--seconds", type=_number, default=None,
+                   help="device seconds of stepping (instead of, or as well as, --steps: whichever ends first)")
     p.add_argument("--chains", type=_count, default=None)
     p.add_argument("--reference", default=None, help="reference npz (default: computed and cached)")
     p.add_argument("--start", choices=("exact", "preprint"), default="exact")
-    p.add_argument("--dt", type=_number, default=None, help="fixed dt (overrides the pilot)")
-    p.add_argument("--dt-max", type=_number, default=None)
-    p.add_argument("--kappa", type=_number, default=1.0)
+    p.add_argument("--dt", type=_number, default=None, help="fixed dt of fixed-dt variants (overrides the pilot)")
+    p.add_argument("--dt-max", type=_number, default=None, help="dt_max of adaptive-dt variants")
+    p.add_argument("--kappa", type=_number, default=None,
+                   help="drift bound of adaptive-dt variants (default 1: method.md 8)")
     p.add_argument("--out", required=True)
     _add_common(p)
 
     p = sub.add_parser("sweep", help="grid cells x variants into a resumable results directory")
-    p.add_argument("--g", default="100,1e4", help="comma-separated glossiness values")
-    p.add_argument("--ra", default="0.25,0.025", help="comma-separated hole radii")
-    p.add_argument("--variants", default=",".join(VARIANT_NAMES))
+    p.add_argument("--g", default=None, help="comma-separated glossiness values (default: 100,1e4)")
+    p.add_argument("--ra", default=None, help="comma-separated hole radii (default: 0.25,0.025)")
+    p.add_argument("--variants", default=None, help="comma-separated (default: all nine)")
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run")
-    p.add_argument("--chains", type=_count, default=16384)
-    p.add_argument("--reference-samples", type=_count, default=int(2e7))
+    p.add_argument("--seconds", type=_number, default=None,
+                   help="device seconds per run (instead of, or as well as, --steps: whichever ends first)")
+    p.add_argument("--chains", type=_count, default=None, help="default: 16384")
+    p.add_argument("--reference-samples", type=_count, default=None, help="default: 2e7")
     p.add_argument("--reference-eps", type=_number, default=None,
                    help="grow each reference until its eps_est is at most this (overrides --reference-samples)")
     p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
     p.add_argument("--out", default=None)
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
     p.add_argument("--dask", default=None, metavar="SCHEDULER", help="run on a Dask cluster (optional extra)")
-    _add_common(p)
+    _add_common(p, defaults=False)
 
     p = sub.add_parser("plot", help="figures 2-6 and summary.md of a results directory")
     p.add_argument("dir")
@@ -116,11 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
     p.add_argument("--out", default="results/demo")
-    p.add_argument("--samples", type=_count, default=int(2e7), help="reference samples per cell")
-    p.add_argument("--steps", type=_count, default=int(2e6), help="chain-steps per run")
+    p.add_argument("--samples", type=_count, default=DEMO_SAMPLES, help="reference samples per cell")
+    p.add_argument("--seconds", type=_number, default=DEMO_SECONDS, help="device seconds per run")
+    p.add_argument("--steps", type=_count, default=None, help="chain-steps per run (instead of --seconds)")
     p.add_argument("--chains", type=_count, default=16384)
     _add_common(p)
     return ap
+
+
+#: the demo's budget: about ten minutes on the project's 2-core machine (README)
+DEMO_SAMPLES = int(1e8)
+DEMO_SECONDS = 8.0
 
 
 def _summary_reference(ref) -> str:
@@ -144,10 +161,34 @@ def cmd_run(a) -> None:
     from .reference import load_reference
     from .results_io import check_writable
     from .run import run, save_run
+    from .run import DEFAULT_CHAINS, DEFAULT_REFERENCE_SAMPLES, check_time_step_options
+    from .reference import reference
+    from .scene import Scene
+    from .variants import KAPPA
+    check_time_step_options(a.variant, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa)
+    if a.steps is None and a.seconds is None:
+        raise ValueError("give --steps N, --seconds S, or both")
     check_writable(a.out)
-    ref = load_reference(a.reference) if a.reference else None
-    rec = run(a.variant, a.g, a.ra, a.steps, chains=a.chains, seed=a.seed, precision=a.precision,
-              reference=ref, start=a.start, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa, device=a.device,
+    scene = Scene.cell(a.g, a.ra)
+    from .device import get_queue
+    queue = get_queue(a.device)             # an unknown device is refused before any note or work
+    chains = a.chains or DEFAULT_CHAINS
+    if a.steps is not None and a.steps % chains:
+        print(f"lrt-cl: note: --steps {a.steps} is not a multiple of {chains} chains; running "
+              f"{-(-a.steps // chains) * chains} steps ({-(-a.steps // chains)} per chain)", file=sys.stderr)
+    if a.reference:
+        ref = load_reference(a.reference)
+        print(f"lrt-cl: reference {a.reference}: {int(ref['samples']):.3g} samples, eps_est {ref['eps_est']:.3g}",
+              file=sys.stderr)
+    else:
+        ref = reference(scene=scene, samples=DEFAULT_REFERENCE_SAMPLES, queue=queue,
+                        progress=None if not a.quiet else False)
+        print(f"lrt-cl: no --reference given: using the importance-sampling reference of {scene.label()} with "
+              f"{int(ref['samples']):.3g} samples (seed 0), eps_est {ref['eps_est']:.3g} (computed once, cached)",
+              file=sys.stderr)
+    rec = run(a.variant, steps=a.steps, seconds=a.seconds, scene=scene, chains=chains, seed=a.seed,
+              precision=a.precision, reference=ref, start=a.start, dt=a.dt, dt_max=a.dt_max,
+              kappa=KAPPA if a.kappa is None else a.kappa, queue=queue,
               progress=None if not a.quiet else False)
     save_run(a.out, rec)
     print(f"{a.variant} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
@@ -166,23 +207,32 @@ def _floats(name, text):
 
 
 def cmd_sweep(a) -> None:
-    from .sweeper import resume, sweep
+    from .scene import GRID_G, GRID_RA
+    from .sweeper import DEFAULT_REFERENCE_SAMPLES, resume, sweep
+    from .variants import VARIANT_NAMES, get_variant
     quiet = a.quiet
     log = (lambda m: print(m, flush=True))
+    variants = None if a.variants is None else [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
+    g = None if a.g is None else _floats("g", a.g)
+    ra = None if a.ra is None else _floats("ra", a.ra)
+    # what was given on the command line, under the manifest's names (None: not given)
+    given = dict(g=g, ra=ra, variants=variants, steps=a.steps, seconds=a.seconds, chains=a.chains,
+                 reference_samples=a.reference_samples, reference_eps=a.reference_eps, precision=a.precision,
+                 seed=a.seed)
     if a.resume:
-        if a.out or a.steps:
-            raise ValueError("--resume DIR takes its parameters from DIR; do not combine it with --out or --steps")
+        if a.out:
+            raise ValueError("--resume DIR writes into DIR; do not combine it with --out")
         resume(a.resume, device=a.device, dask=a.dask, quiet=quiet, checkpoint_interval=a.checkpoint_interval,
-               log=log)
+               log=log, expect=given)
         out = a.resume
     else:
-        if not a.out or not a.steps:
-            raise ValueError("a new sweep needs --steps N and --out DIR (or --resume DIR)")
-        from .variants import get_variant
-        variants = [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
-        sweep(a.out, _floats("g", a.g), _floats("ra", a.ra), variants, a.steps, chains=a.chains, seed=a.seed,
-              precision=a.precision, reference_samples=a.reference_samples,
-              reference_eps=a.reference_eps, checkpoint_interval=a.checkpoint_interval, device=a.device, dask=a.dask, quiet=quiet, log=log)
+        if not a.out or not (a.steps or a.seconds):
+            raise ValueError("a new sweep needs --steps N or --seconds S, and --out DIR (or --resume DIR)")
+        sweep(a.out, g or GRID_G, ra or GRID_RA, variants or VARIANT_NAMES, a.steps, seconds=a.seconds,
+              chains=a.chains or 16384, seed=a.seed or 0, precision=a.precision or "f64",
+              reference_samples=a.reference_samples or DEFAULT_REFERENCE_SAMPLES,
+              reference_eps=a.reference_eps, checkpoint_interval=a.checkpoint_interval, device=a.device, dask=a.dask,
+              quiet=quiet, log=log)
         out = a.out
     print(f"results: {out} (plot them with: lrt-cl plot {out})")
 
@@ -226,11 +276,14 @@ def cmd_demo(a) -> None:
     from .plotting import plot_references, plot_results
     from .sweeper import cell_name, load_results, resume, sweep
     log = (lambda m: print(m, flush=True))
+    budget = dict(steps=None, seconds=a.seconds) if a.steps is None else dict(steps=a.steps, seconds=None)
     if os.path.isfile(os.path.join(a.out, "manifest.json")):
-        log(f"continuing the demo sweep in {a.out}")
-        resume(a.out, device=a.device, quiet=a.quiet, log=log)
+        log(f"{a.out} holds a demo sweep: resuming it (finished runs are kept)")
+        resume(a.out, device=a.device, quiet=a.quiet, log=log,
+               expect=dict(budget, reference_samples=a.samples, chains=a.chains, seed=a.seed,
+                           precision=a.precision))
     else:
-        sweep(a.out, steps=a.steps, chains=a.chains, seed=a.seed, precision=a.precision,
+        sweep(a.out, **budget, chains=a.chains, seed=a.seed, precision=a.precision,
               reference_samples=a.samples, device=a.device, quiet=a.quiet, log=log)
     paths = plot_results(a.out)
     res = load_results(a.out)
@@ -245,13 +298,13 @@ def cmd_demo(a) -> None:
         print("  " + p)
 
 
-def cmd_devices(a) -> None:
+def cmd_devices(a) -> int:
     from .device import device_table, find_device, list_devices
     print(device_table())
     if not a.check:
         if a.device or a.chains:
             raise ValueError("--device and --chains go with --check")
-        return
+        return 0
     from .device_check import check_case
     from .run import DEFAULT_CHAINS
     from .variants import VARIANT_NAMES
@@ -268,7 +321,9 @@ def cmd_devices(a) -> None:
                       + (f"  ({r['reason']})" if r["reason"] else ""), flush=True)
                 failed += not r["ok"]
     if failed:
-        raise RuntimeError(f"{failed} cases failed")
+        print(f"lrt-cl: {failed} cases failed", file=sys.stderr)
+        return 1
+    return 0
 
 
 COMMANDS = {"devices": cmd_devices, "reference": cmd_reference, "run": cmd_run, "sweep": cmd_sweep,
@@ -278,18 +333,35 @@ COMMANDS = {"devices": cmd_devices, "reference": cmd_reference, "run": cmd_run, 
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
+    from .chains import ChainsError
     from .device import DeviceError
     from .results_io import ResultFileError
     from .scene import SceneError
     try:
-        COMMANDS[a.command](a)
-    except (ValueError, SceneError, DeviceError, ResultFileError, OSError, RuntimeError) as e:
+        rc = COMMANDS[a.command](a)
+    except (ValueError, SceneError, DeviceError, ResultFileError, ChainsError, OSError) as e:
         print(f"lrt-cl: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lrt-cl: interrupted", file=sys.stderr)
         return 130
-    return 0
+    except Exception as e:       # a bug, or a driver failure: not the user's input
+        path = _write_traceback(argv)
+        print(f"lrt-cl: internal error: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}\n"
+              f"lrt-cl: the traceback is in {path}; please report it", file=sys.stderr)
+        return 3
+    return rc or 0
+
+
+def _write_traceback(argv) -> str:
+    import tempfile
+    import time
+    import traceback
+    fd, path = tempfile.mkstemp(prefix=time.strftime("lrt-cl-error-%Y%m%d-%H%M%S-"), suffix=".txt")
+    with os.fdopen(fd, "w") as f:
+        f.write("lrt-cl " + " ".join(sys.argv[1:] if argv is None else argv) + "\n\n")
+        traceback.print_exc(file=f)
+    return path
 
 
 if __name__ == "__main__":

@@ -82,3 +82,40 @@ def json_field(data: dict, name: str, path: str) -> dict:
         return json.loads(str(data[name]))
     except (KeyError, json.JSONDecodeError) as e:
         raise ResultFileError(f"{path}: field {name!r} is not valid JSON: {e}") from None
+
+
+LOCK_FILE = ".lock"
+
+
+class DirectoryLock:
+    """One writer per results directory: an exclusive, non-blocking flock on DIR/.lock,
+    which holds the writer's pid.  The kernel drops the lock when its process ends
+    (kill -9 included), so a lock file left behind never blocks a resume; a second
+    writer is refused with a ResultFileError naming the holder."""
+
+    def __init__(self, directory: str):
+        self.path = os.path.join(directory, LOCK_FILE)
+        self._fd = None
+
+    def __enter__(self):
+        import fcntl
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise ResultFileError(f"{os.path.dirname(self.path) or '.'} is being written by process {holder} "
+                                  f"(lock {self.path}); wait for it to finish or stop it") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        import fcntl
+        if self._fd is not None:
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None

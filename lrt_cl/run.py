@@ -27,6 +27,8 @@ DEFAULT_CHAINS = 16384
 RECORD_PER_DECADE = 10
 #: samples of the reference computed when a run is given none
 DEFAULT_REFERENCE_SAMPLES = 2e7
+#: the step cap of a run given only a time budget (record points are log-spaced up to it)
+MAX_BUDGET_STEPS = 1e13
 
 RUN_FIELDS = {"counts": (1,), "counts_by_group": (2,), "steps": (0,), "seconds": (0,), "acceptance": (0,),
               "err_steps": (1,), "err_eps": (1,), "err_eps_omega": (1,), "err_seconds": (1,), "config": (0,)}
@@ -41,6 +43,19 @@ def record_points(n_iter: int, per_decade: int = RECORD_PER_DECADE) -> np.ndarra
     k = max(1, int(math.ceil(2 * per_decade * math.log10(max(n_iter, 1)))))
     pts = np.unique(np.round(np.logspace(0, math.log10(n_iter), k + 1)).astype(np.int64))
     return pts[(pts >= 1) & (pts <= n_iter)]
+
+
+def check_time_step_options(variant, dt=None, dt_max=None, kappa=None) -> None:
+    """Refuse a time-step option that the variant would ignore (method.md 8, 10): dt is the
+    step of fixed-dt variants, dt_max and kappa bound the step of adaptive ones."""
+    v = get_variant(variant)
+    kind = "adaptive-dt" if v.adaptive else "fixed-dt"
+    ignored = [name for name, val, used in (("dt", dt, not v.adaptive), ("dt_max", dt_max, v.adaptive),
+                                            ("kappa", kappa, v.adaptive)) if val is not None and not used]
+    if ignored:
+        use = "dt_max and kappa" if v.adaptive else "dt"
+        raise ValueError(f"{v.name} is a {kind} variant and would ignore {' and '.join(ignored)}; "
+                         f"it takes {use}")
 
 
 def _positive(name, x, integer=False):
@@ -71,7 +86,7 @@ class RunSession:
         self.points = record_points(config["iterations"], config["record_per_decade"])
 
     @classmethod
-    def new(cls, variant, g=None, ra=None, steps=1e6, *, chains=None, seed=0, precision="f64", reference=None,
+    def new(cls, variant, g=None, ra=None, steps=1e6, *, seconds=None, chains=None, seed=0, precision="f64", reference=None,
             scene=None, start="exact", groups=DEFAULT_GROUPS, dt=None, dt_max=None, kappa=KAPPA, h=None, h2=None,
             delta_max=DELTA_MAX, drop_det_m=False, scalar_constraints=False, record_per_decade=RECORD_PER_DECADE,
             queue=None, device=None) -> "RunSession":
@@ -84,7 +99,10 @@ class RunSession:
         if start not in START_MODES:
             raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
         chains = DEFAULT_CHAINS if chains is None else _positive("chains", chains, integer=True)
-        steps = _positive("steps", steps)
+        if steps is None and seconds is None:
+            raise ValueError("give steps, seconds, or both")
+        seconds = None if seconds is None else _positive("seconds", seconds)
+        steps = MAX_BUDGET_STEPS if steps is None else _positive("steps", steps)
         seed = int(seed)
         if not 0 <= seed < 2 ** 32:
             raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
@@ -94,6 +112,7 @@ class RunSession:
         delta_max = _positive("delta_max", delta_max)
         dt = None if dt is None else _positive("dt", dt)
         dt_max = None if dt_max is None else _positive("dt_max", dt_max)
+        check_time_step_options(v, dt=dt, dt_max=dt_max)
         groups = _positive("groups", groups, integer=True)
         record_per_decade = _positive("record_per_decade", record_per_decade, integer=True)
         reg = 1.0 / delta_max ** 2
@@ -103,7 +122,7 @@ class RunSession:
         states, start_info = start_states(queue, scene, chains, seed, precision, start)
         ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
         config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(), steps=n_iter * chains,
-                      steps_requested=steps, chains=chains, iterations=n_iter, seed=seed, precision=precision,
+                      steps_requested=steps, seconds_budget=seconds, chains=chains, iterations=n_iter, seed=seed, precision=precision,
                       start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                       kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
                       scalar_constraints=bool(scalar_constraints), pilot=ts["pilot"],
@@ -131,22 +150,41 @@ class RunSession:
                       config["seed"], config["precision"], split=split, **cls._chain_keywords(config))
 
     @property
+    def budget(self) -> float | None:
+        """The run's time budget in device seconds (None: steps alone end it)."""
+        return self.config.get("seconds_budget")
+
+    @property
+    def out_of_time(self) -> bool:
+        return self.budget is not None and self.seconds >= self.budget
+
+    @property
     def finished(self) -> bool:
-        return self.done >= self.config["iterations"]
+        return self.done >= self.config["iterations"] or self.out_of_time
 
     def advance(self, progress=None, on_checkpoint=None, checkpoint_interval: float = 30.0,
                 label: str | None = None) -> None:
-        """Run to the end, recording the error at every record point."""
+        """Run to the end (the last step, or the time budget), recording the error at every
+        record point and, where the budget ends the run, at its last step."""
         chains = self.config["chains"]
-        bar = Progress(self.config["iterations"] * chains, label or f"{self.config['variant']} {self.scene.label()}",
-                       "steps", enabled=progress)
-        dom = self.scene.bin_solid_angles
+        label = label or f"{self.config['variant']} {self.scene.label()}"
+        if self.budget is None:
+            bar = Progress(self.config["iterations"] * chains, label, "steps", enabled=progress)
+            shown = lambda: self.done * chains      # noqa: E731
+        else:
+            bar = Progress(self.budget, label, "device s", enabled=progress)
+            shown = lambda: min(self.seconds, self.budget)      # noqa: E731
         last_ckpt = time.perf_counter()
         # a chunk takes about a second, so checkpoints and the bar stay timely
         rate = None
-        for p in self.points[self.points > self.done]:
-            while self.done < p:
+        points = [int(p) for p in self.points[self.points > self.done]]
+        while points and not self.out_of_time:
+            p = points.pop(0)
+            while self.done < p and not self.out_of_time:
                 chunk = int(p) - self.done if rate is None else max(1, min(int(p) - self.done, int(rate)))
+                if self.budget is not None and rate is not None:
+                    # the budget's last chunk ends near it, not a second past it
+                    chunk = max(1, min(chunk, int(rate * (self.budget - self.seconds)) + 1))
                 t0 = time.perf_counter()
                 self.ens.advance(chunk)
                 self.ens.finish()
@@ -154,23 +192,30 @@ class RunSession:
                 self.seconds += dtime
                 self.done += chunk
                 rate = chunk / max(dtime, 1e-6)
-                bar.update(self.done * chains)
+                bar.update(shown())
                 if on_checkpoint is not None and time.perf_counter() - last_ckpt >= checkpoint_interval \
                         and self.done < p:
                     on_checkpoint(self)
                     last_ckpt = time.perf_counter()
-            cbg = self.ens.flush()
-            eps, eps_o = errors_against(cbg.sum(axis=0), dom, self.rho_ref)
-            self.series["err_steps"].append(self.done * chains)
-            self.series["err_eps"].append(eps)
-            self.series["err_eps_omega"].append(eps_o)
-            self.series["err_mcse"].append(group_error(cbg, dom)["eps_mcse"])
-            self.series["err_seconds"].append(self.seconds)
-            bar.update(self.done * chains, f"eps {eps:.3g}")
+            bar.update(shown(), f"eps {self._record_point():.3g}")
             if on_checkpoint is not None and time.perf_counter() - last_ckpt >= checkpoint_interval:
                 on_checkpoint(self)
                 last_ckpt = time.perf_counter()
+        if not self.series["err_steps"] or self.series["err_steps"][-1] != self.done * chains:
+            self._record_point()        # a budget that ran out between checkpoint and record point
         bar.close()
+
+    def _record_point(self) -> float:
+        """Append the error at the current step to the series; returns eps."""
+        cbg = self.ens.flush()
+        dom = self.scene.bin_solid_angles
+        eps, eps_o = errors_against(cbg.sum(axis=0), dom, self.rho_ref)
+        self.series["err_steps"].append(self.done * self.config["chains"])
+        self.series["err_eps"].append(eps)
+        self.series["err_eps_omega"].append(eps_o)
+        self.series["err_mcse"].append(group_error(cbg, dom)["eps_mcse"])
+        self.series["err_seconds"].append(self.seconds)
+        return eps
 
     def snapshot(self) -> dict:
         snap = {"ckpt_" + k: v for k, v in self.ens.snapshot().items()}
@@ -198,7 +243,9 @@ class RunSession:
         ge = group_error(cbg, dom)
         total = int(self.done * self.config["chains"])
         sec = self.seconds
+        stopped = "steps" if self.done >= self.config["iterations"] else "seconds"
         out = dict(counts=counts, counts_by_group=cbg.copy(), steps=np.int64(total), seconds=np.float64(sec),
+                   stopped=np.str_(stopped),
                    acceptance=np.float64(stats["acceptance"]), rho=ge["rho"], rho_err=ge["rho_err"],
                    rho_ref=self.rho_ref, eps=np.float64(self.series["err_eps"][-1]),
                    eps_omega=np.float64(self.series["err_eps_omega"][-1]), eps_mcse=np.float64(ge["eps_mcse"]),
@@ -228,8 +275,10 @@ def _resolve_reference(reference, scene, queue, device) -> dict:
     return ref
 
 
-def run(variant, g=None, ra=None, steps=1e6, *, progress: bool | None = None, **kw) -> dict:
-    """Run `steps` total chain-steps of a variant; returns the run record.
+def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | None = None, **kw) -> dict:
+    """Run `steps` total chain-steps of a variant, or for `seconds` of device time (with
+    steps=None; both: whichever ends first); returns the run record.  ``stopped`` says
+    which ended it: "steps" or "seconds".
 
     The record has ``counts`` (bins, uint64), ``counts_by_group``, ``steps``,
     ``seconds`` (device wall-clock), ``acceptance``, the error series
@@ -241,7 +290,7 @@ def run(variant, g=None, ra=None, steps=1e6, *, progress: bool | None = None, **
     Keywords: chains, seed, precision, reference, scene, start, groups, dt,
     dt_max, kappa, h, h2, delta_max, drop_det_m, scalar_constraints,
     record_per_decade, queue, device."""
-    session = RunSession.new(variant, g, ra, steps, **kw)
+    session = RunSession.new(variant, g, ra, steps, seconds=seconds, **kw)
     session.advance(progress=progress)
     return session.record()
 

@@ -30,7 +30,7 @@ from .device import get_queue, queue_info
 from .progress import Progress
 from .reference import (check_target_eps, load_reference, reference as compute_reference, reference_to_eps,
                         save_reference)
-from .results_io import ResultFileError, load_npz, save_npz_atomic, write_text_atomic
+from .results_io import DirectoryLock, ResultFileError, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
 from .variants import VARIANT_NAMES, get_variant
@@ -177,7 +177,8 @@ def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
         if session.config["variant"] != entry["variant"]:
             raise SweepError(f"checkpoint of {run_id} belongs to another run")
     else:
-        session = RunSession.new(entry["variant"], entry["g"], entry["ra"], params["steps"], chains=params["chains"],
+        session = RunSession.new(entry["variant"], entry["g"], entry["ra"], params["steps"],
+                                 seconds=params.get("seconds"), chains=params["chains"],
                                  seed=params["seed"], precision=params["precision"], reference=ref, queue=queue)
     session.advance(progress=progress, label=run_id, checkpoint_interval=checkpoint_interval,
                     on_checkpoint=lambda s: save_checkpoint(out, run_id, s))
@@ -192,12 +193,16 @@ def _summary(rec) -> dict:
 
 
 # -- the sweep -----------------------------------------------------------------
-def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float = 1e6, *, chains: int = 16384,
+def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float | None = 1e6, *,
+          seconds: float | None = None, chains: int = 16384,
           seed: int = 0, precision: str = "f64", reference_samples: float = DEFAULT_REFERENCE_SAMPLES,
           reference_eps: float | None = None, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
           device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
           log=None) -> dict:
     """Run every (cell, variant) into a new results directory `out`; returns the manifest.
+
+    Each run ends after `steps` chain-steps or `seconds` of device time (steps=None:
+    the budget alone; both: whichever comes first).
 
     References have `reference_samples` samples each, or, with `reference_eps`,
     as many as reach that eps_est (reference.reference_to_eps)."""
@@ -209,9 +214,15 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
             Scene.cell(gi, ri)                      # validate every cell before anything is written
     if precision not in ("f64", "f32"):
         raise ValueError(f"precision must be f64 or f32, got {precision!r}")
+    if steps is None and seconds is None:
+        raise ValueError("give steps per run, seconds per run, or both")
     for name, val in (("steps", steps), ("chains", chains), ("reference_samples", reference_samples)):
+        if val is None and name == "steps":
+            continue
         if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 1):
             raise ValueError(f"{name} must be a number >= 1, got {val!r}")
+    if seconds is not None and not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be a positive number, got {seconds!r}")
     if not 0 <= int(seed) < 2 ** 32:
         raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
     if reference_eps is not None:
@@ -225,10 +236,21 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
         parent = os.path.dirname(parent)
     if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
         raise SweepError(f"cannot create {out}: {parent} is not a writable directory")
-    for sub in ("", "references", "runs", "checkpoints"):
-        os.makedirs(os.path.join(out, sub), exist_ok=True)
+    os.makedirs(out, exist_ok=True)
+    with DirectoryLock(out):
+        if os.path.isfile(os.path.join(out, MANIFEST)):      # another writer came first
+            raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
+        for sub in ("references", "runs", "checkpoints"):
+            os.makedirs(os.path.join(out, sub), exist_ok=True)
+        return _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_samples,
+                          reference_eps, checkpoint_interval, device, dask, progress, quiet, log)
+
+
+def _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_samples, reference_eps,
+               checkpoint_interval, device, dask, progress, quiet, log) -> dict:
     queue = get_queue(device)
-    params = dict(g=g, ra=ra, variants=variants, steps=float(steps), chains=int(chains), seed=int(seed),
+    params = dict(g=g, ra=ra, variants=variants, steps=None if steps is None else float(steps),
+                  seconds=None if seconds is None else float(seconds), chains=int(chains), seed=int(seed),
                   precision=precision, reference_samples=float(reference_samples),
                   reference_eps=reference_eps)
     manifest = dict(format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
@@ -244,14 +266,36 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float =
 
 
 def resume(out: str, *, device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
-           checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, log=None) -> dict:
-    """Continue a sweep after an interruption; finished runs are verified, not redone."""
-    manifest = read_manifest(out)
-    for r in manifest["runs"]:
-        if r["status"] == "done":
-            _verify(out, r["file"], r["sha256"], "run file")
-    queue = get_queue(device)
-    return _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log)
+           checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, log=None, expect: dict | None = None) -> dict:
+    """Continue a sweep after an interruption; finished runs are verified, not redone.
+    ``expect``: parameters the caller asked for (as in the manifest's params); any that
+    differ from the manifest's are refused, named."""
+    read_manifest(out)                  # a clear error before any lock file is written into DIR
+    with DirectoryLock(out):
+        manifest = read_manifest(out)
+        check_resume_params(out, manifest["params"], expect or {})
+        for r in manifest["runs"]:
+            if r["status"] == "done":
+                _verify(out, r["file"], r["sha256"], "run file")
+        queue = get_queue(device)
+        return _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log)
+
+
+def check_resume_params(out: str, params: dict, expect: dict) -> None:
+    """Refuse a resume whose asked-for parameters differ from those of the sweep in `out`."""
+    differ = [f"{k} (asked {expect[k]!r}, the sweep has {params.get(k)!r})" for k in sorted(expect)
+              if expect[k] is not None and _param_value(expect[k]) != _param_value(params.get(k))]
+    if differ:
+        raise SweepError(f"{out} was started with other parameters: " + "; ".join(differ)
+                         + f". Resume it without them, or start a new sweep elsewhere")
+
+
+def _param_value(v):
+    if isinstance(v, (list, tuple)):
+        return [_param_value(x) for x in v]
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return float(v)
+    return v
 
 
 def _ensure_references(out, manifest, queue, progress, log):

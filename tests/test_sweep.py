@@ -116,3 +116,39 @@ def test_cli_bad_input_is_one_line_and_exit_2(args, needle, tmp_path):
     assert needle in r.stderr
     assert r.stderr.strip().count("\n") <= 1 or "usage:" in r.stderr   # argparse adds its usage line
     assert not os.path.exists(tmp_path / "x.npz")
+
+
+def test_resume_with_other_parameters_is_refused_naming_them(uninterrupted):
+    before = open(os.path.join(uninterrupted, "manifest.json")).read()
+    r = _cli("sweep", "--resume", uninterrupted, "--chains", "2048", "--seed", "3", "--variants", "metropolis",
+             "--quiet")
+    assert r.returncode == 2, r.stderr
+    assert "chains (asked 2048, the sweep has 1024)" in r.stderr and "variants" in r.stderr
+    assert "seed" not in r.stderr.split("parameters:")[1]          # the same seed is not a difference
+    assert open(os.path.join(uninterrupted, "manifest.json")).read() == before
+    # the same parameters, or none: resumes (here: nothing left to do)
+    r = _cli("sweep", "--resume", uninterrupted, "--chains", "1024", "--quiet")
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_second_writer_is_refused_with_the_holders_pid(uninterrupted):
+    holder = subprocess.Popen([sys.executable, "-c", "import time; from lrt_cl.results_io import DirectoryLock;"
+                               f"l = DirectoryLock({uninterrupted!r}).__enter__(); print('held', flush=True); "
+                               "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        r = _cli("sweep", "--resume", uninterrupted, "--quiet")
+        assert r.returncode == 2 and f"being written by process {holder.pid}" in r.stderr, r.stderr
+    finally:
+        holder.kill()
+        holder.wait()
+    assert _cli("sweep", "--resume", uninterrupted, "--quiet").returncode == 0   # a dead holder blocks nothing
+
+
+def test_a_sweep_with_a_time_budget(tmp_path):
+    out = str(tmp_path / "t")
+    m = sweep(out, g=[100.0], ra=[0.25], variants=["metropolis-T1"], steps=None, seconds=0.5, chains=256,
+              reference_samples=2e5, seed=1, quiet=True, log=lambda msg: None)
+    rec = load_results(out)["runs"]["g100_ra0.25_metropolis-T1"]
+    assert m["params"]["seconds"] == 0.5 and m["params"]["steps"] is None
+    assert str(rec["stopped"]) == "seconds" and 0.5 <= float(rec["seconds"]) < 1.0

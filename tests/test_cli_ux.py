@@ -1,0 +1,118 @@
+"""What the command line and the long-running calls tell their user: options a
+variant would ignore, rounded step counts, the reference used, progress off a
+terminal, time budgets, one writer per results directory, internal errors, and
+cache keys that follow the kernels."""
+import io
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import lrt_cl
+from lrt_cl import cli, progress
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "lrt_cl.cli", *args], capture_output=True, text=True, **kw)
+
+
+RUN = ["run", "--g", "100", "--ra", "0.25", "--chains", "64", "--quiet"]
+
+
+@pytest.mark.parametrize("variant, option, needle", [
+    ("full", ["--dt", "0.01"], "adaptive-dt variant and would ignore dt"),
+    ("metropolis", ["--dt-max", "0.2"], "fixed-dt variant and would ignore dt_max"),
+    ("metropolis-T1", ["--kappa", "2"], "would ignore kappa"),
+])
+def test_options_a_variant_ignores_are_refused(tmp_path, variant, option, needle):
+    r = _cli(*RUN, "--variant", variant, "--steps", "640", *option, "--out", str(tmp_path / "x.npz"))
+    assert r.returncode == 2 and needle in r.stderr, r.stderr
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_run_says_how_it_rounded_and_which_reference_it_used(tmp_path):
+    r = _cli(*RUN, "--variant", "metropolis-T1", "--steps", "1000", "--out", str(tmp_path / "x.npz"))
+    assert r.returncode == 0, r.stderr
+    assert "not a multiple of 64 chains; running 1024 steps" in r.stderr
+    assert "no --reference given" in r.stderr and "eps_est" in r.stderr
+    assert int(lrt_cl.load_run(str(tmp_path / "x.npz"))["steps"]) == 1024
+
+
+def test_a_time_budget_ends_the_run():
+    rec = lrt_cl.run("metropolis", 100, 0.25, steps=None, seconds=1.0, chains=256, progress=False)
+    assert str(rec["stopped"]) == "seconds"
+    assert 1.0 <= float(rec["seconds"]) < 1.5
+    assert rec["err_steps"][-1] == rec["steps"] and rec["err_seconds"][-1] == pytest.approx(float(rec["seconds"]))
+    rec = lrt_cl.run("metropolis", 100, 0.25, steps=2560, seconds=100.0, chains=256, progress=False)
+    assert str(rec["stopped"]) == "steps" and int(rec["steps"]) == 2560
+
+
+def test_progress_off_a_terminal_is_plain_lines_at_most_every_interval(monkeypatch):
+    clock = [1000.0]
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: clock[0])
+    out = io.StringIO()          # not a terminal
+    bar = progress.Progress(100, "run x", "steps", stream=out)
+    bar.update(10)
+    clock[0] += 5
+    bar.update(20)
+    assert out.getvalue() == ""                      # under LINE_INTERVAL since the start
+    clock[0] += progress.LINE_INTERVAL
+    bar.update(50)
+    clock[0] += 1
+    bar.update(100)                                  # the end: always a line
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2 and "\r" not in out.getvalue()
+    assert lines[0].startswith("run x:") and "50/100 steps" in lines[0] and "ETA" in lines[0]
+    assert "100/100" in lines[1]
+    quiet = io.StringIO()
+    progress.Progress(100, "q", stream=quiet, enabled=False).update(100)
+    assert quiet.getvalue() == ""
+
+
+def test_an_internal_error_is_not_dressed_as_bad_input(monkeypatch, capsys):
+    def bug(a):
+        return 1 / 0
+    monkeypatch.setitem(cli.COMMANDS, "devices", bug)
+    assert cli.main(["devices"]) == 3
+    err = capsys.readouterr().err
+    assert "internal error: ZeroDivisionError" in err and "lrt-cl: error" not in err
+    path = err.split("the traceback is in ")[1].split(";")[0]
+    text = open(path).read()
+    os.unlink(path)
+    assert "Traceback" in text and "1 / 0" in text
+
+
+def test_the_reference_cache_follows_the_kernel_sources(monkeypatch, tmp_path):
+    import importlib
+    refmod = importlib.import_module("lrt_cl.reference")
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    cached = lambda: len(os.listdir(tmp_path / "reference"))      # noqa: E731
+    a = refmod.reference(100, 0.25, 1e5, seed=4)
+    refmod.reference(100, 0.25, 1e5, seed=4)
+    assert cached() == 1
+    monkeypatch.setattr(refmod, "sources_hash", lambda: "an edited kernel")
+    b = refmod.reference(100, 0.25, 1e5, seed=4)
+    assert cached() == 2                              # recomputed, not served from the old entry
+    np.testing.assert_array_equal(a["rho"], b["rho"])
+
+
+def test_one_writer_per_results_directory(tmp_path):
+    from lrt_cl.results_io import DirectoryLock, ResultFileError
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from lrt_cl.results_io import DirectoryLock;"
+                               f"l = DirectoryLock({str(tmp_path)!r}).__enter__(); print('held', flush=True); "
+                               "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(ResultFileError, match=f"being written by process {holder.pid}"):
+            DirectoryLock(str(tmp_path)).__enter__()
+    finally:
+        holder.kill()
+        holder.wait()
+    # the killed holder's lock file is still there, and blocks nothing
+    assert (tmp_path / ".lock").exists()
+    with DirectoryLock(str(tmp_path)):
+        assert open(tmp_path / ".lock").read().strip() == str(os.getpid())
