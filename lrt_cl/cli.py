@@ -310,14 +310,16 @@ def cmd_devices(a) -> int:
     from .variants import VARIANT_NAMES
     chains = a.chains or DEFAULT_CHAINS
     devices = [i for i, d in list_devices() if a.device is None or d.int_ptr == find_device(a.device).int_ptr]
-    print(f"\n{'device':6s} {'variant':14s} {'prec':4s} {'result':8s} steps/s by layout ({chains} chains)")
+    print(f"\n{'device':6s} {'variant':14s} {'prec':4s} {'result':8s} {'case':>7s}  steps/s by layout "
+          f"({chains} chains; case: the child's wall time, kernel builds included)")
     failed = 0
     for info in devices:
         for prec in ("f64", "f32") if info.fp64 else ("f32",):
             for name in VARIANT_NAMES:
                 r = check_case(info.spec, name, prec, chains)
                 rates = "  ".join(f"{row['layout']} {row['steps_per_s']:.3g}" for row in r["rows"])
-                print(f"{info.spec:6s} {name:14s} {prec:4s} {'runs' if r['ok'] else 'FAILS':8s} {rates}"
+                print(f"{info.spec:6s} {name:14s} {prec:4s} {'runs' if r['ok'] else 'FAILS':8s} "
+                      f"{r.get('seconds', float('nan')):5.1f} s  {rates}"
                       + (f"  ({r['reason']})" if r["reason"] else ""), flush=True)
                 failed += not r["ok"]
     if failed:

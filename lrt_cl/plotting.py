@@ -134,16 +134,18 @@ def time_to_reach(rec, threshold):
 def summary_markdown(results) -> str:
     m = results["manifest"]
     p = m["params"]
-    lines = [f"# Sweep summary", "",
-             f"{p['steps']:.3g} chain-steps per run, {p['chains']} chains, seed {p['seed']}, precision "
+    budget = " or ".join(([f"{p['steps']:.3g} chain-steps"] if p.get("steps") else [])
+                         + ([f"{p['seconds']:g} device seconds"] if p.get("seconds") else []))
+    lines = ["# Sweep summary", "",
+             f"{budget} per run, {p['chains']} chains, seed {p['seed']}, precision "
              f"{p['precision']}, device {m['device']}, lrt_cl {m['version']}.", ""]
     for g, ra in _cells(results):
         ref = _ref(results, g, ra)
         lines += [f"## g = {g:g}, r_a = {ra:g}", "",
                   f"Reference: {int(ref['samples']):.3g} samples, eps_est {ref['eps_est']:.3g}.", "",
-                  "| variant | eps | eps_Omega | MCSE estimate | acceptance | steps/s | "
+                  "| variant | steps | eps | eps_Omega | MCSE estimate | acceptance | steps/s | "
                   + " | ".join(f"t(eps={x:g}) s" for x in THRESHOLDS) + " |",
-                  "|---|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]
+                  "|---|---|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]
         for v in HASTINGS_ORDER + UNADJUSTED_ORDER:
             rec = _run(results, g, ra, v)
             if rec is None:
@@ -152,7 +154,7 @@ def summary_markdown(results) -> str:
             for x in THRESHOLDS:
                 t = time_to_reach(rec, x)
                 times.append("not reached" if t is None else f"{t:.3g}")
-            lines.append(f"| {v} | {float(rec['eps']):.3g} | {float(rec['eps_omega']):.3g} | "
+            lines.append(f"| {v} | {int(rec['steps']):.3g} | {float(rec['eps']):.3g} | {float(rec['eps_omega']):.3g} | "
                          f"{float(rec['eps_mcse']):.3g} | {float(rec['acceptance']):.3f} | "
                          f"{float(rec['steps_per_s']):.3g} | " + " | ".join(times) + " |")
         lines.append("")

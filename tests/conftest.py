@@ -1,4 +1,5 @@
 import os
+import subprocess
 import sys
 
 import numpy as np
@@ -35,3 +36,22 @@ def _no_layout_probe():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture
+def lock_holder():
+    """hold(directory) starts a process that takes the results-directory lock of
+    `directory` and keeps it (until killed, at the latest at teardown); returns it."""
+    procs = []
+
+    def hold(directory):
+        code = ("import time; from lrt_cl.results_io import DirectoryLock; "
+                f"l = DirectoryLock({str(directory)!r}).__enter__(); print('held', flush=True); time.sleep(120)")
+        proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        procs.append(proc)
+        assert proc.stdout.readline().strip() == "held"
+        return proc
+    yield hold
+    for proc in procs:
+        proc.kill()
+        proc.wait()

@@ -100,18 +100,13 @@ def test_the_reference_cache_follows_the_kernel_sources(monkeypatch, tmp_path):
     np.testing.assert_array_equal(a["rho"], b["rho"])
 
 
-def test_one_writer_per_results_directory(tmp_path):
+def test_one_writer_per_results_directory(tmp_path, lock_holder):
     from lrt_cl.results_io import DirectoryLock, ResultFileError
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from lrt_cl.results_io import DirectoryLock;"
-                               f"l = DirectoryLock({str(tmp_path)!r}).__enter__(); print('held', flush=True); "
-                               "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
-    try:
-        assert holder.stdout.readline().strip() == "held"
-        with pytest.raises(ResultFileError, match=f"being written by process {holder.pid}"):
-            DirectoryLock(str(tmp_path)).__enter__()
-    finally:
-        holder.kill()
-        holder.wait()
+    holder = lock_holder(tmp_path)
+    with pytest.raises(ResultFileError, match=f"being written by process {holder.pid}"):
+        DirectoryLock(str(tmp_path)).__enter__()
+    holder.kill()
+    holder.wait()
     # the killed holder's lock file is still there, and blocks nothing
     assert (tmp_path / ".lock").exists()
     with DirectoryLock(str(tmp_path)):

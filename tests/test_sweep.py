@@ -131,17 +131,12 @@ def test_resume_with_other_parameters_is_refused_naming_them(uninterrupted):
     assert r.returncode == 0, r.stderr
 
 
-def test_a_second_writer_is_refused_with_the_holders_pid(uninterrupted):
-    holder = subprocess.Popen([sys.executable, "-c", "import time; from lrt_cl.results_io import DirectoryLock;"
-                               f"l = DirectoryLock({uninterrupted!r}).__enter__(); print('held', flush=True); "
-                               "time.sleep(60)"], stdout=subprocess.PIPE, text=True)
-    try:
-        assert holder.stdout.readline().strip() == "held"
-        r = _cli("sweep", "--resume", uninterrupted, "--quiet")
-        assert r.returncode == 2 and f"being written by process {holder.pid}" in r.stderr, r.stderr
-    finally:
-        holder.kill()
-        holder.wait()
+def test_a_second_writer_is_refused_with_the_holders_pid(uninterrupted, lock_holder):
+    holder = lock_holder(uninterrupted)
+    r = _cli("sweep", "--resume", uninterrupted, "--quiet")
+    assert r.returncode == 2 and f"being written by process {holder.pid}" in r.stderr, r.stderr
+    holder.kill()
+    holder.wait()
     assert _cli("sweep", "--resume", uninterrupted, "--quiet").returncode == 0   # a dead holder blocks nothing
 
 
@@ -152,3 +147,5 @@ def test_a_sweep_with_a_time_budget(tmp_path):
     rec = load_results(out)["runs"]["g100_ra0.25_metropolis-T1"]
     assert m["params"]["seconds"] == 0.5 and m["params"]["steps"] is None
     assert str(rec["stopped"]) == "seconds" and 0.5 <= float(rec["seconds"]) < 1.0
+    from lrt_cl.plotting import summary_markdown
+    assert "0.5 device seconds per run" in summary_markdown(load_results(out))
