@@ -30,6 +30,13 @@ def _count(text: str) -> int:
     return int(v)
 
 
+def _positive_number(text: str) -> float:
+    v = _number(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return v
+
+
 def _seed(text: str) -> int:
     v = _number(text)
     if v != int(v) or not 0 <= v < 2 ** 32:
@@ -75,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ra", type=_number, required=True)
     p.add_argument("--steps", type=_count, default=None,
                    help="total chain-steps (rounded up to a multiple of --chains)")
-    p.add_argument("--seconds", type=_number, default=None,
+    p.add_argument("--seconds", type=_positive_number, default=None,
                    help="device seconds of stepping (instead of, or as well as, --steps: whichever ends first)")
     p.add_argument("--chains", type=_count, default=None)
     p.add_argument("--reference", default=None, help="reference npz (default: computed and cached)")
@@ -92,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ra", default=None, help="comma-separated hole radii (default: 0.25,0.025)")
     p.add_argument("--variants", default=None, help="comma-separated (default: all nine)")
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run")
-    p.add_argument("--seconds", type=_number, default=None,
+    p.add_argument("--seconds", type=_positive_number, default=None,
                    help="device seconds per run (instead of, or as well as, --steps: whichever ends first)")
     p.add_argument("--chains", type=_count, default=None, help="default: 16384")
     p.add_argument("--reference-samples", type=_count, default=None, help="default: 2e7")
@@ -128,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
     p.add_argument("--out", default="results/demo")
     p.add_argument("--samples", type=_count, default=DEMO_SAMPLES, help="reference samples per cell")
-    p.add_argument("--seconds", type=_number, default=DEMO_SECONDS, help="device seconds per run")
+    p.add_argument("--seconds", type=_positive_number, default=DEMO_SECONDS, help="device seconds per run")
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run (instead of --seconds)")
     p.add_argument("--chains", type=_count, default=16384)
     _add_common(p)

@@ -8,7 +8,10 @@ process builds the ensemble with the split layout, advances it two steps and exi
 A clean exit or a death by a signal is cached per (device, driver, package version,
 kernel sources, variant, precision, chains) in $LRT_CL_CACHE/layouts.json; a child
 that is neither (a timeout, a Python error) is not cached and the run takes the
-fused layout for now.  ``LRT_CL_PROBE=0`` skips the probe (the split layout is taken).
+fused layout for now.  Only a death by a signal of a crash (SIGSEGV, SIGBUS, SIGILL,
+SIGFPE, SIGABRT) is cached as "does not run"; a child killed from outside (SIGKILL by
+the OOM killer, SIGTERM) is not.  ``LRT_CL_PROBE=0`` skips the probe (the split layout
+is taken).
 """
 from __future__ import annotations
 
@@ -28,6 +31,10 @@ from .kernel_build import sources_hash
 ENV_PROBE = "LRT_CL_PROBE"
 #: seconds a probe may take (building the full f64 split program on pip PoCL: about 10 s)
 PROBE_TIMEOUT_S = 600
+#: the signals of a crash in the driver (cached); others come from outside the child
+CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, signal.SIGABRT)
+#: the keywords of Chains that change the program or its buffers (part of the key)
+KEYED_CHAIN_KW = ("scene", "drop_det_m", "scalar_constraints", "groups")
 
 
 def cache_file() -> str:
@@ -40,9 +47,11 @@ def _device_key(device) -> dict:
                 device=device.name.strip(), driver=device.driver_version.strip())
 
 
-def probe_key(device, variant: str, precision: str, chains: int) -> str:
+def probe_key(device, variant: str, precision: str, chains: int, chain_kw: dict) -> str:
+    from .device import CPU_GROUP_ITEMS
     return json.dumps(dict(_device_key(device), version=__version__, kernels=sources_hash(), variant=variant,
-                           precision=precision, chains=int(chains), layout="split"), sort_keys=True)
+                           precision=precision, chains=int(chains), layout="split", group_items=CPU_GROUP_ITEMS,
+                           **{k: chain_kw.get(k) for k in KEYED_CHAIN_KW}), sort_keys=True)
 
 
 def _read_cache() -> dict:
@@ -60,9 +69,13 @@ def _write_cache(key: str, entry: dict) -> None:
     data = _read_cache()
     data[key] = entry
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".layouts.")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1, sort_keys=True)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1, sort_keys=True)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
 
 
 def device_spec(device) -> str:
@@ -80,10 +93,10 @@ def split_layout_runs(queue, variant: str, precision: str, states: np.ndarray, c
     child process the first time, cached after."""
     if os.environ.get(ENV_PROBE, "1") == "0":
         return True
-    key = probe_key(queue.device, variant, precision, len(states))
+    key = probe_key(queue.device, variant, precision, len(states), chain_kw)
     hit = _read_cache().get(key)
-    if hit is not None:
-        return bool(hit["runs"])
+    if isinstance(hit, dict) and isinstance(hit.get("runs"), bool):
+        return hit["runs"]
     with tempfile.TemporaryDirectory(prefix="lrt_cl_probe.") as tmp:
         np.save(os.path.join(tmp, "states.npy"), np.asarray(states, np.float64))
         with open(os.path.join(tmp, "args.json"), "w") as f:
@@ -96,10 +109,11 @@ def split_layout_runs(queue, variant: str, precision: str, states: np.ndarray, c
             warnings.warn(f"the split-layout probe of {variant} {precision} did not finish in "
                           f"{PROBE_TIMEOUT_S} s; using the fused layout for this run", RuntimeWarning, stacklevel=2)
             return False
-    if proc.returncode == 0:
+    done = [json.loads(x) for x in proc.stdout.splitlines() if x.startswith("{")]
+    if proc.returncode == 0 and done == [{"layout": "split", "steps": 2}]:
         _write_cache(key, dict(runs=True))
         return True
-    if proc.returncode < 0:
+    if -proc.returncode in CRASH_SIGNALS:
         sig = signal.Signals(-proc.returncode).name
         _write_cache(key, dict(runs=False, signal=sig))
         warnings.warn(f"the split step of {variant} {precision} with {len(states)} chains killed a probe "
@@ -107,7 +121,8 @@ def split_layout_runs(queue, variant: str, precision: str, states: np.ndarray, c
                       f"{cache_file()})", RuntimeWarning, stacklevel=2)
         return False
     tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-    warnings.warn(f"the split-layout probe of {variant} {precision} failed (exit {proc.returncode}: {tail[0]}); "
+    how = f"killed by {signal.Signals(-proc.returncode).name}" if proc.returncode < 0 else f"exit {proc.returncode}"
+    warnings.warn(f"the split-layout probe of {variant} {precision} failed ({how}: {tail[0]}); "
                   "using the fused layout for this run", RuntimeWarning, stacklevel=2)
     return False
 
@@ -138,6 +153,7 @@ def _child(tmp: str) -> None:
     ens.set_states(states)
     ens.advance(2)
     ens.finish()
+    print(json.dumps(dict(layout="split" if ens.split else "fused", steps=ens.step_index)), flush=True)
 
 
 if __name__ == "__main__":

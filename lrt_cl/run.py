@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from . import __version__
-from .chains import DEFAULT_GROUPS, Chains
+from .chains import DEFAULT_GROUPS, N_FIELDS, Chains
 from .device import get_queue, queue_info
 from .kernel_build import check_precision
 from .layout_probe import choose_split
@@ -102,7 +102,8 @@ class RunSession:
         if steps is None and seconds is None:
             raise ValueError("give steps, seconds, or both")
         seconds = None if seconds is None else _positive("seconds", seconds)
-        steps = MAX_BUDGET_STEPS if steps is None else _positive("steps", steps)
+        budget_only = steps is None
+        steps = MAX_BUDGET_STEPS if budget_only else _positive("steps", steps)
         seed = int(seed)
         if not 0 <= seed < 2 ** 32:
             raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
@@ -121,8 +122,11 @@ class RunSession:
         queue = queue or get_queue(device)
         states, start_info = start_states(queue, scene, chains, seed, precision, start)
         ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
-        config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(), steps=n_iter * chains,
-                      steps_requested=steps, seconds_budget=seconds, chains=chains, iterations=n_iter, seed=seed, precision=precision,
+        # a run with a time budget alone has no step count; `iterations` is then the cap that
+        # places its record points
+        config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(),
+                      steps=None if budget_only else n_iter * chains,
+                      steps_requested=None if budget_only else steps, seconds_budget=seconds, chains=chains, iterations=n_iter, seed=seed, precision=precision,
                       start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                       kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
                       scalar_constraints=bool(scalar_constraints), pilot=ts["pilot"],
@@ -144,8 +148,7 @@ class RunSession:
 
     @classmethod
     def _chains(cls, config, queue) -> Chains:
-        # a checkpoint from before the layout was recorded: the chooser's default layout
-        split = {"split": True, "fused": False}.get(config.get("layout"))
+        split = config["layout"] == "split"
         return Chains(queue, Scene(**config["scene"]), get_variant(config["variant"]), config["chains"],
                       config["seed"], config["precision"], split=split, **cls._chain_keywords(config))
 
@@ -181,7 +184,9 @@ class RunSession:
         while points and not self.out_of_time:
             p = points.pop(0)
             while self.done < p and not self.out_of_time:
-                chunk = int(p) - self.done if rate is None else max(1, min(int(p) - self.done, int(rate)))
+                # the first chunk (also after a restore, possibly far from its next point) is one
+                # iteration, which measures the rate that sizes the rest
+                chunk = 1 if rate is None else max(1, min(int(p) - self.done, int(rate)))
                 if self.budget is not None and rate is not None:
                     # the budget's last chunk ends near it, not a second past it
                     chunk = max(1, min(chunk, int(rate * (self.budget - self.seconds)) + 1))
@@ -228,6 +233,14 @@ class RunSession:
     @classmethod
     def restore(cls, snap: dict, ref: dict, queue) -> "RunSession":
         config = json.loads(str(snap["config"]))
+        if config.get("layout") is None or config.get("device") != queue_info(queue).label:
+            # a checkpoint from another device (or from before layouts were recorded): choose anew
+            n = config["chains"]
+            states = np.asarray(snap["ckpt_state"]).reshape(N_FIELDS, n)[:6].T
+            config["layout"] = "split" if choose_split(queue, Scene(**config["scene"]), config["variant"],
+                                                       config["precision"], states, config["seed"],
+                                                       **cls._chain_keywords(config)) else "fused"
+            config["device"] = queue_info(queue).label
         ens = cls._chains(config, queue)
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")
                      and k not in ("ckpt_seconds", "ckpt_done")})

@@ -30,7 +30,7 @@ from .device import get_queue, queue_info
 from .progress import Progress
 from .reference import (check_target_eps, load_reference, reference as compute_reference, reference_to_eps,
                         save_reference)
-from .results_io import DirectoryLock, ResultFileError, load_npz, save_npz_atomic, write_text_atomic
+from .results_io import LOCK_FILE, DirectoryLock, ResultFileError, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
 from .variants import VARIANT_NAMES, get_variant
@@ -227,7 +227,8 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
         raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
     if reference_eps is not None:
         reference_eps = check_target_eps(reference_eps, "reference_eps")
-    if os.path.exists(out) and (not os.path.isdir(out) or os.listdir(out)):
+    # a lock file alone is what a sweep that failed before its manifest leaves behind
+    if os.path.exists(out) and (not os.path.isdir(out) or set(os.listdir(out)) - {LOCK_FILE}):
         if os.path.isfile(os.path.join(out, MANIFEST)):
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
         raise SweepError(f"{out} exists and is not empty: refusing to write a sweep into it")
@@ -287,7 +288,7 @@ def check_resume_params(out: str, params: dict, expect: dict) -> None:
               if expect[k] is not None and _param_value(expect[k]) != _param_value(params.get(k))]
     if differ:
         raise SweepError(f"{out} was started with other parameters: " + "; ".join(differ)
-                         + f". Resume it without them, or start a new sweep elsewhere")
+                         + ". Resume it with its own parameters, or start a new sweep elsewhere")
 
 
 def _param_value(v):

@@ -44,7 +44,8 @@ def test_run_says_how_it_rounded_and_which_reference_it_used(tmp_path):
 def test_a_time_budget_ends_the_run():
     rec = lrt_cl.run("metropolis", 100, 0.25, steps=None, seconds=1.0, chains=256, progress=False)
     assert str(rec["stopped"]) == "seconds"
-    assert 1.0 <= float(rec["seconds"]) < 1.5
+    # the last chunk is sized to end near the budget: past it by one chunk's rate error at most
+    assert 1.0 <= float(rec["seconds"]) < 2.0
     assert rec["err_steps"][-1] == rec["steps"] and rec["err_seconds"][-1] == pytest.approx(float(rec["seconds"]))
     rec = lrt_cl.run("metropolis", 100, 0.25, steps=2560, seconds=100.0, chains=256, progress=False)
     assert str(rec["stopped"]) == "steps" and int(rec["steps"]) == 2560

@@ -52,8 +52,24 @@ def test_pip_pocl_is_among_the_devices_tested():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     pip_platforms = json.loads(out.stdout)
     assert len(pip_platforms) == 1
-    seen = {(info.platform, info.platform_version) for info, _ in list_devices()}
-    assert tuple(pip_platforms[0]) in seen, f"pip PoCL {pip_platforms[0]} is not among {seen}"
+    tested = {(info.platform, info.platform_version) for info, _ in list_devices()
+              if any(case[0] == info.spec for case in CASES)}
+    assert tuple(pip_platforms[0]) in tested, f"pip PoCL {pip_platforms[0]} is not among {tested}"
+
+
+def test_there_are_devices_to_test():
+    assert CASES, "no OpenCL device found: the per-device cases would test nothing"
+
+
+def test_a_crash_outside_the_child_is_not_cached(queue, monkeypatch, tmp_path):
+    from lrt_cl import layout_probe
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    monkeypatch.setenv("LRT_CL_PROBE", "1")
+    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: subprocess.CompletedProcess([], -9, "", ""))
+    scene, states, kw = _probe_args(queue)
+    with pytest.warns(RuntimeWarning, match="SIGKILL"):
+        assert not layout_probe.choose_split(queue, scene, "metropolis", "f32", states, 3, **kw)
+    assert not os.path.exists(layout_probe.cache_file())
 
 
 def _probe_args(queue, n=256):
@@ -94,5 +110,10 @@ def test_a_child_killed_by_a_signal_means_the_fused_layout(queue, monkeypatch, t
     # an edited kernel is a new key: probed again
     monkeypatch.setattr(layout_probe, "sources_hash", lambda: "edited")
     monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: subprocess.CompletedProcess([], 0, "", ""))
+    with pytest.warns(RuntimeWarning, match="failed"):
+        ens, _ = tuned_chains(queue, scene, "nodiv", states, 3, "f32", dt_max=0.3)
+    assert not ens.split                              # a clean exit without the child's report is no proof
+    ran = subprocess.CompletedProcess([], 0, '{"layout": "split", "steps": 2}\n', "")
+    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: ran)
     ens, _ = tuned_chains(queue, scene, "nodiv", states, 3, "f32", dt_max=0.3)
     assert ens.split

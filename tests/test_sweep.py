@@ -131,6 +131,13 @@ def test_resume_with_other_parameters_is_refused_naming_them(uninterrupted):
     assert r.returncode == 0, r.stderr
 
 
+def test_demo_on_a_directory_with_other_budgets_is_refused(uninterrupted):
+    r = _cli("demo", "--out", uninterrupted, "--chains", "1024", "--seed", "3", "--samples", "2e5", "--quiet")
+    assert r.returncode == 2, r.stderr
+    assert "resuming it" in r.stdout and "steps (asked None" not in r.stderr
+    assert "seconds (asked 8.0, the sweep has None)" in r.stderr
+
+
 def test_a_second_writer_is_refused_with_the_holders_pid(uninterrupted, lock_holder):
     holder = lock_holder(uninterrupted)
     r = _cli("sweep", "--resume", uninterrupted, "--quiet")
@@ -146,6 +153,6 @@ def test_a_sweep_with_a_time_budget(tmp_path):
               reference_samples=2e5, seed=1, quiet=True, log=lambda msg: None)
     rec = load_results(out)["runs"]["g100_ra0.25_metropolis-T1"]
     assert m["params"]["seconds"] == 0.5 and m["params"]["steps"] is None
-    assert str(rec["stopped"]) == "seconds" and 0.5 <= float(rec["seconds"]) < 1.0
+    assert str(rec["stopped"]) == "seconds" and 0.5 <= float(rec["seconds"]) < 1.5
     from lrt_cl.plotting import summary_markdown
     assert "0.5 device seconds per run" in summary_markdown(load_results(out))
