@@ -1,0 +1,272 @@
+"""The kernels' preconditioner, drift, time step and proposal density against an
+independent long-double numpy oracle (tests/oracle.py), on the code path each
+layout really runs:
+
+- init_chains (the fused `precondition()`, also the fused step's) fills the cached
+  ln I, L, b, dt and the whitened drift parts of each state;
+- one split step (propose / stencil / accept kernels) refills them at every state
+  it moved to, from the stencil kernel's differences;
+- the walk kernel (metropolis-T1) caches ln I;
+- the probe kernels give G and grad ln I_sm (fused) and ln q(X -> X').
+
+Tolerances.  Kernel and oracle difference at the same chart points, so their
+central differences have the same truncation error; what differs is rounding.  A
+first derivative with step h carries a relative rounding error of about
+eps_p / h (eps_p: the precision's machine epsilon), the divergence term, a
+difference of Jacobians over 2 h2, about eps_p / (h h2); the condition of the path
+and of M multiplies both.  Each quantity's per-state tolerance is that scale times
+a factor FACTOR[q] set at 10x the largest ratio measured over the six cells, both
+precisions and both layouts (python tests/test_oracle.py prints the ratios).  In
+float32 that tolerance is wide (eps/h = 4e-5 x the factor), so each quantity's mean
+signed relative error over the states (its bias) is held to BIAS[precision] too:
+the rounding errors average out over ~1000 states, a wrong factor or sign in a
+formula does not.
+"""
+import numpy as np
+import pytest
+
+import oracle
+from lrt_cl.chains import Chains, N_FIELDS
+from lrt_cl.scene import Scene
+from lrt_cl.start import exact_start
+from lrt_cl.variants import DELTA_MAX, FD_STEPS, get_variant
+
+pytestmark = pytest.mark.oracle
+
+#: the four grid cells and the extremes of tests/test_stability.py
+CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1e6, 1e-3)]
+TWO_CELLS = [(100.0, 0.25), (1e4, 0.025)]
+N_STATES = 1024
+PARAMS = dict(dt_fixed=0.01, dt_max=0.3, kappa=1.0, reg=1.0 / DELTA_MAX ** 2)
+
+#: per-state tolerance factor of each quantity, in units of its rounding scale (eps/h,
+#: or eps/(h h2) where the divergence term enters); the measured maxima over every case
+#: but the one marked F32_DIV_BROKEN in the comments (python tests/test_oracle.py)
+FACTOR = dict(M=20,          # 1.9
+              b=4e3,         # 380 (nodiv at g = 1e4, r_a = 0.025: the gradient of a narrow lobe)
+              dt=70,         # 6.6
+              grad_w=6e3,    # 590 (g = 1e6)
+              div_w=8e3,     # 800 (g = 1e6)
+              G=10,          # 0.70
+              grad=150,      # 13.8
+              log_q=10,      # 0.99 (units of eps/(h h2): ln q holds b_div)
+              log_i=4e3)     # 416, in units of eps |ln I|
+#: largest |bias| (mean relative error projected on the oracle's value, over the states);
+#: measured maxima in the comments.  A factor 1.1 on a term moves its bias by ~0.1.
+BIAS = {"f64": dict(b=1e-5, dt=1e-5, grad_w=1e-5, div_w=1e-5),      # 4.3e-8, 1.9e-9, 3e-11, 5.8e-7
+        "f32": dict(b=1e-2, dt=1e-3, grad_w=1e-3, div_w=3e-2)}      # 1.4e-3, 2.9e-5, 7.8e-6, 7.6e-3
+
+
+def _eps(precision):
+    return float(np.finfo(np.float64 if precision == "f64" else np.float32).eps)
+
+
+_STATES = {}
+
+
+def _states(queue, cell, precision):
+    if (cell, precision) not in _STATES:
+        _STATES[(cell, precision)] = exact_start(queue, Scene.cell(*cell), N_STATES, seed=11, precision=precision)[0]
+    return _STATES[(cell, precision)]
+
+
+def kernel_fields(ens):
+    """The cached quantities of every chain's state: X, ln I, L (lower, 4 x 4), M = L L^T,
+    b, dt and the whitened drift parts (kernels/decide.cl F_* fields; L packed by rows,
+    linalg4.h TRI)."""
+    s = ens.state.get().reshape(N_FIELDS, ens.n).astype(np.float64)
+    L = np.zeros((ens.n, 4, 4))
+    for k, (i, j) in enumerate((i, j) for i in range(4) for j in range(i + 1)):
+        L[:, i, j] = s[7 + k]
+    return dict(X=s[0:6].T, log_i=s[6], L=L, M=L @ L.transpose(0, 2, 1), b=s[17:21].T, dt=s[21],
+                grad_w=s[22], div_w=s[23])
+
+
+def _rel(kernel, reference):
+    reference = np.asarray(reference, np.float64)
+    k, r = kernel.reshape(len(kernel), -1), reference.reshape(len(reference), -1)
+    return np.linalg.norm(k - r, axis=1) / np.maximum(np.linalg.norm(r, axis=1), 1e-300)
+
+
+def _bias(kernel, reference):
+    """Mean over the states of the kernel's error projected on the oracle's value, relative
+    to it: (k - o).o / |o|^2 (for scalars (k - o) / o).  A factor 1 + d on a term gives
+    about d times that term's share; rounding errors average out."""
+    reference = np.asarray(reference, np.float64)
+    k, r = kernel.reshape(len(kernel), -1), reference.reshape(len(reference), -1)
+    norm2 = np.sum(r * r, axis=1)
+    live = norm2 > 0
+    return float(np.mean(np.sum((k - r) * r, axis=1)[live] / norm2[live])) if live.any() else 0.0
+
+
+def compare(fields, pre, variant, precision, where):
+    """Assert every cached quantity of the kernel against the oracle; returns the
+    measured ratios to the rounding scales (for the table in __main__)."""
+    h, h2 = FD_STEPS[precision]
+    s1, s2 = _eps(precision) / h, _eps(precision) / (h * h2)
+    s_b = s2 if variant.div else s1
+    ratios = {}
+    checks = [("M", fields["M"], pre["M"], s1), ("b", fields["b"], pre["b"], s_b),
+              ("dt", fields["dt"], pre["dt"], s_b), ("grad_w", fields["grad_w"], pre["grad_w"], s1),
+              ("div_w", fields["div_w"], pre["div_w"], s2)]
+    for name, k, o, scale in checks:
+        if not np.any(np.asarray(o, np.float64)):
+            # a term the variant does not have: exactly zero in the kernel too
+            assert not np.any(k), f"{where}: {name} should be 0 for {variant.name}"
+            continue
+        r = _rel(k, o) / scale
+        ratios[name] = float(r.max())
+        worst = int(np.argmax(r))
+        assert r[worst] <= FACTOR[name], (
+            f"{where}: {name} of state {worst} differs from the oracle by {r[worst] * scale:.3g} relative, "
+            f"above {FACTOR[name]} x the rounding scale {scale:.2g}")
+        if name != "M":          # M = G^T G + eps I is positive; its bias is that of G
+            b = _bias(k, o)
+            ratios[name + " bias"] = b
+            assert abs(b) <= BIAS[precision][name], f"{where}: {name} is biased by {b:.3g} against the oracle"
+    return ratios
+
+
+def _ensemble(queue, variant, cell, precision, split=True, **params):
+    h, h2 = FD_STEPS[precision]
+    states = _states(queue, cell, precision)
+    ens = Chains(queue, Scene.cell(*cell), variant, len(states), 5, precision, split=split, h=h, h2=h2,
+                 **dict(PARAMS, **params))
+    ens.set_states(states)
+    return ens
+
+
+def _oracle(X, cell, variant, precision):
+    h, h2 = FD_STEPS[precision]
+    return oracle.preconditioner(X.astype(np.longdouble), Scene.cell(*cell), variant, h=h, h2=h2, **PARAMS)
+
+
+#: float32 at g = 1e6, r_a = 1e-3: the divergence term's rounding (eps32 / (h h2) = 4e-3
+#: times a condition of M of ~1e3) exceeds the term itself; measured bias of |L^T b_div|
+#: +1.4 to +1.5 against the oracle (docs/stability.md, "Float32 divergence term")
+F32_DIV_BROKEN = (1e6, 1e-3)
+
+CASES = ([("full", c) for c in CELLS]
+         + [(v, c) for v in ("nodiv", "nograd", "metropolis", "vardt-T1", "full-fixdt") for c in TWO_CELLS])
+
+
+def _params(cases):
+    out = []
+    for name, cell in cases:
+        for prec in ("f64", "f32"):
+            marks = ()
+            if prec == "f32" and cell == F32_DIV_BROKEN and get_variant(name).div:
+                marks = pytest.mark.xfail(strict=True, reason="float32 divergence term at g = 1e6 (see above)")
+            out.append(pytest.param(name, cell, prec, marks=marks, id=f"{name}-{prec}-g{cell[0]:g}-ra{cell[1]:g}"))
+    return out
+
+
+@pytest.mark.parametrize("name, cell, precision", _params(CASES))
+def test_cached_preconditioner_of_each_layout_matches_the_oracle(queue, name, cell, precision):
+    v = get_variant(name)
+    ens = _ensemble(queue, v, cell, precision)
+    start = kernel_fields(ens)                      # init_chains: the fused precondition()
+    compare(start, _oracle(start["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} init")
+    ens.advance(1)                                  # the split step
+    after = kernel_fields(ens)
+    moved = np.any(after["X"] != start["X"], axis=1)
+    assert moved.sum() > N_STATES // 10, "too few proposals accepted to test the split step"
+    step = {k: x[moved] for k, x in after.items()}
+    compare(step, _oracle(step["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} split step")
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+@pytest.mark.parametrize("cell", TWO_CELLS, ids=lambda c: f"g{c[0]:g}-ra{c[1]:g}")
+def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precision):
+    import pyopencl.array as cla
+    v = get_variant("full")
+    h, h2 = FD_STEPS[precision]
+    eps = _eps(precision)
+    ens = _ensemble(queue, v, cell, precision)
+    X = kernel_fields(ens)["X"]
+    pre = _oracle(X, cell, v, precision)
+    # G and grad ln I_sm from the fused probe
+    n = len(X)
+    prg = ens._init.program
+    from lrt_cl.device import local_size_for
+    G, grad, drift = (cla.empty(queue, n * 28, ens.dtype), cla.empty(queue, n * 4, ens.dtype),
+                      cla.empty(queue, n * 4, ens.dtype))
+    d_states = cla.to_device(queue, np.ascontiguousarray(X, ens.dtype))
+    prg.chart_derivative_probe(queue, (n,), local_size_for(queue.device, (n,)), d_states.data, G.data, grad.data, drift.data, *ens.params)
+    rG = _rel(G.get().reshape(n, 7, 4).astype(np.float64), pre["G"]) / (eps / h)
+    assert rG.max() <= FACTOR["G"], f"G: {rG.max():.3g} x eps/h"
+    rg = _rel(grad.get().reshape(n, 4).astype(np.float64), pre["grad"]) / (eps / h)
+    assert rg.max() <= FACTOR["grad"], f"grad ln I: {rg.max():.3g} x eps/h"
+    # ln q(X -> X') for X' drawn from the oracle's own proposal at X
+    rng = np.random.default_rng(3)
+    xi = rng.normal(size=(n, 4))
+    L = pre["L"].astype(np.float64)
+    z = np.linalg.solve(L.transpose(0, 2, 1), xi[:, :, None])[:, :, 0]          # L^T z = xi: T xi
+    dt = pre["dt"].astype(np.float64)[:, None]
+    u = dt * pre["b"].astype(np.float64) + np.sqrt(dt) * z
+    to = oracle.chart_point(X.astype(np.longdouble), pre["basis"], u.astype(np.longdouble))
+    to = np.asarray(to, np.float64).astype(ens.dtype).astype(np.float64)      # as the kernel holds X'
+    lq_kernel = ens.proposal_log_q(X, to)
+    lq_oracle = np.asarray(oracle.log_q(pre, X, to), np.float64)
+    # relative to 1 + |ln q|, in units of eps/(h h2): the density holds b, whose divergence
+    # term carries that rounding
+    size = 1.0 + np.abs(lq_oracle)
+    r = np.abs(lq_kernel - lq_oracle) / size / (eps / (h * h2))
+    assert r.max() <= FACTOR["log_q"], f"ln q: {r.max():.3g} x eps/(h h2) (state {int(np.argmax(r))})"
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+@pytest.mark.parametrize("cell", TWO_CELLS, ids=lambda c: f"g{c[0]:g}-ra{c[1]:g}")
+def test_walk_kernel_caches_ln_i_of_the_oracle(queue, cell, precision):
+    v = get_variant("metropolis-T1")
+    # a raw chart step (radians) well inside the narrowest lobe, so that most proposals move
+    ens = _ensemble(queue, v, cell, precision, dt_fixed=1e-6)
+    assert ens.walk_steps > 1
+    start = kernel_fields(ens)
+    ens.advance(ens.walk_steps)
+    after = kernel_fields(ens)
+    moved = np.any(after["X"] != start["X"], axis=1)
+    assert moved.sum() > N_STATES // 10
+    X = after["X"][moved].astype(np.longdouble)
+    sc = Scene.cell(*cell)
+    from twin import twin_eval
+    ref = np.asarray(twin_eval(X, np.longdouble(sc.g1), np.longdouble(sc.g2), np.longdouble(sc.ra))["log_i"],
+                     np.float64)
+    err = np.abs(after["log_i"][moved] - ref) / (_eps(precision) * np.maximum(np.abs(ref), 1.0))
+    assert err.max() <= FACTOR["log_i"], f"ln I of the walk's states: {err.max():.3g} x eps |ln I|"
+    # metropolis-T1 has M = I, no drift and the fixed dt
+    np.testing.assert_array_equal(after["M"][moved], np.broadcast_to(np.eye(4), (int(moved.sum()), 4, 4)))
+    assert not np.any(after["b"]) and np.all(after["dt"] == ens.params[3])
+
+
+def _ratio_table():
+    """The measured ratios behind FACTOR and BIAS: every case, both layouts."""
+    from lrt_cl.device import get_queue
+    queue = get_queue()
+    FACTOR.update({k: float("inf") for k in FACTOR})
+    for limits in BIAS.values():
+        limits.update({k: float("inf") for k in limits})
+    worst = {}
+    for name, cell in CASES:
+        for prec in ("f64", "f32"):
+            v = get_variant(name)
+            ens = _ensemble(queue, v, cell, prec)
+            start = kernel_fields(ens)
+            r0 = compare(start, _oracle(start["X"], cell, v, prec), v, prec, "")
+            ens.advance(1)
+            after = kernel_fields(ens)
+            moved = np.any(after["X"] != start["X"], axis=1)
+            step = {k: x[moved] for k, x in after.items()}
+            r1 = compare(step, _oracle(step["X"], cell, v, prec), v, prec, "")
+            line = "  ".join(f"{k} {max(abs(r0.get(k, 0)), abs(r1.get(k, 0))):.2g}" for k in r0)
+            print(f"{name:10s} {prec} g={cell[0]:g} ra={cell[1]:g}  {line}", flush=True)
+            for k in r0:
+                if (prec, cell) != ("f32", F32_DIV_BROKEN) or not v.div:
+                    key = (k, prec) if "bias" in k else k
+                    worst[key] = max(worst.get(key, 0), abs(r0[k]), abs(r1.get(k, 0)))
+    print("largest (f32 at g = 1e6 with the divergence term left out):",
+          ", ".join(f"{k}: {x:.2g}" for k, x in sorted(worst.items(), key=str)))
+
+
+if __name__ == "__main__":
+    _ratio_table()
