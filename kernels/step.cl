@@ -108,8 +108,9 @@ kernel void count_groups(uint n, global const int *bin, global uint *hist, uint 
 }
 
 
-/* ln q(X -> X') for pairs of states (tests: symmetry of the T = 1 proposal,
- * and the Hastings ratio against the numpy twin). states: n x 6 each. */
+/* ln q(X -> X') for pairs of states (tests: symmetry of the T = 1 proposal, the
+ * merged ratio of proposal_log_ratio, and the density against the oracle of
+ * tests/oracle.py). states: n x 6 each. */
 kernel void proposal_log_q(global const real_t *from, global const real_t *to, global real_t *out,
                            real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
 {

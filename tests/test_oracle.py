@@ -33,8 +33,9 @@ from lrt_cl.variants import DELTA_MAX, FD_STEPS, get_variant
 
 pytestmark = pytest.mark.oracle
 
-#: the four grid cells and the extremes of tests/test_stability.py
-CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1e6, 1e-3)]
+#: the four grid cells and the extremes g = 1, 1e6 x r_a = 0.25, 1e-3
+CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1.0, 1e-3), (1e6, 0.25),
+         (1e6, 1e-3)]
 TWO_CELLS = [(100.0, 0.25), (1e4, 0.025)]
 N_STATES = 1024
 PARAMS = dict(dt_fixed=0.01, dt_max=0.3, kappa=1.0, reg=1.0 / DELTA_MAX ** 2)
@@ -42,11 +43,11 @@ PARAMS = dict(dt_fixed=0.01, dt_max=0.3, kappa=1.0, reg=1.0 / DELTA_MAX ** 2)
 #: per-state tolerance factor of each quantity, in units of its rounding scale (eps/h,
 #: or eps/(h h2) where the divergence term enters); the measured maxima over every case
 #: but the one marked F32_DIV_BROKEN in the comments (python tests/test_oracle.py)
-FACTOR = dict(M=20,          # 1.9
-              b=4e3,         # 380 (nodiv at g = 1e4, r_a = 0.025: the gradient of a narrow lobe)
-              dt=70,         # 6.6
-              grad_w=6e3,    # 590 (g = 1e6)
-              div_w=8e3,     # 800 (g = 1e6)
+FACTOR = dict(M=20,          # 2.2
+              b=3e4,         # 2.7e3 (nograd at g = 1e6, r_a = 0.25)
+              dt=300,        # 26 (g = 1e6)
+              grad_w=6e3,    # 600 (g = 1e6)
+              div_w=5e4,     # 4.9e3 (g = 1e6, r_a = 0.25)
               G=10,          # 0.70
               grad=150,      # 13.8
               log_q=10,      # 0.99 (units of eps/(h h2): ln q holds b_div)
@@ -141,10 +142,11 @@ def _oracle(X, cell, variant, precision):
     return oracle.preconditioner(X.astype(np.longdouble), Scene.cell(*cell), variant, h=h, h2=h2, **PARAMS)
 
 
-#: float32 at g = 1e6, r_a = 1e-3: the divergence term's rounding (eps32 / (h h2) = 4e-3
-#: times a condition of M of ~1e3) exceeds the term itself; measured bias of |L^T b_div|
-#: +1.4 to +1.5 against the oracle (docs/stability.md, "Float32 divergence term")
-F32_DIV_BROKEN = (1e6, 1e-3)
+#: where the float32 divergence term is not the oracle's: its rounding, eps32 / (h h2) =
+#: 4e-3, times the condition of M in the narrowest lobes and holes, exceeds the term;
+#: measured bias of |L^T b_div| +1.1 (g = 1, r_a = 1e-3), +4.5 (g = 1e6, r_a = 0.25),
+#: +1.5 (g = 1e6, r_a = 1e-3) (docs/stability.md, "Float32 divergence term")
+F32_DIV_BROKEN = {(1.0, 1e-3), (1e6, 0.25), (1e6, 1e-3)}
 
 CASES = ([("full", c) for c in CELLS]
          + [(v, c) for v in ("nodiv", "nograd", "metropolis", "vardt-T1", "full-fixdt") for c in TWO_CELLS])
@@ -155,8 +157,8 @@ def _params(cases):
     for name, cell in cases:
         for prec in ("f64", "f32"):
             marks = ()
-            if prec == "f32" and cell == F32_DIV_BROKEN and get_variant(name).div:
-                marks = pytest.mark.xfail(strict=True, reason="float32 divergence term at g = 1e6 (see above)")
+            if prec == "f32" and cell in F32_DIV_BROKEN and get_variant(name).div:
+                marks = pytest.mark.xfail(strict=True, reason="float32 divergence term at this extreme (see above)")
             out.append(pytest.param(name, cell, prec, marks=marks, id=f"{name}-{prec}-g{cell[0]:g}-ra{cell[1]:g}"))
     return out
 
@@ -261,10 +263,10 @@ def _ratio_table():
             line = "  ".join(f"{k} {max(abs(r0.get(k, 0)), abs(r1.get(k, 0))):.2g}" for k in r0)
             print(f"{name:10s} {prec} g={cell[0]:g} ra={cell[1]:g}  {line}", flush=True)
             for k in r0:
-                if (prec, cell) != ("f32", F32_DIV_BROKEN) or not v.div:
+                if prec != "f32" or cell not in F32_DIV_BROKEN or not v.div:
                     key = (k, prec) if "bias" in k else k
                     worst[key] = max(worst.get(key, 0), abs(r0[k]), abs(r1.get(k, 0)))
-    print("largest (f32 at g = 1e6 with the divergence term left out):",
+    print("largest (the F32_DIV_BROKEN cases left out):",
           ", ".join(f"{k}: {x:.2g}" for k, x in sorted(worst.items(), key=str)))
 
 
