@@ -264,9 +264,11 @@ def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     for name in HASTINGS_VARIANTS:
         r = stationarity_test(queue, sc, name, ref, states, steps=20, seed=101)
         print(f"{name:14s} g={g:g} ra={ra:g}: chi2/dof {r['chi2_per_dof']:.3f} (band {r['band']:.3f}), "
-              f"acceptance {r['acceptance']:.3f}, nan {r['nan_count']}")
-        if not r["passed"] or r["nan_count"]:
-            failures.append((name, r["chi2_per_dof"]))
+              f"acceptance {r['acceptance']:.3f}, moved {r['moved_fraction']:.3f}, nan {r['nan_count']}")
+        # chi^2 alone passes a kernel that never moves; every tuned variant accepts >= ~0.2 of its
+        # proposals, so after K = 20 steps at least 1 - 0.8^20 = 99 % of the chains have moved
+        if not r["passed"] or r["nan_count"] or r["moved_fraction"] < 0.8:
+            failures.append((name, r["chi2_per_dof"], r["moved_fraction"]))
     assert not failures
 
 
