@@ -37,12 +37,19 @@
 #define FIELD(p, f) LANES_REAL(i, (p) + (size_t)(f) * n)
 #define COUNTER(p, f) LANES_COUNT(i, (p) + (size_t)(f) * n)
 
+/* The broken-Hastings controls (tests only, lrt_cl/variants.py BROKEN_TERMS): one
+ * term of the ratio left out -- 1 ln det M, 2 the dt normalisation, 3 the
+ * reverse proposal's drift, 4 the chart Jacobians. */
+#ifndef LRT_BROKEN_TERM
+#define LRT_BROKEN_TERM 0
+#endif
+
 /* ln q(X -> X(u)) in the solid-angle measure, as method.md 9 writes it (the
  * decision takes the ratio of two of them, log_proposal_ratio below; this form
  * is its reference in the tests, kernel proposal_log_q): the Gaussian
  * N(dt b, dt M^-1) in the chart of X, divided by the chart's Jacobian J(u):
  *   -(u - dt b)^T M (u - dt b) / (2 dt) + 1/2 ln det M - 2 ln(2 pi dt) - ln J(u).
- * LRT_DROP_DETM drops 1/2 ln det M: the broken-Hastings control of method.md 13.1. */
+ * LRT_BROKEN_TERM 1 drops 1/2 ln det M: the broken-Hastings control of method.md 13.1. */
 LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t dt, const real_t u[4])
 {
     real_t r[4], y[4];
@@ -50,7 +57,7 @@ LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t
     for (int k = 0; k < 4; ++k) r[k] = u[k] - dt * b[k];
     mul_upper4(L, r, y);
     real_t lq = RL(-0.5) * sumsq4(y) / dt - RL(2.0) * fast_log(RL(2.0) * PI_R * dt) - chart_log_jacobian(u);
-#if !LRT_DROP_DETM
+#if LRT_BROKEN_TERM != 1
     lq += half_log_det(L);
 #endif
     return lq;
@@ -73,18 +80,20 @@ LRT_FN real_t log_proposal_ratio(const real_t Lf[10], const real_t bf[4], real_t
 #pragma unroll
     for (int k = 0; k < 4; ++k) {
         rf[k] = u[k] - dtf * bf[k];
-        rr[k] = ur[k] - dtr * br[k];
+        rr[k] = (LRT_BROKEN_TERM == 3) ? ur[k] : ur[k] - dtr * br[k];
     }
     mul_upper4(Lf, rf, yf);
     mul_upper4(Lr, rr, yr);
     real_t lr = RL(-0.5) * (sumsq4(yr) / dtr - sumsq4(yf) / dtf);
     const real_t jf = (RL(1.0) + u[0] * u[0] + u[1] * u[1]) * (RL(1.0) + u[2] * u[2] + u[3] * u[3]);
     const real_t jr = (RL(1.0) + ur[0] * ur[0] + ur[1] * ur[1]) * (RL(1.0) + ur[2] * ur[2] + ur[3] * ur[3]);
+#if LRT_BROKEN_TERM != 4
     lr += RL(1.5) * fast_log(fmin(jr, RL(REAL_MAX)) / fmin(jf, RL(REAL_MAX)));
-#if LRT_ADAPTIVE
+#endif
+#if LRT_ADAPTIVE && LRT_BROKEN_TERM != 2
     lr -= RL(2.0) * fast_log(dtr / dtf);
 #endif
-#if LRT_PRECOND && !LRT_DROP_DETM
+#if LRT_PRECOND && LRT_BROKEN_TERM != 1
     lr += fast_log(diagonal_product(Lr) / diagonal_product(Lf));   /* 1/2 ln det M_r - 1/2 ln det M_f */
 #endif
     return lr;

@@ -11,7 +11,7 @@
  * steps are grouped into launches.
  *
  * Extra switches: LRT_HASTINGS (0: the unadjusted rule, take every valid
- * proposal), LRT_DROP_DETM (the broken-Hastings control: det M terms dropped).
+ * proposal), LRT_BROKEN_TERM (the broken-Hastings controls: one term of the ratio dropped).
  */
 #include "propose.cl"
 

@@ -139,7 +139,8 @@ class Chains:
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
                  local_size: int | None = None, branchless: bool = False, split: bool | None = None,
-                 width: int | None = None, atomic_count: bool | None = None, walk_steps: int | None = None):
+                 width: int | None = None, atomic_count: bool | None = None, walk_steps: int | None = None,
+                 broken_term: str | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
@@ -158,7 +159,7 @@ class Chains:
         self.queue, self.scene, self.variant = queue, scene, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         self.dtype = real_dtype(precision)
-        opts = variant.build_options(drop_det_m)
+        opts = variant.build_options(drop_det_m, broken_term)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
         opts["LRT_BRANCHLESS"] = int(branchless)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)

@@ -34,7 +34,7 @@ PROBE_TIMEOUT_S = 600
 #: the signals of a crash in the driver (cached); others come from outside the child
 CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, signal.SIGABRT)
 #: the keywords of Chains that change the program or its buffers (part of the key)
-KEYED_CHAIN_KW = ("scene", "drop_det_m", "scalar_constraints", "groups")
+KEYED_CHAIN_KW = ("scene", "drop_det_m", "scalar_constraints", "groups", "broken_term")
 
 
 def cache_file() -> str:

@@ -71,7 +71,7 @@ def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h,
 
 def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64", *, groups: int = 1,
                  dt=None, dt_max=None, kappa: float = KAPPA, delta_max: float = DELTA_MAX,
-                 drop_det_m: bool = False, scalar_constraints: bool = False,
+                 drop_det_m: bool = False, scalar_constraints: bool = False, broken_term: str | None = None,
                  split: bool | None = None, **layout) -> tuple[Chains, dict]:
     """An ensemble of a variant placed at `states`, its time steps tuned as a
     run tunes them (default FD steps of the precision); returns (chains, time steps).
@@ -82,7 +82,7 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     reg = 1.0 / delta_max ** 2
     ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
     kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
-              drop_det_m=drop_det_m, scalar_constraints=scalar_constraints)
+              drop_det_m=drop_det_m, scalar_constraints=scalar_constraints, broken_term=broken_term)
     if split is None:
         split = choose_split(queue, scene, v.name, precision, states, seed, **kw)
     ens = Chains(queue, scene, v, len(states), seed, precision, split=split, **kw, **layout)

@@ -16,10 +16,12 @@ from .variants import get_variant
 
 def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, seed: int = 1,
                       precision: str = "f64", drop_det_m: bool = False, dt=None, dt_max=None,
-                      scalar_constraints: bool = False) -> dict:
+                      scalar_constraints: bool = False, broken_term: str | None = None) -> dict:
+    """``broken_term``: leave that term out of the Hastings ratio (a broken control); the
+    time steps are tuned with the correct ratio, so that only the decision is broken."""
     v = get_variant(variant)
     ens, ts = tuned_chains(queue, scene, v, states, seed, precision, dt=dt, dt_max=dt_max, drop_det_m=drop_det_m,
-                           scalar_constraints=scalar_constraints)
+                           scalar_constraints=scalar_constraints, broken_term=broken_term)
     start = ens.states()
     ens.advance(steps)
     counts = np.bincount(ens.bins.get(), minlength=scene.bins)

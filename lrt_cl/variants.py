@@ -23,10 +23,18 @@ class Variant:
     dt_rule: str
     description: str
 
-    def build_options(self, drop_det_m: bool = False) -> dict:
+    def build_options(self, drop_det_m: bool = False, broken_term: str | None = None) -> dict:
+        """The build switches of the variant; `broken_term` leaves one term out of the
+        Hastings ratio (BROKEN_TERMS: the tests' broken controls; drop_det_m is "det_m")."""
+        if broken_term is not None and broken_term not in BROKEN_TERMS:
+            raise ValueError(f"broken_term must be one of {tuple(BROKEN_TERMS)}, got {broken_term!r}")
+        if drop_det_m:
+            if broken_term not in (None, "det_m"):
+                raise ValueError("drop_det_m and another broken_term: one broken term at a time")
+            broken_term = "det_m"
         return {"LRT_GRAD": int(self.grad), "LRT_DIV": int(self.div), "LRT_PRECOND": int(self.precond),
                 "LRT_ADAPTIVE": int(self.adaptive), "LRT_HASTINGS": int(self.hastings),
-                "LRT_DROP_DETM": int(drop_det_m)}
+                "LRT_BROKEN_TERM": BROKEN_TERMS.get(broken_term, 0)}
 
     @property
     def symmetric_proposal(self) -> bool:
@@ -39,6 +47,12 @@ class Variant:
         """Path evaluations per step with a valid proposal (cost model)."""
         stencil = 8 if (self.precond or self.grad) else 0
         return 1 + stencil + (64 if self.div else 0)
+
+
+#: the terms of the Hastings ratio a broken control may leave out (kernels/decide.cl
+#: LRT_BROKEN_TERM): 1/2 ln det M, the dt normalisation -2 ln dt, the reverse
+#: proposal's drift, the chart Jacobians
+BROKEN_TERMS = {"det_m": 1, "dt": 2, "reverse_drift": 3, "chart_jacobian": 4}
 
 
 VARIANTS = (

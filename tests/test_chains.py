@@ -272,10 +272,30 @@ def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     assert not failures
 
 
-@pytest.mark.parametrize("g, ra", [(100.0, 0.25), (1e4, 0.025)])
-def test_broken_hastings_control_fails(queue, cell_data, g, ra):
-    sc, ref, states, _ = cell_data(g, ra)
-    r = stationarity_test(queue, sc, "full", ref, states, steps=20, seed=101, drop_det_m=True)
+#: broken controls: one term left out of the Hastings ratio (variants.BROKEN_TERMS) must make the
+#: stationarity test fail.  Where each fails, measured with 40000 chains, K = 20, seed 101 (chi2/dof,
+#: band 1 +- 0.57):
+#: - det_m: every preconditioned variant with a varying M at g = 100, r_a = 0.025 (full 4.2, nodiv 4.5,
+#:   nograd 3.7, metropolis 4.7) and at g = 1e4, r_a = 0.025 (3.5-4.7); g = 100, r_a = 0.25 (2.4-3.0);
+#:   not at g = 1e4, r_a = 0.25 (1.1-1.4), nor for full-fixdt anywhere (1.0-1.5)
+#: - reverse_drift: full 14.9, nodiv 17.7, vardt-T1 3.7 at g = 100, r_a = 0.25; nograd at most 1.85
+#:   (g = 1e4, r_a = 0.025), full-fixdt 1.69: too close to the band to be a control
+#: - dt (the -2 ln(dt'/dt) term of the adaptive variants): fails nowhere, at most 1.51 (full,
+#:   g = 100, r_a = 0.25): the adaptive dt varies too little between X and X' for K = 20 to see it
+#: - chart_jacobian: chi2/dof unchanged to two decimals in every cell: with the gnomonic charts
+#:   |u_rev| ~ |u| and the ratio of the Jacobians is 1 + O(|u|^4)
+BROKEN_CONTROLS = [("det_m", "full", (100.0, 0.25)), ("det_m", "full", (1e4, 0.025)),
+                   ("det_m", "nodiv", (100.0, 0.025)), ("det_m", "nograd", (100.0, 0.025)),
+                   ("det_m", "metropolis", (100.0, 0.025)),
+                   ("reverse_drift", "full", (100.0, 0.25)), ("reverse_drift", "nodiv", (100.0, 0.25)),
+                   ("reverse_drift", "vardt-T1", (100.0, 0.25))]
+
+
+@pytest.mark.parametrize("term, name, cell", BROKEN_CONTROLS,
+                         ids=[f"{t}-{v}-g{c[0]:g}-ra{c[1]:g}" for t, v, c in BROKEN_CONTROLS])
+def test_broken_hastings_control_fails(queue, cell_data, term, name, cell):
+    sc, ref, states, _ = cell_data(*cell)
+    r = stationarity_test(queue, sc, name, ref, states, steps=20, seed=101, broken_term=term)
     assert not r["passed"] and r["chi2_per_dof"] > 2, r
 
 
