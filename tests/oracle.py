@@ -109,7 +109,8 @@ def preconditioner(states, scene, variant, *, h, h2, reg, dt_fixed, dt_max, kapp
         dt = np.full(n, LD(dt_fixed))
     L = _cholesky(M)
     whiten = lambda x: np.linalg.norm(np.einsum("nji,nj->ni", L, x), axis=1)     # noqa: E731  |L^T x|
-    return dict(G=G, grad=grad, M=M, D=D, L=L, b_grad=b_grad, b_div=b_div, b=b, dt=dt,
+    _, log_i = _values(states, scene)
+    return dict(G=G, grad=grad, M=M, D=D, L=L, b_grad=b_grad, b_div=b_div, b=b, dt=dt, log_i=log_i,
                 grad_w=whiten(b_grad), div_w=whiten(b_div), c_scale=c_scale, l_scale=l_scale, basis=basis)
 
 

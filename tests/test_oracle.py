@@ -38,24 +38,25 @@ CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), 
          (1e6, 1e-3)]
 TWO_CELLS = [(100.0, 0.25), (1e4, 0.025)]
 N_STATES = 1024
-PARAMS = dict(dt_fixed=0.01, dt_max=0.3, kappa=1.0, reg=1.0 / DELTA_MAX ** 2)
+#: kappa != 1, so that kappa and kappa^2 differ in the dt rule
+PARAMS = dict(dt_fixed=0.01, dt_max=0.3, kappa=0.7, reg=1.0 / DELTA_MAX ** 2)
 
 #: per-state tolerance factor of each quantity, in units of its rounding scale (eps/h,
 #: or eps/(h h2) where the divergence term enters); the measured maxima over every case
 #: but the one marked F32_DIV_BROKEN in the comments (python tests/test_oracle.py)
 FACTOR = dict(M=20,          # 2.2
-              b=3e4,         # 2.7e3 (nograd at g = 1e6, r_a = 0.25)
-              dt=300,        # 26 (g = 1e6)
-              grad_w=6e3,    # 600 (g = 1e6)
-              div_w=5e4,     # 4.9e3 (g = 1e6, r_a = 0.25)
+              b=3e4,         # 380 (nodiv, g = 1e4, r_a = 0.025); 2.7e3 for nograd at g = 1e6, r_a = 0.25
+              dt=300,        # 49 (g = 1e6)
+              grad_w=6e3,    # 590 (g = 1e6)
+              div_w=5e4,     # 4.8e3 (g = 1e6, r_a = 0.25)
               G=10,          # 0.70
               grad=150,      # 13.8
               log_q=10,      # 0.99 (units of eps/(h h2): ln q holds b_div)
-              log_i=4e3)     # 416, in units of eps |ln I|
+              log_i=50)      # 4.9, in units of eps (|ln I| + g1 + g2)
 #: largest |bias| (mean relative error projected on the oracle's value, over the states);
 #: measured maxima in the comments.  A factor 1.1 on a term moves its bias by ~0.1.
-BIAS = {"f64": dict(b=1e-5, dt=1e-5, grad_w=1e-5, div_w=1e-5),      # 4.3e-8, 1.9e-9, 3e-11, 5.8e-7
-        "f32": dict(b=1e-2, dt=1e-3, grad_w=1e-3, div_w=3e-2)}      # 1.4e-3, 2.9e-5, 7.8e-6, 7.6e-3
+BIAS = {"f64": dict(b=1e-5, dt=1e-5, grad_w=1e-5, div_w=1e-4),      # 4.3e-8, 2.6e-8, 3e-11, 8.2e-6
+        "f32": dict(b=1e-2, dt=1e-3, grad_w=1e-3, div_w=3e-2)}      # 1.4e-3, 5.5e-5, 7.7e-6, 7.6e-3
 
 
 def _eps(precision):
@@ -100,17 +101,31 @@ def _bias(kernel, reference):
     return float(np.mean(np.sum((k - r) * r, axis=1)[live] / norm2[live])) if live.any() else 0.0
 
 
-def compare(fields, pre, variant, precision, where):
+def log_i_scale(precision, o, scene):
+    """Rounding scale of ln I_sm: eps (|ln I| + g1 + g2): the lobe terms g ln cos theta carry
+    g times the rounding of cos theta."""
+    return _eps(precision) * (np.abs(o) + scene.g1 + scene.g2)
+
+
+def compare(fields, pre, variant, precision, where, scene):
     """Assert every cached quantity of the kernel against the oracle; returns the
     measured ratios to the rounding scales (for the table in __main__)."""
     h, h2 = FD_STEPS[precision]
     s1, s2 = _eps(precision) / h, _eps(precision) / (h * h2)
     s_b = s2 if variant.div else s1
     ratios = {}
-    checks = [("M", fields["M"], pre["M"], s1), ("b", fields["b"], pre["b"], s_b),
+    checks = [("log_i", fields["log_i"], pre["log_i"], None),
+              ("M", fields["M"], pre["M"], s1), ("b", fields["b"], pre["b"], s_b),
               ("dt", fields["dt"], pre["dt"], s_b), ("grad_w", fields["grad_w"], pre["grad_w"], s1),
               ("div_w", fields["div_w"], pre["div_w"], s2)]
     for name, k, o, scale in checks:
+        if name == "log_i":
+            # ln I at the state itself: no difference, rounding of ln I's own size
+            o = np.asarray(o, np.float64)
+            r = np.abs(k - o) / log_i_scale(precision, o, scene)
+            ratios[name] = float(r.max())
+            assert r.max() <= FACTOR["log_i"], f"{where}: ln I differs by {r.max():.3g} x eps (|ln I| + g1 + g2)"
+            continue
         if not np.any(np.asarray(o, np.float64)):
             # a term the variant does not have: exactly zero in the kernel too
             assert not np.any(k), f"{where}: {name} should be 0 for {variant.name}"
@@ -168,13 +183,15 @@ def test_cached_preconditioner_of_each_layout_matches_the_oracle(queue, name, ce
     v = get_variant(name)
     ens = _ensemble(queue, v, cell, precision)
     start = kernel_fields(ens)                      # init_chains: the fused precondition()
-    compare(start, _oracle(start["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} init")
+    compare(start, _oracle(start["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} init",
+            Scene.cell(*cell))
     ens.advance(1)                                  # the split step
     after = kernel_fields(ens)
     moved = np.any(after["X"] != start["X"], axis=1)
     assert moved.sum() > N_STATES // 10, "too few proposals accepted to test the split step"
     step = {k: x[moved] for k, x in after.items()}
-    compare(step, _oracle(step["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} split step")
+    compare(step, _oracle(step["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} split step",
+            Scene.cell(*cell))
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
@@ -234,8 +251,8 @@ def test_walk_kernel_caches_ln_i_of_the_oracle(queue, cell, precision):
     from twin import twin_eval
     ref = np.asarray(twin_eval(X, np.longdouble(sc.g1), np.longdouble(sc.g2), np.longdouble(sc.ra))["log_i"],
                      np.float64)
-    err = np.abs(after["log_i"][moved] - ref) / (_eps(precision) * np.maximum(np.abs(ref), 1.0))
-    assert err.max() <= FACTOR["log_i"], f"ln I of the walk's states: {err.max():.3g} x eps |ln I|"
+    err = np.abs(after["log_i"][moved] - ref) / log_i_scale(precision, ref, sc)
+    assert err.max() <= FACTOR["log_i"], f"ln I of the walk's states: {err.max():.3g} x eps (|ln I| + g1 + g2)"
     # metropolis-T1 has M = I, no drift and the fixed dt
     np.testing.assert_array_equal(after["M"][moved], np.broadcast_to(np.eye(4), (int(moved.sum()), 4, 4)))
     assert not np.any(after["b"]) and np.all(after["dt"] == ens.params[3])
@@ -254,12 +271,12 @@ def _ratio_table():
             v = get_variant(name)
             ens = _ensemble(queue, v, cell, prec)
             start = kernel_fields(ens)
-            r0 = compare(start, _oracle(start["X"], cell, v, prec), v, prec, "")
+            r0 = compare(start, _oracle(start["X"], cell, v, prec), v, prec, "", Scene.cell(*cell))
             ens.advance(1)
             after = kernel_fields(ens)
             moved = np.any(after["X"] != start["X"], axis=1)
             step = {k: x[moved] for k, x in after.items()}
-            r1 = compare(step, _oracle(step["X"], cell, v, prec), v, prec, "")
+            r1 = compare(step, _oracle(step["X"], cell, v, prec), v, prec, "", Scene.cell(*cell))
             line = "  ".join(f"{k} {max(abs(r0.get(k, 0)), abs(r1.get(k, 0))):.2g}" for k in r0)
             print(f"{name:10s} {prec} g={cell[0]:g} ra={cell[1]:g}  {line}", flush=True)
             for k in r0:
@@ -272,3 +289,37 @@ def _ratio_table():
 
 if __name__ == "__main__":
     _ratio_table()
+
+
+@pytest.mark.parametrize("name", ["full", "metropolis", "vardt-T1"])
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_the_proposal_is_the_gaussian_of_its_density(queue, name, precision):
+    """The split step's propose kernel draws u = dt b + sqrt(dt) T xi (method.md 5); its u
+    (the scratch field P_U, kernels/split_layout.h) whitened with the oracle-checked cache
+    of X, xi = L^T (u - dt b) / sqrt(dt), must be N(0, I): a wrong drift scale shifts the
+    mean along the whitened drift, a wrong noise scale or L^-1 for L^-T changes the
+    covariance.  16384 draws; every check at 5 sigma (false alarm ~1e-5 for the 15 checks)."""
+    v = get_variant(name)
+    h, h2 = FD_STEPS[precision]
+    cell = (100.0, 0.25)
+    n = 16384
+    states, _ = exact_start(queue, Scene.cell(*cell), n, seed=13, precision=precision)
+    params = dict(PARAMS, dt_fixed=0.01 if v.precond else 1e-4)
+    ens = Chains(queue, Scene.cell(*cell), v, n, 21, precision, split=True, walk_steps=1, h=h, h2=h2, **params)
+    ens.set_states(states)
+    X = kernel_fields(ens)
+    ens.advance(1)
+    u = ens.prop.get().reshape(-1, n)[6:10].T.astype(np.float64)     # P_U .. P_U + 3
+    dt = X["dt"][:, None]
+    xi = np.einsum("nji,nj->ni", X["L"], u - dt * X["b"]) / np.sqrt(dt)
+    se = 1.0 / np.sqrt(n)
+    assert np.all(np.abs(xi.mean(axis=0)) < 5 * se), xi.mean(axis=0)
+    drift = np.einsum("nji,nj->ni", X["L"], X["b"])
+    if np.any(drift):
+        d = drift / np.linalg.norm(drift, axis=1, keepdims=True)
+        along = np.sum(xi * d, axis=1)          # 0 in distribution whatever the drift's size
+        assert abs(along.mean()) < 5 * se, along.mean()
+    C = np.cov(xi.T)
+    off = C - np.diag(np.diag(C))
+    assert np.all(np.abs(np.diag(C) - 1) < 5 * np.sqrt(2.0) * se), np.diag(C)
+    assert np.all(np.abs(off) < 5 * se), off

@@ -9,14 +9,14 @@ F, A_SEMI = 1.0, 1.5
 
 def rodrigues_frame(s):
     """Columns 2 and 3 of the minimal rotation taking e_x to s (Rodrigues)."""
-    ex = np.array([1.0, 0.0, 0.0])
+    ex = np.array([1.0, 0.0, 0.0], dtype=s.dtype)
     n = s.shape[0]
     v = np.cross(ex, s)
-    K = np.zeros((n, 3, 3))
+    K = np.zeros((n, 3, 3), dtype=s.dtype)     # the precision of s (long double for tests/oracle.py)
     K[:, 0, 1], K[:, 0, 2] = -v[:, 2], v[:, 1]
     K[:, 1, 0], K[:, 1, 2] = v[:, 2], -v[:, 0]
     K[:, 2, 0], K[:, 2, 1] = -v[:, 1], v[:, 0]
-    R = np.eye(3) + K + K @ K / (1.0 + s[:, 0])[:, None, None]
+    R = np.eye(3, dtype=s.dtype) + K + K @ K / (1.0 + s[:, 0])[:, None, None]
     return R[:, :, 1], R[:, :, 2]
 
 
