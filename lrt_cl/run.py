@@ -126,7 +126,8 @@ class RunSession:
         # places its record points
         config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(),
                       steps=None if budget_only else n_iter * chains,
-                      steps_requested=None if budget_only else steps, seconds_budget=seconds, chains=chains, iterations=n_iter, seed=seed, precision=precision,
+                      steps_requested=None if budget_only else steps, seconds_budget=seconds, chains=chains,
+                      iterations=n_iter, seed=seed, precision=precision,
                       start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                       kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
                       scalar_constraints=bool(scalar_constraints), pilot=ts["pilot"],
