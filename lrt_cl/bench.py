@@ -113,12 +113,13 @@ def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
     for w in widths:
         src = f"#define LRT_DOUBLE {int(precision == 'f64')}\n#define PEAK_WIDTH {w}\n" + PEAK_SRC
         k = cl.Kernel(cl.Program(queue.context, src).build(), "peak")
-        k(queue, (n // w,), local_size_for(queue.device, (n // w,)), *args)
+        ls = local_size_for(queue.device, (n // w,))
+        k(queue, (n // w,), ls, *args)
         queue.finish()
         rates = []
         for _ in range(repeats):
             t = time.perf_counter()
-            k(queue, (n // w,), local_size_for(queue.device, (n // w,)), *args)
+            k(queue, (n // w,), ls, *args)
             queue.finish()
             rates.append(n * PEAK_FLOPS_PER_LANE / (time.perf_counter() - t) / 1e9)
         best = max(best, (statistics.median(rates), w))

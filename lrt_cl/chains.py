@@ -227,8 +227,8 @@ class Chains:
         host[0:6] = prepare_states(states, self.dtype).T
         self.state.set(host.ravel())
         ok = cla.zeros(self.queue, self.n, np.int32)
-        self._init(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data, ok.data,
-                   self.stats.data, *self.params)
+        self._init(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data,
+                   ok.data, self.stats.data, *self.params)
         flags = ok.get()
         bad = np.flatnonzero(flags == 0)
         if len(bad):
@@ -323,7 +323,8 @@ class Chains:
         a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
         b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
         out = cla.empty(self.queue, len(from_states), self.dtype)
-        kernel(self.queue, (len(from_states),), local_size_for(self.queue.device, (len(from_states),)), a.data, b.data, out.data, *self.params)
+        n = len(from_states)
+        kernel(self.queue, (n,), local_size_for(self.queue.device, (n,)), a.data, b.data, out.data, *self.params)
         return out.get().astype(np.float64)
 
     def proposal_log_q(self, from_states, to_states) -> np.ndarray:

@@ -54,6 +54,11 @@ def _add_common(p, defaults: bool = True):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+#: the demo's budget: about ten minutes on the project's 2-core machine (README)
+DEMO_SAMPLES = int(1e8)
+DEMO_SECONDS = 8.0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .variants import VARIANT_NAMES
     ap = argparse.ArgumentParser(prog="lrt-cl", description="Langevin Monte Carlo ray tracing on OpenCL")
@@ -142,11 +147,6 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-#: the demo's budget: about ten minutes on the project's 2-core machine (README)
-DEMO_SAMPLES = int(1e8)
-DEMO_SECONDS = 8.0
-
-
 def _summary_reference(ref) -> str:
     return (f"reference: {ref['samples']:.3g} samples in {ref['seconds']:.1f} s, eps_est {ref['eps_est']:.3g}, "
             f"valid fraction {ref.get('valid_fraction', float('nan')):.3f}")
@@ -165,11 +165,10 @@ def cmd_reference(a) -> None:
 
 
 def cmd_run(a) -> None:
-    from .reference import load_reference
+    from .device import get_queue
+    from .reference import load_reference, reference
     from .results_io import check_writable
-    from .run import run, save_run
-    from .run import DEFAULT_CHAINS, DEFAULT_REFERENCE_SAMPLES, check_time_step_options
-    from .reference import reference
+    from .run import DEFAULT_CHAINS, DEFAULT_REFERENCE_SAMPLES, check_time_step_options, run, save_run
     from .scene import Scene
     from .variants import KAPPA
     check_time_step_options(a.variant, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa)
@@ -177,7 +176,6 @@ def cmd_run(a) -> None:
         raise ValueError("give --steps N, --seconds S, or both")
     check_writable(a.out)
     scene = Scene.cell(a.g, a.ra)
-    from .device import get_queue
     queue = get_queue(a.device)             # an unknown device is refused before any note or work
     chains = a.chains or DEFAULT_CHAINS
     if a.steps is not None and a.steps % chains:
@@ -214,9 +212,8 @@ def _floats(name, text):
 
 
 def cmd_sweep(a) -> None:
-    from .scene import GRID_G, GRID_RA
-    from .sweeper import DEFAULT_REFERENCE_SAMPLES, resume, sweep
-    from .variants import VARIANT_NAMES, get_variant
+    from .sweeper import resume, sweep
+    from .variants import get_variant
     quiet = a.quiet
     log = (lambda m: print(m, flush=True))
     variants = None if a.variants is None else [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
@@ -235,11 +232,10 @@ def cmd_sweep(a) -> None:
     else:
         if not a.out or not (a.steps or a.seconds):
             raise ValueError("a new sweep needs --steps N or --seconds S, and --out DIR (or --resume DIR)")
-        sweep(a.out, g or GRID_G, ra or GRID_RA, variants or VARIANT_NAMES, a.steps, seconds=a.seconds,
-              chains=a.chains or 16384, seed=a.seed or 0, precision=a.precision or "f64",
-              reference_samples=a.reference_samples or DEFAULT_REFERENCE_SAMPLES,
-              reference_eps=a.reference_eps, checkpoint_interval=a.checkpoint_interval, device=a.device, dask=a.dask,
-              quiet=quiet, log=log)
+        # what was not given takes sweep()'s defaults; steps stays None with --seconds alone
+        chosen = {k: v for k, v in given.items() if v is not None and k != "steps"}
+        sweep(a.out, steps=a.steps, **chosen, checkpoint_interval=a.checkpoint_interval, device=a.device,
+              dask=a.dask, quiet=quiet, log=log)
         out = a.out
     print(f"results: {out} (plot them with: lrt-cl plot {out})")
 

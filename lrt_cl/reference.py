@@ -92,16 +92,19 @@ class ReferenceSampler:
     def _args(self, seed, offset):
         return (np.uint32(seed), np.uint64(offset), self.dtype(self.hole_fraction), self.dtype(self.theta_fraction))
 
+    def _local(self, n: int):
+        return local_size_for(self.queue.device, (n,))
+
     def weights(self, seed: int, offset: int, n: int):
         w = cla.empty(self.queue, n, self.dtype)
         b = cla.empty(self.queue, n, np.int32)
-        self._weights(self.queue, (n,), local_size_for(self.queue.device, (n,)), *self._args(seed, offset), w.data, b.data)
+        self._weights(self.queue, (n,), self._local(n), *self._args(seed, offset), w.data, b.data)
         return w.get().astype(np.float64), b.get()
 
     def states(self, seed: int, offset: int, n: int):
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
-        self._states(self.queue, (n,), local_size_for(self.queue.device, (n,)), *self._args(seed, offset), s.data, lw.data)
+        self._states(self.queue, (n,), self._local(n), *self._args(seed, offset), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 
     def states_at(self, seed: int, index) -> tuple:
@@ -113,7 +116,7 @@ class ReferenceSampler:
         d_index = cla.to_device(self.queue, index)
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
-        self._states_at(self.queue, (n,), local_size_for(self.queue.device, (n,)), np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
+        self._states_at(self.queue, (n,), self._local(n), np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
                         self.dtype(self.theta_fraction), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 

@@ -25,11 +25,12 @@ def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, se
     start = ens.states()
     ens.advance(steps)
     counts = np.bincount(ens.bins.get(), minlength=scene.bins)
+    final = ens.states()
     # a kernel that refuses every proposal keeps the target too: the test needs chains that move
-    moved = float(np.mean(np.any(ens.states() != start, axis=1)))
+    moved = float(np.mean(np.any(final != start, axis=1)))
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
     # no NaN or inf may ever enter a chain state (v1, w)
-    states_finite = bool(np.all(np.isfinite(ens.states())))
+    states_finite = bool(np.all(np.isfinite(final)))
     res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                hastings=v.hastings, states_finite=states_finite, moved_fraction=moved,
                **{k: val for k, val in ens.statistics().items()})
