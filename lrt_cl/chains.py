@@ -17,7 +17,7 @@ from .scene import Scene
 from .variants import Variant
 
 N_FIELDS = 24          # kernels/decide.cl
-F_V1, F_W = 0, 3
+F_V1, F_W, F_LOG_I = 0, 3, 6
 DEFAULT_GROUPS = 64
 
 
@@ -249,6 +249,10 @@ class Chains:
     def states(self) -> np.ndarray:
         s = self.state.get().reshape(N_FIELDS, self.n)
         return s[0:6].T.astype(np.float64)
+
+    def log_intensity(self) -> np.ndarray:
+        """ln I of each chain's current state, as the chains hold it (float64 copy)."""
+        return self.state[F_LOG_I * self.n:(F_LOG_I + 1) * self.n].get().astype(np.float64)
 
     # -- stepping ------------------------------------------------------------
     def _launch_step(self, state, bins, counters, stats, steps: int = 1) -> None:

@@ -4,7 +4,11 @@ N independent chains start from the target (exact start), take K steps, and
 the histogram of their final states is compared with the reference by
 chi-square.  Under the null chi^2/dof has mean 1 and sd sqrt(2/dof); the
 acceptance band 1 +- 5 sqrt(2/dof) is a ~5-sigma band (false-alarm rate
-below 1e-6 per test by the normal approximation)."""
+below 1e-6 per test by the normal approximation).
+
+K is chosen per variant and grid cell (DECORRELATION_STEPS) so that the chains
+measurably decorrelate: a chain that barely moves keeps the target whatever its
+Hastings ratio, and the test would see nothing."""
 from __future__ import annotations
 
 import numpy as np
@@ -13,25 +17,62 @@ from .stats import chi_square_vs_reference
 from .tuning import tuned_chains
 from .variants import get_variant
 
+#: K of the stationarity test per Hastings variant and grid cell (g, r_a): the first K of
+#: the ladder 10, 20, 50, 100, 200, 500, 1000, 2000, 4000, 8000, 16000, 32000 at which the
+#: lag-K autocorrelation of ln I is at most 0.42 (measured by experiments/decorrelation.py,
+#: 1e4 exact-start chains, seed 101; docs/results-chains.md "Decorrelation").  The T = 1
+#: variants on the small holes step ~1e-4 and need 16000-32000 steps.
+DECORRELATION_STEPS = {
+    "full": {(100.0, 0.25): 50, (100.0, 0.025): 50, (1e4, 0.25): 50, (1e4, 0.025): 50},
+    "nodiv": {(100.0, 0.25): 50, (100.0, 0.025): 50, (1e4, 0.25): 50, (1e4, 0.025): 50},
+    "nograd": {(100.0, 0.25): 50, (100.0, 0.025): 50, (1e4, 0.25): 50, (1e4, 0.025): 50},
+    "metropolis": {(100.0, 0.25): 50, (100.0, 0.025): 50, (1e4, 0.25): 50, (1e4, 0.025): 50},
+    "full-fixdt": {(100.0, 0.25): 200, (100.0, 0.025): 500, (1e4, 0.25): 100, (1e4, 0.025): 200},
+    "vardt-T1": {(100.0, 0.25): 200, (100.0, 0.025): 32000, (1e4, 0.25): 20, (1e4, 0.025): 16000},
+    "metropolis-T1": {(100.0, 0.25): 200, (100.0, 0.025): 16000, (1e4, 0.25): 20, (1e4, 0.025): 16000},
+}
+#: the autocorrelation the stationarity test asserts at its K (the table's worst is 0.42)
+MAX_LAG_AUTOCORRELATION = 0.5
+#: chains x K of one stationarity test at most, down to MIN_CHAINS: the long T = 1 cases run
+#: fewer chains (1e4-2e4 instead of 4e4; each ~20 s here)
+CHAIN_STEP_BUDGET = 3.2e8
+MIN_CHAINS = 10_000
+
+
+def decorrelation_steps(variant, scene) -> int:
+    """K of the stationarity test for a Hastings variant on a grid cell (KeyError elsewhere)."""
+    if scene.g1 != scene.g2:
+        raise KeyError("decorrelation steps are measured for the grid cells (g1 = g2) only")
+    return DECORRELATION_STEPS[get_variant(variant).name][(float(scene.g1), float(scene.ra))]
+
+
+def stationarity_size(variant, scene, max_chains: int) -> tuple[int, int]:
+    """(chains, K) of the stationarity test of a Hastings variant on a grid cell."""
+    steps = decorrelation_steps(variant, scene)
+    return min(max_chains, max(MIN_CHAINS, int(CHAIN_STEP_BUDGET // steps))), steps
+
 
 def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, seed: int = 1,
                       precision: str = "f64", drop_det_m: bool = False, dt=None, dt_max=None,
                       scalar_constraints: bool = False, broken_term: str | None = None) -> dict:
     """``broken_term``: leave that term out of the Hastings ratio (a broken control); the
-    time steps are tuned with the correct ratio, so that only the decision is broken."""
+    time steps are tuned with the correct ratio, so that only the decision is broken.
+    Besides the chi-square result: ``moved_fraction`` (chains whose state changed) and
+    ``lag_autocorrelation`` (of ln I between the start and step K, across chains)."""
     v = get_variant(variant)
     ens, ts = tuned_chains(queue, scene, v, states, seed, precision, dt=dt, dt_max=dt_max, drop_det_m=drop_det_m,
                            scalar_constraints=scalar_constraints, broken_term=broken_term)
-    start = ens.states()
+    start, start_log_i = ens.states(), ens.log_intensity()
     ens.advance(steps)
     counts = np.bincount(ens.bins.get(), minlength=scene.bins)
     final = ens.states()
     # a kernel that refuses every proposal keeps the target too: the test needs chains that move
     moved = float(np.mean(np.any(final != start, axis=1)))
+    rho = float(np.corrcoef(start_log_i, ens.log_intensity())[0, 1])
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
     # no NaN or inf may ever enter a chain state (v1, w)
     states_finite = bool(np.all(np.isfinite(final)))
     res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-               hastings=v.hastings, states_finite=states_finite, moved_fraction=moved,
+               hastings=v.hastings, states_finite=states_finite, moved_fraction=moved, lag_autocorrelation=rho,
                **{k: val for k, val in ens.statistics().items()})
     return res

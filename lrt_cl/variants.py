@@ -42,6 +42,16 @@ class Variant:
         takes ln I(X') - ln I(X) alone (kernels/precond.cl SYMMETRIC_PROPOSAL)."""
         return not (self.precond or self.grad or self.div or self.adaptive)
 
+    def has_ratio_term(self, term: str) -> bool:
+        """Whether `term` (BROKEN_TERMS) can change the variant's Hastings ratio: T = 1 has
+        no det M, a fixed dt no dt term, a variant without drift no reverse drift, and no
+        variant a chart-Jacobian ratio: the charts are gnomonic on the spheres of v1 and w,
+        so |u_rev| = |u| on each and the Jacobians' ratio is 1 (the kernel computes it)."""
+        if term not in BROKEN_TERMS:
+            raise ValueError(f"term must be one of {tuple(BROKEN_TERMS)}, got {term!r}")
+        return self.hastings and {"det_m": self.precond, "chart_jacobian": False, "dt": self.adaptive,
+                                  "reverse_drift": self.grad or self.div}[term]
+
     @property
     def paths_per_step(self) -> int:
         """Path evaluations per step with a valid proposal (cost model)."""

@@ -14,8 +14,8 @@ from lrt_cl.reference import reference
 from lrt_cl.run import run
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.validation import stationarity_test
-from lrt_cl.variants import FD_STEPS, HASTINGS_VARIANTS, VARIANT_NAMES, get_variant
+from lrt_cl.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
+from lrt_cl.variants import BROKEN_TERMS, FD_STEPS, HASTINGS_VARIANTS, VARIANT_NAMES, get_variant
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: chains of the stationarity test: 1e5 is the spec's size (make test-full);
@@ -93,36 +93,79 @@ def test_metropolis_T1_proposal_is_symmetric(queue, rng):
     assert np.median(np.abs(fwd - rev)) > 1e-3
 
 
+def _far_pairs(queue, rng, sc, n, precision):
+    """Pairs (X, X') of valid states X and chart offsets of 1e-6 to 3 (the far ones beyond the
+    proposals' reach), and whether X' is a valid path (the decision takes the ratio only there)."""
+    dtype = np.float64 if precision == "f64" else np.float32
+    states, _ = exact_start(queue, sc, n, seed=21)
+    u = rng.normal(size=(n, 4)) * np.exp(rng.uniform(np.log(1e-6), np.log(3.0), (n, 1)))
+    a, b = states.astype(dtype), _chart_roundtrip(queue, sc, states, u, precision)[1]
+    ok = evaluate_paths(queue, sc, b, precision)["valid"].astype(bool)
+    assert ok.mean() > 0.5
+    return a, b, ok
+
+
+def _ratio_tolerance(precision, fwd, rev):
+    return (1e-12 if precision == "f64" else 3e-6) * (np.abs(fwd) + np.abs(rev) + 1.0)
+
+
 @pytest.mark.parametrize("name, precision", [("metropolis-T1", "f64"), ("metropolis", "f64"), ("full", "f64"),
                                              ("full", "f32")])
 def test_merged_log_ratio_is_the_two_densities(queue, rng, name, precision):
     """The decision's ln q(X' -> X) - ln q(X -> X') (log_proposal_ratio: the two
     densities' logarithms merged into one to three) against the difference of
-    the two densities as log_proposal_density gives them, for pairs from chart
-    offsets of 1e-6 to 3 (the far ones beyond the proposals' reach): within
-    rounding of the densities' size in both precisions; the variants cover
-    T = 1, the preconditioner with fixed dt and the adaptive dt with the drift."""
+    the two densities as log_proposal_density gives them (tests/test_oracle.py
+    checks those against the oracle), for far and near pairs: within rounding of
+    the densities' size in both precisions; the variants cover T = 1, the
+    preconditioner with fixed dt and the adaptive dt with the drift."""
     sc = Scene.cell(100, 0.25)
-    n = 4000
-    dtype = np.float64 if precision == "f64" else np.float32
-    states, _ = exact_start(queue, sc, n, seed=21)
-    u = rng.normal(size=(n, 4)) * np.exp(rng.uniform(np.log(1e-6), np.log(3.0), (n, 1)))
-    a, b = states.astype(dtype), _chart_roundtrip(queue, sc, states, u, precision)[1]
+    a, b, ok = _far_pairs(queue, rng, sc, 4000, precision)
     ens = _ensemble(queue, sc, name, 64, precision=precision, dt=0.01 if name != "metropolis-T1" else 3e-3)
     fwd, rev = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a)
     ratio = ens.proposal_log_ratio(a, b)
-    # the decision takes the ratio only where X' is a valid path
-    ok = evaluate_paths(queue, sc, b, precision)["valid"].astype(bool)
-    assert ok.mean() > 0.5
     assert np.isfinite(fwd[ok]).all() and np.isfinite(rev[ok]).all() and np.isfinite(ratio[ok]).all()
-    tol = (1e-12 if precision == "f64" else 3e-6) * (np.abs(fwd) + np.abs(rev) + 1.0)
     err = np.abs(ratio - (rev - fwd))[ok]
-    assert (err <= tol[ok]).all(), f"worst {err.max():.3g} at {tol[ok][err.argmax()]:.3g}"
+    tol = _ratio_tolerance(precision, fwd, rev)[ok]
+    assert (err <= tol).all(), f"worst {err.max():.3g} at {tol[err.argmax()]:.3g}"
     if name != "metropolis-T1":
         # the check separates: ln det M and the drift make the ratio far from 0 there
         assert np.mean(np.abs(rev - fwd)[ok] > 1e-3) > 0.2
     # (at T = 1 the proposal is symmetric: |ur| = |u| on each sphere of the
     # gnomonic charts, so the Gaussian and the Jacobian terms each vanish to rounding)
+
+
+RATIO_TERMS = [(t, v) for v in HASTINGS_VARIANTS for t in BROKEN_TERMS if get_variant(v).has_ratio_term(t)]
+
+
+@pytest.mark.parametrize("term, name", RATIO_TERMS, ids=[f"{t}-{v}" for t, v in RATIO_TERMS])
+def test_merged_log_ratio_sees_each_term(queue, rng, term, name):
+    """Every term of every variant's ratio matters to the check above: with one term left out
+    (the broken controls, variants.BROKEN_TERMS) the merged ratio leaves the correct densities'
+    difference by more than the tolerance on at least 5 % of the pairs.  This is where the
+    dt term, which the stationarity test cannot see at the default dt_max, is large
+    (docs/results-chains.md, "Broken controls")."""
+    sc = Scene.cell(100, 0.25)
+    a, b, ok = _far_pairs(queue, rng, sc, 4000, "f64")
+    # dt_max 10 and kappa 0.1, so that the adaptive rule kappa^2 / b^T M b binds and dt varies
+    # between X and X' (nograd's drift is small: at kappa = 1 it binds on 2 % of the pairs)
+    kw = dict(dt_max=10.0, kappa=0.1)
+    good = _ensemble(queue, sc, name, 64, **kw)
+    fwd, rev = good.proposal_log_q(a, b), good.proposal_log_q(b, a)
+    broken = _ensemble(queue, sc, name, 64, broken_term=term, **kw).proposal_log_ratio(a, b)
+    seen = (np.abs(broken - (rev - fwd)) > _ratio_tolerance("f64", fwd, rev))[ok]
+    assert seen.mean() > 0.05, f"{term} left out of {name}'s ratio differs on {seen.mean():.3f} of the pairs"
+
+
+def test_chart_jacobians_cancel_in_the_ratio(queue, rng):
+    """The chart-Jacobian term of the ratio, 3/2 ln(j(u_rev) / j(u)), is 0 for every pair: the
+    charts are gnomonic on the spheres of v1 and w, so |u_rev| = |u| on each.  Leaving it out
+    (the chart_jacobian control) changes the merged ratio by rounding only, on far pairs too;
+    no stationarity test can see it (docs/results-chains.md)."""
+    sc = Scene.cell(100, 0.25)
+    a, b, ok = _far_pairs(queue, rng, sc, 4000, "f64")
+    good = _ensemble(queue, sc, "full", 64).proposal_log_ratio(a, b)
+    broken = _ensemble(queue, sc, "full", 64, broken_term="chart_jacobian").proposal_log_ratio(a, b)
+    assert np.abs(broken - good)[ok].max() < 1e-12 * (1 + np.abs(good[ok]).max())
 
 
 def test_determinism_batching_and_work_group_size(queue):
@@ -254,21 +297,50 @@ def test_run_is_reproducible_and_complete(queue):
     assert 0.2 < float(r["eps_mcse"]) / float(r["eps"]) < 5
 
 
+#: expected acceptance per variant and cell: the pilot's target for the tuned variants (metropolis and
+#: metropolis-T1 0.234, vardt-T1 0.574: method.md 8), otherwise as measured by experiments/decorrelation.py
+#: (1e4 chains, seed 101; docs/results-chains.md).  Band +-0.03: three times the spread of the tuned
+#: variants around their targets over the four cells (0.229-0.238, 0.571-0.581); the sampling error of
+#: 4e4 x K decisions is below 0.003.
+ACCEPTANCE = {
+    (100.0, 0.25): dict(full=0.696, nodiv=0.695, nograd=0.495, **{"full-fixdt": 0.949}),
+    (100.0, 0.025): dict(full=0.551, nodiv=0.557, nograd=0.505, **{"full-fixdt": 0.907}),
+    (1e4, 0.25): dict(full=0.372, nodiv=0.373, nograd=0.162, **{"full-fixdt": 0.977}),
+    (1e4, 0.025): dict(full=0.686, nodiv=0.691, nograd=0.495, **{"full-fixdt": 0.947}),
+}
+TUNED_ACCEPTANCE = {"metropolis": 0.234, "metropolis-T1": 0.234, "vardt-T1": 0.574}
+ACCEPTANCE_BAND = 0.03
+
+
+def _stationarity(queue, cell_data, name, cell, **kw):
+    sc, ref, states, _ = cell_data(*cell)
+    chains, steps = stationarity_size(name, sc, len(states))
+    return stationarity_test(queue, sc, name, ref, states[:chains], steps=steps, seed=101, **kw)
+
+
 @pytest.mark.parametrize("g, ra", CELLS)
 def test_stationarity_hastings_variants(queue, cell_data, g, ra):
-    sc, ref, states, info = cell_data(g, ra)
+    """Exact start, K steps (validation.DECORRELATION_STEPS: the lag-K autocorrelation of ln I
+    <= 0.5, asserted), chi-square of the final states; and the acceptance in its band and at least
+    80 % of the chains moved, which chi-square alone cannot see (a kernel that never moves keeps
+    the target)."""
+    _, _, states, info = cell_data(g, ra)
     # SIR from a pool of 100 valid candidates per chain: 0.7-1.7 % duplicated starts
     # (measured; most at g = 1e4, r_a = 0.25 where the pool's weights vary most)
     assert info["duplicates"] < 0.03 * len(states)
     failures = []
     for name in HASTINGS_VARIANTS:
-        r = stationarity_test(queue, sc, name, ref, states, steps=20, seed=101)
+        r = _stationarity(queue, cell_data, name, (g, ra))
+        expected = TUNED_ACCEPTANCE.get(name) or ACCEPTANCE[(g, ra)][name]
         print(f"{name:14s} g={g:g} ra={ra:g}: chi2/dof {r['chi2_per_dof']:.3f} (band {r['band']:.3f}), "
-              f"acceptance {r['acceptance']:.3f}, moved {r['moved_fraction']:.3f}, nan {r['nan_count']}")
-        # chi^2 alone passes a kernel that never moves; every tuned variant accepts >= ~0.2 of its
-        # proposals, so after K = 20 steps at least 1 - 0.8^20 = 99 % of the chains have moved
-        if not r["passed"] or r["nan_count"] or r["moved_fraction"] < 0.8:
-            failures.append((name, r["chi2_per_dof"], r["moved_fraction"]))
+              f"{r['chains']} chains x {r['steps']} steps, acceptance {r['acceptance']:.3f} "
+              f"(expected {expected:.3f}), moved {r['moved_fraction']:.3f}, "
+              f"lag autocorrelation {r['lag_autocorrelation']:.2f}, nan {r['nan_count']}")
+        if (not r["passed"] or r["nan_count"] or r["moved_fraction"] < 0.8
+                or abs(r["acceptance"] - expected) > ACCEPTANCE_BAND
+                or r["lag_autocorrelation"] > MAX_LAG_AUTOCORRELATION):
+            failures.append((name, r["chi2_per_dof"], r["acceptance"], r["moved_fraction"],
+                             r["lag_autocorrelation"]))
     assert not failures
 
 
@@ -294,8 +366,7 @@ BROKEN_CONTROLS = [("det_m", "full", (100.0, 0.25)), ("det_m", "full", (1e4, 0.0
 @pytest.mark.parametrize("term, name, cell", BROKEN_CONTROLS,
                          ids=[f"{t}-{v}-g{c[0]:g}-ra{c[1]:g}" for t, v, c in BROKEN_CONTROLS])
 def test_broken_hastings_control_fails(queue, cell_data, term, name, cell):
-    sc, ref, states, _ = cell_data(*cell)
-    r = stationarity_test(queue, sc, name, ref, states, steps=20, seed=101, broken_term=term)
+    r = _stationarity(queue, cell_data, name, cell, broken_term=term)
     assert not r["passed"] and r["chi2_per_dof"] > 2, r
 
 

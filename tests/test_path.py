@@ -55,6 +55,36 @@ def test_focal_property(rng):
     assert np.abs(t["s1"] - s1_focal).max() < 1e-12
 
 
+@pytest.mark.parametrize("g, ra", [(100.0, 0.25), (1e6, 1e-3)])
+def test_kernel_mirror_paths_are_specular_at_both_mirrors(queue, rng, g, ra):
+    """The focal properties on the kernel's own path evaluation: with w = (1, 0, 0) segment 2
+    leaves E1 along the kernel's s1 and must pass through the hole's centre A (E1's focus),
+    reflect off E2 exactly towards D (E2's other focus) and make both reflections mirror-like.
+    Predicted here in closed form from v1 alone: x1 = S + t1 v1 at E1's focal distance
+    t1 = b^2 / (a - f v1.x), omega2 = (A - x1) / |x1|, x2 = A + r omega2 at E2's focal distance
+    r = b^2 / (a - f omega2.x), omega3 = (D - x2) / |D - x2|; then every constraint is 0 (w_perp,
+    the hole offset, omega3 - s2), cos alpha = omega3.x and ln I_sm = -2 ln |D - x2| (both lobe
+    cosines 1, cos gamma = cos sigma at both mirrors)."""
+    sc = Scene.cell(g, ra)
+    a, f, b2 = sc.a, sc.f, sc.b ** 2
+    v1 = _unit(rng.normal(size=(20000, 3)) * [0.5, 1, 1] + [1.0, 0, 0])
+    S, D = np.array([-2 * f, 0, 0]), np.array([2 * f, 0, 0])
+    x1 = S + (b2 / (a - f * v1[:, 0]))[:, None] * v1
+    om2 = _unit(-x1)
+    x2 = (b2 / (a - f * om2[:, 0]))[:, None] * om2
+    to_d = D - x2
+    r3 = np.linalg.norm(to_d, axis=1)
+    expect_valid = x1[:, 0] <= 0
+    assert 0.2 < expect_valid.mean() < 0.95      # both sides of E1's cut x = 0
+    k = evaluate_paths(queue, sc, np.concatenate([v1, np.tile([1.0, 0, 0], (len(v1), 1))], 1), "f64")
+    np.testing.assert_array_equal(k["valid"], expect_valid)
+    v = expect_valid
+    # scaled constraints: |c| ~ 1e-16 x (1 / tolerance: up to 1e3 here) x the path's condition
+    assert np.abs(k["constraints"][v]).max() < 1e-9
+    assert np.abs(k["cos_alpha"][v] - to_d[v, 0] / r3[v]).max() < 1e-12
+    assert np.abs(k["log_i"][v] + 2 * np.log(r3[v])).max() < 1e-10
+
+
 def _unit(x):
     return x / np.linalg.norm(x, axis=1, keepdims=True)
 
