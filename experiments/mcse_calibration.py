@@ -15,13 +15,7 @@ import numpy as np
 import lrt_cl
 from lrt_cl.device import get_queue
 from lrt_cl.reference import reference
-
-
-def calibration_ratio(records, ref) -> float:
-    """R over a set of runs against one reference."""
-    eps2 = np.array([float(r["eps"]) ** 2 for r in records]) - float(ref["eps_est"]) ** 2
-    mcse2 = np.array([float(r["eps_mcse"]) ** 2 for r in records])
-    return float(np.sqrt(eps2.mean() / mcse2.mean()))
+from lrt_cl.validation import mcse_calibration
 
 
 def main():
@@ -49,8 +43,8 @@ def main():
         print(f"seed {s:2d}: eps {float(r['eps']):.5f}  run eps {run_eps:.5f}  MCSE {float(r['eps_mcse']):.5f}  "
               f"ratio {run_eps / float(r['eps_mcse']):.3f}", flush=True)
     sets = [recs[i:i + a.per_set] for i in range(0, len(recs) - a.per_set + 1, a.per_set)]
-    print("R per set of", a.per_set, "seeds:", " ".join(f"{calibration_ratio(s, ref):.3f}" for s in sets))
-    print(f"R over all {len(recs)}: {calibration_ratio(recs, ref):.3f}")
+    print("R per set of", a.per_set, "seeds:", " ".join(f"{mcse_calibration(s, ref):.3f}" for s in sets))
+    print(f"R over all {len(recs)}: {mcse_calibration(recs, ref):.3f}")
 
 
 if __name__ == "__main__":

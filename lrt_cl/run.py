@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from .scene import Scene
 from .start import START_MODES, start_states
 from .stats import errors_against, group_error
 from .tuning import resolve_time_steps
-from .variants import DELTA_MAX, FD_STEPS, KAPPA, get_variant
+from .variants import DELTA_MAX, FD_STEPS, KAPPA, f32_divergence_warning, get_variant
 
 DEFAULT_CHAINS = 16384
 #: error-series points per decade of steps
@@ -114,6 +115,9 @@ class RunSession:
         dt = None if dt is None else _positive("dt", dt)
         dt_max = None if dt_max is None else _positive("dt_max", dt_max)
         check_time_step_options(v, dt=dt, dt_max=dt_max)
+        inaccurate = f32_divergence_warning(v, scene, precision)
+        if inaccurate:
+            warnings.warn(inaccurate, stacklevel=3)
         groups = _positive("groups", groups, integer=True)
         record_per_decade = _positive("record_per_decade", record_per_decade, integer=True)
         reg = 1.0 / delta_max ** 2

@@ -76,3 +76,12 @@ def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, se
                hastings=v.hastings, states_finite=states_finite, moved_fraction=moved, lag_autocorrelation=rho,
                **{k: val for k, val in ens.statistics().items()})
     return res
+
+
+def mcse_calibration(records, ref) -> float:
+    """R = sqrt(mean(eps^2 - eps_ref^2) / mean(eps_mcse^2)) over independent runs against one
+    reference: 1 where the reference-free error bars are honest (docs/results.md §5); eps_ref is
+    the reference's own estimated error, removed in quadrature."""
+    eps2 = np.array([float(r["eps"]) ** 2 for r in records]) - float(ref["eps_est"]) ** 2
+    mcse2 = np.array([float(r["eps_mcse"]) ** 2 for r in records])
+    return float(np.sqrt(max(eps2.mean(), 0.0) / mcse2.mean()))

@@ -101,6 +101,26 @@ DT_FIXED_PREPRINT = 0.01   # variant 2
 #: within 6.6e-4 and, with h2 = 1e-2, gives the most accurate float32
 #: divergence term (0.18-4 % against float64; h2 = 3e-2 gives 0.08-21 %).
 FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
+#: where the float32 divergence term matches the float64 oracle at the default FD steps: the
+#: grid cells and g = 1, r_a = 0.25; at g = 1e6, or r_a = 1e-3, it is biased by +110..+450 %
+#: (tests/test_oracle.py F32_DIV_BROKEN, docs/stability.md "Float32 divergence term at the extremes")
+F32_DIVERGENCE_MAX_G = 1e4
+F32_DIVERGENCE_MIN_RA = 0.025
+
+
+def f32_divergence_warning(variant, scene, precision: str) -> str | None:
+    """A warning where a float32 run's divergence term is outside the range it was checked in."""
+    v = get_variant(variant)
+    if precision != "f32" or not v.div:
+        return None
+    if max(scene.g1, scene.g2) <= F32_DIVERGENCE_MAX_G and scene.ra >= F32_DIVERGENCE_MIN_RA:
+        return None
+    return (f"{v.name} in float32 at g = {max(scene.g1, scene.g2):g}, r_a = {scene.ra:g}: its divergence term "
+            f"is checked only for g <= {F32_DIVERGENCE_MAX_G:g} and r_a >= {F32_DIVERGENCE_MIN_RA:g} and is "
+            f"known to be wrong beyond (docs/stability.md); the chain follows another drift "
+            f"({'still exact' if v.hastings else 'biased'}). Use precision f64 for this scene")
+
+
 #: acceptance targets of the pilot: random-walk (0.234) and Langevin (0.574) optima
 PILOT_TARGET_RW = 0.234
 PILOT_TARGET_MALA = 0.574

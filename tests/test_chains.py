@@ -318,6 +318,20 @@ def _stationarity(queue, cell_data, name, cell, **kw):
     return stationarity_test(queue, sc, name, ref, states[:chains], steps=steps, seed=101, **kw)
 
 
+def _stationarity_failures(r, name, cell) -> list:
+    """What the stationarity test rejects in a result: chi-square outside its band, NaN, fewer
+    than 80 % of the chains moved, acceptance outside its band, lag-K autocorrelation > 0.5."""
+    expected = TUNED_ACCEPTANCE.get(name) or ACCEPTANCE[cell][name]
+    checks = {"chi2": not r["passed"], "nan": r["nan_count"] > 0, "moved": r["moved_fraction"] < 0.8,
+              "acceptance": abs(r["acceptance"] - expected) > ACCEPTANCE_BAND,
+              "decorrelation": r["lag_autocorrelation"] > MAX_LAG_AUTOCORRELATION}
+    print(f"{name:14s} g={cell[0]:g} ra={cell[1]:g}: chi2/dof {r['chi2_per_dof']:.3f} (band {r['band']:.3f}), "
+          f"{r['chains']} chains x {r['steps']} steps, acceptance {r['acceptance']:.3f} (expected {expected:.3f}), "
+          f"moved {r['moved_fraction']:.3f}, lag autocorrelation {r['lag_autocorrelation']:.2f}, "
+          f"nan {r['nan_count']}: {[k for k, bad in checks.items() if bad] or 'passed'}")
+    return [k for k, bad in checks.items() if bad]
+
+
 @pytest.mark.parametrize("g, ra", CELLS)
 def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     """Exact start, K steps (validation.DECORRELATION_STEPS: the lag-K autocorrelation of ln I
@@ -328,46 +342,39 @@ def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     # SIR from a pool of 100 valid candidates per chain: 0.7-1.7 % duplicated starts
     # (measured; most at g = 1e4, r_a = 0.25 where the pool's weights vary most)
     assert info["duplicates"] < 0.03 * len(states)
-    failures = []
-    for name in HASTINGS_VARIANTS:
-        r = _stationarity(queue, cell_data, name, (g, ra))
-        expected = TUNED_ACCEPTANCE.get(name) or ACCEPTANCE[(g, ra)][name]
-        print(f"{name:14s} g={g:g} ra={ra:g}: chi2/dof {r['chi2_per_dof']:.3f} (band {r['band']:.3f}), "
-              f"{r['chains']} chains x {r['steps']} steps, acceptance {r['acceptance']:.3f} "
-              f"(expected {expected:.3f}), moved {r['moved_fraction']:.3f}, "
-              f"lag autocorrelation {r['lag_autocorrelation']:.2f}, nan {r['nan_count']}")
-        if (not r["passed"] or r["nan_count"] or r["moved_fraction"] < 0.8
-                or abs(r["acceptance"] - expected) > ACCEPTANCE_BAND
-                or r["lag_autocorrelation"] > MAX_LAG_AUTOCORRELATION):
-            failures.append((name, r["chi2_per_dof"], r["acceptance"], r["moved_fraction"],
-                             r["lag_autocorrelation"]))
-    assert not failures
+    failures = {name: _stationarity_failures(_stationarity(queue, cell_data, name, (g, ra)), name, (g, ra))
+                for name in HASTINGS_VARIANTS}
+    assert not any(failures.values()), failures
 
 
 #: broken controls: one term left out of the Hastings ratio (variants.BROKEN_TERMS) must make the
-#: stationarity test fail.  Where each fails, measured with 40000 chains, K = 20, seed 101 (chi2/dof,
-#: band 1 +- 0.57):
-#: - det_m: every preconditioned variant with a varying M at g = 100, r_a = 0.025 (full 4.2, nodiv 4.5,
-#:   nograd 3.7, metropolis 4.7) and at g = 1e4, r_a = 0.025 (3.5-4.7); g = 100, r_a = 0.25 (2.4-3.0);
-#:   not at g = 1e4, r_a = 0.25 (1.1-1.4), nor for full-fixdt anywhere (1.0-1.5)
-#: - reverse_drift: full 14.9, nodiv 17.7, vardt-T1 3.7 at g = 100, r_a = 0.25; nograd at most 1.85
-#:   (g = 1e4, r_a = 0.025), full-fixdt 1.69: too close to the band to be a control
-#: - dt (the -2 ln(dt'/dt) term of the adaptive variants): fails nowhere, at most 1.51 (full,
-#:   g = 100, r_a = 0.25): the adaptive dt varies too little between X and X' for K = 20 to see it
-#: - chart_jacobian: chi2/dof unchanged to two decimals in every cell: with the gnomonic charts
-#:   |u_rev| ~ |u| and the ratio of the Jacobians is 1 + O(|u|^4)
+#: stationarity test fail.  Measured with the test's K and chains, seed 101 (experiments/broken_controls.py,
+#: docs/results-chains.md: chi2/dof against the band 1 +- 0.57, acceptance against expected):
+#: - det_m fails for every preconditioned variant on three cells (chi2/dof 2.5-8.5), not at g = 1e4,
+#:   r_a = 0.25 (1.0-1.3: the two lobe constraints dominate M there, det M hardly varies)
+#: - reverse_drift fails for every variant with a drift on every cell (chi2/dof 2.3-26, or the
+#:   acceptance: vardt-T1 0.41 for 0.57 at g = 1e4, r_a = 0.25), except nograd there (0.99, its
+#:   acceptance unchanged)
+#: - dt fails by the acceptance at g = 1e4, r_a = 0.25 (full and nodiv 0.12 for 0.37, vardt-T1 0.39
+#:   for 0.57), by chi2/dof at g = 1e4, r_a = 0.025 for full (1.84, too near the band for a
+#:   control); nograd nowhere (0.92-1.21): test_merged_log_ratio_sees_each_term sees it on far pairs
+#: - chart_jacobian cannot fail: the term is identically 0 (test_chart_jacobians_cancel_in_the_ratio)
+#: Each control listed below is far from passing (chi2/dof >= 2.4 or acceptance >= 0.15 off).
 BROKEN_CONTROLS = [("det_m", "full", (100.0, 0.25)), ("det_m", "full", (1e4, 0.025)),
                    ("det_m", "nodiv", (100.0, 0.025)), ("det_m", "nograd", (100.0, 0.025)),
-                   ("det_m", "metropolis", (100.0, 0.025)),
+                   ("det_m", "metropolis", (100.0, 0.025)), ("det_m", "full-fixdt", (1e4, 0.025)),
                    ("reverse_drift", "full", (100.0, 0.25)), ("reverse_drift", "nodiv", (100.0, 0.25)),
-                   ("reverse_drift", "vardt-T1", (100.0, 0.25))]
+                   ("reverse_drift", "nograd", (100.0, 0.025)), ("reverse_drift", "full-fixdt", (100.0, 0.25)),
+                   ("reverse_drift", "vardt-T1", (100.0, 0.25)),
+                   ("dt", "full", (1e4, 0.25)), ("dt", "nodiv", (1e4, 0.25)), ("dt", "vardt-T1", (1e4, 0.25))]
 
 
 @pytest.mark.parametrize("term, name, cell", BROKEN_CONTROLS,
                          ids=[f"{t}-{v}-g{c[0]:g}-ra{c[1]:g}" for t, v, c in BROKEN_CONTROLS])
 def test_broken_hastings_control_fails(queue, cell_data, term, name, cell):
     r = _stationarity(queue, cell_data, name, cell, broken_term=term)
-    assert not r["passed"] and r["chi2_per_dof"] > 2, r
+    failed = _stationarity_failures(r, name, cell)
+    assert set(failed) & {"chi2", "acceptance"}, r
 
 
 def test_unadjusted_bias_is_detected(queue, cell_data):

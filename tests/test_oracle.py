@@ -29,7 +29,7 @@ import oracle
 from lrt_cl.chains import Chains, N_FIELDS
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.variants import DELTA_MAX, FD_STEPS, get_variant
+from lrt_cl.variants import DELTA_MAX, FD_STEPS, f32_divergence_warning, get_variant
 
 pytestmark = pytest.mark.oracle
 
@@ -162,6 +162,18 @@ def _oracle(X, cell, variant, precision):
 #: measured bias of |L^T b_div| +1.1 (g = 1, r_a = 1e-3), +4.5 (g = 1e6, r_a = 0.25),
 #: +1.5 (g = 1e6, r_a = 1e-3) (docs/stability.md, "Float32 divergence term")
 F32_DIV_BROKEN = {(1.0, 1e-3), (1e6, 0.25), (1e6, 1e-3)}
+
+
+
+def test_runs_warn_where_the_f32_divergence_term_is_broken():
+    """lrt_cl.run warns (variants.f32_divergence_warning) on exactly the cells where the oracle
+    finds the float32 divergence term wrong, for the variants that have it."""
+    for cell in CELLS:
+        for name in ("full", "nograd", "nomala", "nodiv"):
+            warned = f32_divergence_warning(name, Scene.cell(*cell), "f32") is not None
+            assert warned == (cell in F32_DIV_BROKEN and get_variant(name).div), (name, cell)
+            assert f32_divergence_warning(name, Scene.cell(*cell), "f64") is None
+
 
 CASES = ([("full", c) for c in CELLS]
          + [(v, c) for v in ("nodiv", "nograd", "metropolis", "vardt-T1", "full-fixdt") for c in TWO_CELLS])
