@@ -1,8 +1,9 @@
 """Are the reference-free error bars honest?  Independent runs of one variant on one
 cell (exact start): each run's error against the reference, its own reference error
 removed in quadrature, next to its between-group MCSE.  Prints per-seed values and
-R = sqrt(mean(eps^2 - eps_ref^2) / mean(MCSE^2)) over consecutive sets of --per-set
-seeds, the statistic of tests/test_convergence.py::test_mcse_is_calibrated.
+R = sqrt(mean(eps^2 - eps_ref^2) / mean(MCSE^2)) and the per-bin mean z^2 over
+consecutive sets of --per-set seeds, the statistics of
+tests/test_convergence.py::test_mcse_is_calibrated.
 
     python experiments/mcse_calibration.py [--variant metropolis] [--g 100] [--ra 0.25]
         [--steps 2e7] [--seeds 12] [--per-set 6]
@@ -15,7 +16,8 @@ import numpy as np
 import lrt_cl
 from lrt_cl.device import get_queue
 from lrt_cl.reference import reference
-from lrt_cl.validation import mcse_calibration
+from lrt_cl.scene import Scene
+from lrt_cl.validation import bin_calibration, mcse_calibration
 
 
 def main():
@@ -45,6 +47,9 @@ def main():
     sets = [recs[i:i + a.per_set] for i in range(0, len(recs) - a.per_set + 1, a.per_set)]
     print("R per set of", a.per_set, "seeds:", " ".join(f"{mcse_calibration(s, ref):.3f}" for s in sets))
     print(f"R over all {len(recs)}: {mcse_calibration(recs, ref):.3f}")
+    dom = Scene.cell(a.g, a.ra).bin_solid_angles
+    print("per-bin mean z^2 per set:", " ".join(f"{bin_calibration(s, ref, dom):.3f}" for s in sets),
+          f"over all: {bin_calibration(recs, ref, dom):.3f}")
 
 
 if __name__ == "__main__":

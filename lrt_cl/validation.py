@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .stats import chi_square_vs_reference
+from .stats import chi_square_vs_reference, group_error
 from .tuning import tuned_chains
 from .variants import get_variant
 
@@ -85,3 +85,21 @@ def mcse_calibration(records, ref) -> float:
     eps2 = np.array([float(r["eps"]) ** 2 for r in records]) - float(ref["eps_est"]) ** 2
     mcse2 = np.array([float(r["eps_mcse"]) ** 2 for r in records])
     return float(np.sqrt(max(eps2.mean(), 0.0) / mcse2.mean()))
+
+
+def bin_calibration(records, ref, solid_angles, min_per_group: float = 10.0) -> float:
+    """Mean over runs and bins of z^2, z = (rho - rho_ref) / sqrt(MCSE_i^2 + rho_ref_err_i^2) with
+    each run's per-bin MCSE from its G groups: ~1 (63/61 for 64 groups) where the per-bin error
+    bars are honest.  Only bins where the reference expects >= min_per_group counts per group:
+    with ~1 count per group or fewer (the first bins after the cut-off angle) the spread of the
+    groups says nothing, and one empty bin against the reference gives z ~ -170."""
+    z2 = []
+    p = np.asarray(ref["rho"]) * solid_angles
+    p = p / p.sum()
+    for r in records:
+        cbg = np.asarray(r["counts_by_group"])
+        sel = p * cbg.sum() >= min_per_group * cbg.shape[0]
+        ge = group_error(cbg, solid_angles)
+        z = (ge["rho"][sel] - ref["rho"][sel]) / np.sqrt(ge["rho_err"][sel] ** 2 + ref["rho_err"][sel] ** 2)
+        z2.append(z ** 2)
+    return float(np.mean(np.concatenate(z2)))
