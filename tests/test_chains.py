@@ -294,7 +294,9 @@ def test_run_is_reproducible_and_complete(queue):
     assert len(r["err_steps"]) >= 10 * np.log10(98) and np.all(np.diff(r["err_steps"]) > 0)
     assert np.all(np.diff(r["err_seconds"]) >= 0)
     assert 0.1 < float(r["acceptance"]) < 0.5
-    assert 0.2 < float(r["eps_mcse"]) / float(r["eps"]) < 5
+    # one short run's eps_mcse / eps: 0.90-1.20 over seeds 1-7 and 42 (sd ~0.09), so the band
+    # [1/1.5, 1.5] is >= 4 sd from 1; the calibration itself: test_convergence.test_mcse_is_calibrated
+    assert 1 / 1.5 < float(r["eps_mcse"]) / float(r["eps"]) < 1.5
 
 
 #: expected acceptance per variant and cell: the pilot's target for the tuned variants (metropolis and
@@ -344,6 +346,20 @@ def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     assert info["duplicates"] < 0.03 * len(states)
     failures = {name: _stationarity_failures(_stationarity(queue, cell_data, name, (g, ra)), name, (g, ra))
                 for name in HASTINGS_VARIANTS}
+    assert not any(failures.values()), failures
+
+
+def test_stationarity_float32(queue, cell_data):
+    """The same test in float32 on g = 100, r_a = 0.25 (states drawn in float32, the f64 cell's
+    K and expected acceptance): float32 is the speed option, so its chains must keep the
+    target too.  (The extremes: tests/test_stability.py.)"""
+    sc, ref, _, _ = cell_data(100.0, 0.25)
+    states, _ = exact_start(queue, sc, 40_000, seed=3, precision="f32")
+    failures = {}
+    for name in HASTINGS_VARIANTS:
+        chains, steps = stationarity_size(name, sc, len(states))
+        r = stationarity_test(queue, sc, name, ref, states[:chains], steps=steps, seed=101, precision="f32")
+        failures[name] = _stationarity_failures(r, name, (100.0, 0.25))
     assert not any(failures.values()), failures
 
 
