@@ -123,9 +123,8 @@ LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
 #if CONST_L && LRT_WIDTH > 1
     metric_identity(X.L);                      /* I, packed as L is */
 #else
-    /* (scalar code loads it: with L = I folded into the T = 1 proposal, LLVM's
-     * SLP vectoriser packs the four equal offsets u_k, and PoCL then runs a
-     * width-1 proposal unvectorised, 3.5x slower) */
+    /* (scalar code loads it: with L = I folded into the T = 1 proposal the four
+     * equal offsets u_k break vectoriser rule V2) */
 #pragma unroll
     for (int k = 0; k < 10; ++k) X.L[k] = FIELD(state, F_L + k);
 #endif

@@ -18,8 +18,8 @@
 
 #define LOBE_TOL_1 RL(LRT_DTHETA1)   /* 6 / sqrt(g1) */
 #define LOBE_TOL_2 RL(LRT_DTHETA2)   /* 6 / sqrt(g2) */
-/* the constraints are scaled by multiplying with reciprocals: a division is
- * ~16x the cost of a multiplication here, and a path had 24 of them */
+/* the constraints are scaled by multiplying with reciprocals: a division costs
+ * ~16 multiplications here */
 #define INV_LOBE_TOL_1 RL(1.0 / LRT_DTHETA1)
 #define INV_LOBE_TOL_2 RL(1.0 / LRT_DTHETA2)
 #define INV_RA RL(1.0 / LRT_RA)
@@ -94,9 +94,8 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
     real_t log_cos_theta2 = fast_log1p(-fmin(RL(0.5) * v3_dot(lobe2, lobe2), RL(1.0) - RL(REAL_TINY)));
     /* one log for the geometric factors (log is the slow part of a path):
      * 1/2 ln(cos g1 / cos s1) + 1/2 ln(cos g2 / cos s2) - 2 ln r3; the products
-     * are clamped so that ln I_sm stays finite beyond the valid region.  (Clamping
-     * each cosine instead makes isomorphic pairs that LLVM's SLP vectoriser packs
-     * into 2-vectors, and PoCL then refuses to vectorise the kernel.) */
+     * are clamped so that ln I_sm stays finite beyond the valid region (one clamp
+     * per product, not per cosine: vectoriser rule V2, docs/performance.md) */
     real_t r3sq = r3 * r3;
     real_t geom = fmax(cos_gamma1 * cos_gamma2 * len_v1, RL(REAL_TINY))
                 / fmax(cos_sigma1 * cos_sigma2 * r3sq * r3sq, RL(REAL_TINY));

@@ -14,7 +14,7 @@ kernel void eval_paths(global const real_t *states, global int *valid, global re
     log_i[i] = P.log_i;
     cos_alpha[i] = P.cos_alpha;
     bin[i] = alpha_bin(P.cos_alpha);
-    /* explicit stores: a loop over P.c here stops PoCL's vectoriser */
+    /* explicit stores, not a loop over P.c (vectoriser rule V1) */
     global real_t *c = constraints + N_CONSTRAINTS * i;
     c[0] = P.c[0]; c[1] = P.c[1]; c[2] = P.c[2]; c[3] = P.c[3];
 #if N_CONSTRAINTS == 7

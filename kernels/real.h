@@ -27,7 +27,8 @@ typedef float scalar_t;
  * preconditioner, decide.cl): 1 -- real_t is a scalar and PoCL vectorises
  * across work-items where it can; 8 or 16 -- real_t is double8 / double16 /
  * float8 / float16 and the code is vector code by construction (stencil.cl,
- * accept.cl: the split step's kernels on CPUs, docs/performance.md item 8).
+ * accept.cl: the split step's kernels on CPUs; vectoriser rule V4 of
+ * docs/performance.md).
  *
  *   real_t    one real per chain             scalar_t  one real
  *   mask_t    a comparison of real_t: 0 / 1 for width 1, 0 / -1 per lane else
@@ -105,18 +106,14 @@ typedef VN(uint) count_t;
 
 #define PI_R RL(3.14159265358979323846)
 
-/* Every helper is forced inline: PoCL vectorises a kernel across work-items
- * only when no call that returns a struct (or is not inlined) remains. */
+/* Every helper is forced inline (vectoriser rule V3, docs/performance.md). */
 #define LRT_FN static inline __attribute__((always_inline))
 
-/* NaN / infinity tests in plain comparisons: PoCL's isnan/isfinite are calls
- * that its vectoriser cannot widen in every context. */
+/* NaN / infinity tests in plain comparisons, not isnan/isfinite calls (rule V3). */
 #define IS_NAN(x) ((x) != (x))
 #define IS_FINITE(x) (fabs(x) < RL(INFINITY))
 
-/* 3-vectors as structs of scalars, not OpenCL's double3/float3: PoCL
- * vectorises across work-items only after scalarising, and measured 4x
- * slower on code written with the built-in 3-vector types. */
+/* 3-vectors as structs of scalars, not OpenCL's double3/float3 (rule V3). */
 typedef struct { real_t x, y, z; } vec3;
 
 LRT_FN vec3 v3(real_t x, real_t y, real_t z) { vec3 r = {x, y, z}; return r; }

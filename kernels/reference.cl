@@ -46,8 +46,8 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, 
     rotation_frame(s1, &pp, &qq);
 
     real_t cw, sw = sincos_turn(u_w2, &cw);
-    /* both strategies are computed and one is selected component by component:
-     * a branch that assigns a struct stops PoCL's vectoriser */
+    /* both strategies are computed and one is selected component by component
+     * (vectoriser rule V3: no struct-assigning branch) */
     /* (a) aim at a uniform point of the hole */
     real_t rad = SCENE_RA * sqrt(u_w1);
     vec3 om2_hole = v3_unit(v3_sub(v3(RL(0.0), rad * cw, rad * sw), x1));

@@ -39,8 +39,7 @@ LRT_FN real_t uniform_open_word(uint w)
 }
 
 /* The four words of Philox4x32-10 block (index, step, slot < 256) under
- * (seed, stream).  An array out, not a uint4: a vector-typed value stops
- * PoCL's vectoriser across work-items. */
+ * (seed, stream).  An array out, not a uint4 (vectoriser rule V3). */
 LRT_FN void rng_words(uint seed, uint stream, ulong index, ulong step, uint slot, uint w[4])
 {
     philox4x32_key_t key = {{(uint)index, seed}};

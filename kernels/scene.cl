@@ -39,9 +39,8 @@ LRT_FN real_t ellipsoid_exit(vec3 o, vec3 d, real_t cx)
     real_t sq = sqrt(fmax(disc, RL(0.0)));
 #if LRT_WIDTH > 1
     /* vector code: the root's numerator and denominator are selected, then one
-     * division (the same bits as dividing in each branch); in scalar code
-     * LLVM's SLP vectoriser packs the two selects and PoCL then no longer
-     * vectorises the kernel (docs/performance.md) */
+     * division (the same bits as dividing in each branch); scalar code keeps
+     * the branch, whose two selects would break vectoriser rule V2 */
     mask_t pos = qb > RL(0.0);
     real_t t = (pos ? -qc : sq - qb) / (pos ? qb + sq : qa);
 #else

@@ -4,9 +4,8 @@
  *
  * Width-generic (real.h): built with LRT_WIDTH = 16 on CPUs (as accept.cl),
  * where a work-item evaluates 8 stencil points for 16 consecutive chains as
- * double16 / float16 vector code in 512-bit registers (PoCL's own
- * vectorisation of the scalar kernel across work-items chose 4 lanes of 256
- * bits, and ran 1.3-1.5x slower).
+ * double16 / float16 vector code in 512-bit registers (vectoriser rule V4,
+ * docs/performance.md).
  */
 #include "path.cl"
 #include "split_layout.h"
@@ -15,9 +14,8 @@
 /* The path at stencil point s in the chart ch. */
 LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
 {
-    /* the offset of point s, one dimension at a time from a strided table (four
-     * adjacent loads would be packed by LLVM's SLP vectoriser into one
-     * 4-vector, which stops PoCL's vectoriser in the scalar build, width 1) */
+    /* the offset of point s, one dimension at a time from a strided table, not
+     * four adjacent loads (vectoriser rule V2, in the width-1 build) */
     scalar_t o[4];
 #pragma unroll
     for (int m = 0; m < 4; ++m)
@@ -39,7 +37,7 @@ LRT_FN void stencil_block(uint n, uint i, const chart_t *ch, global scalar_t *st
 #pragma unroll 1
     for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
         path_t Pp = stencil_point(ch, s, h, h2), Pm = stencil_point(ch, s + 1, h, h2);
-        /* a walking pointer: indices computed side by side are packed by SLP too */
+        /* a walking pointer, not indices computed side by side (rule V2) */
         global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
         for (int f = 0; f < N_CONSTRAINTS; ++f) {

@@ -67,15 +67,10 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(v1n, wn);
 
-    /* I(X') = 0 rejects before anything else is computed at X' -- unless
-     * LRT_BRANCHLESS: then every lane computes the preconditioner and the
-     * decision is a select */
+    /* I(X') = 0 rejects before anything else is computed at X' */
     int valid = Pn.valid;
     precond_t pn = precond_none();
-#if !LRT_BRANCHLESS
-    if (valid)
-#endif
-        pn = precondition(v1n, wn, &prm);
+    if (valid) pn = precondition(v1n, wn, &prm);
     decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, alpha_bin(Pn.cos_alpha), &pn,
                     u_acc);
 }

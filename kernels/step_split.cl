@@ -12,9 +12,7 @@
  *                  in accept.cl            the decision and the move
  *
  * All three are width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1
- * on GPUs), one program.  (propose_step was scalar code that PoCL vectorised
- * with 256-bit registers, 2x slower, while its bin search and Philox had no
- * vector form: docs/performance.md.)
+ * on GPUs), one program (vectoriser rule V4, docs/performance.md).
  *
  * Same random numbers, same formulas (precond_metric / precond_div_column /
  * precond_finish / decide_and_move are shared), same stencil points: the

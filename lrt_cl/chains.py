@@ -138,7 +138,7 @@ class Chains:
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 local_size: int | None = None, branchless: bool = False, split: bool | None = None,
+                 local_size: int | None = None, split: bool | None = None,
                  width: int | None = None, atomic_count: bool | None = None, walk_steps: int | None = None,
                  broken_term: str | None = None):
         if n < 1:
@@ -161,7 +161,6 @@ class Chains:
         self.dtype = real_dtype(precision)
         opts = variant.build_options(drop_det_m, broken_term)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
-        opts["LRT_BRANCHLESS"] = int(branchless)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         # one letter per kernel argument (kernel_build.typed_kernel): b buffer, u uint, U ulong, r real
         self._init = typed_kernel(prg, "init_chains", "ubbbbrrrrrr", precision)

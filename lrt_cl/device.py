@@ -6,8 +6,8 @@ The rule for the default device (documented in docs/usage.md):
 2. the ``LRT_CL_DEVICE`` environment variable, else
 3. pyopencl's own ``PYOPENCL_CTX`` (handled by ``pyopencl.create_some_context``), else
 4. the best device found: GPUs before accelerators before CPUs; among equals,
-   the newest PoCL (Debian's 3.1 beats the pip build's 3.0, measured faster
-   in ../shared/spec/pocl-notes.md), then the most compute units.
+   the newest PoCL (Debian's 3.1 is 1.1-2x faster than the pip build's 3.0:
+   docs/performance.md, "PoCL builds"), then the most compute units.
 
 A device spec is ``"P:D"`` (platform and device index, as ``lrt-cl devices``
 lists them) or a case-insensitive substring of "platform name / device name".

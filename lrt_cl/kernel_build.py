@@ -110,10 +110,9 @@ _ARG_TYPES = {"b": None, "u": np.uint32, "U": np.uint64}
 def typed_kernel(program: "cl.Program", name: str, signature: str, precision: str) -> "cl.Kernel":
     """Kernel `name` of a program, its scalar arguments declared for pyopencl
     to pack: one letter per argument, b a buffer, u uint, U ulong, r the real
-    type of the build (real_t / scalar_t).  Measured on PoCL: a launch of
-    accept_step (13 arguments) costs 166 us of host time with numpy scalars
-    passed undeclared, 11 us declared -- on a 2-core machine that host time
-    is taken from the kernels."""
+    type of the build (real_t / scalar_t).  Declared, pyopencl packs the
+    arguments without inspecting them: a launch's host time is ~15x shorter,
+    and on a 2-core machine that time is taken from the kernels."""
     types = {**_ARG_TYPES, "r": real_dtype(precision)}
     k = cl.Kernel(program, name)
     k.set_scalar_arg_dtypes([types[c] for c in signature])
