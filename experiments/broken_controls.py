@@ -2,7 +2,8 @@
 validation.stationarity_size: K per variant and cell from the decorrelation table,
 4e4 chains or fewer for the long T = 1 cases, seed 101) with each term of the ratio
 left out in turn, for the variants that have it (docs/results-chains.md, "Broken
-controls").  Prints chi2/dof (* outside the band) and the acceptance.
+controls"); the pilot tunes the broken kernel, as it would a buggy one.  Prints
+chi2/dof (* outside the band) and the acceptance.
 
     python experiments/broken_controls.py [--chains 40000]     # about 20 minutes here
 """
@@ -22,6 +23,7 @@ VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1")
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--chains", type=int, default=40000)
+    ap.add_argument("--variants", nargs="*", default=VARIANTS)
     a = ap.parse_args()
     os.environ.setdefault("LRT_CL_PROBE", "0")
     q = get_queue()
@@ -32,7 +34,7 @@ def main():
             sc = Scene.cell(g, ra)
             ref = reference(scene=sc, samples=2e7, seed=0, queue=q, progress=False)
             states, _ = exact_start(q, sc, a.chains, seed=3)
-            for v in VARIANTS:
+            for v in a.variants:
                 chains, steps = stationarity_size(v, sc, a.chains)
                 cells = []
                 for term in (None, *BROKEN_TERMS):

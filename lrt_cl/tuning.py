@@ -21,9 +21,11 @@ DT_BRACKET = (1e-9, 10.0)
 
 def tune_time_step(queue, scene, variant: Variant, start_states, seed: int, precision: str, *, kappa: float,
                    h: float, h2: float, reg: float, target: float | None = None,
-                   steps: int = PILOT_STEPS, iterations: int = PILOT_ITERATIONS) -> dict:
+                   steps: int = PILOT_STEPS, iterations: int = PILOT_ITERATIONS,
+                   broken_term: str | None = None) -> dict:
     """Returns dict(dt, acceptance, target, trace) for the variant's tuned step
-    (dt_fixed for fixed-dt variants, dt_max for adaptive ones)."""
+    (dt_fixed for fixed-dt variants, dt_max for adaptive ones).  ``broken_term``: the
+    pilot runs the broken control's kernel (variants.BROKEN_TERMS), as a bug would."""
     if not variant.hastings:
         raise ValueError("the pilot needs an acceptance rate: tune the Hastings twin instead")
     if target is None:
@@ -35,7 +37,7 @@ def tune_time_step(queue, scene, variant: Variant, start_states, seed: int, prec
     for it in range(iterations):
         dt = math.exp(0.5 * (lo + hi))
         ch = Chains(queue, scene, variant, n, seed + 7919 * (it + 1), precision, dt_fixed=dt, dt_max=dt,
-                    kappa=kappa, h=h, h2=h2, reg=reg, groups=1)
+                    kappa=kappa, h=h, h2=h2, reg=reg, groups=1, broken_term=broken_term)
         ch.set_states(start_states)
         ch.advance(steps)
         acc = ch.statistics()["acceptance"]
@@ -50,7 +52,7 @@ def tune_time_step(queue, scene, variant: Variant, start_states, seed: int, prec
 
 
 def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h, h2, reg,
-                       dt=None, dt_max=None) -> dict:
+                       dt=None, dt_max=None, broken_term: str | None = None) -> dict:
     """dt_fixed, dt_max and the pilot record for a variant (method.md 8, 10)."""
     pilot = None
     rule = variant.dt_rule
@@ -58,12 +60,12 @@ def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h,
     dmax = dt_max if dt_max is not None else DT_MAX
     if rule == "pilot" and dt is None:
         pilot = tune_time_step(queue, scene, variant, states[:PILOT_CHAINS], seed, precision,
-                               kappa=kappa, h=h, h2=h2, reg=reg)
+                               kappa=kappa, h=h, h2=h2, reg=reg, broken_term=broken_term)
         dt_fixed = pilot["dt"]
     elif rule.startswith("pilot-max") and dt_max is None:
         twin = get_variant(rule.split(":", 1)[1]) if ":" in rule else variant
         pilot = tune_time_step(queue, scene, twin, states[:PILOT_CHAINS], seed, precision,
-                               kappa=kappa, h=h, h2=h2, reg=reg)
+                               kappa=kappa, h=h, h2=h2, reg=reg, broken_term=broken_term)
         pilot["tuned_variant"] = twin.name
         dmax = pilot["dt"]
     return dict(dt_fixed=dt_fixed, dt_max=dmax, pilot=pilot)
@@ -80,7 +82,10 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     v = get_variant(variant)
     h, h2 = FD_STEPS[precision]
     reg = 1.0 / delta_max ** 2
-    ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
+    if drop_det_m:
+        broken_term = "det_m"
+    ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max,
+                            broken_term=broken_term)
     kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
               drop_det_m=drop_det_m, scalar_constraints=scalar_constraints, broken_term=broken_term)
     if split is None:

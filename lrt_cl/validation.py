@@ -2,9 +2,9 @@
 
 N independent chains start from the target (exact start), take K steps, and
 the histogram of their final states is compared with the reference by
-chi-square.  Under the null chi^2/dof has mean 1 and sd sqrt(2/dof); the
-acceptance band 1 +- 5 sqrt(2/dof) is a ~5-sigma band (false-alarm rate
-below 1e-6 per test by the normal approximation).
+chi-square.  Under the null chi^2/dof has mean ~1 and sd sqrt(2/dof); the
+acceptance band 1 +- 5 sqrt(2/dof) is a ~5-sigma band: false-alarm rate 8e-6
+per test (the exact chi-square tail at 154-155 dof; the test is seeded).
 
 K is chosen per variant and grid cell (DECORRELATION_STEPS) so that the chains
 measurably decorrelate: a chain that barely moves keeps the target whatever its
@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from .paths import evaluate_paths
 from .stats import chi_square_vs_reference, group_error
 from .tuning import tuned_chains
 from .variants import get_variant
 
-#: K of the stationarity test per Hastings variant and grid cell (g, r_a): the first K of
-#: the ladder 10, 20, 50, 100, 200, 500, 1000, 2000, 4000, 8000, 16000, 32000 at which the
-#: lag-K autocorrelation of ln I is at most 0.42 (measured by experiments/decorrelation.py,
-#: 1e4 exact-start chains, seed 101; docs/results-chains.md "Decorrelation").  The T = 1
-#: variants on the small holes step ~1e-4 and need 16000-32000 steps.
+#: K of the stationarity test per Hastings variant and grid cell (g, r_a), from the ladder
+#: 10, 20, 50, 100, ..., 32000: a K at which the lag-K autocorrelation of ln I is at most
+#: 0.42 on that cell (experiments/decorrelation.py, 1e4 exact-start chains, seed 101;
+#: docs/results-chains.md "Decorrelation") -- the first such K where the chains are slow,
+#: at least 20, and 50 for the four fast variants (<= 0.17 everywhere: more power, little
+#: cost).  The T = 1 variants on the small holes step ~1e-4 and need 16000-32000 steps.
 DECORRELATION_STEPS = {
     "full": {(100.0, 0.25): 50, (100.0, 0.025): 50, (1e4, 0.25): 50, (1e4, 0.025): 50},
     "nodiv": {(100.0, 0.25): 50, (100.0, 0.025): 50, (1e4, 0.25): 50, (1e4, 0.025): 50},
@@ -56,24 +58,31 @@ def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, se
                       precision: str = "f64", drop_det_m: bool = False, dt=None, dt_max=None,
                       scalar_constraints: bool = False, broken_term: str | None = None) -> dict:
     """``broken_term``: leave that term out of the Hastings ratio (a broken control); the
-    time steps are tuned with the correct ratio, so that only the decision is broken.
-    Besides the chi-square result: ``moved_fraction`` (chains whose state changed) and
-    ``lag_autocorrelation`` (of ln I between the start and step K, across chains)."""
+    pilot tunes the time steps with the broken kernel, as it would tune a buggy one.
+    The histogram is that of the final states as the path kernel bins them (not the
+    chains' cached bins, which ``bins_consistent`` compares).  Besides the chi-square
+    result: ``moved_fraction`` (chains whose state changed), ``lag_autocorrelation`` (of
+    ln I between the start and step K, across chains) and ``states_finite``."""
     v = get_variant(variant)
     ens, ts = tuned_chains(queue, scene, v, states, seed, precision, dt=dt, dt_max=dt_max, drop_det_m=drop_det_m,
                            scalar_constraints=scalar_constraints, broken_term=broken_term)
     start, start_log_i = ens.states(), ens.log_intensity()
     ens.advance(steps)
-    counts = np.bincount(ens.bins.get(), minlength=scene.bins)
     final = ens.states()
+    # a NaN state cannot be binned: it is counted as not finite below, and in no bin
+    finite = np.all(np.isfinite(final), axis=1)
+    paths = evaluate_paths(queue, scene, np.where(finite[:, None], final, start), precision)
+    counts = np.bincount(paths["bin"][finite], minlength=scene.bins)
+    bins_consistent = bool(np.array_equal(paths["bin"][finite], ens.bins.get()[finite]) and paths["valid"].all())
     # a kernel that refuses every proposal keeps the target too: the test needs chains that move
     moved = float(np.mean(np.any(final != start, axis=1)))
-    rho = float(np.corrcoef(start_log_i, ens.log_intensity())[0, 1])
+    with np.errstate(invalid="ignore"):
+        rho = float(np.corrcoef(start_log_i, ens.log_intensity())[0, 1])
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
     # no NaN or inf may ever enter a chain state (v1, w)
-    states_finite = bool(np.all(np.isfinite(final)))
     res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-               hastings=v.hastings, states_finite=states_finite, moved_fraction=moved, lag_autocorrelation=rho,
+               hastings=v.hastings, states_finite=bool(finite.all()), bins_consistent=bins_consistent,
+               moved_fraction=moved, lag_autocorrelation=rho,
                **{k: val for k, val in ens.statistics().items()})
     return res
 

@@ -5,9 +5,10 @@ reference floor; a biased chain's does not; and the reference-free error bars
 The error series of one run is cumulative (its points share their steps), so one
 run's slope is noisy: over the last 1.6 decades of 4e7 steps, metropolis-T1 at
 g = 100, r_a = 0.25 gave -0.43 .. -0.55 over seeds 0-5 (sd 0.045, mean -0.47).
-The test takes the mean slope of four seeds (sd ~0.023): the band -0.5 +- 0.1
-lies 3 sd from that mean, a false-alarm rate of ~0.3 % (the test is seeded, so
-that rate is over seeds, not runs).  The reference's own error is removed in
+The test takes the mean slope of four seeds (sd ~0.023, estimated from six
+seeds): the band's nearer edge, -0.4, lies 3.1 sd above the mean of those six,
+a false-alarm rate of ~0.1 % (the test is seeded, so that rate is over seeds,
+not runs).  The reference's own error is removed in
 quadrature (eps_run^2 = eps^2 - eps_ref^2) before the fit.
 """
 import numpy as np
