@@ -76,7 +76,7 @@ def _proposal_pairs(queue, sc, ens, rng, n):
 
 
 def test_metropolis_T1_proposal_is_symmetric(queue, rng):
-    """The premise of SYMMETRIC_PROPOSAL (kernels/precond.cl): at T = 1 with fixed
+    """The premise of LRT_SYMMETRIC_PROPOSAL (Variant.symmetric_proposal): at T = 1 with fixed
     dt the decision takes ln I(X') - ln I(X) alone, since the kernel's own
     densities q(X -> X') and q(X' -> X) agree."""
     assert [v for v in VARIANT_NAMES if get_variant(v).symmetric_proposal] == ["metropolis-T1"]
@@ -373,13 +373,13 @@ def test_stationarity_float32(queue, cell_data):
 #: - det_m fails for every preconditioned variant on three cells (chi2/dof 2.5-8.5), not at g = 1e4,
 #:   r_a = 0.25 (1.0-1.3: the two lobe constraints dominate M there, det M hardly varies)
 #: - reverse_drift fails for every variant with a drift on every cell (chi2/dof 2.3-26, or the
-#:   acceptance: vardt-T1 0.41 for 0.57 at g = 1e4, r_a = 0.25), except nograd there (0.99, its
-#:   acceptance unchanged)
-#: - dt fails by the acceptance at g = 1e4, r_a = 0.25 (full and nodiv 0.12 for 0.37, vardt-T1 0.39
-#:   for 0.57), by chi2/dof at g = 1e4, r_a = 0.025 for full (1.84, too near the band for a
-#:   control); nograd nowhere (0.92-1.21): test_merged_log_ratio_sees_each_term sees it on far pairs
+#:   acceptance), except at g = 1e4, r_a = 0.25 for nograd (0.99) and vardt-T1 (0.85)
+#: - dt fails by the acceptance at g = 1e4, r_a = 0.25 for full and nodiv (0.12 for 0.37), by
+#:   chi2/dof at g = 1e4, r_a = 0.025 for full (1.84, too near the band for a control); nograd
+#:   and vardt-T1 nowhere: test_merged_log_ratio_sees_each_term sees it on far pairs
 #: - chart_jacobian cannot fail: the term is identically 0 (test_chart_jacobians_cancel_in_the_ratio)
-#: Each control listed below is far from passing (chi2/dof >= 2.4 or acceptance >= 0.15 off).
+#: The pilot tunes the broken kernel, so a tuned variant's acceptance is no evidence.  Each control
+#: listed below is far from passing (chi2/dof >= 3.0, or the acceptance 0.25 off).
 BROKEN_CONTROLS = [("det_m", "full", (100.0, 0.25)), ("det_m", "full", (1e4, 0.025)),
                    ("det_m", "nodiv", (100.0, 0.025)), ("det_m", "nograd", (100.0, 0.025)),
                    ("det_m", "metropolis", (100.0, 0.025)), ("det_m", "full-fixdt", (1e4, 0.025)),
