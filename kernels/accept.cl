@@ -77,7 +77,7 @@ kernel void accept_step(uint n, global scalar_t *state, global int *bin, global 
     precond_t pn;
     real_t M[10];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-#if NEEDS_STENCIL
+#if LRT_NEEDS_STENCIL
     stencil_metric(sten, n, i, 0, h, reg, LRT_GRAD, M, grad);
 #else
     metric_identity(M);                        /* T = 1, no gradient: no stencil */

@@ -14,24 +14,8 @@
 
 #include "precond.cl"
 
-#define F_V1 0
-#define F_W 3
-#define F_LOGI 6
-#define F_L 7
-#define F_B 17
-#define F_DT 21
-#define F_GRAD_W 22   /* |L^T b_grad| */
-#define F_DIV_W 23    /* |L^T b_div| */
-#define N_FIELDS 24
-
-/* per-chain counters (uint) and statistics (real) */
-#define C_ACCEPTED 0
-#define C_INVALID 1
-#define C_NAN 2
-#define S_SUM_DT 0
-#define S_MIN_DT 1
-#define S_MAX_GRAD 2
-#define S_MAX_DIV 3
+/* The fields F_* of the state (N_FIELDS), the per-chain counters C_* (uint) and
+ * statistics S_* (real): generated into the build's header from lrt_cl/buffers.py. */
 
 /* field f of chain (block) i of a structure-of-arrays buffer p of n chains, an lvalue */
 #define FIELD(p, f) LANES_REAL(i, (p) + (size_t)(f) * n)
@@ -185,7 +169,7 @@ LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, m
                      const precond_t *pn, real_t u_acc, mask_t *bad)
 {
 #if LRT_HASTINGS
-#if SYMMETRIC_PROPOSAL
+#if LRT_SYMMETRIC_PROPOSAL
     /* plain Metropolis: the proposal densities cancel (precond.cl; the kernel's
      * two densities agree to rounding, tests/test_chains.py) */
     real_t log_alpha = log_i_new - X->log_i;

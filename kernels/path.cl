@@ -14,7 +14,9 @@
 #include "chart.cl"
 #include "fastmath.h"
 
-#include "constraints.h"
+/* N_CONSTRAINTS (generated from lrt_cl/buffers.py): the vector form's 7 components
+ * (method.md 6), or with LRT_SCALAR_CONSTRAINTS the preprint's 4 scalar lobe angles
+ * and hole offsets (a cone point at 0). */
 
 #define LOBE_TOL_1 RL(LRT_DTHETA1)   /* 6 / sqrt(g1) */
 #define LOBE_TOL_2 RL(LRT_DTHETA2)   /* 6 / sqrt(g2) */

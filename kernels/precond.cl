@@ -16,18 +16,18 @@
 #ifndef LRT_PRECOND_CL
 #define LRT_PRECOND_CL
 
-#include "constraints.h"
 #include "chart.cl"
 #include "linalg4.h"
 #if LRT_WIDTH == 1
 #include "path.cl"
 #endif
 
-#define NEEDS_STENCIL (LRT_PRECOND || LRT_GRAD)
-/* T = 1, no drift, fixed dt (metropolis-T1): the proposal is symmetric,
- * q(X' -> X) = q(X -> X') -- the gnomonic charts give |ur| = |u| on each sphere,
- * so the Gaussian and the chart Jacobian are the same both ways */
-#define SYMMETRIC_PROPOSAL (!LRT_PRECOND && !LRT_GRAD && !LRT_DIV && !LRT_ADAPTIVE)
+/* Derived switches, set from lrt_cl/variants.py (Variant.needs_stencil,
+ * Variant.symmetric_proposal): LRT_NEEDS_STENCIL, a state needs the chart
+ * stencil (for G or grad ln I); LRT_SYMMETRIC_PROPOSAL, T = 1 with no drift and a
+ * fixed dt (metropolis-T1), q(X' -> X) = q(X -> X') -- the gnomonic charts give
+ * |ur| = |u| on each sphere, so the Gaussian and the chart Jacobian are the same
+ * both ways. */
 
 typedef struct {
     scalar_t h;       /* first-derivative step */
@@ -197,7 +197,7 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
     chart_t ch = chart_at(v1, w);
     real_t G[N_CONSTRAINTS][4];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-#if NEEDS_STENCIL
+#if LRT_NEEDS_STENCIL
     chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, G, grad);
 #endif
     precond_metric(G, prm->reg, &pc);

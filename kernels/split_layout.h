@@ -9,26 +9,12 @@
 #ifndef LRT_SPLIT_LAYOUT_H
 #define LRT_SPLIT_LAYOUT_H
 
-#include "constraints.h"
-
-/* the proposal of chain i: prop[field * n + i] */
-#define P_V1 0
-#define P_W 3
-#define P_U 6
-#define P_LOGI 10
-#define P_BIN 11      /* histogram bin of X' (exact in a real) */
-#define P_VALID 12
-#define P_UACC 13
-#define N_PFIELDS 14
-
-/* stencil points: s < 8 -> u = +-h e_j around 0 (j = s / 2, sign by s % 2);
+/* The proposal's fields P_* (N_PFIELDS), the stencil's size N_STENCIL, its points per
+ * work-item STENCIL_BLOCK and N_SFIELDS: generated into the build's header from
+ * lrt_cl/buffers.py.
+ *
+ * stencil points: s < 8 -> u = +-h e_j around 0 (j = s / 2, sign by s % 2);
  * s >= 8 -> around u0 = sgn h2 e_k, block (s - 8) / 8 = 2 k + (sgn > 0) */
-#if LRT_DIV
-#define N_STENCIL 72
-#else
-#define N_STENCIL 8
-#endif
-#define STENCIL_BLOCK 8   /* points per work-item of stencil_paths (it divides N_STENCIL) */
 /* multiples of h2 and h of each stencil point, dimension-major: [m * N_STENCIL + s] */
 #define STENCIL_ROW(m) \
     /* s < 8: +-h e_j */ \
@@ -53,7 +39,7 @@ __constant char STENCIL_H[4 * N_STENCIL] = {
 #endif
 __constant char STENCIL_H2[4 * N_STENCIL] = {H2_ROW(0), H2_ROW(1), H2_ROW(2), H2_ROW(3)};
 
-#define N_SFIELDS (N_CONSTRAINTS + 1)     /* the constraints, then ln I */
+/* N_SFIELDS = N_CONSTRAINTS + 1 per pair: the constraints, then ln I */
 /* field f of the pair of stencil points s, s + 1 (s even: u0 + h e_j and u0 - h e_j)
  * of chain i: x(point s) - x(point s + 1), the numerator of a central difference
  * (stored instead of the two values: half the memory traffic, the same bits) */

@@ -22,7 +22,7 @@
 #include "path.cl"
 #include "propose.cl"
 
-#if NEEDS_STENCIL
+#if LRT_NEEDS_STENCIL
 #error "walk.cl is the step of variants without a stencil (LRT_PRECOND = LRT_GRAD = 0)"
 #endif
 

@@ -37,7 +37,7 @@ FLOPS_PER_PATH_LOG_I = 150
 #: decision and the move (the walk kernel's step: 616, less its path)
 FLOPS_STEP_OVERHEAD = 290
 #: the two proposal densities of the Hastings ratio, where they do not cancel
-#: (every Hastings variant but metropolis-T1: kernels/precond.cl SYMMETRIC_PROPOSAL)
+#: (every Hastings variant but metropolis-T1: Variant.symmetric_proposal)
 FLOPS_PROPOSAL_DENSITIES = 180
 #: with a preconditioner: M from the stencil's differences, its Cholesky factor, the drift and dt
 FLOPS_PER_METRIC = 270

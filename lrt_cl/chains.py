@@ -12,12 +12,11 @@ import pyopencl.array as cla
 
 from .device import local_size_for
 from .kernel_build import build_program, real_dtype, typed_kernel
-from .paths import constraint_count
+from .buffers import (COUNTERS, N_FIELDS, N_PROPOSAL_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, device_bytes,
+                      stencil_fields)
 from .scene import Scene
 from .variants import Variant
 
-N_FIELDS = 24          # kernels/decide.cl
-F_V1, F_W, F_LOG_I = 0, 3, 6
 DEFAULT_GROUPS = 64
 
 
@@ -44,19 +43,11 @@ class ResourceError(ValueError):
     """An ensemble that the device cannot hold or launch; names the limit."""
 
 
-#: the split step's scratch (kernels/step_split.cl): proposal fields, and
-#: stencil points x (constraints + ln I) per chain
-N_PROPOSAL_FIELDS = 14
-
-
 #: the default step layout of every variant: the split step (propose, stencil and accept kernels,
 #: kernels/step_split.cl; the walk kernel for the variants without a stencil), measured 1.2-2.8x
 #: the fused step in float64 on PoCL CPU and 2.3-4.5x in float32 (docs/performance.md); all
 #: layouts give identical chains
 DEFAULT_SPLIT = True
-
-#: stencil points per work-item of the stencil kernel (kernels/split_layout.h)
-STENCIL_BLOCK = 8
 
 #: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
 WIDTHS = (1, 8, 16)
@@ -70,7 +61,7 @@ WALK_STEPS = 16
 def walks(variant: Variant) -> bool:
     """Whether the variant's step needs no stencil (T = 1, no drift: metropolis-T1), so
     that the split layout runs it as the many-step walk kernel (kernels/walk.cl)."""
-    return not (variant.precond or variant.grad)
+    return not variant.needs_stencil
 
 
 def lane_width(device, n: int) -> int:
@@ -90,17 +81,9 @@ def split_stencil_points(variant: Variant) -> int:
 
 
 def split_scratch_fields(variant: Variant, scalar_constraints: bool = False) -> tuple[int, int]:
-    """(proposal, stencil) reals per chain of the split step of a variant (the stencil
-    holds the differences of its pairs of points: kernels/split_layout.h)."""
-    return N_PROPOSAL_FIELDS, split_stencil_points(variant) // 2 * (constraint_count(scalar_constraints) + 1)
-
-
-def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
-    """(largest single buffer, total) bytes of an ensemble's device buffers."""
-    state = N_FIELDS * n * real_size
-    scratch = scratch_fields * n * real_size
-    total = state + 4 * n + 3 * 4 * n + 4 * n * real_size + 4 * groups * bins + scratch
-    return max(state, 4 * groups * bins, scratch), total
+    """(proposal, stencil) reals per chain of the split step of a variant."""
+    stencil = stencil_fields(variant.div, scalar_constraints) if variant.needs_stencil else 0
+    return N_PROPOSAL_FIELDS, stencil
 
 
 def check_resources(device, n: int, groups: int, bins: int, real_size: int, local_size=None,
@@ -181,8 +164,8 @@ class Chains:
         self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
         self.state = cla.zeros(queue, N_FIELDS * n, self.dtype)
         self.bins = cla.zeros(queue, n, np.int32)
-        self.counters = cla.zeros(queue, 3 * n, np.uint32)
-        self.stats = cla.zeros(queue, 4 * n, self.dtype)
+        self.counters = cla.zeros(queue, len(COUNTERS) * n, np.uint32)
+        self.stats = cla.zeros(queue, len(STATISTICS) * n, self.dtype)
         self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
         # the split step (kernels/step_split.cl): three launches per step; the stencil and accept
         # kernels (kernels/stencil.cl, accept.cl) are vector code of `width` chains per work-item
@@ -223,7 +206,7 @@ class Chains:
         if states.shape != (self.n, 6):
             raise ValueError(f"states must have shape ({self.n}, 6), got {states.shape}")
         host = np.zeros((N_FIELDS, self.n), self.dtype)
-        host[0:6] = prepare_states(states, self.dtype).T
+        host[STATE["V1"]:STATE["W"] + 3] = prepare_states(states, self.dtype).T
         self.state.set(host.ravel())
         ok = cla.zeros(self.queue, self.n, np.int32)
         self._init(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data,
@@ -247,11 +230,12 @@ class Chains:
 
     def states(self) -> np.ndarray:
         s = self.state.get().reshape(N_FIELDS, self.n)
-        return s[0:6].T.astype(np.float64)
+        return s[STATE["V1"]:STATE["W"] + 3].T.astype(np.float64)
 
     def log_intensity(self) -> np.ndarray:
         """ln I of each chain's current state, as the chains hold it (float64 copy)."""
-        return self.state[F_LOG_I * self.n:(F_LOG_I + 1) * self.n].get().astype(np.float64)
+        at = STATE["LOGI"] * self.n
+        return self.state[at:at + self.n].get().astype(np.float64)
 
     # -- stepping ------------------------------------------------------------
     def _launch_step(self, state, bins, counters, stats, steps: int = 1) -> None:
@@ -342,8 +326,8 @@ class Chains:
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:
-        c = self.counters.get().reshape(3, self.n).astype(np.int64)
-        s = self.stats.get().reshape(4, self.n).astype(np.float64)
+        c = self.counters.get().reshape(len(COUNTERS), self.n).astype(np.int64)
+        s = self.stats.get().reshape(len(STATISTICS), self.n).astype(np.float64)
         steps = self.step_index * self.n
         with np.errstate(invalid="ignore", divide="ignore"):
             return dict(

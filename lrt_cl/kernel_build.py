@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pyopencl as cl
 
+from .buffers import header_defines
 from .device import DeviceError
 from .scene import Scene
 
@@ -75,6 +76,7 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
         "LRT_SCALAR_CONSTRAINTS": 0,
     }
     defines.update(options or {})
+    defines.update(header_defines(defines))
     lines = [f"#define {k} {v}" for k, v in defines.items()]
     lines.append("#include \"real.h\"")
     edges = ", ".join(_literal(c) for c in scene.cos_edges)
@@ -115,5 +117,9 @@ def typed_kernel(program: "cl.Program", name: str, signature: str, precision: st
     and on a 2-core machine that time is taken from the kernels."""
     types = {**_ARG_TYPES, "r": real_dtype(precision)}
     k = cl.Kernel(program, name)
+    n_args = k.get_info(cl.kernel_info.NUM_ARGS)
+    if n_args != len(signature):
+        raise ValueError(f"kernel {name} takes {n_args} arguments, its signature {signature!r} "
+                         f"declares {len(signature)}")
     k.set_scalar_arg_dtypes([types[c] for c in signature])
     return k

@@ -5,13 +5,10 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
+from .buffers import constraint_count
 from .device import local_size_for
 from .kernel_build import build_program, real_dtype
 from .scene import Scene
-
-
-def constraint_count(scalar_constraints: bool = False) -> int:
-    return 4 if scalar_constraints else 7
 
 
 def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",

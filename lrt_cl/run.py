@@ -10,7 +10,8 @@ import warnings
 import numpy as np
 
 from . import __version__
-from .chains import DEFAULT_GROUPS, N_FIELDS, Chains
+from .buffers import N_FIELDS, STATE
+from .chains import DEFAULT_GROUPS, Chains
 from .device import get_queue, queue_info
 from .kernel_build import check_precision
 from .layout_probe import choose_split
@@ -241,7 +242,7 @@ class RunSession:
         if config.get("layout") is None or config.get("device") != queue_info(queue).label:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
             n = config["chains"]
-            states = np.asarray(snap["ckpt_state"]).reshape(N_FIELDS, n)[:6].T
+            states = np.asarray(snap["ckpt_state"]).reshape(N_FIELDS, n)[STATE["V1"]:STATE["W"] + 3].T
             config["layout"] = "split" if choose_split(queue, Scene(**config["scene"]), config["variant"],
                                                        config["precision"], states, config["seed"],
                                                        **cls._chain_keywords(config)) else "fused"

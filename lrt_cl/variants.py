@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from .buffers import stencil_points
+
 
 @dataclasses.dataclass(frozen=True)
 class Variant:
@@ -34,13 +36,20 @@ class Variant:
             broken_term = "det_m"
         return {"LRT_GRAD": int(self.grad), "LRT_DIV": int(self.div), "LRT_PRECOND": int(self.precond),
                 "LRT_ADAPTIVE": int(self.adaptive), "LRT_HASTINGS": int(self.hastings),
+                "LRT_NEEDS_STENCIL": int(self.needs_stencil), "LRT_SYMMETRIC_PROPOSAL": int(self.symmetric_proposal),
                 "LRT_BROKEN_TERM": BROKEN_TERMS.get(broken_term, 0)}
 
     @property
     def symmetric_proposal(self) -> bool:
         """T = 1, no drift, fixed dt: q(X -> X') = q(X' -> X), and the decision
-        takes ln I(X') - ln I(X) alone (kernels/precond.cl SYMMETRIC_PROPOSAL)."""
+        takes ln I(X') - ln I(X) alone (build switch LRT_SYMMETRIC_PROPOSAL)."""
         return not (self.precond or self.grad or self.div or self.adaptive)
+
+    @property
+    def needs_stencil(self) -> bool:
+        """Whether a state needs the chart stencil (for G or grad ln I; build switch
+        LRT_NEEDS_STENCIL): every variant but metropolis-T1."""
+        return self.precond or self.grad
 
     def has_ratio_term(self, term: str) -> bool:
         """Whether `term` (BROKEN_TERMS) can change the variant's Hastings ratio: T = 1 has
@@ -55,8 +64,7 @@ class Variant:
     @property
     def paths_per_step(self) -> int:
         """Path evaluations per step with a valid proposal (cost model)."""
-        stencil = 8 if (self.precond or self.grad) else 0
-        return 1 + stencil + (64 if self.div else 0)
+        return 1 + (stencil_points(self.div) if self.needs_stencil else 0)
 
 
 #: the terms of the Hastings ratio a broken control may leave out (kernels/decide.cl

@@ -26,7 +26,8 @@ import numpy as np
 import pytest
 
 import oracle
-from lrt_cl.chains import Chains, N_FIELDS
+from lrt_cl.buffers import N_FIELDS, STATE
+from lrt_cl.chains import Chains
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.variants import DELTA_MAX, FD_STEPS, f32_divergence_warning, get_variant
@@ -74,14 +75,14 @@ def _states(queue, cell, precision):
 
 def kernel_fields(ens):
     """The cached quantities of every chain's state: X, ln I, L (lower, 4 x 4), M = L L^T,
-    b, dt and the whitened drift parts (kernels/decide.cl F_* fields; L packed by rows,
-    linalg4.h TRI)."""
+    b, dt and the whitened drift parts (lrt_cl.buffers.STATE; L packed by rows, linalg4.h TRI)."""
     s = ens.state.get().reshape(N_FIELDS, ens.n).astype(np.float64)
     L = np.zeros((ens.n, 4, 4))
     for k, (i, j) in enumerate((i, j) for i in range(4) for j in range(i + 1)):
-        L[:, i, j] = s[7 + k]
-    return dict(X=s[0:6].T, log_i=s[6], L=L, M=L @ L.transpose(0, 2, 1), b=s[17:21].T, dt=s[21],
-                grad_w=s[22], div_w=s[23])
+        L[:, i, j] = s[STATE["L"] + k]
+    return dict(X=s[STATE["V1"]:STATE["W"] + 3].T, log_i=s[STATE["LOGI"]], L=L, M=L @ L.transpose(0, 2, 1),
+                b=s[STATE["B"]:STATE["B"] + 4].T, dt=s[STATE["DT"]], grad_w=s[STATE["GRAD_W"]],
+                div_w=s[STATE["DIV_W"]])
 
 
 def _rel(kernel, reference):

@@ -1,0 +1,90 @@
+"""The layouts of the chains' device buffers and the counts the kernels are built with:
+the one place each is written.  kernel_build.scene_header generates them into the
+header of every build as #defines (F_*, P_*, C_*, S_*, N_*), and the host indexes the
+buffers with the same tables.
+
+Every buffer is a structure of arrays over the n chains: field f of chain i is at
+[f * n + i]."""
+from __future__ import annotations
+
+#: the chain state: X = (v1, w) and the quantities cached for X (kernels/decide.cl)
+STATE_FIELDS = (("V1", 3), ("W", 3), ("LOGI", 1),
+                ("L", 10),        # Cholesky factor of M, packed by rows (linalg4.h TRI)
+                ("B", 4), ("DT", 1),
+                ("GRAD_W", 1),    # |L^T b_grad|
+                ("DIV_W", 1))     # |L^T b_div|
+#: the split step's proposal, from propose_step to accept_step (kernels/split_layout.h)
+PROPOSAL_FIELDS = (("V1", 3), ("W", 3), ("U", 4), ("LOGI", 1),
+                   ("BIN", 1),    # histogram bin of X' (exact in a real)
+                   ("VALID", 1), ("UACC", 1))
+#: per-chain counters (uint) and statistics (real)
+COUNTERS = ("ACCEPTED", "INVALID", "NAN")
+STATISTICS = ("SUM_DT", "MIN_DT", "MAX_GRAD", "MAX_DIV")
+
+#: stencil points per work-item of the stencil kernel (kernels/stencil.cl); it divides every
+#: stencil size
+STENCIL_BLOCK = 8
+#: chart-stencil points per state: +-h e_j for G and grad ln I, and with the divergence
+#: term the same 8 around each of the 8 points +-h2 e_k (method.md 7)
+STENCIL_POINTS = 8
+DIVERGENCE_STENCIL_POINTS = 8 + 8 * 8
+
+
+def _offsets(fields) -> dict:
+    out, at = {}, 0
+    for name, size in fields:
+        out[name] = at
+        at += size
+    return out
+
+
+STATE = _offsets(STATE_FIELDS)
+N_FIELDS = sum(size for _, size in STATE_FIELDS)
+PROPOSAL = _offsets(PROPOSAL_FIELDS)
+N_PROPOSAL_FIELDS = sum(size for _, size in PROPOSAL_FIELDS)
+
+
+def constraint_count(scalar_constraints: bool = False) -> int:
+    """Constraints of a path (method.md 6): the vector form's 7 components, or the
+    preprint's 4 scalar lobe angles and hole offsets."""
+    return 4 if scalar_constraints else 7
+
+
+def stencil_points(div: bool) -> int:
+    """Stencil paths per state of the split step (of a variant that has a stencil)."""
+    return DIVERGENCE_STENCIL_POINTS if div else STENCIL_POINTS
+
+
+def stencil_fields(div: bool, scalar_constraints: bool = False) -> int:
+    """Reals per chain of the split step's stencil scratch: per pair of points the
+    differences of the constraints and of ln I (kernels/split_layout.h)."""
+    return stencil_points(div) // 2 * (constraint_count(scalar_constraints) + 1)
+
+
+def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
+    """(largest single buffer, total) bytes of an ensemble's device buffers: the state,
+    the bins (int), the counters (uint), the statistics, the group histograms (uint) and
+    the largest scratch buffer."""
+    state = N_FIELDS * n * real_size
+    scratch = scratch_fields * n * real_size
+    hist = 4 * groups * bins
+    total = state + 4 * n + 4 * len(COUNTERS) * n + len(STATISTICS) * n * real_size + hist + scratch
+    return max(state, hist, scratch), total
+
+
+def header_defines(options: dict) -> dict:
+    """The #defines of a build's header, for its options (LRT_DIV, LRT_SCALAR_CONSTRAINTS)."""
+    d = {f"F_{k}": v for k, v in STATE.items()}
+    d["N_FIELDS"] = N_FIELDS
+    d.update({f"P_{k}": v for k, v in PROPOSAL.items()})
+    d["N_PFIELDS"] = N_PROPOSAL_FIELDS
+    d.update({f"C_{k}": i for i, k in enumerate(COUNTERS)})
+    d["N_COUNTERS"] = len(COUNTERS)
+    d.update({f"S_{k}": i for i, k in enumerate(STATISTICS)})
+    d["N_STATISTICS"] = len(STATISTICS)
+    scalar = bool(int(options.get("LRT_SCALAR_CONSTRAINTS", 0)))
+    d["N_CONSTRAINTS"] = constraint_count(scalar)
+    d["N_SFIELDS"] = constraint_count(scalar) + 1
+    d["N_STENCIL"] = stencil_points(bool(int(options.get("LRT_DIV", 0))))
+    d["STENCIL_BLOCK"] = STENCIL_BLOCK
+    return d
