@@ -72,7 +72,7 @@ def reference_derivatives(states, scene):
 
 
 def probe(queue, scene, states, precision, h, h2, variant="nograd"):
-    prg = build_program(queue.context, scene, precision, "step.cl", get_variant(variant).build_options())
+    prg = build_program(queue.context, scene, precision, "probes.cl", get_variant(variant).build_options())
     dt = real_dtype(precision)
     n = len(states)
     d_s = cla.to_device(queue, np.ascontiguousarray(states, dt))

@@ -33,7 +33,7 @@ PCTS = (50, 90, 99, 99.9, 100)
 def drift_parts(queue, scene, states, scalar, precision="f64"):
     """(grad_w, div_w, dt, ok) per state for the 'full' variant's preconditioner."""
     opts = dict(get_variant("full").build_options(), LRT_SCALAR_CONSTRAINTS=int(scalar))
-    prg = build_program(queue.context, scene, precision, "step.cl", opts)
+    prg = build_program(queue.context, scene, precision, "probes.cl", opts)
     dt = real_dtype(precision)
     h, h2 = FD_STEPS[precision]
     d_s = cla.to_device(queue, np.ascontiguousarray(states, dt))

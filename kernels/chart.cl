@@ -24,7 +24,7 @@ LRT_FN void rotation_frame(vec3 s, vec3 *p, vec3 *q)
 
 #if LRT_WIDTH == 1
 /* State i of an array of n x 6 rows (v1, w): the layout in which the host
- * passes states to the test and probe kernels (path_kernels.cl, step.cl). */
+ * passes states to the test and probe kernels (path_kernels.cl, probes.cl). */
 LRT_FN void state_row(global const real_t *states, size_t i, vec3 *v1, vec3 *w)
 {
     global const real_t *s = states + 6 * i;

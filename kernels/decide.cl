@@ -1,25 +1,12 @@
-/* decide.cl - the chain state in memory, the proposal density and the
- * Metropolis-Hastings decision with the move (method.md 9), shared by the
- * fused step (step.cl) and the split step's accept kernel (accept.cl).
- *
- * Width-generic (real.h): with LRT_WIDTH > 1 the "chain index" i of these
- * functions is a block of LRT_WIDTH consecutive chains, loaded and stored as
- * vectors.
- *
- * State of the chains, structure of arrays: state[field * n + chain] holds X
- * and the cached quantities of X (ln I, L, b, dt).
+/* decide.cl - the proposal density and the Metropolis-Hastings decision with
+ * the move (method.md 9), shared by the fused step (step.cl), the split step's
+ * accept kernel (accept.cl) and the walk kernel (walk.cl).  Width-generic
+ * (real.h), as state.h.
  */
 #ifndef LRT_DECIDE_CL
 #define LRT_DECIDE_CL
 
-#include "precond.cl"
-
-/* The fields F_* of the state (N_FIELDS), the per-chain counters C_* (uint) and
- * statistics S_* (real): generated into the build's header from lrt_cl/buffers.py. */
-
-/* field f of chain (block) i of a structure-of-arrays buffer p of n chains, an lvalue */
-#define FIELD(p, f) LANES_REAL(i, (p) + (size_t)(f) * n)
-#define COUNTER(p, f) LANES_COUNT(i, (p) + (size_t)(f) * n)
+#include "state.h"
 
 /* The broken-Hastings controls (tests only, lrt_cl/variants.py BROKEN_TERMS): one
  * term of the ratio left out -- 1 ln det M, 2 the dt normalisation, 3 the
@@ -83,84 +70,6 @@ LRT_FN real_t log_proposal_ratio(const real_t Lf[10], const real_t bf[4], real_t
     return lr;
 }
 
-/* Cached quantities that are constants of the variant are neither loaded nor
- * stored: init_chains writes them once, and every move would write the same
- * values back (L = I without the preconditioner, b = 0 without a drift,
- * |L^T b_grad| = 0 without the gradient, |L^T b_div| = 0 without the
- * divergence).  Less memory traffic per step, and the compiler folds the
- * arithmetic with the constants (the T = 1 proposal's triangular solve). */
-#define CONST_L (!LRT_PRECOND)
-#define CONST_B (!LRT_GRAD && !LRT_DIV)
-
-/* The current state of chain i and its cache. */
-typedef struct {
-    vec3 v1, w;
-    real_t log_i, L[10], b[4], dt;
-} current_t;
-
-LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
-{
-    current_t X;
-    X.v1 = v3(FIELD(state, F_V1), FIELD(state, F_V1 + 1), FIELD(state, F_V1 + 2));
-    X.w = v3(FIELD(state, F_W), FIELD(state, F_W + 1), FIELD(state, F_W + 2));
-    X.log_i = FIELD(state, F_LOGI);
-#if CONST_L && LRT_WIDTH > 1
-    metric_identity(X.L);                      /* I, packed as L is */
-#else
-    /* (scalar code loads it: with L = I folded into the T = 1 proposal the four
-     * equal offsets u_k break vectoriser rule V2) */
-#pragma unroll
-    for (int k = 0; k < 10; ++k) X.L[k] = FIELD(state, F_L + k);
-#endif
-#pragma unroll
-    for (int k = 0; k < 4; ++k) X.b[k] = CONST_B ? RL(0.0) : FIELD(state, F_B + k);
-    X.dt = FIELD(state, F_DT);
-    return X;
-}
-
-/* X <- X' = (v1n, wn) with its cache where accepted: selected field by field
- * (no branch).  The constant caches (CONST_L, CONST_B) stay as they are. */
-LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t log_i_new, const precond_t *pn)
-{
-    X->v1.x = accept ? v1n.x : X->v1.x;
-    X->v1.y = accept ? v1n.y : X->v1.y;
-    X->v1.z = accept ? v1n.z : X->v1.z;
-    X->w.x = accept ? wn.x : X->w.x;
-    X->w.y = accept ? wn.y : X->w.y;
-    X->w.z = accept ? wn.z : X->w.z;
-    X->log_i = accept ? log_i_new : X->log_i;
-#if !CONST_L
-#pragma unroll
-    for (int k = 0; k < 10; ++k) X->L[k] = accept ? pn->L[k] : X->L[k];
-#endif
-#if !CONST_B
-#pragma unroll
-    for (int k = 0; k < 4; ++k) X->b[k] = accept ? pn->b[k] : X->b[k];
-#endif
-    X->dt = accept ? pn->dt : X->dt;
-}
-
-/* X and the caches a step can change into chain i of the state buffer. */
-LRT_FN void store_current(global scalar_t *state, uint n, uint i, const current_t *X)
-{
-    FIELD(state, F_V1) = X->v1.x;
-    FIELD(state, F_V1 + 1) = X->v1.y;
-    FIELD(state, F_V1 + 2) = X->v1.z;
-    FIELD(state, F_W) = X->w.x;
-    FIELD(state, F_W + 1) = X->w.y;
-    FIELD(state, F_W + 2) = X->w.z;
-    FIELD(state, F_LOGI) = X->log_i;
-#if !CONST_L
-#pragma unroll
-    for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = X->L[k];
-#endif
-#if !CONST_B
-#pragma unroll
-    for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = X->b[k];
-#endif
-    FIELD(state, F_DT) = X->dt;
-}
-
 /* The Metropolis-Hastings decision (or the unadjusted rule) on X' = (v1n, wn),
  * proposed from X by the chart offset u, with path log_i_new, validity `valid`
  * and preconditioner pn: returns where X' is accepted; *bad marks the valid
@@ -196,20 +105,13 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
                             mask_t valid, real_t log_i_new, index_t bin_new, const precond_t *pn,
                             real_t u_acc)
 {
-    const real_t dt = X->dt;
     mask_t bad;
     mask_t accept = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc, &bad);
-    COUNTER(counts, C_INVALID) += MASK_TO_COUNT(!valid);
-    COUNTER(counts, C_NAN) += MASK_TO_COUNT(valid & bad);
-    COUNTER(counts, C_ACCEPTED) += MASK_TO_COUNT(accept);
-
-    /* statistics of the state the step started from */
     const real_t grad_w = LRT_GRAD ? FIELD(state, F_GRAD_W) : RL(0.0);
     const real_t div_w = LRT_DIV ? FIELD(state, F_DIV_W) : RL(0.0);
-    FIELD(stats, S_SUM_DT) += dt;
-    FIELD(stats, S_MIN_DT) = fmin(FIELD(stats, S_MIN_DT), dt);
-    FIELD(stats, S_MAX_GRAD) = fmax(FIELD(stats, S_MAX_GRAD), grad_w);
-    FIELD(stats, S_MAX_DIV) = fmax(FIELD(stats, S_MAX_DIV), div_w);
+    tally_t t = load_tally(n, i, counts, stats);
+    tally_step(&t, valid, bad, accept, X->dt, grad_w, div_w);
+    store_tally(n, i, &t, counts, stats);
 
     /* the next state, in X (no branch around the stores) */
     move_current(X, accept, v1n, wn, log_i_new, pn);

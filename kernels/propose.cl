@@ -9,7 +9,7 @@
 #ifndef LRT_PROPOSE_CL
 #define LRT_PROPOSE_CL
 
-#include "decide.cl"
+#include "state.h"
 #include "rng.cl"
 
 /* The proposal X' = X(u), u = dt b + sqrt(dt) T xi (T xi = z with L^T z = xi),

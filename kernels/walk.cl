@@ -3,14 +3,14 @@
  * preconditioner, so the whole step fits one loop-free body of vector code,
  * and a launch runs n_steps of them with the chain in registers:
  *
- *   load X, its counters and statistics                  (decide.cl)
+ *   load X and its tally                                 (state.h)
  *   n_steps times:  draw u, map it to X'                  (propose.cl)
  *                   the path at X'                        (path.cl)
  *                   the decision; X <- X' where accepted  (decide.cl)
  *                   the bin of X into row k of bin_rows
- *   store X, its counters and statistics
+ *   store X and its tally
  *
- * and count_groups / count_bins (step.cl) add the n_steps rows of bins to the
+ * and count_groups / count_bins (hist.cl) add the n_steps rows of bins to the
  * histograms afterwards.  Per step, the split step moves the state through
  * memory twice and launches three kernels; here only the bins go to memory.
  *
@@ -21,17 +21,17 @@
  */
 #include "path.cl"
 #include "propose.cl"
+#include "decide.cl"
 
 #if LRT_NEEDS_STENCIL
 #error "walk.cl is the step of variants without a stencil (LRT_PRECOND = LRT_GRAD = 0)"
 #endif
 
-/* One chain block's walk: its state and what the launch adds up for it. */
+/* One chain block's walk: its state, its bin and what the launch adds up for it. */
 typedef struct {
     current_t X;
     index_t bin;
-    count_t accepted, invalid, not_finite;
-    real_t sum_dt, min_dt;      /* S_MAX_GRAD and S_MAX_DIV stay 0: no drift */
+    tally_t t;
 } walker_t;
 
 LRT_FN walker_t load_walker(uint n, uint i, global const scalar_t *state, global const int *bin,
@@ -40,11 +40,7 @@ LRT_FN walker_t load_walker(uint n, uint i, global const scalar_t *state, global
     walker_t c;
     c.X = load_current(state, n, i);
     c.bin = LANES_INDEX(i, bin);
-    c.accepted = COUNTER(counts, C_ACCEPTED);
-    c.invalid = COUNTER(counts, C_INVALID);
-    c.not_finite = COUNTER(counts, C_NAN);
-    c.sum_dt = FIELD(stats, S_SUM_DT);
-    c.min_dt = FIELD(stats, S_MIN_DT);
+    c.t = load_tally(n, i, counts, stats);
     return c;
 }
 
@@ -53,11 +49,7 @@ LRT_FN void store_walker(uint n, uint i, const walker_t *c, global scalar_t *sta
 {
     store_current(state, n, i, &c->X);
     LANES_INDEX(i, bin) = c->bin;
-    COUNTER(counts, C_ACCEPTED) = c->accepted;
-    COUNTER(counts, C_INVALID) = c->invalid;
-    COUNTER(counts, C_NAN) = c->not_finite;
-    FIELD(stats, S_SUM_DT) = c->sum_dt;
-    FIELD(stats, S_MIN_DT) = c->min_dt;
+    store_tally(n, i, &c->t, counts, stats);
 }
 
 /* Step `step` of chain block i: the proposal, its path, the decision, the move. */
@@ -70,11 +62,7 @@ LRT_FN void walk_step(walker_t *c, uint i, uint seed, ulong step, const precond_
     path_t Pn = eval_path(v1n, wn);
     mask_t bad;
     mask_t accept = decide(X, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &bad);
-    c->invalid += MASK_TO_COUNT(!Pn.valid);
-    c->not_finite += MASK_TO_COUNT(Pn.valid & bad);
-    c->accepted += MASK_TO_COUNT(accept);
-    c->sum_dt += X->dt;                         /* statistics of the state the step started from */
-    c->min_dt = fmin(c->min_dt, X->dt);
+    tally_step(&c->t, Pn.valid, bad, accept, X->dt, RL(0.0), RL(0.0));   /* no drift */
     move_current(X, accept, v1n, wn, Pn.log_i, pn);
     c->bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : c->bin;
 }

@@ -152,10 +152,11 @@ class Chains:
         if atomic_count is None:
             atomic_count = not queue.device.type & cl.device_type.CPU
         self._count_by_group = not atomic_count
-        self._count = (typed_kernel(prg, "count_groups", "ubbuu", precision) if self._count_by_group
-                       else typed_kernel(prg, "count_bins", "ubbu", precision))
-        self._log_q = typed_kernel(prg, "proposal_log_q", "bbbrrrrrr", precision)
-        self._log_q_ratio = typed_kernel(prg, "proposal_log_ratio", "bbbrrrrrr", precision)
+        hist = build_program(queue.context, scene, precision, "hist.cl")
+        self._count = (typed_kernel(hist, "count_groups", "ubbuu", precision) if self._count_by_group
+                       else typed_kernel(hist, "count_bins", "ubbu", precision))
+        self._opts = opts
+        self._probes = None
         # results never depend on the work-group size (tests check it); None: local_size_for
         if local_size is not None and n % int(local_size):
             raise ValueError(f"chains ({n}) must be a multiple of local_size ({local_size})")
@@ -314,15 +315,24 @@ class Chains:
         kernel(self.queue, (n,), local_size_for(self.queue.device, (n,)), a.data, b.data, out.data, *self.params)
         return out.get().astype(np.float64)
 
+    def probe_program(self) -> "cl.Program":
+        """The variant's probe kernels (kernels/probes.cl: tests and experiments), built on
+        first use: proposal_log_q, proposal_log_ratio, chart_derivative_probe, drift_probe."""
+        if self._probes is None:
+            self._probes = build_program(self.queue.context, self.scene, self.precision, "probes.cl", self._opts)
+        return self._probes
+
     def proposal_log_q(self, from_states, to_states) -> np.ndarray:
         """ln q(X -> X') of this variant for pairs of states (n x 6 each)."""
-        return self._pair_kernel(self._log_q, from_states, to_states)
+        kernel = typed_kernel(self.probe_program(), "proposal_log_q", "bbbrrrrrr", self.precision)
+        return self._pair_kernel(kernel, from_states, to_states)
 
     def proposal_log_ratio(self, from_states, to_states) -> np.ndarray:
         """ln q(X' -> X) - ln q(X -> X') of this variant for pairs X -> X' (n x 6 each),
         as the Metropolis-Hastings decision computes it (except at metropolis-T1,
         whose decision leaves it out: its proposal is symmetric)."""
-        return self._pair_kernel(self._log_q_ratio, from_states, to_states)
+        kernel = typed_kernel(self.probe_program(), "proposal_log_ratio", "bbbrrrrrr", self.precision)
+        return self._pair_kernel(kernel, from_states, to_states)
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:

@@ -219,7 +219,7 @@ def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precisio
     pre = _oracle(X, cell, v, precision)
     # G and grad ln I_sm from the fused probe
     n = len(X)
-    prg = ens._init.program
+    prg = ens.probe_program()
     from lrt_cl.device import local_size_for
     G, grad, drift = (cla.empty(queue, n * 28, ens.dtype), cla.empty(queue, n * 4, ens.dtype),
                       cla.empty(queue, n * 4, ens.dtype))
