@@ -25,7 +25,7 @@ LRT_FN void stencil_difference(global const scalar_t *const pt[4], uint n, uint 
 
 /* M = G^T G + reg I (or I for T = 1) and, if with_grad, grad ln I at the centre
  * of stencil points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central
- * differences: the arithmetic of chart_derivatives and metric_from_jacobian
+ * differences: the arithmetic of stencil_derivatives and metric_from_jacobian
  * (precond.cl), with each row of G added to M as it is read, so G is never
  * held whole (its 28 vectors would not fit the registers with M, and spilled).
  * Without with_grad the ln I field is not read: stencil_paths stores it only

@@ -11,7 +11,8 @@
  *
  * The assembly from a Jacobian (precond_metric, precond_div_column,
  * precond_finish) is width-generic (real.h); the finite differences that
- * evaluate paths (chart_derivatives, precondition) are scalar code.
+ * evaluate paths here (stencil_derivatives, precondition: the fused step) are
+ * scalar code, at the points of stencil.h.
  */
 #ifndef LRT_PRECOND_CL
 #define LRT_PRECOND_CL
@@ -19,7 +20,7 @@
 #include "chart.cl"
 #include "linalg4.h"
 #if LRT_WIDTH == 1
-#include "path.cl"
+#include "stencil.h"
 #endif
 
 /* Derived switches, set from lrt_cl/variants.py (Variant.needs_stencil,
@@ -169,21 +170,17 @@ LRT_FN precond_t precond_none(void)
     return pc;
 }
 
-/* Central differences of the constraints and of ln I_sm in the chart ch,
- * around the chart point u0: G[k][j] = dc_k/du_j, grad[j] = d ln I / du_j.
- * (The paths' first directions are not normalised, as in the split step's stencil.) */
-LRT_FN void chart_derivatives(const chart_t *ch, real_t u0_0, real_t u0_1, real_t u0_2, real_t u0_3,
-                              real_t h, real_t G[N_CONSTRAINTS][4], real_t grad[4])
+/* Central differences of the constraints and of ln I_sm in the chart ch from
+ * the 8 stencil points base .. base + 7 (u0 +- h e_j, stencil.h): G[k][j] =
+ * dc_k/du_j, grad[j] = d ln I / du_j at u0. */
+LRT_FN void stencil_derivatives(const chart_t *ch, int base, scalar_t h, scalar_t h2,
+                                real_t G[N_CONSTRAINTS][4], real_t grad[4])
 {
     const real_t inv2h = RL(0.5) / h;
 #pragma unroll
     for (int j = 0; j < 4; ++j) {
-        real_t dp0 = (j == 0) ? h : RL(0.0), dp1 = (j == 1) ? h : RL(0.0);
-        real_t dp2 = (j == 2) ? h : RL(0.0), dp3 = (j == 3) ? h : RL(0.0);
-        real_t p0 = u0_0 + dp0, p1 = u0_1 + dp1, p2 = u0_2 + dp2, p3 = u0_3 + dp3;
-        real_t m0 = u0_0 - dp0, m1 = u0_1 - dp1, m2 = u0_2 - dp2, m3 = u0_3 - dp3;
-        path_t Pp = eval_path_stencil(ch, p0, p1, p2, p3, chart_len_v1(p0, p1), chart_inv_len_w(p2, p3));
-        path_t Pm = eval_path_stencil(ch, m0, m1, m2, m3, chart_len_v1(m0, m1), chart_inv_len_w(m2, m3));
+        path_t Pp = stencil_point(ch, base + 2 * j, h, h2);
+        path_t Pm = stencil_point(ch, base + 2 * j + 1, h, h2);
 #pragma unroll
         for (int k = 0; k < N_CONSTRAINTS; ++k) G[k][j] = (Pp.c[k] - Pm.c[k]) * inv2h;
         grad[j] = (Pp.log_i - Pm.log_i) * inv2h;
@@ -198,23 +195,18 @@ LRT_FN precond_t precondition(vec3 v1, vec3 w, const step_params_t *prm)
     real_t G[N_CONSTRAINTS][4];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_NEEDS_STENCIL
-    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), prm->h, G, grad);
+    stencil_derivatives(&ch, 0, prm->h, prm->h2, G, grad);
 #endif
     precond_metric(G, prm->reg, &pc);
     real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_DIV
     const real_t inv2h2 = RL(0.5) / prm->h2;
 #pragma unroll
-    for (int k = 0; k < 4; ++k) {
-#pragma unroll
-        for (int sgn = -1; sgn <= 1; sgn += 2) {
-            real_t off = (real_t)sgn * prm->h2;
-            real_t Gs[N_CONSTRAINTS][4], gs[4], Ms[10];
-            chart_derivatives(&ch, (k == 0) ? off : RL(0.0), (k == 1) ? off : RL(0.0),
-                              (k == 2) ? off : RL(0.0), (k == 3) ? off : RL(0.0), prm->h, Gs, gs);
-            metric_from_jacobian(Gs, prm->reg, Ms);
-            precond_div_column(Ms, k, (real_t)sgn * inv2h2, b_div, &pc.ok);
-        }
+    for (int blk = 0; blk < 8; ++blk) {        /* around -h2 e_k, then +h2 e_k, k = blk / 2 */
+        real_t Gs[N_CONSTRAINTS][4], gs[4], Ms[10];
+        stencil_derivatives(&ch, 8 + 8 * blk, prm->h, prm->h2, Gs, gs);
+        metric_from_jacobian(Gs, prm->reg, Ms);
+        precond_div_column(Ms, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pc.ok);
     }
 #endif
     precond_finish(&pc, grad, b_div, prm);

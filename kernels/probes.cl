@@ -55,7 +55,7 @@ kernel void chart_derivative_probe(global const real_t *states, global real_t *G
     state_row(states, i, &v1, &w);
     chart_t ch = chart_at(v1, w);
     real_t Gl[N_CONSTRAINTS][4], gl[4];
-    chart_derivatives(&ch, RL(0.0), RL(0.0), RL(0.0), RL(0.0), h, Gl, gl);
+    stencil_derivatives(&ch, 0, h, h2, Gl, gl);
     for (int k = 0; k < N_CONSTRAINTS; ++k)
         for (int j = 0; j < 4; ++j) G[(N_CONSTRAINTS * i + k) * 4 + j] = Gl[k][j];
     for (int j = 0; j < 4; ++j) grad[4 * i + j] = gl[j];

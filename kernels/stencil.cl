@@ -7,23 +7,9 @@
  * double16 / float16 vector code in 512-bit registers (vectoriser rule V4,
  * docs/performance.md).
  */
-#include "path.cl"
+#include "stencil.h"
 #include "split_layout.h"
 
-
-/* The path at stencil point s in the chart ch. */
-LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
-{
-    /* the offset of point s, one dimension at a time from a strided table, not
-     * four adjacent loads (vectoriser rule V2, in the width-1 build) */
-    scalar_t o[4];
-#pragma unroll
-    for (int m = 0; m < 4; ++m)
-        o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
-    /* the lengths, shared by the lanes: scalar operations */
-    return eval_path_stencil(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), RL(chart_len_v1(o[0], o[1])),
-                             RL(chart_inv_len_w(o[2], o[3])));
-}
 
 /* Stencil points first .. first + STENCIL_BLOCK - 1 of chain (block) i, as the
  * differences of their pairs.  ln I is stored only where the step
