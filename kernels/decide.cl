@@ -10,7 +10,7 @@
 
 /* The broken-Hastings controls (tests only, lrt_cl/variants.py BROKEN_TERMS): one
  * term of the ratio left out -- 1 ln det M, 2 the dt normalisation, 3 the
- * reverse proposal's drift, 4 the chart Jacobians. */
+ * reverse proposal's drift. */
 #ifndef LRT_BROKEN_TERM
 #define LRT_BROKEN_TERM 0
 #endif
@@ -38,12 +38,12 @@ LRT_FN real_t log_proposal_density(const real_t L[10], const real_t b[4], real_t
  * ratio (each as log_proposal_density: (L, b, dt) of X with the forward offset
  * u, those of X' with the reverse offset ur), their logarithms merged: a
  * logarithm is the largest piece of a step's vector code (~35 operations with
- * a division), and the two densities took six, eight with ln det M; here one
- * (the Jacobians), two with ln det M, one more where dt varies.
- *   ln J(u) - ln J(ur) = 3/2 ln(j(ur) / j(u)), j(u) = (1 + u1^2 + u2^2)(1 + u3^2 + u4^2),
- * each j clamped at REAL_MAX so that the ratio stays finite: where j(ur) is that
- * large, |ur|^2 > sqrt(REAL_MAX) and the Gaussian term has already refused X'.
- * Without LRT_ADAPTIVE, dt is dt_fixed for every state and -2 ln(dt_r / dt_f) = 0. */
+ * a division), and the two densities took six, eight with ln det M; here none,
+ * one with ln det M, one more where dt varies.  The charts' Jacobians cancel
+ * exactly: the charts are gnomonic on the spheres of v1 and w, so |ur| = |u| on
+ * each and J(ur) = J(u) (tests/test_chains.py holds the merged ratio to the two
+ * densities, which each keep ln J, on far pairs).  Without LRT_ADAPTIVE, dt is
+ * dt_fixed for every state and -2 ln(dt_r / dt_f) = 0. */
 LRT_FN real_t log_proposal_ratio(const real_t Lf[10], const real_t bf[4], real_t dtf, const real_t u[4],
                                  const real_t Lr[10], const real_t br[4], real_t dtr, const real_t ur[4])
 {
@@ -56,11 +56,6 @@ LRT_FN real_t log_proposal_ratio(const real_t Lf[10], const real_t bf[4], real_t
     mul_upper4(Lf, rf, yf);
     mul_upper4(Lr, rr, yr);
     real_t lr = RL(-0.5) * (sumsq4(yr) / dtr - sumsq4(yf) / dtf);
-    const real_t jf = (RL(1.0) + u[0] * u[0] + u[1] * u[1]) * (RL(1.0) + u[2] * u[2] + u[3] * u[3]);
-    const real_t jr = (RL(1.0) + ur[0] * ur[0] + ur[1] * ur[1]) * (RL(1.0) + ur[2] * ur[2] + ur[3] * ur[3]);
-#if LRT_BROKEN_TERM != 4
-    lr += RL(1.5) * fast_log(fmin(jr, RL(REAL_MAX)) / fmin(jf, RL(REAL_MAX)));
-#endif
 #if LRT_ADAPTIVE && LRT_BROKEN_TERM != 2
     lr -= RL(2.0) * fast_log(dtr / dtf);
 #endif

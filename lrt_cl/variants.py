@@ -53,12 +53,11 @@ class Variant:
 
     def has_ratio_term(self, term: str) -> bool:
         """Whether `term` (BROKEN_TERMS) can change the variant's Hastings ratio: T = 1 has
-        no det M, a fixed dt no dt term, a variant without drift no reverse drift, and no
-        variant a chart-Jacobian ratio: the charts are gnomonic on the spheres of v1 and w,
-        so |u_rev| = |u| on each and the Jacobians' ratio is 1 (the kernel computes it)."""
+        no det M, a fixed dt no dt term, a variant without drift no reverse drift.  (The
+        charts' Jacobians cancel exactly in every variant's ratio: kernels/decide.cl.)"""
         if term not in BROKEN_TERMS:
             raise ValueError(f"term must be one of {tuple(BROKEN_TERMS)}, got {term!r}")
-        return self.hastings and {"det_m": self.precond, "chart_jacobian": False, "dt": self.adaptive,
+        return self.hastings and {"det_m": self.precond, "dt": self.adaptive,
                                   "reverse_drift": self.grad or self.div}[term]
 
     @property
@@ -69,8 +68,8 @@ class Variant:
 
 #: the terms of the Hastings ratio a broken control may leave out (kernels/decide.cl
 #: LRT_BROKEN_TERM): 1/2 ln det M, the dt normalisation -2 ln dt, the reverse
-#: proposal's drift, the chart Jacobians
-BROKEN_TERMS = {"det_m": 1, "dt": 2, "reverse_drift": 3, "chart_jacobian": 4}
+#: proposal's drift
+BROKEN_TERMS = {"det_m": 1, "dt": 2, "reverse_drift": 3}
 
 
 VARIANTS = (

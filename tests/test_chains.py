@@ -94,15 +94,16 @@ def test_metropolis_T1_proposal_is_symmetric(queue, rng):
 
 
 def _far_pairs(queue, rng, sc, n, precision):
-    """Pairs (X, X') of valid states X and chart offsets of 1e-6 to 3 (the far ones beyond the
-    proposals' reach), and whether X' is a valid path (the decision takes the ratio only there)."""
+    """Pairs (X, X' = X(u)) of valid states X and chart offsets u of 1e-6 to 3 (the far ones
+    beyond the proposals' reach), whether X' is a valid path (the decision takes the ratio only
+    there), and u."""
     dtype = np.float64 if precision == "f64" else np.float32
     states, _ = exact_start(queue, sc, n, seed=21)
     u = rng.normal(size=(n, 4)) * np.exp(rng.uniform(np.log(1e-6), np.log(3.0), (n, 1)))
     a, b = states.astype(dtype), _chart_roundtrip(queue, sc, states, u, precision)[1]
     ok = evaluate_paths(queue, sc, b, precision)["valid"].astype(bool)
     assert ok.mean() > 0.5
-    return a, b, ok
+    return a, b, ok, u
 
 
 def _ratio_tolerance(precision, fwd, rev):
@@ -119,7 +120,7 @@ def test_merged_log_ratio_is_the_two_densities(queue, rng, name, precision):
     the densities' size in both precisions; the variants cover T = 1, the
     preconditioner with fixed dt and the adaptive dt with the drift."""
     sc = Scene.cell(100, 0.25)
-    a, b, ok = _far_pairs(queue, rng, sc, 4000, precision)
+    a, b, ok, u = _far_pairs(queue, rng, sc, 4000, precision)
     ens = _ensemble(queue, sc, name, 64, precision=precision, dt=0.01 if name != "metropolis-T1" else 3e-3)
     fwd, rev = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a)
     ratio = ens.proposal_log_ratio(a, b)
@@ -145,7 +146,7 @@ def test_merged_log_ratio_sees_each_term(queue, rng, term, name):
     dt term, which the stationarity test cannot see at the default dt_max, is large
     (docs/results-chains.md, "Broken controls")."""
     sc = Scene.cell(100, 0.25)
-    a, b, ok = _far_pairs(queue, rng, sc, 4000, "f64")
+    a, b, ok, u = _far_pairs(queue, rng, sc, 4000, "f64")
     # dt_max 10 and kappa 0.1, so that the adaptive rule kappa^2 / b^T M b binds and dt varies
     # between X and X' (nograd's drift is small: at kappa = 1 it binds on 2 % of the pairs)
     kw = dict(dt_max=10.0, kappa=0.1)
@@ -157,15 +158,19 @@ def test_merged_log_ratio_sees_each_term(queue, rng, term, name):
 
 
 def test_chart_jacobians_cancel_in_the_ratio(queue, rng):
-    """The chart-Jacobian term of the ratio, 3/2 ln(j(u_rev) / j(u)), is 0 for every pair: the
-    charts are gnomonic on the spheres of v1 and w, so |u_rev| = |u| on each.  Leaving it out
-    (the chart_jacobian control) changes the merged ratio by rounding only, on far pairs too;
-    no stationarity test can see it (docs/results-chains.md)."""
+    """The merged ratio has no chart-Jacobian term (kernels/decide.cl): the charts are gnomonic
+    on the spheres of v1 and w, so |u_rev| = |u| on each and ln J(u) - ln J(u_rev) = 0.  The
+    densities keep ln J each, and the merged ratio equals their difference
+    (test_merged_log_ratio_is_the_two_densities) on pairs where ln J is large: so they cancel."""
     sc = Scene.cell(100, 0.25)
-    a, b, ok = _far_pairs(queue, rng, sc, 4000, "f64")
-    good = _ensemble(queue, sc, "full", 64).proposal_log_ratio(a, b)
-    broken = _ensemble(queue, sc, "full", 64, broken_term="chart_jacobian").proposal_log_ratio(a, b)
-    assert np.abs(broken - good)[ok].max() < 1e-12 * (1 + np.abs(good[ok]).max())
+    a, b, ok, u = _far_pairs(queue, rng, sc, 4000, "f64")
+    ens = _ensemble(queue, sc, "full", 64)
+    fwd, rev, ratio = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a), ens.proposal_log_ratio(a, b)
+    log_j = -1.5 * (np.log1p(u[:, 0] ** 2 + u[:, 1] ** 2) + np.log1p(u[:, 2] ** 2 + u[:, 3] ** 2))
+    # ln J far above the check's tolerance (~1e-11) on many valid pairs, up to ~0.1 (valid far
+    # pairs are rare: most miss the hole)
+    assert np.mean(np.abs(log_j[ok]) > 1e-6) > 0.3 and np.abs(log_j[ok]).max() > 0.01
+    assert np.abs(ratio - (rev - fwd))[ok].max() < 1e-12 * (1 + np.abs(fwd[ok]) + np.abs(rev[ok])).max()
 
 
 def test_determinism_batching_and_work_group_size(queue):
@@ -377,7 +382,7 @@ def test_stationarity_float32(queue, cell_data):
 #: - dt fails by the acceptance at g = 1e4, r_a = 0.25 for full and nodiv (0.12 for 0.37), by
 #:   chi2/dof at g = 1e4, r_a = 0.025 for full (1.84, too near the band for a control); nograd
 #:   and vardt-T1 nowhere: test_merged_log_ratio_sees_each_term sees it on far pairs
-#: - chart_jacobian cannot fail: the term is identically 0 (test_chart_jacobians_cancel_in_the_ratio)
+#: (the charts' Jacobians cancel exactly, and the ratio has no such term: test_chart_jacobians_cancel_in_the_ratio)
 #: The pilot tunes the broken kernel, so a tuned variant's acceptance is no evidence.  Each control
 #: listed below is far from passing (chi2/dof >= 3.0, or the acceptance 0.25 off).
 BROKEN_CONTROLS = [("det_m", "full", (100.0, 0.25)), ("det_m", "full", (1e4, 0.025)),
