@@ -18,7 +18,7 @@ from .device import get_queue, list_devices, local_size_for, queue_info
 from .progress import Progress
 from .scene import Scene
 from .start import exact_start
-from .chains import walks
+from .chains import Layout, walks
 from .tuning import tuned_chains
 from .variants import VARIANT_NAMES, get_variant
 
@@ -145,10 +145,11 @@ def steal_fraction(before, after) -> float | None:
     return (after[0] - before[0]) / (after[1] - before[1])
 
 
-#: step layouts: the default ("auto": chains.DEFAULT_SPLIT, the walk kernel where the variant has
-#: no stencil), one fused kernel (step.cl), the split step's propose/stencil/accept kernels
-#: (step_split.cl), or the walk kernel (walk.cl: variants without a stencil only, others are skipped)
-LAYOUTS = ("auto", "fused", "split", "walk")
+#: step layouts (chains.Layout.named): the default ("auto": the layout chooser's, the walk kernel
+#: where the variant has no stencil), one fused kernel (step.cl), the split step's propose/stencil/
+#: accept kernels (step_split.cl), or the walk kernel (walk.cl: variants without a stencil only,
+#: others are skipped)
+LAYOUTS = Layout.NAMES
 #: a timed batch lasts at least this long: a batch of the shortest steps (metropolis-T1 f32: 0.4 ms
 #: per step for 16384 chains, 4 ms for 10 steps) is otherwise within the machine's scheduling jitter
 MIN_BATCH_S = 0.05
@@ -164,9 +165,7 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     """One row: `repeats` timed batches of at least `steps` steps (more where a batch would
     last less than min_batch_s), after a warm-up batch."""
     _check_layout(layout)
-    layout_kw = {"auto": {}, "fused": dict(split=False), "split": dict(split=True, walk_steps=1),
-                 "walk": dict(split=True)}[layout]
-    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, **layout_kw)
+    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, **Layout.named(layout).keywords())
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     t = time.perf_counter()
@@ -189,7 +188,7 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
     fl_exec = flops_per_step(name) if ens.split else fl
     return dict(variant=name, precision=precision, width=ens.width, steps_per_batch=steps,
-                layout="walk" if ens.walk_steps > 1 else ("split" if ens.split else "fused"),
+                layout=ens.layout_name,
                 steps_per_s=med, min=min(rates), max=max(rates),
                 flops_per_step=fl, gflops=med * fl / 1e9, gflops_executed=med * fl_exec / 1e9,
                 acceptance=st["acceptance"], invalid_rate=st["invalid_rate"], nan_count=st["nan_count"],

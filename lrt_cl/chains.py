@@ -6,14 +6,16 @@ per-chain counters and statistics, and the per-group atomic histograms, which
 are flushed into 64-bit host totals."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from .device import local_size_for
-from .kernel_build import build_program, real_dtype, typed_kernel
 from .buffers import (COUNTERS, N_FIELDS, N_PROPOSAL_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, device_bytes,
                       stencil_fields)
+from .device import local_size_for
+from .kernel_build import build_program, real_dtype, typed_kernel
 from .scene import Scene
 from .variants import Variant
 
@@ -56,6 +58,44 @@ WIDTHS = (1, 8, 16)
 #: stencil: the chains stay in registers for that many steps, and the histogram count reads as many
 #: rows of bins (4 bytes per chain and step) after each launch (docs/performance.md)
 WALK_STEPS = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """How the steps of an ensemble are scheduled on the device.  None of it changes the
+    chains: every layout gives the same bits (tests/test_chains.py).
+
+    split: the split step (propose, stencil and accept kernels; the walk kernel for the
+        variants without a stencil), False the fused kernel, None the default
+        (``DEFAULT_SPLIT``; tuning.tuned_chains: the layout chooser's choice);
+    walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS``; 1: the propose
+        and accept kernels instead; ignored by the variants with a stencil);
+    width: chains per work-item of the split step's vector kernels (None: ``lane_width``);
+    atomic_count: the histogram count by atomic increments (None: on GPUs only);
+    local_size: the work-group size (None: device.local_size_for)."""
+    split: bool | None = None
+    walk_steps: int | None = None
+    width: int | None = None
+    atomic_count: bool | None = None
+    local_size: int | None = None
+
+    #: the names `lrt-cl bench --layouts` takes
+    NAMES = ("auto", "fused", "split", "walk")
+
+    @classmethod
+    def named(cls, name: str) -> "Layout":
+        """auto (the default), fused (one kernel), split (propose/stencil/accept, also for the
+        variants without a stencil) or walk (many steps per launch where the variant has no
+        stencil; the split step elsewhere)."""
+        layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
+                   "walk": cls(split=True)}
+        if name not in layouts:
+            raise ValueError(f"layout must be one of {cls.NAMES}, got {name!r}")
+        return layouts[name]
+
+    def keywords(self) -> dict:
+        """The Chains keywords of this layout."""
+        return dataclasses.asdict(self)
 
 
 def walks(variant: Variant) -> bool:
@@ -107,16 +147,15 @@ class Chains:
     """An ensemble of n chains of one variant in one scene.
 
     Parameters are those of method.md 6-11; ``dt_fixed`` is used by fixed-dt
-    variants, ``dt_max`` and ``kappa`` by adaptive ones.  ``split`` picks the
-    step layout (None: ``DEFAULT_SPLIT``, the three-kernel split step);
-    ``width`` the chains per work-item of the split step's kernels (None:
-    ``lane_width``, 16 on CPUs; 1, 8 or 16, dividing n); ``atomic_count`` the
-    histogram count (None: atomic increments on GPUs, a work-item per group
-    on CPUs); ``walk_steps`` the steps per launch of the walk kernel, the split
-    layout of the variants without a stencil (None: ``WALK_STEPS``; 1: the
-    propose and accept kernels of the other variants instead; the variants
-    with a stencil ignore it).  None of them changes the chains or the
-    counts, only the speed."""
+    variants, ``dt_max`` and ``kappa`` by adaptive ones.  ``split``,
+    ``walk_steps``, ``width``, ``atomic_count`` and ``local_size`` are the step
+    layout's (``Layout``; ``Chains(..., **Layout.named("fused").keywords())``):
+    none of them changes the chains or the counts, only the speed."""
+
+    @property
+    def layout_name(self) -> str:
+        """The layout this ensemble runs: "walk", "split" or "fused"."""
+        return "walk" if self.walk_steps > 1 else ("split" if self.split else "fused")
 
     def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
                  *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,

@@ -42,7 +42,7 @@ def check_case(spec: str, variant: str, precision: str, chains: int, timeout: fl
 def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     import numpy as np
 
-    from .chains import Chains, walks
+    from .chains import Chains, Layout, walks
     from .device import get_queue
     from .scene import Scene
     from .start import exact_start
@@ -57,10 +57,10 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     reg = 1.0 / DELTA_MAX ** 2
     ts = resolve_time_steps(v, scene, queue, states[:1024], 5, precision, KAPPA, h, h2, reg, None, None)
     kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=KAPPA, h=h, h2=h2, reg=reg)
-    layouts = {"walk" if walks(v) else "split": dict(split=True), "fused": dict(split=False)}
+    layouts = {"walk" if walks(v) else "split": Layout(split=True), "fused": Layout(split=False)}
     finals = {}
     for name, layout in layouts.items():
-        ens = Chains(queue, scene, v, chains, 5, precision, **kw, **layout)
+        ens = Chains(queue, scene, v, chains, 5, precision, **kw, **layout.keywords())
         ens.set_states(states)
         ens.advance(2)
         ens.finish()
