@@ -29,6 +29,9 @@
  * fixed dt (metropolis-T1), q(X' -> X) = q(X -> X') -- the gnomonic charts give
  * |ur| = |u| on each sphere, so the Gaussian and the chart Jacobian are the same
  * both ways. */
+#if !defined(LRT_NEEDS_STENCIL) || !defined(LRT_SYMMETRIC_PROPOSAL)
+#error "build with a variant's switches (lrt_cl/variants.py Variant.build_options)"
+#endif
 
 typedef struct {
     scalar_t h;       /* first-derivative step */

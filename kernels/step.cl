@@ -2,9 +2,9 @@
  * kernel (method.md 5, 9), and init_chains, which fills the caches of the
  * starting states for every layout.
  *
- *   scene.cl -> path.cl -> precond.cl -> state.h -> propose.cl -> decide.cl -> step.cl
- *   (geometry)  (one path: V, ln I, constraints)  (G, M, L, drift, dt)  (X and its cache,
- *   the tally)  (draw X')  (density, decision, move)  (the kernels)
+ *   scene.cl -> path.cl -> stencil.h -> precond.cl -> state.h -> propose.cl -> decide.cl
+ *   (geometry)  (one path: V, ln I, constraints)  (the chart stencil)  (G, M, L, drift,
+ *   dt)  (X, its cache, the tally)  (draw X')  (density, decision, move) -> step.cl
  *
  * The split step (step_split.cl) and the walk (walk.cl) run the same step in
  * other schedules; hist.cl counts the bins after any of them; probes.cl holds

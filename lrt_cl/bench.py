@@ -38,7 +38,7 @@ FLOPS_PER_PATH_LOG_I = 150
 FLOPS_STEP_OVERHEAD = 290
 #: the two proposal densities of the Hastings ratio, where they do not cancel
 #: (every Hastings variant but metropolis-T1: Variant.symmetric_proposal)
-FLOPS_PROPOSAL_DENSITIES = 180
+FLOPS_PROPOSAL_DENSITIES = 120
 #: with a preconditioner: M from the stencil's differences, its Cholesky factor, the drift and dt
 FLOPS_PER_METRIC = 270
 #: per metric, Cholesky factor and solve of the divergence term (8 per step)

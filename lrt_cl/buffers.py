@@ -7,7 +7,7 @@ Every buffer is a structure of arrays over the n chains: field f of chain i is a
 [f * n + i]."""
 from __future__ import annotations
 
-#: the chain state: X = (v1, w) and the quantities cached for X (kernels/decide.cl)
+#: the chain state: X = (v1, w) and the quantities cached for X (kernels/state.h)
 STATE_FIELDS = (("V1", 3), ("W", 3), ("LOGI", 1),
                 ("L", 10),        # Cholesky factor of M, packed by rows (linalg4.h TRI)
                 ("B", 4), ("DT", 1),
@@ -21,13 +21,13 @@ PROPOSAL_FIELDS = (("V1", 3), ("W", 3), ("U", 4), ("LOGI", 1),
 COUNTERS = ("ACCEPTED", "INVALID", "NAN")
 STATISTICS = ("SUM_DT", "MIN_DT", "MAX_GRAD", "MAX_DIV")
 
-#: stencil points per work-item of the stencil kernel (kernels/stencil.cl); it divides every
-#: stencil size
-STENCIL_BLOCK = 8
-#: chart-stencil points per state: +-h e_j for G and grad ln I, and with the divergence
-#: term the same 8 around each of the 8 points +-h2 e_k (method.md 7)
+#: chart-stencil points per state (kernels/stencil.h): +-h e_j for G and grad ln I, and with
+#: the divergence term the same 8 around each of the 8 points +-h2 e_k
 STENCIL_POINTS = 8
-DIVERGENCE_STENCIL_POINTS = 8 + 8 * 8
+DIVERGENCE_STENCIL_POINTS = STENCIL_POINTS + 8 * STENCIL_POINTS
+#: stencil points per work-item of the stencil kernel: one block of the 8 points around one
+#: centre (kernels/stencil.cl takes block 0 for G and grad ln I)
+STENCIL_BLOCK = STENCIL_POINTS
 
 
 def _offsets(fields) -> dict:
@@ -55,10 +55,15 @@ def stencil_points(div: bool) -> int:
     return DIVERGENCE_STENCIL_POINTS if div else STENCIL_POINTS
 
 
+def pair_fields(scalar_constraints: bool = False) -> int:
+    """Reals per pair of stencil points in the split step's scratch: the differences of the
+    constraints and of ln I (kernels/split_layout.h N_SFIELDS)."""
+    return constraint_count(scalar_constraints) + 1
+
+
 def stencil_fields(div: bool, scalar_constraints: bool = False) -> int:
-    """Reals per chain of the split step's stencil scratch: per pair of points the
-    differences of the constraints and of ln I (kernels/split_layout.h)."""
-    return stencil_points(div) // 2 * (constraint_count(scalar_constraints) + 1)
+    """Reals per chain of the split step's stencil scratch."""
+    return stencil_points(div) // 2 * pair_fields(scalar_constraints)
 
 
 def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
@@ -84,7 +89,7 @@ def header_defines(options: dict) -> dict:
     d["N_STATISTICS"] = len(STATISTICS)
     scalar = bool(int(options.get("LRT_SCALAR_CONSTRAINTS", 0)))
     d["N_CONSTRAINTS"] = constraint_count(scalar)
-    d["N_SFIELDS"] = constraint_count(scalar) + 1
+    d["N_SFIELDS"] = pair_fields(scalar)
     d["N_STENCIL"] = stencil_points(bool(int(options.get("LRT_DIV", 0))))
     d["STENCIL_BLOCK"] = STENCIL_BLOCK
     return d

@@ -36,9 +36,11 @@ def sources_hash() -> str:
     import hashlib
     h = hashlib.sha256()
     root = Path(kernel_dir())
-    for f in sorted(root.iterdir()):
-        if f.suffix in (".cl", ".h"):
-            h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    # the kernels, and the modules that generate their header (the layouts, the scene defines)
+    here = Path(__file__).resolve().parent
+    files = [f for f in sorted(root.iterdir()) if f.suffix in (".cl", ".h")]
+    for f in files + [here / "buffers.py", here / "kernel_build.py"]:
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 

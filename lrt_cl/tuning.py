@@ -83,6 +83,8 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     h, h2 = FD_STEPS[precision]
     reg = 1.0 / delta_max ** 2
     if drop_det_m:
+        if broken_term not in (None, "det_m"):
+            raise ValueError("drop_det_m and another broken_term: one broken term at a time")
         broken_term = "det_m"
     ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max,
                             broken_term=broken_term)

@@ -7,6 +7,7 @@ import pytest
 
 from conftest import FULL
 import lrt_cl.chains as chains_mod
+from lrt_cl.buffers import N_FIELDS
 from lrt_cl.chains import Chains
 from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
@@ -114,7 +115,7 @@ def _ratio_tolerance(precision, fwd, rev):
                                              ("full", "f32")])
 def test_merged_log_ratio_is_the_two_densities(queue, rng, name, precision):
     """The decision's ln q(X' -> X) - ln q(X -> X') (log_proposal_ratio: the two
-    densities' logarithms merged into one to three) against the difference of
+    densities' logarithms merged into none to two) against the difference of
     the two densities as log_proposal_density gives them (tests/test_oracle.py
     checks those against the oracle), for far and near pairs: within rounding of
     the densities' size in both precisions; the variants cover T = 1, the
@@ -417,7 +418,7 @@ def test_unadjusted_bias_is_detected(queue, cell_data):
 def test_resource_limits_are_refused_up_front(queue):
     from lrt_cl.chains import ResourceError, check_resources
     dev = queue.device
-    too_many = int(dev.max_mem_alloc_size // (24 * 8)) + 1
+    too_many = int(dev.max_mem_alloc_size // (N_FIELDS * 8)) + 1
     with pytest.raises(ResourceError, match="MAX_MEM_ALLOC_SIZE"):
         check_resources(dev, too_many, 64, 180, 8)
     with pytest.raises(ResourceError, match="MAX_WORK_GROUP_SIZE"):

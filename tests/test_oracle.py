@@ -26,13 +26,14 @@ import numpy as np
 import pytest
 
 import oracle
-from lrt_cl.buffers import N_FIELDS, STATE
+from lrt_cl.buffers import N_FIELDS, STATE, constraint_count
 from lrt_cl.chains import Chains
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.variants import DELTA_MAX, FD_STEPS, f32_divergence_warning, get_variant
 
 pytestmark = pytest.mark.oracle
+N_CONSTRAINTS = constraint_count()
 
 #: the four grid cells and the extremes g = 1, 1e6 x r_a = 0.25, 1e-3
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1.0, 1e-3), (1e6, 0.25),
@@ -221,11 +222,11 @@ def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precisio
     n = len(X)
     prg = ens.probe_program()
     from lrt_cl.device import local_size_for
-    G, grad, drift = (cla.empty(queue, n * 28, ens.dtype), cla.empty(queue, n * 4, ens.dtype),
+    G, grad, drift = (cla.empty(queue, n * N_CONSTRAINTS * 4, ens.dtype), cla.empty(queue, n * 4, ens.dtype),
                       cla.empty(queue, n * 4, ens.dtype))
     d_states = cla.to_device(queue, np.ascontiguousarray(X, ens.dtype))
     prg.chart_derivative_probe(queue, (n,), local_size_for(queue.device, (n,)), d_states.data, G.data, grad.data, drift.data, *ens.params)
-    rG = _rel(G.get().reshape(n, 7, 4).astype(np.float64), pre["G"]) / (eps / h)
+    rG = _rel(G.get().reshape(n, N_CONSTRAINTS, 4).astype(np.float64), pre["G"]) / (eps / h)
     assert rG.max() <= FACTOR["G"], f"G: {rG.max():.3g} x eps/h"
     rg = _rel(grad.get().reshape(n, 4).astype(np.float64), pre["grad"]) / (eps / h)
     assert rg.max() <= FACTOR["grad"], f"grad ln I: {rg.max():.3g} x eps/h"
