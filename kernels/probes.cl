@@ -6,6 +6,18 @@
 #include "propose.cl"
 #include "decide.cl"
 
+/* The preconditioner of state i of `at` and, in its chart, the offset u of state i of `to`. */
+LRT_FN precond_t precondition_and_offset(global const real_t *at, global const real_t *to, size_t i,
+                                         const step_params_t *prm, real_t u[4])
+{
+    vec3 v1, w, v1n, wn;
+    state_row(at, i, &v1, &w);
+    state_row(to, i, &v1n, &wn);
+    chart_t ch = chart_at(v1, w);
+    chart_inverse(&ch, v1n, wn, u);
+    return precondition(v1, w, prm);
+}
+
 /* ln q(X -> X') for pairs of states (tests: symmetry of the T = 1 proposal, the
  * merged ratio of proposal_log_ratio, and the density against the oracle of
  * tests/oracle.py). states: n x 6 each. */
@@ -14,13 +26,8 @@ kernel void proposal_log_q(global const real_t *from, global const real_t *to, g
 {
     size_t i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    vec3 v1, w, v1n, wn;
-    state_row(from, i, &v1, &w);
-    state_row(to, i, &v1n, &wn);
-    precond_t pc = precondition(v1, w, &prm);
-    chart_t ch = chart_at(v1, w);
     real_t u[4];
-    chart_inverse(&ch, v1n, wn, u);
+    precond_t pc = precondition_and_offset(from, to, i, &prm, u);
     out[i] = log_proposal_density(pc.L, pc.b, pc.dt, u);
 }
 
@@ -31,14 +38,9 @@ kernel void proposal_log_ratio(global const real_t *from, global const real_t *t
 {
     size_t i = get_global_id(0);
     step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    vec3 v1, w, v1n, wn;
-    state_row(from, i, &v1, &w);
-    state_row(to, i, &v1n, &wn);
-    precond_t pc = precondition(v1, w, &prm), pn = precondition(v1n, wn, &prm);
-    chart_t ch = chart_at(v1, w), chn = chart_at(v1n, wn);
     real_t u[4], ur[4];
-    chart_inverse(&ch, v1n, wn, u);
-    chart_inverse(&chn, v1, w, ur);
+    precond_t pc = precondition_and_offset(from, to, i, &prm, u);
+    precond_t pn = precondition_and_offset(to, from, i, &prm, ur);
     out[i] = log_proposal_ratio(pc.L, pc.b, pc.dt, u, pn.L, pn.b, pn.dt, ur);
 }
 

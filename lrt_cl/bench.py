@@ -155,16 +155,10 @@ LAYOUTS = Layout.NAMES
 MIN_BATCH_S = 0.05
 
 
-def _check_layout(layout: str) -> None:
-    if layout not in LAYOUTS:
-        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
-
-
 def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
                   layout: str = "auto", min_batch_s: float = MIN_BATCH_S) -> dict:
     """One row: `repeats` timed batches of at least `steps` steps (more where a batch would
     last less than min_batch_s), after a warm-up batch."""
-    _check_layout(layout)
     ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, **Layout.named(layout).keywords())
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
@@ -202,7 +196,7 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
     scene = Scene.cell(g, ra)
     for lay in layouts:          # refused before any device work
-        _check_layout(lay)
+        Layout.named(lay)
     if devices in (None, []):
         queues = [get_queue(None)]
     elif devices == "all":

@@ -11,7 +11,7 @@ import math
 from .chains import Chains
 from .layout_probe import choose_split
 from .variants import (DELTA_MAX, DT_FIXED_PREPRINT, DT_MAX, FD_STEPS, KAPPA, PILOT_TARGET_MALA,
-                       PILOT_TARGET_RW, Variant, get_variant)
+                       PILOT_TARGET_RW, Variant, get_variant, resolve_broken_term)
 
 PILOT_CHAINS = 1024
 PILOT_STEPS = 20
@@ -82,14 +82,11 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     v = get_variant(variant)
     h, h2 = FD_STEPS[precision]
     reg = 1.0 / delta_max ** 2
-    if drop_det_m:
-        if broken_term not in (None, "det_m"):
-            raise ValueError("drop_det_m and another broken_term: one broken term at a time")
-        broken_term = "det_m"
+    broken_term = resolve_broken_term(drop_det_m, broken_term)
     ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max,
                             broken_term=broken_term)
     kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
-              drop_det_m=drop_det_m, scalar_constraints=scalar_constraints, broken_term=broken_term)
+              scalar_constraints=scalar_constraints, broken_term=broken_term)
     if split is None:
         split = choose_split(queue, scene, v.name, precision, states, seed, **kw)
     ens = Chains(queue, scene, v, len(states), seed, precision, split=split, **kw, **layout)

@@ -28,12 +28,7 @@ class Variant:
     def build_options(self, drop_det_m: bool = False, broken_term: str | None = None) -> dict:
         """The build switches of the variant; `broken_term` leaves one term out of the
         Hastings ratio (BROKEN_TERMS: the tests' broken controls; drop_det_m is "det_m")."""
-        if broken_term is not None and broken_term not in BROKEN_TERMS:
-            raise ValueError(f"broken_term must be one of {tuple(BROKEN_TERMS)}, got {broken_term!r}")
-        if drop_det_m:
-            if broken_term not in (None, "det_m"):
-                raise ValueError("drop_det_m and another broken_term: one broken term at a time")
-            broken_term = "det_m"
+        broken_term = resolve_broken_term(drop_det_m, broken_term)
         return {"LRT_GRAD": int(self.grad), "LRT_DIV": int(self.div), "LRT_PRECOND": int(self.precond),
                 "LRT_ADAPTIVE": int(self.adaptive), "LRT_HASTINGS": int(self.hastings),
                 "LRT_NEEDS_STENCIL": int(self.needs_stencil), "LRT_SYMMETRIC_PROPOSAL": int(self.symmetric_proposal),
@@ -70,6 +65,17 @@ class Variant:
 #: LRT_BROKEN_TERM): 1/2 ln det M, the dt normalisation -2 ln dt, the reverse
 #: proposal's drift
 BROKEN_TERMS = {"det_m": 1, "dt": 2, "reverse_drift": 3}
+
+
+def resolve_broken_term(drop_det_m: bool = False, broken_term: str | None = None) -> str | None:
+    """The one broken term asked for: `broken_term` checked, or "det_m" for drop_det_m."""
+    if broken_term is not None and broken_term not in BROKEN_TERMS:
+        raise ValueError(f"broken_term must be one of {tuple(BROKEN_TERMS)}, got {broken_term!r}")
+    if drop_det_m:
+        if broken_term not in (None, "det_m"):
+            raise ValueError("drop_det_m and another broken_term: one broken term at a time")
+        return "det_m"
+    return broken_term
 
 
 VARIANTS = (

@@ -320,8 +320,10 @@ TUNED_ACCEPTANCE = {"metropolis": 0.234, "metropolis-T1": 0.234, "vardt-T1": 0.5
 ACCEPTANCE_BAND = 0.03
 
 
-def _stationarity(queue, cell_data, name, cell, **kw):
-    sc, ref, states, _ = cell_data(*cell)
+def _stationarity(queue, cell_data, name, cell, states=None, **kw):
+    """The stationarity test at the cell's K and chains, from the cell's exact start (or `states`)."""
+    sc, ref, cell_states, _ = cell_data(*cell)
+    states = cell_states if states is None else states
     chains, steps = stationarity_size(name, sc, len(states))
     return stationarity_test(queue, sc, name, ref, states[:chains], steps=steps, seed=101, **kw)
 
@@ -363,13 +365,11 @@ def test_stationarity_float32(queue, cell_data):
     """The same test in float32 on g = 100, r_a = 0.25 (states drawn in float32, the f64 cell's
     K and expected acceptance): float32 is the speed option, so its chains must keep the
     target too.  (The extremes: tests/test_stability.py.)"""
-    sc, ref, _, _ = cell_data(100.0, 0.25)
-    states, _ = exact_start(queue, sc, 40_000, seed=3, precision="f32")
-    failures = {}
-    for name in HASTINGS_VARIANTS:
-        chains, steps = stationarity_size(name, sc, len(states))
-        r = stationarity_test(queue, sc, name, ref, states[:chains], steps=steps, seed=101, precision="f32")
-        failures[name] = _stationarity_failures(r, name, (100.0, 0.25))
+    cell = (100.0, 0.25)
+    states, _ = exact_start(queue, Scene.cell(*cell), 40_000, seed=3, precision="f32")
+    failures = {name: _stationarity_failures(_stationarity(queue, cell_data, name, cell, states=states,
+                                                           precision="f32"), name, cell)
+                for name in HASTINGS_VARIANTS}
     assert not any(failures.values()), failures
 
 
