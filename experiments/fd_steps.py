@@ -17,14 +17,12 @@ import os
 import sys
 
 import numpy as np
-import pyopencl as cl
-import pyopencl.array as cla
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from twin import twin_eval  # noqa: E402
 
+from lrt_cl.chains import Chains  # noqa: E402
 from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.kernel_build import build_program, real_dtype  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
 from lrt_cl.start import exact_start  # noqa: E402
 from lrt_cl.variants import get_variant  # noqa: E402
@@ -72,15 +70,12 @@ def reference_derivatives(states, scene):
 
 
 def probe(queue, scene, states, precision, h, h2, variant="nograd"):
-    prg = build_program(queue.context, scene, precision, "probes.cl", get_variant(variant).build_options())
-    dt = real_dtype(precision)
-    n = len(states)
-    d_s = cla.to_device(queue, np.ascontiguousarray(states, dt))
-    G, g, b = cla.empty(queue, 28 * n, dt), cla.empty(queue, 4 * n, dt), cla.empty(queue, 4 * n, dt)
-    cl.Kernel(prg, "chart_derivative_probe")(queue, (n,), None, d_s.data, G.data, g.data, b.data,
-                                             *[dt(x) for x in (h, h2, 4.0, 0.01, 0.3, 1.0)])
-    return (G.get().reshape(n, 7, 4).astype(np.float64), g.get().reshape(n, 4).astype(np.float64),
-            b.get().reshape(n, 4).astype(np.float64))
+    """G, grad ln I and the drift b at the states, as the kernels' stencil gives them
+    (Chains.chart_derivatives, Chains.preconditioners)."""
+    ens = Chains(queue, scene, get_variant(variant), len(states), 0, precision, dt_fixed=0.01, dt_max=0.3,
+                 kappa=1.0, h=h, h2=h2, reg=4.0)
+    d = ens.chart_derivatives(states)
+    return d["G"], d["grad"], ens.preconditioners(states)["b"]
 
 
 def rel_err(d, ref):

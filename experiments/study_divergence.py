@@ -15,11 +15,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import pyopencl as cl  # noqa: E402
-import pyopencl.array as cla  # noqa: E402
 
+from lrt_cl.chains import Chains  # noqa: E402
 from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.kernel_build import build_program, real_dtype  # noqa: E402
 from lrt_cl.reference import reference_to_eps  # noqa: E402
 from lrt_cl.run import run, save_run  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
@@ -32,15 +30,11 @@ PCTS = (50, 90, 99, 99.9, 100)
 
 def drift_parts(queue, scene, states, scalar, precision="f64"):
     """(grad_w, div_w, dt, ok) per state for the 'full' variant's preconditioner."""
-    opts = dict(get_variant("full").build_options(), LRT_SCALAR_CONSTRAINTS=int(scalar))
-    prg = build_program(queue.context, scene, precision, "probes.cl", opts)
-    dt = real_dtype(precision)
     h, h2 = FD_STEPS[precision]
-    d_s = cla.to_device(queue, np.ascontiguousarray(states, dt))
-    out = cla.empty(queue, 4 * len(states), dt)
-    cl.Kernel(prg, "drift_probe")(queue, (len(states),), None, d_s.data, out.data,
-                                  *[dt(x) for x in (h, h2, 1 / DELTA_MAX ** 2, 0.01, DT_MAX, KAPPA ** 2)])
-    return out.get().reshape(-1, 4).astype(np.float64).T
+    ens = Chains(queue, scene, get_variant("full"), len(states), 0, precision, dt_fixed=0.01, dt_max=DT_MAX,
+                 kappa=KAPPA, h=h, h2=h2, reg=1 / DELTA_MAX ** 2, scalar_constraints=scalar)
+    p = ens.preconditioners(states)
+    return p["grad_w"], p["div_w"], p["dt"], p["ok"].astype(np.float64)
 
 
 def main():

@@ -134,13 +134,4 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
  * same wherever it is evaluated. */
 LRT_FN path_t eval_path(vec3 v1, vec3 w) { return eval_path_scaled(v1, RL(1.0), w); }
 
-/* The path at the stencil point u of the chart ch (v1 unnormalised: chart_map_stencil). */
-LRT_FN path_t eval_path_stencil(const chart_t *ch, real_t u1, real_t u2, real_t u3, real_t u4, real_t len_v1,
-                                real_t inv_len_w)
-{
-    vec3 v1, w;
-    chart_map_stencil(ch, u1, u2, u3, u4, inv_len_w, &v1, &w);
-    return eval_path_scaled(v1, len_v1, w);
-}
-
 #endif

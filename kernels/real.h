@@ -35,48 +35,52 @@ typedef float scalar_t;
  *   bits_t    the integer of real_t's size (fast_log's bit operations)
  *   index_t   int per chain (histogram bins); count_t uint per chain */
 #if LRT_WIDTH == 1
-typedef scalar_t real_t;
-typedef int mask_t;
-typedef int index_t;
-typedef uint count_t;
-#if LRT_DOUBLE
-typedef long bits_t;
-#define AS_BITS(x) as_long(x)
-#define AS_REAL(x) as_double(x)
-#else
-typedef int bits_t;
-#define AS_BITS(x) as_int(x)
-#define AS_REAL(x) as_float(x)
-#endif
-#define CONVERT_REAL(x) ((real_t)(x))
-#define REAL_TO_INDEX(x) ((index_t)(x))
-#define MASK_TO_INDEX(m) (m)
+#define VN(t) t                                 /* the scalar types and as_ casts */
 #elif LRT_WIDTH == 8 || LRT_WIDTH == 16
 #define LRT_CAT_(a, b) a##b
 #define LRT_CAT(a, b) LRT_CAT_(a, b)
-#define VN(t) LRT_CAT(t, LRT_WIDTH)     /* double -> double8, as_long -> as_long8, ... */
+#define VN(t) LRT_CAT(t, LRT_WIDTH)             /* double -> double8, as_long -> as_long8, ... */
+#else
+#error "LRT_WIDTH must be 1, 8 or 16"
+#endif
 #if LRT_DOUBLE
 typedef VN(double) real_t;
-typedef VN(long) mask_t;
 typedef VN(long) bits_t;
 #define AS_BITS(x) VN(as_long)(x)
 #define AS_REAL(x) VN(as_double)(x)
-#define CONVERT_REAL(x) VN(convert_double)(x)
-#define MASK_TO_INDEX(m) VN(convert_int)(m)
 #else
 typedef VN(float) real_t;
-typedef VN(int) mask_t;
 typedef VN(int) bits_t;
 #define AS_BITS(x) VN(as_int)(x)
 #define AS_REAL(x) VN(as_float)(x)
+#endif
+typedef VN(int) index_t;
+typedef VN(uint) count_t;
+
+/* A mask's true is 1 for width 1 and -1 per lane else; MASK01 is 1 where true,
+ * 0 where false, in either width.  Conversions between widths of lanes are
+ * builtins, of scalars casts. */
+#define MASK01(m) ((m) & 1)
+#if LRT_WIDTH == 1
+typedef int mask_t;
+#define MASK_TRUE 1
+#define CONVERT_REAL(x) ((real_t)(x))
+#define REAL_TO_INDEX(x) ((index_t)(x))
+#define MASK_TO_INDEX(m) (m)
+#define MASK_TO_COUNT(m) ((count_t)MASK01(m))
+#else
+#if LRT_DOUBLE
+typedef VN(long) mask_t;
+#define CONVERT_REAL(x) VN(convert_double)(x)
+#define MASK_TO_INDEX(m) VN(convert_int)(m)
+#else
+typedef VN(int) mask_t;
 #define CONVERT_REAL(x) VN(convert_float)(x)
 #define MASK_TO_INDEX(m) (m)
 #endif
+#define MASK_TRUE ((mask_t)(-1))
 #define REAL_TO_INDEX(x) VN(convert_int)(x)
-typedef VN(int) index_t;
-typedef VN(uint) count_t;
-#else
-#error "LRT_WIDTH must be 1, 8 or 16"
+#define MASK_TO_COUNT(m) VN(convert_uint)(MASK01(m))
 #endif
 
 /* Element k of a per-chain array p of reals, ints (bins) or uints (counters),
@@ -87,19 +91,6 @@ typedef VN(uint) count_t;
 #define LANES_REAL(k, p) (((global real_t *)(p))[k])
 #define LANES_INDEX(k, p) (((global index_t *)(p))[k])
 #define LANES_COUNT(k, p) (((global count_t *)(p))[k])
-
-/* 1 where a mask is true, 0 where false, in either width (a lane's true is -1) */
-#if LRT_WIDTH == 1
-#define MASK_TRUE 1
-#else
-#define MASK_TRUE ((mask_t)(-1))
-#endif
-#define MASK01(m) ((m) & 1)
-#if LRT_WIDTH == 1
-#define MASK_TO_COUNT(m) ((count_t)MASK01(m))
-#else
-#define MASK_TO_COUNT(m) VN(convert_uint)(MASK01(m))
-#endif
 
 #define RL(x) ((real_t)(x))
 #define SL(x) ((scalar_t)(x))

@@ -14,30 +14,35 @@
 #define STREAM_REFERENCE 1u
 #define STREAM_CHAIN 2u
 
+typedef VN(uint) lanes_uint_t;
 #if LRT_WIDTH == 1
-typedef uint lanes_uint_t;
+#define CONVERT_ULONG(x) ((ulong)(x))
+#else
+#define CONVERT_ULONG VN(convert_ulong)
+#endif
 
-/* Uniform in the open interval (0, 1) from two words. */
-LRT_FN real_t uniform_open(uint hi, uint lo)
+/* Uniform in the open interval (0, 1) from two words (per lane). */
+LRT_FN real_t uniform_open(lanes_uint_t hi, lanes_uint_t lo)
 {
 #if LRT_DOUBLE
-    ulong bits = (((ulong)hi) << 21) ^ (ulong)(lo >> 11);   /* 53 bits */
-    return ((real_t)bits + RL(0.5)) * RL(1.1102230246251565e-16);
+    return (CONVERT_REAL((CONVERT_ULONG(hi) << 21) ^ CONVERT_ULONG(lo >> 11)) + RL(0.5))   /* 53 bits */
+           * RL(1.1102230246251565e-16);
 #else
-    return ((real_t)(hi >> 8) + RL(0.5)) * RL(5.9604644775390625e-08);
+    return (CONVERT_REAL(hi >> 8) + RL(0.5)) * RL(5.9604644775390625e-08);
 #endif
 }
 
 /* Uniform in (0, 1) from one word: 32 bits in float64 (24 in float32, as above). */
-LRT_FN real_t uniform_open_word(uint w)
+LRT_FN real_t uniform_open_word(lanes_uint_t w)
 {
 #if LRT_DOUBLE
-    return ((real_t)w + RL(0.5)) * RL(2.3283064365386963e-10);
+    return (CONVERT_REAL(w) + RL(0.5)) * RL(2.3283064365386963e-10);
 #else
-    return uniform_open(w, 0u);
+    return uniform_open(w, w);
 #endif
 }
 
+#if LRT_WIDTH == 1
 /* The four words of Philox4x32-10 block (index, step, slot < 256) under
  * (seed, stream).  An array out, not a uint4 (vectoriser rule V3). */
 LRT_FN void rng_words(uint seed, uint stream, ulong index, ulong step, uint slot, uint w[4])
@@ -53,28 +58,6 @@ LRT_FN void rng_words(uint seed, uint stream, ulong index, ulong step, uint slot
 /* The same draws for the LRT_WIDTH chains of block `index` (chains
  * W index .. W index + W - 1), one lane each: Random123's Philox4x32-10
  * written on uint vectors (philox.cl's is scalar), the same bits. */
-typedef VN(uint) lanes_uint_t;
-#define VN_ULONG VN(ulong)
-#define CONVERT_ULONG VN(convert_ulong)
-
-LRT_FN real_t uniform_open(lanes_uint_t hi, lanes_uint_t lo)
-{
-#if LRT_DOUBLE
-    VN_ULONG bits = (CONVERT_ULONG(hi) << 21) ^ CONVERT_ULONG(lo >> 11);   /* 53 bits */
-    return (CONVERT_REAL(bits) + RL(0.5)) * RL(1.1102230246251565e-16);
-#else
-    return (CONVERT_REAL(hi >> 8) + RL(0.5)) * RL(5.9604644775390625e-08);
-#endif
-}
-
-LRT_FN real_t uniform_open_word(lanes_uint_t w)
-{
-#if LRT_DOUBLE
-    return (CONVERT_REAL(w) + RL(0.5)) * RL(2.3283064365386963e-10);
-#else
-    return uniform_open(w, w);
-#endif
-}
 
 /* The high and low words of a * m (m < 2^32) for each 32-bit lane of a: the
  * even lanes and the odd ones (shifted down) multiplied as the 64-bit lanes

@@ -20,6 +20,9 @@
 /* field f of chain (block) i of a structure-of-arrays buffer p of n chains, an lvalue */
 #define FIELD(p, f) LANES_REAL(i, (p) + (size_t)(f) * n)
 #define COUNTER(p, f) LANES_COUNT(i, (p) + (size_t)(f) * n)
+/* the 3-vector in fields f .. f + 2 */
+#define FIELD_V3(p, f) v3(FIELD(p, f), FIELD(p, (f) + 1), FIELD(p, (f) + 2))
+#define STORE_FIELD_V3(p, f, v) (FIELD(p, f) = (v).x, FIELD(p, (f) + 1) = (v).y, FIELD(p, (f) + 2) = (v).z)
 
 /* Cached quantities that are constants of the variant are neither loaded nor
  * stored: init_chains writes them once, and every move would write the same
@@ -39,11 +42,11 @@ typedef struct {
 LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
 {
     current_t X;
-    X.v1 = v3(FIELD(state, F_V1), FIELD(state, F_V1 + 1), FIELD(state, F_V1 + 2));
-    X.w = v3(FIELD(state, F_W), FIELD(state, F_W + 1), FIELD(state, F_W + 2));
+    X.v1 = FIELD_V3(state, F_V1);
+    X.w = FIELD_V3(state, F_W);
     X.log_i = FIELD(state, F_LOGI);
 #if CONST_L && LRT_WIDTH > 1
-    metric_identity(X.L);                      /* I, packed as L is */
+    metric_init(SL(1.0), X.L);                 /* I, packed as L is */
 #else
     /* (scalar code loads it: with L = I folded into the T = 1 proposal the four
      * equal offsets u_k break vectoriser rule V2) */
@@ -81,12 +84,8 @@ LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t 
 /* X and the caches a step can change into chain i of the state buffer. */
 LRT_FN void store_current(global scalar_t *state, uint n, uint i, const current_t *X)
 {
-    FIELD(state, F_V1) = X->v1.x;
-    FIELD(state, F_V1 + 1) = X->v1.y;
-    FIELD(state, F_V1 + 2) = X->v1.z;
-    FIELD(state, F_W) = X->w.x;
-    FIELD(state, F_W + 1) = X->w.y;
-    FIELD(state, F_W + 2) = X->w.z;
+    STORE_FIELD_V3(state, F_V1, X->v1);
+    STORE_FIELD_V3(state, F_W, X->w);
     FIELD(state, F_LOGI) = X->log_i;
 #if !CONST_L
 #pragma unroll
@@ -99,37 +98,31 @@ LRT_FN void store_current(global scalar_t *state, uint n, uint i, const current_
     FIELD(state, F_DT) = X->dt;
 }
 
-/* What a chain's steps add up: the counters (accepted, invalid proposals, valid
- * proposals refused for a value that is not finite) and the statistics of the
- * states the steps started from (sum and minimum of dt, the largest whitened
- * drift parts). */
+/* What a chain's steps add up: the counters C_* (accepted, invalid proposals,
+ * valid proposals refused for a value that is not finite) and the statistics S_*
+ * of the states the steps started from (sum and minimum of dt, the largest
+ * whitened drift parts). */
 typedef struct {
-    count_t accepted, invalid, not_finite;
-    real_t sum_dt, min_dt, max_grad, max_div;
+    count_t c[N_COUNTERS];
+    real_t s[N_STATISTICS];
 } tally_t;
 
 LRT_FN tally_t load_tally(uint n, uint i, global const uint *counts, global const scalar_t *stats)
 {
     tally_t t;
-    t.accepted = COUNTER(counts, C_ACCEPTED);
-    t.invalid = COUNTER(counts, C_INVALID);
-    t.not_finite = COUNTER(counts, C_NAN);
-    t.sum_dt = FIELD(stats, S_SUM_DT);
-    t.min_dt = FIELD(stats, S_MIN_DT);
-    t.max_grad = FIELD(stats, S_MAX_GRAD);
-    t.max_div = FIELD(stats, S_MAX_DIV);
+#pragma unroll
+    for (int k = 0; k < N_COUNTERS; ++k) t.c[k] = COUNTER(counts, k);
+#pragma unroll
+    for (int k = 0; k < N_STATISTICS; ++k) t.s[k] = FIELD(stats, k);
     return t;
 }
 
 LRT_FN void store_tally(uint n, uint i, const tally_t *t, global uint *counts, global scalar_t *stats)
 {
-    COUNTER(counts, C_ACCEPTED) = t->accepted;
-    COUNTER(counts, C_INVALID) = t->invalid;
-    COUNTER(counts, C_NAN) = t->not_finite;
-    FIELD(stats, S_SUM_DT) = t->sum_dt;
-    FIELD(stats, S_MIN_DT) = t->min_dt;
-    FIELD(stats, S_MAX_GRAD) = t->max_grad;
-    FIELD(stats, S_MAX_DIV) = t->max_div;
+#pragma unroll
+    for (int k = 0; k < N_COUNTERS; ++k) COUNTER(counts, k) = t->c[k];
+#pragma unroll
+    for (int k = 0; k < N_STATISTICS; ++k) FIELD(stats, k) = t->s[k];
 }
 
 /* One step: its decision (valid proposal, refused as not finite, accepted) and
@@ -138,16 +131,16 @@ LRT_FN void store_tally(uint n, uint i, const tally_t *t, global uint *counts, g
 LRT_FN void tally_step(tally_t *t, mask_t valid, mask_t bad, mask_t accept, real_t dt, real_t grad_w,
                        real_t div_w)
 {
-    t->invalid += MASK_TO_COUNT(!valid);
-    t->not_finite += MASK_TO_COUNT(valid & bad);
-    t->accepted += MASK_TO_COUNT(accept);
-    t->sum_dt += dt;
-    t->min_dt = fmin(t->min_dt, dt);
+    t->c[C_INVALID] += MASK_TO_COUNT(!valid);
+    t->c[C_NAN] += MASK_TO_COUNT(valid & bad);
+    t->c[C_ACCEPTED] += MASK_TO_COUNT(accept);
+    t->s[S_SUM_DT] += dt;
+    t->s[S_MIN_DT] = fmin(t->s[S_MIN_DT], dt);
 #if LRT_GRAD
-    t->max_grad = fmax(t->max_grad, grad_w);
+    t->s[S_MAX_GRAD] = fmax(t->s[S_MAX_GRAD], grad_w);
 #endif
 #if LRT_DIV
-    t->max_div = fmax(t->max_div, div_w);
+    t->s[S_MAX_DIV] = fmax(t->s[S_MAX_DIV], div_w);
 #endif
 }
 

@@ -1,7 +1,10 @@
-/* stencil.h - the chart stencil of a state (method.md 7), written once for
- * both schedules: the fused step evaluates its points in precondition()
- * (precond.cl), the split step in the stencil kernel (stencil.cl); both take
- * the same points in the same order, and the same differences of them.
+/* stencil.h - the chart stencil of a state (method.md 7) and the preconditioner
+ * from it, written once for every schedule: the points (a table and
+ * stencil_point), the differences of their pairs in a structure-of-arrays
+ * buffer (stencil_pairs), and G, M, grad ln I, div D from those differences
+ * (stencil_precondition).  The split step's stencil and accept kernels run the
+ * two halves (stencil.cl, accept.cl); the fused step and init_chains run both
+ * in one work-item (step.cl).
  *
  * Points, N_STENCIL of them (lrt_cl/buffers.py): s < 8 -> u = +-h e_j around 0
  * (j = s / 2, + for even s), for G and grad ln I; with the divergence term,
@@ -12,6 +15,7 @@
 #define LRT_STENCIL_H
 
 #include "path.cl"
+#include "precond.cl"
 
 /* multiples of h2 and h of each stencil point, dimension-major: [m * N_STENCIL + s] */
 #define STENCIL_ROW(m) \
@@ -47,8 +51,114 @@ LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
     for (int m = 0; m < 4; ++m)
         o[m] = (scalar_t)STENCIL_H2[m * N_STENCIL + s] * h2 + (scalar_t)STENCIL_H[m * N_STENCIL + s] * h;
     /* the lengths, shared by the lanes: scalar operations */
-    return eval_path_stencil(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), RL(chart_len_v1(o[0], o[1])),
-                             RL(chart_inv_len_w(o[2], o[3])));
+    vec3 v1, w;
+    chart_map_stencil(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), RL(chart_inv_len_w(o[2], o[3])), &v1, &w);
+    return eval_path_scaled(v1, RL(chart_len_v1(o[0], o[1])), w);
 }
+
+/* The differences buffer, structure of arrays over the n chains: field f of the
+ * pair of points s, s + 1 (s even: u0 + h e_j and u0 - h e_j) of chain i is
+ * x(point s) - x(point s + 1), the numerator of a central difference (stored
+ * instead of the two values: half the memory traffic, the same bits), at
+ * sten[(s / 2 * N_SFIELDS + f) * n + i]; N_SFIELDS = N_CONSTRAINTS + 1 per pair,
+ * the constraints and then ln I. */
+#define SR_OFFSET(s, f) (((size_t)((s) / 2) * N_SFIELDS + (f)) * n)
+
+/* Points first .. first + STENCIL_BLOCK - 1 of chain (block) i into the buffer,
+ * as the differences of their pairs.  ln I is stored only where store_log_i (a
+ * constant after inlining): where the step differentiates it, at the 8 points
+ * of G when the drift has the gradient term, never at the 64 points of the
+ * divergence term, which differentiates only the constraints -- the path's
+ * logarithms are then dead code, and are not computed. */
+LRT_FN void stencil_pairs(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
+                          int first, int store_log_i)
+{
+#pragma unroll 1
+    for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
+        path_t Pp = stencil_point(ch, s, h, h2), Pm = stencil_point(ch, s + 1, h, h2);
+        /* a walking pointer, not indices computed side by side (rule V2) */
+        global scalar_t *out = sten + SR_OFFSET(s, 0);
+#pragma unroll
+        for (int f = 0; f < N_CONSTRAINTS; ++f) {
+            LANES_REAL(i, out) = Pp.c[f] - Pm.c[f];
+            out += n;
+        }
+        if (store_log_i) LANES_REAL(i, out) = Pp.log_i - Pm.log_i;
+    }
+}
+
+/* The central differences (x(u0 + h e_j) - x(u0 - h e_j)) / 2h, j = 0 .. 3, of
+ * one field from the numerators pt[j] that stencil_pairs stored. */
+LRT_FN void stencil_difference(global const scalar_t *const pt[4], uint n, uint i, scalar_t inv2h, real_t d[4])
+{
+#pragma unroll
+    for (int j = 0; j < 4; ++j) d[j] = LANES_REAL(i, pt[j]) * inv2h;
+}
+
+/* M = G^T G + reg I (or I for T = 1) and, if with_grad, grad ln I at the centre
+ * of stencil points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central
+ * differences, each row of G added to M as it is read (G's 28 vectors would
+ * not fit the registers with M, and spilled). */
+LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base, scalar_t h, scalar_t reg,
+                           int with_grad, real_t M[10], real_t grad[4])
+{
+    const scalar_t inv2h = SL(0.5) / h;
+    /* field 0 of each of the 4 pairs of points; a step of n to the next field */
+    global const scalar_t *pt[4];
+#pragma unroll
+    for (int j = 0; j < 4; ++j) pt[j] = sten + SR_OFFSET(base + 2 * j, 0);
+    metric_init(LRT_PRECOND ? reg : SL(1.0), M);
+#pragma unroll
+    for (int f = 0; f < N_CONSTRAINTS; ++f) {  /* the rows of G */
+        real_t g[4];
+        stencil_difference(pt, n, i, inv2h, g);
+#if LRT_PRECOND
+        metric_add_row(M, g);
+#endif
+#pragma unroll
+        for (int j = 0; j < 4; ++j) pt[j] += n;
+    }
+    if (with_grad) stencil_difference(pt, n, i, inv2h, grad);   /* the last field, ln I */
+}
+
+/* The preconditioner of the state whose stencil differences are chain (block) i
+ * of sten (M = I and no stencil read where the variant needs none). */
+LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint i, const step_params_t *prm)
+{
+    precond_t pc;
+    real_t M[10];
+    real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if LRT_NEEDS_STENCIL
+    stencil_metric(sten, n, i, 0, prm->h, prm->reg, LRT_GRAD, M, grad);
+#else
+    metric_init(SL(1.0), M);
+#endif
+    pc.ok = cholesky4(M, pc.L, pc.inv_diag);
+    real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
+#if LRT_DIV
+    const scalar_t inv2h2 = SL(0.5) / prm->h2;
+#pragma unroll
+    for (int blk = 0; blk < 8; ++blk) {        /* around -h2 e_k, then +h2 e_k, k = blk / 2 */
+        real_t Ms[10], gs[4];
+        stencil_metric(sten, n, i, 8 + 8 * blk, prm->h, prm->reg, 0, Ms, gs);
+        precond_div_column(Ms, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pc.ok);
+    }
+#endif
+    precond_finish(&pc, grad, b_div, prm);
+    return pc;
+}
+
+#if LRT_WIDTH == 1
+/* Every point of chain i's stencil in the chart ch, in one work-item (the fused
+ * step, init_chains); ln I at the points of G where store_log_i. */
+LRT_FN void stencil_all(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
+                        int store_log_i)
+{
+    stencil_pairs(n, i, ch, sten, h, h2, 0, store_log_i);
+#pragma unroll 1
+    for (int first = STENCIL_BLOCK; first < N_STENCIL; first += STENCIL_BLOCK)
+        stencil_pairs(n, i, ch, sten, h, h2, first, 0);
+}
+#endif
 
 #endif

@@ -2,9 +2,10 @@
  * kernel (method.md 5, 9), and init_chains, which fills the caches of the
  * starting states for every layout.
  *
- *   scene.cl -> path.cl -> stencil.h -> precond.cl -> state.h -> propose.cl -> decide.cl
- *   (geometry)  (one path: V, ln I, constraints)  (the chart stencil)  (G, M, L, drift,
- *   dt)  (X, its cache, the tally)  (draw X')  (density, decision, move) -> step.cl
+ *   scene.cl -> path.cl -> precond.cl -> stencil.h -> state.h -> propose.cl -> decide.cl
+ *   (geometry)  (one path: V, ln I, constraints)  (L, drift, dt from G's rows)
+ *   (the chart stencil, G, M)  (X, its cache, the tally)  (draw X')
+ *   (density, decision, move) -> step.cl
  *
  * The split step (step_split.cl) and the walk (walk.cl) run the same step in
  * other schedules; hist.cl counts the bins after any of them; probes.cl holds
@@ -12,13 +13,15 @@
  *
  * Each work-item is one chain.  Its state and the cached quantities of that
  * state (ln I, L, b, dt) live in one structure-of-arrays buffer:
- * state[field * n + chain].  Random numbers are a pure function of
+ * state[field * n + chain]; its stencil's differences in the scratch sten
+ * (stencil.h), as in the split step.  Random numbers are a pure function of
  * (seed, chain, step), so results do not depend on work-group size or on how
  * steps are grouped into launches.
  *
  * Extra switches: LRT_HASTINGS (0: the unadjusted rule, take every valid
  * proposal), LRT_BROKEN_TERM (the broken-Hastings controls: one term of the ratio dropped).
  */
+#include "stencil.h"
 #include "propose.cl"
 #include "decide.cl"
 
@@ -33,22 +36,27 @@ LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t 
     FIELD(state, F_DIV_W) = pc->div_w;
 }
 
-/* Fill the cached quantities of the states v1, w already in the buffer.
- * ok[i] = 1 if the state is valid and its preconditioner finite, 0 if the
- * path is not valid, 2 if its preconditioner is not finite (precision too low
- * for the finite-difference steps, e.g. float32 divergence at a tiny hole). */
-kernel void init_chains(uint n, global real_t *state, global int *bin, global int *ok,
-                        global real_t *stats,
-                        real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+/* Fill the cached quantities of the states v1, w already in the buffer (the
+ * differences of every stencil point, ln I's at the points of G included, into
+ * sten: Chains.chart_derivatives reads them).  ok[i] = 1 if the state is valid
+ * and its preconditioner finite, 0 if the path is not valid, 2 if its
+ * preconditioner is not finite (precision too low for the finite-difference
+ * steps, e.g. float32 divergence at a tiny hole). */
+kernel void init_chains(uint n, global real_t *state, global int *bin, global int *ok, global real_t *stats,
+                        global real_t *sten, real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max,
+                        real_t kappa2)
 {
     uint i = get_global_id(0);
     if (i >= n) return;
-    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
     /* the host normalised the states (chains.prepare_states) */
-    vec3 v1 = v3(FIELD(state, F_V1), FIELD(state, F_V1 + 1), FIELD(state, F_V1 + 2));
-    vec3 w = v3(FIELD(state, F_W), FIELD(state, F_W + 1), FIELD(state, F_W + 2));
+    vec3 v1 = FIELD_V3(state, F_V1), w = FIELD_V3(state, F_W);
     path_t P = eval_path(v1, w);
-    precond_t pc = precondition(v1, w, &prm);
+    chart_t ch = chart_at(v1, w);
+#if LRT_NEEDS_STENCIL
+    stencil_all(n, i, &ch, sten, h, h2, 1);
+#endif
+    precond_t pc = stencil_precondition(sten, n, i, &prm);
     FIELD(state, F_LOGI) = P.log_i;
     store_precond(state, n, i, &pc);
     bin[i] = alpha_bin(P.cos_alpha);
@@ -59,25 +67,29 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     FIELD(stats, S_MAX_DIV) = RL(0.0);
 }
 
-kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts,
-                      global real_t *stats, uint seed, ulong step,
+kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts, global real_t *stats,
+                      global real_t *sten, uint seed, ulong step,
                       real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
 {
     /* launched with exactly n work-items: no bounds test (a branch around
      * the stores would stop the vectoriser) */
     uint i = get_global_id(0);
-    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
+    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
 
     current_t X = load_current(state, n, i);
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(v1n, wn);
-
-    /* I(X') = 0 rejects before anything else is computed at X' */
-    int valid = Pn.valid;
-    precond_t pn = precond_none();
-    if (valid) pn = precondition(v1n, wn, &prm);
-    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, valid, Pn.log_i, alpha_bin(Pn.cos_alpha), &pn,
-                    u_acc);
+#if LRT_NEEDS_STENCIL
+    /* I(X') = 0 rejects before the stencil at X' is evaluated (the decision
+     * refuses an invalid X' whatever its preconditioner) */
+    if (Pn.valid) {
+        chart_t ch = chart_at(v1n, wn);
+        stencil_all(n, i, &ch, sten, h, h2, LRT_GRAD);
+    }
+#endif
+    precond_t pn = stencil_precondition(sten, n, i, &prm);
+    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, Pn.valid, Pn.log_i, alpha_bin(Pn.cos_alpha),
+                    &pn, u_acc);
 }

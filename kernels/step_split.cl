@@ -14,17 +14,20 @@
  * All three are width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1
  * on GPUs), one program (vectoriser rule V4, docs/performance.md).
  *
- * Same random numbers, same formulas (precond_metric / precond_div_column /
- * precond_finish / decide_and_move are shared), same stencil points: the
- * chains follow the fused step (tests/test_chains.py compares them).
+ * Same random numbers, same stencil, same formulas as the fused step
+ * (draw_proposal, stencil_pairs, stencil_precondition, decide_and_move are
+ * shared): the same chains (tests/test_chains.py compares them).
+ *
+ * The proposal's scratch buffer, structure of arrays over the n chains:
+ * prop[field * n + chain], the fields P_* (N_PROPOSAL_FIELDS) generated into the
+ * build's header from lrt_cl/buffers.py; the stencil's is stencil.h's.
  */
 #include "propose.cl"
 #include "stencil.cl"
 #include "accept.cl"
 
-/* The first kernel: the proposal of chain (block) i and its path, into the
- * scratch prop[field * n + i] (split_layout.h).  Launched with n / LRT_WIDTH
- * work-items. */
+/* The first kernel: the proposal of chain (block) i and its path, into prop.
+ * Launched with n / LRT_WIDTH work-items. */
 kernel void propose_step(uint n, global const scalar_t *state, global scalar_t *prop, uint seed, ulong step)
 {
     uint i = get_global_id(0);
@@ -33,12 +36,12 @@ kernel void propose_step(uint n, global const scalar_t *state, global scalar_t *
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(v1n, wn);
-    PR(P_V1) = v1n.x; PR(P_V1 + 1) = v1n.y; PR(P_V1 + 2) = v1n.z;
-    PR(P_W) = wn.x;   PR(P_W + 1) = wn.y;   PR(P_W + 2) = wn.z;
+    STORE_FIELD_V3(prop, P_V1, v1n);
+    STORE_FIELD_V3(prop, P_W, wn);
 #pragma unroll
-    for (int k = 0; k < 4; ++k) PR(P_U + k) = u[k];
-    PR(P_LOGI) = Pn.log_i;
-    PR(P_BIN) = CONVERT_REAL(alpha_bin(Pn.cos_alpha));
-    PR(P_VALID) = Pn.valid ? RL(1.0) : RL(0.0);
-    PR(P_UACC) = u_acc;
+    for (int k = 0; k < 4; ++k) FIELD(prop, P_U + k) = u[k];
+    FIELD(prop, P_LOGI) = Pn.log_i;
+    FIELD(prop, P_BIN) = CONVERT_REAL(alpha_bin(Pn.cos_alpha));
+    FIELD(prop, P_VALID) = Pn.valid ? RL(1.0) : RL(0.0);
+    FIELD(prop, P_UACC) = u_acc;
 }

@@ -19,7 +19,7 @@
  * fused and split steps (draw_proposal, eval_path, decide are shared): the
  * same chains, bit for bit (tests/test_chains.py).
  */
-#include "path.cl"
+#include "stencil.h"
 #include "propose.cl"
 #include "decide.cl"
 
@@ -27,44 +27,19 @@
 #error "walk.cl is the step of variants without a stencil (LRT_PRECOND = LRT_GRAD = 0)"
 #endif
 
-/* One chain block's walk: its state, its bin and what the launch adds up for it. */
-typedef struct {
-    current_t X;
-    index_t bin;
-    tally_t t;
-} walker_t;
-
-LRT_FN walker_t load_walker(uint n, uint i, global const scalar_t *state, global const int *bin,
-                            global const uint *counts, global const scalar_t *stats)
+/* Step `step` of chain block i, in X, its bin and its tally: the proposal, its
+ * path, the decision, the move. */
+LRT_FN void walk_step(current_t *X, index_t *bin, tally_t *t, uint i, uint seed, ulong step, const precond_t *pn)
 {
-    walker_t c;
-    c.X = load_current(state, n, i);
-    c.bin = LANES_INDEX(i, bin);
-    c.t = load_tally(n, i, counts, stats);
-    return c;
-}
-
-LRT_FN void store_walker(uint n, uint i, const walker_t *c, global scalar_t *state, global int *bin,
-                         global uint *counts, global scalar_t *stats)
-{
-    store_current(state, n, i, &c->X);
-    LANES_INDEX(i, bin) = c->bin;
-    store_tally(n, i, &c->t, counts, stats);
-}
-
-/* Step `step` of chain block i: the proposal, its path, the decision, the move. */
-LRT_FN void walk_step(walker_t *c, uint i, uint seed, ulong step, const precond_t *pn)
-{
-    current_t *X = &c->X;
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(v1n, wn);
     mask_t bad;
     mask_t accept = decide(X, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &bad);
-    tally_step(&c->t, Pn.valid, bad, accept, X->dt, RL(0.0), RL(0.0));   /* no drift */
+    tally_step(t, Pn.valid, bad, accept, X->dt, RL(0.0), RL(0.0));   /* no drift */
     move_current(X, accept, v1n, wn, Pn.log_i, pn);
-    c->bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : c->bin;
+    *bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : *bin;
 }
 
 /* Launched with n / LRT_WIDTH work-items: work-item i walks chains
@@ -75,19 +50,19 @@ kernel void walk_steps(uint n, global scalar_t *state, global int *bin, global i
                        scalar_t kappa2)
 {
     const uint i = get_global_id(0);
-    step_params_t prm = make_params(h, h2, reg, dt_fixed, dt_max, kappa2);
-    /* T = 1 and no drift: every proposal has the same preconditioner */
-    precond_t pn;
-    real_t M[10];
-    const real_t zero[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-    metric_identity(M);
-    precond_factor(M, &pn);
-    precond_finish(&pn, zero, zero, &prm);
+    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
+    /* T = 1 and no drift: every proposal has the same preconditioner, which
+     * reads no stencil */
+    const precond_t pn = stencil_precondition(0, n, i, &prm);
 
-    walker_t c = load_walker(n, i, state, bin, counts, stats);
+    current_t X = load_current(state, n, i);
+    index_t b = LANES_INDEX(i, bin);
+    tally_t t = load_tally(n, i, counts, stats);
     for (uint k = 0; k < n_steps; ++k) {
-        walk_step(&c, i, seed, step0 + k, &pn);
-        LANES_INDEX(i, bin_rows + (size_t)k * n) = c.bin;
+        walk_step(&X, &b, &t, i, seed, step0 + k, &pn);
+        LANES_INDEX(i, bin_rows + (size_t)k * n) = b;
     }
-    store_walker(n, i, &c, state, bin, counts, stats);
+    store_current(state, n, i, &X);
+    LANES_INDEX(i, bin) = b;
+    store_tally(n, i, &t, counts, stats);
 }

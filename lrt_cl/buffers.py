@@ -7,13 +7,15 @@ Every buffer is a structure of arrays over the n chains: field f of chain i is a
 [f * n + i]."""
 from __future__ import annotations
 
+import numpy as np
+
 #: the chain state: X = (v1, w) and the quantities cached for X (kernels/state.h)
 STATE_FIELDS = (("V1", 3), ("W", 3), ("LOGI", 1),
                 ("L", 10),        # Cholesky factor of M, packed by rows (linalg4.h TRI)
                 ("B", 4), ("DT", 1),
                 ("GRAD_W", 1),    # |L^T b_grad|
                 ("DIV_W", 1))     # |L^T b_div|
-#: the split step's proposal, from propose_step to accept_step (kernels/split_layout.h)
+#: the split step's proposal, from propose_step to accept_step (kernels/step_split.cl)
 PROPOSAL_FIELDS = (("V1", 3), ("W", 3), ("U", 4), ("LOGI", 1),
                    ("BIN", 1),    # histogram bin of X' (exact in a real)
                    ("VALID", 1), ("UACC", 1))
@@ -56,25 +58,38 @@ def stencil_points(div: bool) -> int:
 
 
 def pair_fields(scalar_constraints: bool = False) -> int:
-    """Reals per pair of stencil points in the split step's scratch: the differences of the
-    constraints and of ln I (kernels/split_layout.h N_SFIELDS)."""
+    """Reals per pair of stencil points in the stencil scratch: the differences of the
+    constraints and of ln I (kernels/stencil.h N_SFIELDS)."""
     return constraint_count(scalar_constraints) + 1
 
 
 def stencil_fields(div: bool, scalar_constraints: bool = False) -> int:
-    """Reals per chain of the split step's stencil scratch."""
+    """Reals per chain of the stencil scratch (kernels/stencil.h), which every step and
+    init_chains write where the variant has a stencil."""
     return stencil_points(div) // 2 * pair_fields(scalar_constraints)
 
 
-def device_bytes(n: int, groups: int, bins: int, real_size: int, scratch_fields: int = 0) -> tuple[int, int]:
-    """(largest single buffer, total) bytes of an ensemble's device buffers: the state,
-    the bins (int), the counters (uint), the statistics, the group histograms (uint) and
-    the largest scratch buffer."""
-    state = N_FIELDS * n * real_size
-    scratch = scratch_fields * n * real_size
-    hist = 4 * groups * bins
-    total = state + 4 * n + 4 * len(COUNTERS) * n + len(STATISTICS) * n * real_size + hist + scratch
-    return max(state, hist, scratch), total
+def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = False, stencil: int = 0,
+                     bin_rows: int = 0) -> dict:
+    """The device buffers of an ensemble of n chains, name -> (elements, dtype): the state,
+    the current bins, the counters, the statistics, the group histograms, the stencil
+    scratch (`stencil` reals per chain, stencil_fields; one element where there is none),
+    the split step's proposal and the walk kernel's `bin_rows` rows of bins.  Chains
+    allocates them and chains.check_resources sizes them from this one table."""
+    b = dict(state=(N_FIELDS * n, real), bins=(n, np.int32), counters=(len(COUNTERS) * n, np.uint32),
+             stats=(len(STATISTICS) * n, real), hist=(groups * bins, np.uint32),
+             sten=(max(1, stencil * n), real))
+    if proposal:
+        b["prop"] = (N_PROPOSAL_FIELDS * n, real)
+    if bin_rows:
+        b["bin_rows"] = (bin_rows * n, np.int32)
+    return b
+
+
+def device_bytes(buffers: dict) -> tuple[int, int]:
+    """(largest single buffer, total) bytes of ensemble_buffers."""
+    sizes = [count * np.dtype(dtype).itemsize for count, dtype in buffers.values()]
+    return max(sizes), sum(sizes)
 
 
 def header_defines(options: dict) -> dict:
@@ -82,7 +97,7 @@ def header_defines(options: dict) -> dict:
     d = {f"F_{k}": v for k, v in STATE.items()}
     d["N_FIELDS"] = N_FIELDS
     d.update({f"P_{k}": v for k, v in PROPOSAL.items()})
-    d["N_PFIELDS"] = N_PROPOSAL_FIELDS
+    d["N_PROPOSAL_FIELDS"] = N_PROPOSAL_FIELDS
     d.update({f"C_{k}": i for i, k in enumerate(COUNTERS)})
     d["N_COUNTERS"] = len(COUNTERS)
     d.update({f"S_{k}": i for i, k in enumerate(STATISTICS)})

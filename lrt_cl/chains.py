@@ -12,8 +12,8 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from .buffers import (COUNTERS, N_FIELDS, N_PROPOSAL_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, device_bytes,
-                      stencil_fields)
+from .buffers import (COUNTERS, N_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count, device_bytes,
+                      ensemble_buffers, pair_fields, stencil_fields)
 from .device import local_size_for
 from .kernel_build import build_program, real_dtype, typed_kernel
 from .scene import Scene
@@ -120,16 +120,11 @@ def split_stencil_points(variant: Variant) -> int:
     return variant.paths_per_step - 1
 
 
-def split_scratch_fields(variant: Variant, scalar_constraints: bool = False) -> tuple[int, int]:
-    """(proposal, stencil) reals per chain of the split step of a variant."""
-    stencil = stencil_fields(variant.div, scalar_constraints) if variant.needs_stencil else 0
-    return N_PROPOSAL_FIELDS, stencil
-
-
-def check_resources(device, n: int, groups: int, bins: int, real_size: int, local_size=None,
-                    scratch_fields: int = 0) -> None:
-    """Refuse, before allocating, what exceeds the device's memory or work-group limits."""
-    biggest, total = device_bytes(n, groups, bins, real_size, scratch_fields)
+def check_resources(device, buffers: dict, local_size=None) -> None:
+    """Refuse, before allocating, what exceeds the device's memory or work-group limits
+    (buffers: buffers.ensemble_buffers)."""
+    n = buffers["bins"][0]
+    biggest, total = device_bytes(buffers)
     if biggest > device.max_mem_alloc_size:
         raise ResourceError(f"{n} chains need a {biggest / 2**20:.0f} MiB buffer, above the device's "
                             f"max allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE = {device.max_mem_alloc_size / 2**20:.0f} MiB)")
@@ -172,41 +167,37 @@ class Chains:
         if isinstance(walk_steps, bool) or int(walk_steps) != walk_steps or walk_steps < 1:
             raise ValueError(f"walk_steps must be an integer >= 1, got {walk_steps!r}")
         self.walk_steps = int(walk_steps) if split and walks(variant) and walk_steps > 1 else 1
-        scratch = (split_scratch_fields(variant, scalar_constraints) if split and self.walk_steps == 1
-                   else (0, 0))
-        real_size = real_dtype(precision)().itemsize
-        # the largest scratch buffer, in reals per chain: the split step's, or the walk's rows of bins
-        scratch_fields = max(max(scratch), -(-self.walk_steps * 4 // real_size) if self.walk_steps > 1 else 0)
-        check_resources(queue.device, n, groups, scene.bins, real_size, local_size, scratch_fields)
+        self.dtype = real_dtype(precision)
+        self._stencil_fields = stencil_fields(variant.div, scalar_constraints) if variant.needs_stencil else 0
+        self._scalar_constraints = bool(scalar_constraints)
+        buffers = ensemble_buffers(n, groups, scene.bins, self.dtype, proposal=split and self.walk_steps == 1,
+                                   stencil=self._stencil_fields,
+                                   bin_rows=self.walk_steps if self.walk_steps > 1 else 0)
+        check_resources(queue.device, buffers, local_size)
         self.queue, self.scene, self.variant = queue, scene, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
-        self.dtype = real_dtype(precision)
         opts = variant.build_options(drop_det_m, broken_term)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
-        # one letter per kernel argument (kernel_build.typed_kernel): b buffer, u uint, U ulong, r real
-        self._init = typed_kernel(prg, "init_chains", "ubbbbrrrrrr", precision)
-        self._step = typed_kernel(prg, "mcmc_step", "ubbbbuUrrrrrr", precision)
+        self._init = typed_kernel(prg, "init_chains", precision)
+        self._step = typed_kernel(prg, "mcmc_step", precision)
         # the histogram count: without atomics on CPUs (one work-item per group), atomics on GPUs
         if atomic_count is None:
             atomic_count = not queue.device.type & cl.device_type.CPU
         self._count_by_group = not atomic_count
         hist = build_program(queue.context, scene, precision, "hist.cl")
-        self._count = (typed_kernel(hist, "count_groups", "ubbuu", precision) if self._count_by_group
-                       else typed_kernel(hist, "count_bins", "ubbu", precision))
+        self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
         self._opts = opts
-        self._probes = None
+        self._probes = {}
         # results never depend on the work-group size (tests check it); None: local_size_for
         if local_size is not None and n % int(local_size):
             raise ValueError(f"chains ({n}) must be a multiple of local_size ({local_size})")
         self.local_size = (int(local_size),) if local_size else local_size_for(queue.device, (n,))
         r = self.dtype
         self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
-        self.state = cla.zeros(queue, N_FIELDS * n, self.dtype)
-        self.bins = cla.zeros(queue, n, np.int32)
-        self.counters = cla.zeros(queue, len(COUNTERS) * n, np.uint32)
-        self.stats = cla.zeros(queue, len(STATISTICS) * n, self.dtype)
-        self.hist = cla.zeros(queue, groups * scene.bins, np.uint32)
+        # state, bins, counters, stats, hist, sten; prop (split) or bin_rows (walk)
+        for name, (count, dtype) in buffers.items():
+            setattr(self, name, cla.zeros(queue, count, dtype))
         # the split step (kernels/step_split.cl): three launches per step; the stencil and accept
         # kernels (kernels/stencil.cl, accept.cl) are vector code of `width` chains per work-item
         self.split = split
@@ -222,17 +213,14 @@ class Chains:
             # the walk kernel (kernels/walk.cl): walk_steps steps per launch, vector code of `width` chains
             # per work-item; the bins of every step into rows that the count reads after the launch
             walk = build_program(queue.context, scene, precision, "walk.cl", {**opts, "LRT_WIDTH": self.width})
-            self._walk = typed_kernel(walk, "walk_steps", "ubbbbbuUurrrrrr", precision)
-            self.bin_rows = cla.empty(queue, self.walk_steps * n, np.int32)
+            self._walk = typed_kernel(walk, "walk_steps", precision)
         elif self.split:
             # propose, stencil and accept: one width-generic program (kernels/step_split.cl)
             wide = build_program(queue.context, scene, precision, "step_split.cl", {**opts, "LRT_WIDTH": self.width})
-            self._propose = typed_kernel(wide, "propose_step", "ubbuU", precision)
-            self._stencil = typed_kernel(wide, "stencil_paths", "ubbrr", precision) if scratch[1] else None
-            self._accept = typed_kernel(wide, "accept_step", "ubbbbbbrrrrrr", precision)
+            self._propose = typed_kernel(wide, "propose_step", precision)
+            self._stencil = typed_kernel(wide, "stencil_paths", precision) if self._stencil_fields else None
+            self._accept = typed_kernel(wide, "accept_step", precision)
             self.stencil_points = split_stencil_points(variant)
-            self.prop = cla.empty(queue, scratch[0] * n, self.dtype)
-            self.sten = cla.empty(queue, max(1, scratch[1] * n), self.dtype)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.step_index = 0
         self._unflushed = 0
@@ -240,18 +228,26 @@ class Chains:
         self._flush_every = max(1, (2 ** 32 - 1) // -(-n // groups))
 
     # -- states --------------------------------------------------------------
+    def _fill_caches(self, states, state, bins, stats, sten) -> np.ndarray:
+        """init_chains on states (m x 6) in the given buffers of m chains: the caches of each
+        state into `state`, its stencil's differences into `sten`; returns the ok flags (1 ok,
+        0 not a valid path, 2 preconditioner not finite)."""
+        m = len(states)
+        host = np.zeros((N_FIELDS, m), self.dtype)
+        host[STATE["V1"]:STATE["W"] + 3] = prepare_states(states, self.dtype).T
+        state.set(host.ravel())
+        ok = cla.zeros(self.queue, m, np.int32)
+        local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,))
+        self._init(self.queue, (m,), local, np.uint32(m), state.data, bins.data, ok.data, stats.data, sten.data,
+                   *self.params)
+        return ok.get()
+
     def set_states(self, states: np.ndarray) -> None:
         """Place the chains at states (n x 6: v1, w) and fill their caches."""
         states = np.asarray(states, dtype=np.float64)
         if states.shape != (self.n, 6):
             raise ValueError(f"states must have shape ({self.n}, 6), got {states.shape}")
-        host = np.zeros((N_FIELDS, self.n), self.dtype)
-        host[STATE["V1"]:STATE["W"] + 3] = prepare_states(states, self.dtype).T
-        self.state.set(host.ravel())
-        ok = cla.zeros(self.queue, self.n, np.int32)
-        self._init(self.queue, (self.n,), self.local_size, np.uint32(self.n), self.state.data, self.bins.data,
-                   ok.data, self.stats.data, *self.params)
-        flags = ok.get()
+        flags = self._fill_caches(states, self.state, self.bins, self.stats, self.sten)
         bad = np.flatnonzero(flags == 0)
         if len(bad):
             raise ChainsError(f"{len(bad)} starting states are not valid paths (first: chain {bad[0]})", bad)
@@ -288,7 +284,7 @@ class Chains:
         assert steps == 1
         if not self.split:
             self._step(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
-                       seed, step, *self.params)
+                       self.sten.data, seed, step, *self.params)
             return
         self._propose(self.queue, (self.n // self.width,), self._wide_local, n, state.data, self.prop.data, seed, step)
         if self._stencil is not None:
@@ -346,32 +342,64 @@ class Chains:
     def finish(self) -> None:
         self.queue.finish()
 
-    def _pair_kernel(self, kernel, from_states, to_states) -> np.ndarray:
-        a = cla.to_device(self.queue, np.ascontiguousarray(from_states, self.dtype))
-        b = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
-        out = cla.empty(self.queue, len(from_states), self.dtype)
-        n = len(from_states)
-        kernel(self.queue, (n,), local_size_for(self.queue.device, (n,)), a.data, b.data, out.data, *self.params)
-        return out.get().astype(np.float64)
+    # -- probes (tests and experiments) ----------------------------------------
+    def cached_states(self, states) -> tuple:
+        """The caches init_chains fills for states (m x 6, normalised as set_states does) in
+        buffers of their own: (state buffer of m chains, stencil differences, ok flags)."""
+        states = np.asarray(states, dtype=np.float64)
+        m = len(states)
+        b = ensemble_buffers(m, 1, 1, self.dtype, stencil=self._stencil_fields)
+        state, bins, stats, sten = (cla.empty(self.queue, *b[k]) for k in ("state", "bins", "stats", "sten"))
+        return state, sten, self._fill_caches(states, state, bins, stats, sten)
 
-    def probe_program(self) -> "cl.Program":
+    def preconditioners(self, states) -> dict:
+        """The cached quantities of states (m x 6) as init_chains computes them (float64 copies):
+        log_i, L (m x 10, packed by rows), b (m x 4), dt, grad_w = |L^T b_grad|, div_w =
+        |L^T b_div|, and ok (a valid path with a finite preconditioner)."""
+        state, _, ok = self.cached_states(states)
+        s = state.get().reshape(N_FIELDS, len(ok)).astype(np.float64)
+        f = STATE
+        return dict(log_i=s[f["LOGI"]], L=s[f["L"]:f["L"] + 10].T, b=s[f["B"]:f["B"] + 4].T, dt=s[f["DT"]],
+                    grad_w=s[f["GRAD_W"]], div_w=s[f["DIV_W"]], ok=ok == 1)
+
+    def chart_derivatives(self, states) -> dict:
+        """The central differences at u = 0 of each state's chart that its preconditioner is
+        built from (init_chains' stencil, kernels/stencil.h): G (m x N_CONSTRAINTS x 4), the
+        constraint Jacobian, and grad (m x 4), of ln I_sm -- each difference divided by 2h in the
+        working precision, as the kernels divide it."""
+        if not self._stencil_fields:
+            raise ValueError(f"variant {self.variant.name} has no chart stencil")
+        _, sten, ok = self.cached_states(states)
+        m, nc = len(ok), constraint_count(self._scalar_constraints)
+        d = sten.get().reshape(-1, pair_fields(self._scalar_constraints), m)[:4]   # pairs +-h e_j, j = 0..3
+        d = d * (self.dtype(0.5) / self.params[0])
+        return dict(G=d[:, :nc].transpose(2, 1, 0).astype(np.float64), grad=d[:, nc].T.astype(np.float64))
+
+    def _probe_kernels(self) -> dict:
         """The variant's probe kernels (kernels/probes.cl: tests and experiments), built on
-        first use: proposal_log_q, proposal_log_ratio, chart_derivative_probe, drift_probe."""
-        if self._probes is None:
-            self._probes = build_program(self.queue.context, self.scene, self.precision, "probes.cl", self._opts)
+        first use: proposal_log_q, proposal_log_ratio."""
+        if not self._probes:
+            prg = build_program(self.queue.context, self.scene, self.precision, "probes.cl", self._opts)
+            self._probes = {k: typed_kernel(prg, k, self.precision) for k in ("proposal_log_q", "proposal_log_ratio")}
         return self._probes
 
+    def _probe(self, name, *buffers) -> np.ndarray:
+        m = buffers[0].shape[0] // N_FIELDS
+        out = cla.empty(self.queue, m, self.dtype)
+        self._probe_kernels()[name](self.queue, (m,), local_size_for(self.queue.device, (m,)), np.uint32(m),
+                                   *(b.data for b in buffers), out.data)
+        return out.get().astype(np.float64)
+
     def proposal_log_q(self, from_states, to_states) -> np.ndarray:
-        """ln q(X -> X') of this variant for pairs of states (n x 6 each)."""
-        kernel = typed_kernel(self.probe_program(), "proposal_log_q", "bbbrrrrrr", self.precision)
-        return self._pair_kernel(kernel, from_states, to_states)
+        """ln q(X -> X') of this variant for pairs of states (m x 6 each)."""
+        state, _, _ = self.cached_states(from_states)
+        return self._probe("proposal_log_q", state, cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype)))
 
     def proposal_log_ratio(self, from_states, to_states) -> np.ndarray:
-        """ln q(X' -> X) - ln q(X -> X') of this variant for pairs X -> X' (n x 6 each),
+        """ln q(X' -> X) - ln q(X -> X') of this variant for pairs X -> X' (m x 6 each),
         as the Metropolis-Hastings decision computes it (except at metropolis-T1,
         whose decision leaves it out: its proposal is symmetric)."""
-        kernel = typed_kernel(self.probe_program(), "proposal_log_ratio", "bbbrrrrrr", self.precision)
-        return self._pair_kernel(kernel, from_states, to_states)
+        return self._probe("proposal_log_ratio", self.cached_states(from_states)[0], self.cached_states(to_states)[0])
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:

@@ -100,7 +100,8 @@ def build_program(context: "cl.Context", scene: Scene, precision: str, entry: st
     prg = _PROGRAMS.get(key)
     if prg is None:
         src = header + f"#include \"{entry}\"\n"
-        build_opts = ["-I", kernel_dir(), "-I", cl._find_pyopencl_include_path().strip('"')]
+        # the argument info for typed_kernel
+        build_opts = ["-I", kernel_dir(), "-I", cl._find_pyopencl_include_path().strip('"'), "-cl-kernel-arg-info"]
         if precision == "f32":
             build_opts.append("-cl-single-precision-constant")
         prg = cl.Program(context, src).build(options=build_opts)
@@ -108,20 +109,29 @@ def build_program(context: "cl.Context", scene: Scene, precision: str, entry: st
     return prg
 
 
-_ARG_TYPES = {"b": None, "u": np.uint32, "U": np.uint64}
+#: the dtypes of the scalar kernel arguments, by the type name the program reports (typedefs
+#: as written: real_t and scalar_t are the build's real; real_t is a scalar in every kernel
+#: argument list, the width-generic kernels taking scalar_t)
+_ARG_TYPES = {"uint": np.uint32, "ulong": np.uint64, "int": np.int32, "float": np.float32,
+              "double": np.float64}
 
 
-def typed_kernel(program: "cl.Program", name: str, signature: str, precision: str) -> "cl.Kernel":
-    """Kernel `name` of a program, its scalar arguments declared for pyopencl
-    to pack: one letter per argument, b a buffer, u uint, U ulong, r the real
-    type of the build (real_t / scalar_t).  Declared, pyopencl packs the
-    arguments without inspecting them: a launch's host time is ~15x shorter,
-    and on a 2-core machine that time is taken from the kernels."""
-    types = {**_ARG_TYPES, "r": real_dtype(precision)}
+def typed_kernel(program: "cl.Program", name: str, precision: str) -> "cl.Kernel":
+    """Kernel `name` of a program, its scalar arguments declared for pyopencl to
+    pack, with the types the kernel's own argument list gives (the programs are
+    built with -cl-kernel-arg-info).  Declared, pyopencl packs the arguments
+    without inspecting them: a launch's host time is ~15x shorter, and on a
+    2-core machine that time is taken from the kernels."""
+    types = {**_ARG_TYPES, "real_t": real_dtype(precision), "scalar_t": real_dtype(precision)}
     k = cl.Kernel(program, name)
-    n_args = k.get_info(cl.kernel_info.NUM_ARGS)
-    if n_args != len(signature):
-        raise ValueError(f"kernel {name} takes {n_args} arguments, its signature {signature!r} "
-                         f"declares {len(signature)}")
-    k.set_scalar_arg_dtypes([types[c] for c in signature])
+    dtypes = []
+    for a in range(k.get_info(cl.kernel_info.NUM_ARGS)):
+        type_name = k.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME).strip()
+        if type_name.endswith("*"):
+            dtypes.append(None)                  # a buffer
+        elif type_name in types:
+            dtypes.append(types[type_name])
+        else:
+            raise TypeError(f"kernel {name} argument {a}: type {type_name!r} has no host dtype")
+    k.set_scalar_arg_dtypes(dtypes)
     return k

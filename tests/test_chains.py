@@ -416,11 +416,12 @@ def test_unadjusted_bias_is_detected(queue, cell_data):
 
 
 def test_resource_limits_are_refused_up_front(queue):
+    from lrt_cl.buffers import ensemble_buffers
     from lrt_cl.chains import ResourceError, check_resources
     dev = queue.device
     too_many = int(dev.max_mem_alloc_size // (N_FIELDS * 8)) + 1
     with pytest.raises(ResourceError, match="MAX_MEM_ALLOC_SIZE"):
-        check_resources(dev, too_many, 64, 180, 8)
+        check_resources(dev, ensemble_buffers(too_many, 64, 180, np.float64))
     with pytest.raises(ResourceError, match="MAX_WORK_GROUP_SIZE"):
-        check_resources(dev, 1024, 64, 180, 8, local_size=dev.max_work_group_size * 2)
-    check_resources(dev, 16384, 64, 180, 8)
+        check_resources(dev, ensemble_buffers(1024, 64, 180, np.float64), local_size=dev.max_work_group_size * 2)
+    check_resources(dev, ensemble_buffers(16384, 64, 180, np.float64, stencil=288))

@@ -2,12 +2,14 @@
 independent long-double numpy oracle (tests/oracle.py), on the code path each
 layout really runs:
 
-- init_chains (the fused `precondition()`, also the fused step's) fills the cached
-  ln I, L, b, dt and the whitened drift parts of each state;
+- init_chains (stencil_all and stencil_precondition in one work-item, as the fused
+  step runs them) fills the cached ln I, L, b, dt and the whitened drift parts of
+  each state;
 - one split step (propose / stencil / accept kernels) refills them at every state
   it moved to, from the stencil kernel's differences;
 - the walk kernel (metropolis-T1) caches ln I;
-- the probe kernels give G and grad ln I_sm (fused) and ln q(X -> X').
+- init_chains' stencil differences give G and grad ln I_sm
+  (Chains.chart_derivatives), the probe kernel ln q(X -> X').
 
 Tolerances.  Kernel and oracle difference at the same chart points, so their
 central differences have the same truncation error; what differs is rounding.  A
@@ -26,14 +28,13 @@ import numpy as np
 import pytest
 
 import oracle
-from lrt_cl.buffers import N_FIELDS, STATE, constraint_count
+from lrt_cl.buffers import N_FIELDS, STATE
 from lrt_cl.chains import Chains
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.variants import DELTA_MAX, FD_STEPS, f32_divergence_warning, get_variant
 
 pytestmark = pytest.mark.oracle
-N_CONSTRAINTS = constraint_count()
 
 #: the four grid cells and the extremes g = 1, 1e6 x r_a = 0.25, 1e-3
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1.0, 1e-3), (1e6, 0.25),
@@ -196,7 +197,7 @@ def _params(cases):
 def test_cached_preconditioner_of_each_layout_matches_the_oracle(queue, name, cell, precision):
     v = get_variant(name)
     ens = _ensemble(queue, v, cell, precision)
-    start = kernel_fields(ens)                      # init_chains: the fused precondition()
+    start = kernel_fields(ens)                      # init_chains
     compare(start, _oracle(start["X"], cell, v, precision), v, precision, f"{name} {precision} {cell} init",
             Scene.cell(*cell))
     ens.advance(1)                                  # the split step
@@ -211,24 +212,18 @@ def test_cached_preconditioner_of_each_layout_matches_the_oracle(queue, name, ce
 @pytest.mark.parametrize("precision", ["f64", "f32"])
 @pytest.mark.parametrize("cell", TWO_CELLS, ids=lambda c: f"g{c[0]:g}-ra{c[1]:g}")
 def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precision):
-    import pyopencl.array as cla
     v = get_variant("full")
     h, h2 = FD_STEPS[precision]
     eps = _eps(precision)
     ens = _ensemble(queue, v, cell, precision)
     X = kernel_fields(ens)["X"]
     pre = _oracle(X, cell, v, precision)
-    # G and grad ln I_sm from the fused probe
+    # G and grad ln I_sm from init_chains' stencil
     n = len(X)
-    prg = ens.probe_program()
-    from lrt_cl.device import local_size_for
-    G, grad, drift = (cla.empty(queue, n * N_CONSTRAINTS * 4, ens.dtype), cla.empty(queue, n * 4, ens.dtype),
-                      cla.empty(queue, n * 4, ens.dtype))
-    d_states = cla.to_device(queue, np.ascontiguousarray(X, ens.dtype))
-    prg.chart_derivative_probe(queue, (n,), local_size_for(queue.device, (n,)), d_states.data, G.data, grad.data, drift.data, *ens.params)
-    rG = _rel(G.get().reshape(n, N_CONSTRAINTS, 4).astype(np.float64), pre["G"]) / (eps / h)
+    d = ens.chart_derivatives(X)
+    rG = _rel(d["G"], pre["G"]) / (eps / h)
     assert rG.max() <= FACTOR["G"], f"G: {rG.max():.3g} x eps/h"
-    rg = _rel(grad.get().reshape(n, 4).astype(np.float64), pre["grad"]) / (eps / h)
+    rg = _rel(d["grad"], pre["grad"]) / (eps / h)
     assert rg.max() <= FACTOR["grad"], f"grad ln I: {rg.max():.3g} x eps/h"
     # ln q(X -> X') for X' drawn from the oracle's own proposal at X
     rng = np.random.default_rng(3)
