@@ -72,7 +72,7 @@ def reference_derivatives(states, scene):
 def probe(queue, scene, states, precision, h, h2, variant="nograd"):
     """G, grad ln I and the drift b at the states, as the kernels' stencil gives them
     (Chains.chart_derivatives, Chains.preconditioners)."""
-    ens = Chains(queue, scene, get_variant(variant), len(states), 0, precision, dt_fixed=0.01, dt_max=0.3,
+    ens = Chains(queue, scene, get_variant(variant), len(states), 0, precision, groups=1, split=False, dt_fixed=0.01, dt_max=0.3,
                  kappa=1.0, h=h, h2=h2, reg=4.0)
     d = ens.chart_derivatives(states)
     return d["G"], d["grad"], ens.preconditioners(states)["b"]

@@ -31,7 +31,7 @@ PCTS = (50, 90, 99, 99.9, 100)
 def drift_parts(queue, scene, states, scalar, precision="f64"):
     """(grad_w, div_w, dt, ok) per state for the 'full' variant's preconditioner."""
     h, h2 = FD_STEPS[precision]
-    ens = Chains(queue, scene, get_variant("full"), len(states), 0, precision, dt_fixed=0.01, dt_max=DT_MAX,
+    ens = Chains(queue, scene, get_variant("full"), len(states), 0, precision, groups=1, split=False, dt_fixed=0.01, dt_max=DT_MAX,
                  kappa=KAPPA, h=h, h2=h2, reg=1 / DELTA_MAX ** 2, scalar_constraints=scalar)
     p = ens.preconditioners(states)
     return p["grad_w"], p["div_w"], p["dt"], p["ok"].astype(np.float64)

@@ -1,9 +1,10 @@
 /* fastmath.h - log, log1p and sin/cos of a turn in plain arithmetic.
  *
- * Why: PoCL's log and sincos run scalar inside otherwise vectorised kernels;
- * measured on this machine (Debian PoCL 3.1, 2^20 work-items, f64): two logs
- * per work-item 2.7e7/s, sincos 4.6e7/s, against 1.2e9/s for a multiply-add.
- * These versions are polynomials and bit operations, which vectorise.
+ * Why: PoCL's log and sincos run scalar inside otherwise vectorised kernels
+ * (vectoriser rule V5, docs/performance.md); these versions are polynomials
+ * and bit operations, which vectorise.  The polynomials are written out by
+ * Horner's rule, float32 starting later (the terms below its resolution
+ * left out); coefficient tables in a loop stop PoCL's vectoriser in float64.
  * Accuracy: a few ulp over the whole range (tests/test_fastmath.py).
  *
  * fast_log1p keeps full relative accuracy for tiny arguments, which the lobe
@@ -14,32 +15,18 @@
 
 #include "real.h"
 
-/* Polynomial coefficients, highest power first, in tables that float32 builds
- * start later (F64_ONLY: the terms below float32's resolution). */
-#if LRT_DOUBLE
-#define F64_ONLY(...) __VA_ARGS__,
-#else
-#define F64_ONLY(...)
-#endif
-
-/* c[0] x^(n-1) + ... + c[n-1] by Horner's rule, for a table c of n: unrolled,
- * the table's loads fold into the arithmetic. */
-#define HORNER(x, c) horner(x, c, sizeof(c) / sizeof(c[0]))
-LRT_FN real_t horner(real_t x, __constant const scalar_t *c, int n)
-{
-    real_t p = RL(c[0]);
-#pragma unroll
-    for (int k = 1; k < n; ++k) p = p * x + RL(c[k]);
-    return p;
-}
-
-/* 2 atanh(s) = ln((1+s)/(1-s)) for |s| <= 3 - 2 sqrt 2 = 0.1716: 2 s + 2 s z p(z), z = s^2 */
-__constant scalar_t ATANH_SERIES[] = {F64_ONLY(1.0 / 19.0, 1.0 / 17.0, 1.0 / 15.0, 1.0 / 13.0, 1.0 / 11.0)
-                                      1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0};
+/* 2 atanh(s) = ln((1+s)/(1-s)) for |s| <= 3 - 2 sqrt 2 = 0.1716 */
 LRT_FN real_t log_atanh_series(real_t s)
 {
     real_t z = s * s;
-    return RL(2.0) * s + RL(2.0) * s * z * HORNER(z, ATANH_SERIES);
+#if LRT_DOUBLE
+    real_t p = ((((RL(1.0 / 19.0) * z + RL(1.0 / 17.0)) * z + RL(1.0 / 15.0)) * z + RL(1.0 / 13.0)) * z
+                + RL(1.0 / 11.0)) * z + RL(1.0 / 9.0);
+#else
+    real_t p = RL(1.0 / 9.0);
+#endif
+    p = ((p * z + RL(1.0 / 7.0)) * z + RL(1.0 / 5.0)) * z + RL(1.0 / 3.0);
+    return RL(2.0) * s + RL(2.0) * s * z * p;
 }
 
 #define LN2_HI RL(6.93147180369123816490e-01)
@@ -104,33 +91,44 @@ LRT_FN real_t fast_log1p(real_t x)
 #endif
 }
 
-/* exp(x) - 1, accurate for tiny |x| (PoCL's expm1 is a scalar call): the
- * Taylor series x + x^2 p(x) for |x| <= 0.35, beyond it exp(x) - 1 loses nothing. */
-__constant scalar_t EXPM1_SERIES[] = {F64_ONLY(1.0 / 87178291200.0, 1.0 / 6227020800.0, 1.0 / 479001600.0,
-                                               1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0)
-                                      1.0 / 40320.0, 1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0,
-                                      1.0 / 6.0, 0.5};
+/* exp(x) - 1, accurate for tiny |x| (PoCL's expm1 is a scalar call). */
 LRT_FN real_t fast_expm1(real_t x)
 {
-    real_t series = x + x * x * HORNER(x, EXPM1_SERIES);
+    /* Taylor series for |x| <= 0.35; beyond it exp(x) - 1 loses nothing */
+#if LRT_DOUBLE
+    real_t p = (((((RL(1.0 / 87178291200.0) * x + RL(1.0 / 6227020800.0)) * x + RL(1.0 / 479001600.0)) * x
+                 + RL(1.0 / 39916800.0)) * x + RL(1.0 / 3628800.0)) * x + RL(1.0 / 362880.0)) * x
+               + RL(1.0 / 40320.0);                                          /* 1/14! .. 1/8! */
+#else
+    real_t p = RL(1.0 / 40320.0);
+#endif
+    p = (((((p * x + RL(1.0 / 5040.0)) * x + RL(1.0 / 720.0)) * x + RL(1.0 / 120.0)) * x + RL(1.0 / 24.0)) * x
+         + RL(1.0 / 6.0)) * x + RL(0.5);
+    real_t series = x + x * x * p;
     return (fabs(x) <= RL(0.35)) ? series : exp(x) - RL(1.0);
 }
 
-/* cos and sin of 2 pi t for t in [0, 1) (the random numbers): the Taylor
- * series sin th = th + th z s(z), cos th = 1 - z c(z), z = th^2, on the octant
- * |th| <= pi / 4 around (q4 + 1/2) pi / 2, then the quarter turns. */
-__constant scalar_t SIN_SERIES[] = {F64_ONLY(-1.0 / 1307674368000.0, 1.0 / 6227020800.0, -1.0 / 39916800.0)
-                                    1.0 / 362880.0, -1.0 / 5040.0, 1.0 / 120.0, -1.0 / 6.0};
-__constant scalar_t COS_SERIES[] = {F64_ONLY(1.0 / 6402373705728000.0, -1.0 / 20922789888000.0,
-                                             1.0 / 87178291200.0, -1.0 / 479001600.0, 1.0 / 3628800.0)
-                                    -1.0 / 40320.0, 1.0 / 720.0, -1.0 / 24.0, 0.5};
+/* cos and sin of 2 pi t for t in [0, 1) (the random numbers): a polynomial on
+ * the octant |th| <= pi / 4 around (q4 + 1/2) pi / 2, then the quarter turns. */
 LRT_FN real_t sincos_turn(real_t t, real_t *cosine)
 {
     real_t q4 = floor(RL(4.0) * t);
     real_t th = (RL(4.0) * t - q4 - RL(0.5)) * (PI_R * RL(0.5));   /* |th| <= pi/4 */
     real_t z = th * th;
-    real_t s = th + th * z * HORNER(z, SIN_SERIES);
-    real_t c = RL(1.0) - z * HORNER(z, COS_SERIES);
+#if LRT_DOUBLE
+    real_t sp = ((RL(-1.0 / 1307674368000.0) * z + RL(1.0 / 6227020800.0)) * z + RL(-1.0 / 39916800.0)) * z
+                + RL(1.0 / 362880.0);
+    real_t cp = ((((RL(1.0 / 6402373705728000.0) * z + RL(-1.0 / 20922789888000.0)) * z
+                   + RL(1.0 / 87178291200.0)) * z + RL(-1.0 / 479001600.0)) * z + RL(1.0 / 3628800.0)) * z
+                + RL(-1.0 / 40320.0);
+#else
+    real_t sp = RL(1.0 / 362880.0);
+    real_t cp = RL(-1.0 / 40320.0);
+#endif
+    sp = ((sp * z + RL(-1.0 / 5040.0)) * z + RL(1.0 / 120.0)) * z + RL(-1.0 / 6.0);
+    real_t s = th + th * z * sp;
+    cp = ((cp * z + RL(1.0 / 720.0)) * z + RL(-1.0 / 24.0)) * z + RL(0.5);
+    real_t c = RL(1.0) - z * cp;
     /* rotate by the octant centre (q4 + 1/2) pi / 2 */
     const real_t h = RL(0.70710678118654752440);
     real_t cb = h * (c - s), sb = h * (c + s);     /* angle pi/4 + th */

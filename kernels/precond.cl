@@ -27,6 +27,9 @@
 #if !defined(LRT_NEEDS_STENCIL) || !defined(LRT_SYMMETRIC_PROPOSAL)
 #error "build with a variant's switches (lrt_cl/variants.py Variant.build_options)"
 #endif
+#if LRT_DIV && !LRT_PRECOND
+#error "the divergence term needs the preconditioner (LRT_DIV without LRT_PRECOND)"
+#endif
 
 /* The kernels' step parameters, in the order of their arguments: a kernel
  * takes them as h, h2, reg, dt_fixed, dt_max, kappa2 and sets

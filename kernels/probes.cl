@@ -1,5 +1,5 @@
 /* probes.cl - kernels for the tests and experiments, built only for them
- * (lrt_cl.chains.Chains.probe_program): the proposal density and the merged
+ * (lrt_cl.chains.Chains._probe_kernels): the proposal density and the merged
  * Hastings ratio for given pairs of states, from the caches init_chains filled
  * (Chains.cached_states).  They call the functions the steps run.
  */

@@ -86,7 +86,7 @@ LRT_FN real_t cos_edge_lanes(index_t k)
 
 #if LRT_NBINS <= 100000
 /* Vector code has no cheap form of the search's dependent table lookups
- * (per lane they were branches, mispredicted on random bins): the bin from
+ * (per lane they are branches, mispredicted on random bins): the bin from
  * an approximate alpha = acos(c), within 2e-8 rad (Abramowitz & Stegun
  * 4.4.46) and so within one bin of the true one while bins are wider than
  * 3e-5 rad, then set exactly by comparing c with the two edges next to it:

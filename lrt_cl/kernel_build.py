@@ -104,7 +104,9 @@ def build_program(context: "cl.Context", scene: Scene, precision: str, entry: st
         build_opts = ["-I", kernel_dir(), "-I", cl._find_pyopencl_include_path().strip('"'), "-cl-kernel-arg-info"]
         if precision == "f32":
             build_opts.append("-cl-single-precision-constant")
-        prg = cl.Program(context, src).build(options=build_opts)
+        # from source every time (cache_dir=False: pyopencl's binary cache, used on some
+        # platforms, would give programs without argument info); the drivers cache binaries
+        prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)
         _PROGRAMS[key] = prg
     return prg
 
@@ -116,22 +118,28 @@ _ARG_TYPES = {"uint": np.uint32, "ulong": np.uint64, "int": np.int32, "float": n
               "double": np.float64}
 
 
-def typed_kernel(program: "cl.Program", name: str, precision: str) -> "cl.Kernel":
-    """Kernel `name` of a program, its scalar arguments declared for pyopencl to
-    pack, with the types the kernel's own argument list gives (the programs are
-    built with -cl-kernel-arg-info).  Declared, pyopencl packs the arguments
-    without inspecting them: a launch's host time is ~15x shorter, and on a
-    2-core machine that time is taken from the kernels."""
+def kernel_arg_dtypes(kernel: "cl.Kernel", precision: str) -> list:
+    """The host dtype of each argument of a kernel, from the types its own argument list
+    gives (the programs are built with -cl-kernel-arg-info): None for a buffer."""
     types = {**_ARG_TYPES, "real_t": real_dtype(precision), "scalar_t": real_dtype(precision)}
-    k = cl.Kernel(program, name)
     dtypes = []
-    for a in range(k.get_info(cl.kernel_info.NUM_ARGS)):
-        type_name = k.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME).strip()
+    for a in range(kernel.get_info(cl.kernel_info.NUM_ARGS)):
+        type_name = kernel.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME).strip()
         if type_name.endswith("*"):
-            dtypes.append(None)                  # a buffer
+            dtypes.append(None)
         elif type_name in types:
             dtypes.append(types[type_name])
         else:
+            name = kernel.get_info(cl.kernel_info.FUNCTION_NAME)
             raise TypeError(f"kernel {name} argument {a}: type {type_name!r} has no host dtype")
-    k.set_scalar_arg_dtypes(dtypes)
+    return dtypes
+
+
+def typed_kernel(program: "cl.Program", name: str, precision: str) -> "cl.Kernel":
+    """Kernel `name` of a program, its scalar arguments declared for pyopencl to pack
+    (kernel_arg_dtypes).  Declared, pyopencl packs the arguments without inspecting
+    them: a launch's host time is ~15x shorter, and on a 2-core machine that time is
+    taken from the kernels."""
+    k = cl.Kernel(program, name)
+    k.set_scalar_arg_dtypes(kernel_arg_dtypes(k, precision))
     return k

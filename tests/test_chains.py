@@ -425,3 +425,46 @@ def test_resource_limits_are_refused_up_front(queue):
     with pytest.raises(ResourceError, match="MAX_WORK_GROUP_SIZE"):
         check_resources(dev, ensemble_buffers(1024, 64, 180, np.float64), local_size=dev.max_work_group_size * 2)
     check_resources(dev, ensemble_buffers(16384, 64, 180, np.float64, stencil=288))
+
+
+def test_kernel_arg_dtypes_come_from_the_kernel(queue):
+    """typed_kernel declares each scalar argument with the type the kernel's own argument
+    list gives (the build's real for real_t / scalar_t), and refuses a type it cannot map."""
+    from lrt_cl.kernel_build import build_program, kernel_arg_dtypes
+    src = ("typedef float scalar_t; typedef scalar_t real_t;\n"
+           "kernel void k(uint n, global real_t *a, ulong s, scalar_t h, int z) {}\n"
+           "kernel void bad(global float *a, char c) {}\n")
+    prg = cl.Program(queue.context, src).build(options=["-cl-kernel-arg-info"])
+    assert kernel_arg_dtypes(cl.Kernel(prg, "k"), "f32") == [np.uint32, None, np.uint64, np.float32, np.int32]
+    with pytest.raises(TypeError, match="'char'"):
+        kernel_arg_dtypes(cl.Kernel(prg, "bad"), "f32")
+    step = cl.Kernel(build_program(queue.context, Scene.cell(100, 0.25), "f64", "step.cl",
+                                   get_variant("full").build_options()), "mcmc_step")
+    assert kernel_arg_dtypes(step, "f64") == [np.uint32] + [None] * 5 + [np.uint32, np.uint64] + [np.float64] * 6
+
+
+def test_chart_derivatives_need_a_stencil(queue):
+    sc = Scene.cell(100, 0.25)
+    states, _ = exact_start(queue, sc, 16, seed=9)
+    ens = _ensemble(queue, sc, "metropolis-T1", 16, groups=1)
+    with pytest.raises(ValueError, match="no chart stencil"):
+        ens.chart_derivatives(states)
+    p = ens.preconditioners(states)          # M = I, no drift, dt fixed
+    identity = np.zeros(10)
+    identity[[0, 2, 5, 9]] = 1.0
+    np.testing.assert_array_equal(p["L"], np.broadcast_to(identity, (16, 10)))
+    assert p["ok"].all() and not p["b"].any()
+    np.testing.assert_array_equal(p["dt"], np.float64(1e-4))         # _ensemble's dt_fixed at T = 1
+
+
+def test_chart_derivatives_are_the_variants_stencil(queue):
+    """init_chains stores ln I's differences at G's points for every variant with a
+    stencil, so nograd (whose step reads no gradient; experiments/fd_steps.py) gives the
+    same G and grad ln I as full, bit for bit."""
+    sc = Scene.cell(100, 0.25)
+    states, _ = exact_start(queue, sc, 64, seed=9)
+    full = _ensemble(queue, sc, "full", 64).chart_derivatives(states)
+    nograd = _ensemble(queue, sc, "nograd", 64).chart_derivatives(states)
+    for k in ("G", "grad"):
+        np.testing.assert_array_equal(nograd[k], full[k])
+    assert np.abs(full["grad"]).max() > 0

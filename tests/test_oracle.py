@@ -304,7 +304,7 @@ if __name__ == "__main__":
 @pytest.mark.parametrize("precision", ["f64", "f32"])
 def test_the_proposal_is_the_gaussian_of_its_density(queue, name, precision):
     """The split step's propose kernel draws u = dt b + sqrt(dt) T xi (method.md 5); its u
-    (the scratch field P_U, kernels/split_layout.h) whitened with the oracle-checked cache
+    (the scratch field P_U, kernels/step_split.cl) whitened with the oracle-checked cache
     of X, xi = L^T (u - dt b) / sqrt(dt), must be N(0, I): a wrong drift scale shifts the
     mean along the whitened drift, a wrong noise scale or L^-1 for L^-T changes the
     covariance.  16384 draws; every check at 5 sigma (false alarm ~1e-5 for the 15 checks)."""
