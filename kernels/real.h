@@ -112,6 +112,8 @@ LRT_FN vec3 v3_add(vec3 a, vec3 b) { return v3(a.x + b.x, a.y + b.y, a.z + b.z);
 LRT_FN vec3 v3_sub(vec3 a, vec3 b) { return v3(a.x - b.x, a.y - b.y, a.z - b.z); }
 LRT_FN vec3 v3_scale(vec3 a, real_t s) { return v3(a.x * s, a.y * s, a.z * s); }
 LRT_FN vec3 v3_neg(vec3 a) { return v3(-a.x, -a.y, -a.z); }
+/* m ? a : b, component by component (a select, not a struct-assigning branch: rule V3) */
+LRT_FN vec3 v3_select(mask_t m, vec3 a, vec3 b) { return v3(m ? a.x : b.x, m ? a.y : b.y, m ? a.z : b.z); }
 /* s a + b */
 LRT_FN vec3 v3_axpy(real_t s, vec3 a, vec3 b) { return v3(s * a.x + b.x, s * a.y + b.y, s * a.z + b.z); }
 /* a A + b B + c C */

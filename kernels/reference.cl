@@ -46,8 +46,7 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, 
     rotation_frame(s1, &pp, &qq);
 
     real_t cw, sw = sincos_turn(u_w2, &cw);
-    /* both strategies are computed and one is selected component by component
-     * (vectoriser rule V3: no struct-assigning branch) */
+    /* both strategies are computed and one is selected (v3_select) */
     /* (a) aim at a uniform point of the hole */
     real_t rad = SCENE_RA * sqrt(u_w1);
     vec3 om2_hole = v3_unit(v3_sub(v3(RL(0.0), rad * cw, rad * sw), x1));
@@ -57,7 +56,7 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, 
     real_t sin_t = sqrt(-fast_expm1(RL(2.0) * log_w0));
     vec3 w_lobe = v3(exp(log_w0), sin_t * cw, sin_t * sw);
     int hole = u_wstrat < hole_frac;
-    r.w = v3(hole ? w_hole.x : w_lobe.x, hole ? w_hole.y : w_lobe.y, hole ? w_hole.z : w_lobe.z);
+    r.w = v3_select(hole, w_hole, w_lobe);
     vec3 om2 = v3_comb(r.w.x, s1, r.w.y, pp, r.w.z, qq);
 
     path_t P = eval_path(r.v1, r.w);
@@ -85,19 +84,7 @@ kernel void reference_weights(uint seed, ulong offset, real_t hole_frac, real_t 
     bin[g] = r.bin;
 }
 
-/* States and log-weights, for sampling-importance-resampling starts. */
-kernel void reference_states(uint seed, ulong offset, real_t hole_frac, real_t theta_frac,
-                             global real_t *states, global real_t *log_weight)
-{
-    size_t g = get_global_id(0);
-    ref_sample_t r = draw_reference_sample(seed, offset + g, hole_frac, theta_frac);
-    global real_t *s = states + 6 * g;
-    s[0] = r.v1.x; s[1] = r.v1.y; s[2] = r.v1.z;
-    s[3] = r.w.x;  s[4] = r.w.y;  s[5] = r.w.z;
-    log_weight[g] = r.log_weight;
-}
-
-/* States and log-weights of chosen sample indices (the resampled start). */
+/* States and log-weights of chosen sample indices (the starts: ReferenceSampler.states_at). */
 kernel void reference_states_at(uint seed, global const ulong *index, real_t hole_frac, real_t theta_frac,
                                 global real_t *states, global real_t *log_weight)
 {

@@ -63,12 +63,8 @@ LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
  * (no branch).  The constant caches (CONST_L, CONST_B) stay as they are. */
 LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t log_i_new, const precond_t *pn)
 {
-    X->v1.x = accept ? v1n.x : X->v1.x;
-    X->v1.y = accept ? v1n.y : X->v1.y;
-    X->v1.z = accept ? v1n.z : X->v1.z;
-    X->w.x = accept ? wn.x : X->w.x;
-    X->w.y = accept ? wn.y : X->w.y;
-    X->w.z = accept ? wn.z : X->w.z;
+    X->v1 = v3_select(accept, v1n, X->v1);
+    X->w = v3_select(accept, wn, X->w);
     X->log_i = accept ? log_i_new : X->log_i;
 #if !CONST_L
 #pragma unroll

@@ -73,7 +73,13 @@ LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
 LRT_FN void stencil_pairs(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
                           int first, int store_log_i)
 {
+    /* the pairs unrolled in scalar code; in vector code one pair's 16-lane paths
+     * at a time (their registers) */
+#if LRT_WIDTH == 1
+#pragma unroll
+#else
 #pragma unroll 1
+#endif
     for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
         path_t Pp = stencil_point(ch, s, h, h2), Pm = stencil_point(ch, s + 1, h, h2);
         /* a walking pointer, not indices computed side by side (rule V2) */
@@ -150,12 +156,13 @@ LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint 
 
 #if LRT_WIDTH == 1
 /* Every point of chain i's stencil in the chart ch, in one work-item (the fused
- * step, init_chains); ln I at the points of G where store_log_i. */
+ * step, init_chains), unrolled as scalar code is; ln I at the points of G where
+ * store_log_i. */
 LRT_FN void stencil_all(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
                         int store_log_i)
 {
     stencil_pairs(n, i, ch, sten, h, h2, 0, store_log_i);
-#pragma unroll 1
+#pragma unroll
     for (int first = STENCIL_BLOCK; first < N_STENCIL; first += STENCIL_BLOCK)
         stencil_pairs(n, i, ch, sten, h, h2, first, 0);
 }

@@ -82,14 +82,17 @@ kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(v1n, wn);
 #if LRT_NEEDS_STENCIL
-    /* I(X') = 0 rejects before the stencil at X' is evaluated (the decision
-     * refuses an invalid X' whatever its preconditioner) */
+    /* I(X') = 0 rejects before the stencil at X' is evaluated: the decision
+     * refuses an invalid X' whatever its preconditioner (here zeros, ok = 0) */
+    precond_t pn = {{RL(0.0)}};
     if (Pn.valid) {
         chart_t ch = chart_at(v1n, wn);
         stencil_all(n, i, &ch, sten, h, h2, LRT_GRAD);
+        pn = stencil_precondition(sten, n, i, &prm);
     }
+#else
+    const precond_t pn = stencil_precondition(sten, n, i, &prm);
 #endif
-    precond_t pn = stencil_precondition(sten, n, i, &prm);
     decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, Pn.valid, Pn.log_i, alpha_bin(Pn.cos_alpha),
                     &pn, u_acc);
 }

@@ -403,18 +403,18 @@ class Chains:
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:
-        c = self.counters.get().reshape(len(COUNTERS), self.n).astype(np.int64)
-        s = self.stats.get().reshape(len(STATISTICS), self.n).astype(np.float64)
+        c = dict(zip(COUNTERS, self.counters.get().reshape(len(COUNTERS), self.n).astype(np.int64)))
+        s = dict(zip(STATISTICS, self.stats.get().reshape(len(STATISTICS), self.n).astype(np.float64)))
         steps = self.step_index * self.n
         with np.errstate(invalid="ignore", divide="ignore"):
             return dict(
-                acceptance=float(c[0].sum() / steps) if steps else float("nan"),
-                invalid_rate=float(c[1].sum() / steps) if steps else float("nan"),
-                nan_count=int(c[2].sum()),
-                mean_dt=float(s[0].sum() / steps) if steps else float("nan"),
-                min_dt=float(s[1].min()) if steps else float("nan"),
-                max_drift_grad=float(s[2].max()),
-                max_drift_div=float(s[3].max()),
+                acceptance=float(c["ACCEPTED"].sum() / steps) if steps else float("nan"),
+                invalid_rate=float(c["INVALID"].sum() / steps) if steps else float("nan"),
+                nan_count=int(c["NAN"].sum()),
+                mean_dt=float(s["SUM_DT"].sum() / steps) if steps else float("nan"),
+                min_dt=float(s["MIN_DT"].min()) if steps else float("nan"),
+                max_drift_grad=float(s["MAX_GRAD"].max()),
+                max_drift_div=float(s["MAX_DIV"].max()),
             )
 
     # -- checkpoints ---------------------------------------------------------

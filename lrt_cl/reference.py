@@ -86,7 +86,6 @@ class ReferenceSampler:
         self.theta_fraction = _check_fraction("theta_fraction", theta_fraction)
         program = build_program(queue.context, scene, precision, "reference.cl")
         self._weights = cl.Kernel(program, "reference_weights")
-        self._states = cl.Kernel(program, "reference_states")
         self._states_at = cl.Kernel(program, "reference_states_at")
 
     def _args(self, seed, offset):
@@ -102,10 +101,8 @@ class ReferenceSampler:
         return w.get().astype(np.float64), b.get()
 
     def states(self, seed: int, offset: int, n: int):
-        s = cla.empty(self.queue, 6 * n, self.dtype)
-        lw = cla.empty(self.queue, n, self.dtype)
-        self._states(self.queue, (n,), self._local(n), *self._args(seed, offset), s.data, lw.data)
-        return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
+        """States and log-weights of samples offset .. offset + n - 1."""
+        return self.states_at(seed, np.arange(offset, offset + n, dtype=np.uint64))
 
     def states_at(self, seed: int, index) -> tuple:
         """States and log-weights of the given sample indices."""
