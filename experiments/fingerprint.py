@@ -1,0 +1,83 @@
+"""A fingerprint of the chains, their caches and the probes, for a refactor that must
+not change a bit: every variant x precision x layout (fused, split at widths 16 and 8,
+walk) on two cells, 128 chains from exact_start, 12 steps.  Run it on the code before
+and after (a git worktree of the old commit, with PYTHONPATH pointing into it) and
+compare the two files.
+
+    PYTHONPATH=$PWD python experiments/fingerprint.py OUT.npz
+    python experiments/fingerprint.py --compare BEFORE.npz AFTER.npz
+"""
+import argparse
+
+import numpy as np
+
+CELLS = ((100.0, 0.25), (1e4, 0.025))
+CHAINS, STEPS = 128, 12
+
+
+def fingerprint(path):
+    import pyopencl as cl
+    from lrt_cl.chains import Chains, Layout
+    from lrt_cl.scene import Scene
+    from lrt_cl.start import exact_start
+    from lrt_cl.variants import FD_STEPS, VARIANT_NAMES, get_variant
+    queue = cl.CommandQueue(cl.create_some_context(interactive=False))
+    out = {}
+    for cell in CELLS:
+        sc = Scene.cell(*cell)
+        states, _ = exact_start(queue, sc, CHAINS, seed=9)
+        for name in VARIANT_NAMES:
+            v = get_variant(name)
+            for prec in ("f64", "f32"):
+                h, h2 = FD_STEPS[prec]
+                kw = dict(dt_fixed=0.01 if v.precond else 1e-4, dt_max=0.3 if v.precond else 1e-4, kappa=1.0,
+                          h=h, h2=h2, reg=4.0)
+                key = f"{cell}-{name}-{prec}"
+                for lay, width in (("fused", None), ("split", 16), ("split", 8), ("walk", None)):
+                    layout = {**Layout.named(lay).keywords(), **({"width": width} if width else {})}
+                    ens = Chains(queue, sc, v, CHAINS, 5, prec, **kw, **layout)
+                    ens.set_states(states)
+                    k = f"{key}-{lay}{width or ''}"
+                    out[k + "-init"] = ens.state.get()
+                    ens.advance(STEPS)
+                    for field in ("state", "counters", "stats", "bins"):
+                        out[f"{k}-{field}"] = getattr(ens, field).get()
+                    out[k + "-hist"] = ens.flush().copy()
+                after = ens.states()
+                out[key + "-logq"] = ens.proposal_log_q(states, after)
+                out[key + "-ratio"] = ens.proposal_log_ratio(states, after)
+                out.update({f"{key}-{f}": x for f, x in ens.preconditioners(states).items()})
+                if v.needs_stencil:
+                    out.update({f"{key}-{f}": x for f, x in ens.chart_derivatives(states).items()})
+                print(key, flush=True)
+    np.savez(path, **out)
+
+
+def compare(before, after) -> int:
+    a, b = np.load(before), np.load(after)
+    differ = [k for k in a.files if k not in b.files or a[k].shape != b[k].shape
+              or not np.array_equal(a[k], b[k], equal_nan=True)]
+    for k in differ:
+        if k in b.files and a[k].shape == b[k].shape:
+            d = np.abs(a[k].astype(float) - b[k].astype(float))
+            print(f"{k}: max |diff| {np.nanmax(d):.3g} (scale {np.nanmax(np.abs(a[k].astype(float))):.3g})")
+        else:
+            print(f"{k}: missing or another shape")
+    print(f"{len(a.files) - len(differ)} of {len(a.files)} arrays bit-identical")
+    return 1 if differ else 0
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out", nargs="?")
+    ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
+    a = ap.parse_args()
+    if a.compare:
+        raise SystemExit(compare(*a.compare))
+    if not a.out:
+        ap.error("give OUT.npz or --compare BEFORE AFTER")
+    fingerprint(a.out)
+
+
+if __name__ == "__main__":
+    main()
