@@ -1,4 +1,4 @@
-/* fastmath.h - log, log1p and sin/cos of a turn in plain arithmetic.
+/* fastmath.h - log, log1p, exp and sin/cos of a turn in plain arithmetic.
  *
  * Why: PoCL's log and sincos run scalar inside otherwise vectorised kernels
  * (vectoriser rule V5, docs/performance.md); these versions are polynomials
@@ -106,6 +106,45 @@ LRT_FN real_t fast_expm1(real_t x)
          + RL(1.0 / 6.0)) * x + RL(0.5);
     real_t series = x + x * x * p;
     return (fabs(x) <= RL(0.35)) ? series : exp(x) - RL(1.0);
+}
+
+/* exp(x) for every x: x = k ln 2 + r with |r| <= ln 2 / 2, e^r by its Taylor
+ * polynomial (to r^13 in float64, r^7 in float32: below half an ulp), and 2^k
+ * as two exact powers of two (their product underflows to subnormals and 0, and
+ * overflows to inf, as exp does).  PoCL's exp stops the vectoriser. */
+#if LRT_WIDTH == 1
+#define EXP_REAL_TO_BITS(k) ((bits_t)(k))
+#elif LRT_DOUBLE
+#define EXP_REAL_TO_BITS(k) VN(convert_long)(k)
+#else
+#define EXP_REAL_TO_BITS(k) VN(convert_int)(k)
+#endif
+LRT_FN real_t fast_exp(real_t x)
+{
+#if LRT_DOUBLE
+    real_t xc = fmin(fmax(x, RL(-1400.0)), RL(1400.0));       /* each half of k within the exponent range */
+    real_t k = floor(xc * RL(1.4426950408889634) + RL(0.5));
+    real_t r = (xc - k * LN2_HI) - k * LN2_LO;
+    real_t p = ((((((RL(1.0 / 6227020800.0) * r + RL(1.0 / 479001600.0)) * r + RL(1.0 / 39916800.0)) * r
+                  + RL(1.0 / 3628800.0)) * r + RL(1.0 / 362880.0)) * r + RL(1.0 / 40320.0)) * r
+               + RL(1.0 / 5040.0)) * r + RL(1.0 / 720.0);                   /* 1/13! .. 1/6! */
+    p = ((((((p * r + RL(1.0 / 120.0)) * r + RL(1.0 / 24.0)) * r + RL(1.0 / 6.0)) * r + RL(0.5)) * r
+          + RL(1.0)) * r) + RL(1.0);
+    real_t k1 = floor(RL(0.5) * k);
+    real_t two_k1 = AS_REAL((EXP_REAL_TO_BITS(k1) + 1023) << 52);
+    real_t two_k2 = AS_REAL((EXP_REAL_TO_BITS(k - k1) + 1023) << 52);
+#else
+    real_t xc = fmin(fmax(x, RL(-170.0)), RL(170.0));
+    real_t k = floor(xc * RL(1.44269504) + RL(0.5));
+    real_t r = (xc - k * RL(0.693145751953125)) - k * RL(1.428606765330187e-06);
+    real_t p = (((((((RL(1.0 / 5040.0) * r + RL(1.0 / 720.0)) * r + RL(1.0 / 120.0)) * r + RL(1.0 / 24.0)) * r
+                  + RL(1.0 / 6.0)) * r + RL(0.5)) * r + RL(1.0)) * r) + RL(1.0);
+    real_t k1 = floor(RL(0.5) * k);
+    real_t two_k1 = AS_REAL((EXP_REAL_TO_BITS(k1) + 127) << 23);
+    real_t two_k2 = AS_REAL((EXP_REAL_TO_BITS(k - k1) + 127) << 23);
+#endif
+    real_t e = p * two_k1 * two_k2;
+    return IS_NAN(x) ? x : e;
 }
 
 /* cos and sin of 2 pi t for t in [0, 1) (the random numbers): a polynomial on

@@ -1,0 +1,323 @@
+"""The deterministic reference (method.md 4): rho_i by graded Gauss-Legendre
+quadrature over the arrival angle alpha and the hole point y, with its error
+estimated by node doubling.
+
+By the axial symmetry rho depends on alpha alone, so (kernels/quadrature.cl)
+
+    rho_i = Z_i / (sum_j Z_j * dOmega_i),   Z_i = integral over bin i of sin(alpha) H(alpha) dalpha,
+    H(alpha) = integral over the hole of F(alpha, y) dA(y).
+
+Paths exist only above the cut-off angle alpha_c, where x2 reaches the
+diaphragm plane (tan alpha_c = section radius / 2f), so that limit is exact.
+For every alpha the path through y = A is specular at both mirrors, so F
+peaks at the hole's centre; its widths along y_y, -y_y and y_z are measured per
+alpha node (probes of ln F) and the panels are graded from them:
+
+- y_y = r_a sin(theta), z in [0, r_a cos(theta)] (the upper half disc, doubled):
+  the disc's rim is a coordinate line and the integrand is smooth in theta;
+- theta: panels geometric from the peak's width out to its reach (where ln F has
+  dropped by PROBE_REACH_DROP) and, towards that end, geometric again down to the
+  z width: near the cut-off the peak is a ridge along y_y that the rim cuts;
+- z: panels geometric from the z width out to the reach, clipped to the rim;
+- alpha: the bins, and panels geometric towards alpha_c over the bins next to it.
+
+Two levels share those panels: n and 2n nodes per panel in every dimension.
+The finer is the result; |fine - coarse| per bin is its stated error (rho_err),
+an upper estimate, since Gauss-Legendre converges geometrically on analytic
+integrands.  A node where a lobe cosine is <= 0 (V = 0 inside the domain, where
+the integrand is not analytic) is counted: the result then says the estimate is
+not to be trusted (``smooth`` False).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from .device import local_size_for
+from .kernel_build import build_program
+from .progress import Progress
+from .scene import Scene
+
+#: Bump whenever the rule changes what it computes (cache key).
+QUADRATURE_VERSION = 1
+#: The error the rule aims at (eps_est, the relative RMS error of rho), and its most levels.
+DEFAULT_TOL = 1e-10
+MAX_LEVELS = 3
+#: Gauss-Legendre nodes per panel of the first level (level k has k times as many).
+DEFAULT_ALPHA_NODES = 6
+DEFAULT_DISC_NODES = 10
+#: The largest ratio of consecutive graded breakpoints.
+PANEL_RATIO = 3.0
+#: The alpha panels next to the cut-off: geometric with ratio 2 from this width (rad) ...
+CUTOFF_FIRST_PANEL = 1e-7
+#: ... to this distance from alpha_c (rad).
+CUTOFF_GRADED_SPAN = 0.35
+#: Probe distances: the hole radius times 2^(-k/2), k < PROBES.
+PROBES = 60
+#: Drop of ln F from the centre that defines a width, and the reach beyond which F is negligible
+#: (e^-80 of the peak: below any error this rule states).
+PROBE_WIDTH_DROP = 0.5
+PROBE_REACH_DROP = 80.0
+#: Nodes per launch (16 MB of values).
+LAUNCH_NODES = 1 << 21
+#: Per alpha node: cos alpha, sin alpha, x2 (x, y), n2 (x, y), omega3 . n2 (ARRIVAL_FIELDS in the kernel).
+ARRIVAL_FIELDS = 7
+
+
+def cutoff_angle(scene: Scene) -> float:
+    """alpha_c: the ray from D at alpha_c meets E2 on the diaphragm plane, at the section radius."""
+    return math.atan2(scene.section_radius, 2.0 * scene.f)
+
+
+def arrival_geometry(scene: Scene, alpha) -> np.ndarray:
+    """Per alpha (omega3 = (cos, sin, 0)): the row of ARRIVAL_FIELDS the kernel reads."""
+    alpha = np.asarray(alpha, dtype=np.float64)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    a2, b2, f = scene.a ** 2, scene.a ** 2 - scene.f ** 2, scene.f
+    # the exit of the ray D - t omega3 from E2 (centre (f, 0, 0)); D is inside, qc < 0
+    qa = ca * ca / a2 + sa * sa / b2
+    qb = -f * ca / a2
+    qc = f * f / a2 - 1.0
+    sq = np.sqrt(qb * qb - qa * qc)
+    t = np.where(qb > 0, -qc / np.where(qb > 0, qb + sq, 1.0), (sq - qb) / qa)
+    x2x, x2y = 2.0 * f - t * ca, -t * sa
+    gx, gy = (x2x - f) / a2, x2y / b2
+    gn = np.hypot(gx, gy)
+    n2x, n2y = -gx / gn, -gy / gn
+    return np.stack([ca, sa, x2x, x2y, n2x, n2y, ca * n2x + sa * n2y], axis=-1)
+
+
+def gauss_legendre_unit(n: int):
+    """Nodes and weights of n-point Gauss-Legendre on [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return (x + 1.0) / 2.0, w / 2.0
+
+
+def panel_nodes(breaks: np.ndarray, n: int):
+    """Gauss-Legendre nodes and weights on every panel of breaks (..., P + 1) -> (..., P n)."""
+    x, w = gauss_legendre_unit(n)
+    lo, hi = breaks[..., :-1, None], breaks[..., 1:, None]
+    shape = breaks.shape[:-1] + (-1,)
+    return (lo + (hi - lo) * x).reshape(shape), ((hi - lo) * w).reshape(shape)
+
+
+def _panels_for(ratio: np.ndarray) -> int:
+    """Geometric panels that span a ratio with consecutive breakpoints at most PANEL_RATIO apart."""
+    worst = float(np.max(ratio))
+    return max(1, math.ceil(math.log(max(worst, 1.0)) / math.log(PANEL_RATIO) - 1e-9))
+
+
+def graded_breaks(reach: np.ndarray, width: np.ndarray, panels: int) -> np.ndarray:
+    """0, then breakpoints geometric from width to reach (clipped to reach): (..., panels + 1)."""
+    start = np.minimum(width, reach)
+    k = np.arange(panels) / max(panels - 1, 1)
+    geometric = start[..., None] * (reach / start)[..., None] ** k
+    return np.concatenate([np.zeros(reach.shape + (1,)), geometric], axis=-1)
+
+
+def alpha_breaks(scene: Scene) -> np.ndarray:
+    """Panel breakpoints in alpha: the bin edges above the cut-off, alpha_c, and points
+    geometric with ratio 2 from alpha_c + CUTOFF_FIRST_PANEL to CUTOFF_GRADED_SPAN
+    beyond it (near the cut-off H changes on a scale that shrinks with the peak's width)."""
+    ac = cutoff_angle(scene)
+    edges = np.deg2rad(scene.edges_deg)
+    graded = ac + CUTOFF_FIRST_PANEL * 2.0 ** np.arange(
+        math.ceil(math.log2(CUTOFF_GRADED_SPAN / CUTOFF_FIRST_PANEL)) + 1)
+    return np.unique(np.concatenate([[ac], edges[edges > ac], graded[graded < edges[-1]]]))
+
+
+def alpha_nodes(scene: Scene, n: int):
+    """Gauss-Legendre nodes, weights and bin index on the alpha panels."""
+    breaks = alpha_breaks(scene)
+    nodes, weights = panel_nodes(breaks, n)
+    mid = 0.5 * (breaks[:-1] + breaks[1:])
+    panel_bin = np.minimum((np.rad2deg(mid) / 180.0 * scene.bins).astype(int), scene.bins - 1)
+    return nodes, weights, np.repeat(panel_bin, n)
+
+
+class ArrivalIntegrand:
+    """The kernels of quadrature.cl for one scene: ln F at points, and sums of F over
+    the z nodes of (alpha node, theta node) rows.  Their work-items hold `lanes`
+    points of one alpha node (16 on CPUs, where that is vector code; 1 on GPUs)."""
+
+    def __init__(self, queue, scene: Scene):
+        self.queue, self.scene = queue, scene
+        self.lanes = 16 if queue.device.type & cl.device_type.CPU else 1
+        program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
+        self._points = cl.Kernel(program, "arrival_log_integrand_at")
+        self._nodes = cl.Kernel(program, "quadrature_nodes")
+        self._row_sums = cl.Kernel(program, "quadrature_row_sums")
+
+    def _padded(self, a: np.ndarray) -> np.ndarray:
+        """The last axis padded to whole lanes with copies of its last element."""
+        pad = -a.shape[-1] % self.lanes
+        return np.concatenate([a, np.repeat(a[..., -1:], pad, axis=-1)], axis=-1) if pad else a
+
+    def log_f(self, geometry: np.ndarray, yy, yz) -> np.ndarray:
+        """ln F at the points (0, yy[k], yz[k]) of alpha node k (yy, yz: alpha nodes x points);
+        -inf where a lobe cosine is <= 0."""
+        yy, yz = np.broadcast_arrays(np.asarray(yy, np.float64), np.asarray(yz, np.float64))
+        n_alpha, m = yy.shape
+        if yy.size == 0:
+            return np.zeros(yy.shape)
+        yy, yz = self._padded(yy), self._padded(yz)
+        q = self.queue
+        d_geom, d_y, d_z = (cla.to_device(q, np.ascontiguousarray(v, dtype=np.float64)) for v in (geometry, yy, yz))
+        out = cla.empty(q, yy.size, np.float64)
+        blocks = yy.size // self.lanes
+        self._points(q, (blocks,), local_size_for(q.device, (blocks,)), d_geom.data, np.int32(yy.shape[1]),
+                     d_y.data, d_z.data, out.data)
+        return out.get().reshape(yy.shape)[:, :m]
+
+    def rows(self, geometry, theta, w_theta, z_breaks, n_z: int):
+        """Per alpha node: the sum over theta nodes of w_theta r_a cos(theta) times the
+        integral over z (both halves of the disc), and the nodes outside the lobes."""
+        q = self.queue
+        ra = self.scene.ra
+        n_alpha, m = theta.shape
+        theta = self._padded(theta)
+        w_theta = np.where(np.arange(theta.shape[1]) < m, self._padded(w_theta), 0.0)   # the padding weighs 0
+        n_theta = theta.shape[1]
+        z_panels = z_breaks.shape[1] - 1
+        gl_x, gl_w = gauss_legendre_unit(n_z)
+        d_geom = cla.to_device(q, np.ascontiguousarray(geometry))
+        d_y = cla.to_device(q, np.ascontiguousarray(ra * np.sin(theta)))
+        d_z_max = cla.to_device(q, np.ascontiguousarray(ra * np.cos(theta)))
+        d_z = cla.to_device(q, np.ascontiguousarray(z_breaks))
+        d_x, d_w = cla.to_device(q, gl_x), cla.to_device(q, gl_w)
+        blocks, per_row = n_alpha * n_theta // self.lanes, z_panels * n_z
+        value = cla.empty(q, blocks * self.lanes * per_row, np.float64)
+        outside = cla.empty(q, value.size, np.float64)
+        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row)), d_geom.data,
+                    np.int32(n_theta), d_y.data, d_z_max.data, d_z.data, np.int32(z_panels), d_x.data, d_w.data,
+                    np.int32(n_z), value.data, outside.data)
+        sums = cla.empty(q, blocks * self.lanes, np.float64)
+        row_outside = cla.empty(q, sums.size, np.float64)
+        self._row_sums(q, (blocks,), local_size_for(q.device, (blocks,)), value.data, outside.data,
+                       np.int32(per_row), sums.data, row_outside.data)
+        rows = 2.0 * sums.get().reshape(n_alpha, n_theta)          # both halves of the disc
+        outside_nodes = int(row_outside.get().reshape(n_alpha, n_theta)[:, :m].sum())
+        return np.sum(rows * w_theta * ra * np.cos(theta), axis=1), outside_nodes
+
+
+def peak_scales(integrand: ArrivalIntegrand, geometry: np.ndarray):
+    """Per alpha node and direction (+y, -y, +z): the width where ln F has dropped by
+    PROBE_WIDTH_DROP from the centre, and the reach beyond which it stays below -PROBE_REACH_DROP."""
+    ra = integrand.scene.ra
+    n = len(geometry)
+    d = ra * 2.0 ** (-np.arange(PROBES) / 2.0)
+    centre = integrand.log_f(geometry, np.zeros((n, 1)), np.zeros((n, 1)))
+    out = []
+    for sy, sz in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0)):
+        drop = centre - integrand.log_f(geometry, np.tile(sy * d, (n, 1)), np.tile(sz * d, (n, 1)))
+        within = drop <= PROBE_WIDTH_DROP
+        # the outermost probe within the width drop (the smallest probe if none is)
+        width = np.where(within.any(axis=1), d[np.argmax(within, axis=1)], d[-1])
+        near = ~(drop >= PROBE_REACH_DROP)
+        first_near = np.argmax(near, axis=1)      # probes run from the rim inwards
+        reach = np.where(first_near == 0, ra, d[np.maximum(first_near - 1, 0)])
+        out.append((width, reach))
+    return out
+
+
+def _level(queue, scene: Scene, n_alpha: int, n_disc: int, advance=lambda n: None) -> dict:
+    """One quadrature level: per-bin integrals Z_i with n_alpha and n_disc nodes per panel."""
+    integrand = ArrivalIntegrand(queue, scene)
+    ra = scene.ra
+    alpha, w_alpha, index = alpha_nodes(scene, n_alpha)
+    geometry = arrival_geometry(scene, alpha)
+    (wyp, ryp), (wym, rym), (wz, rz) = peak_scales(integrand, geometry)
+
+    # theta: centre panels, then the last one graded again towards its end (the rim)
+    def side(width, reach, centre_panels, rim_panels):
+        th = np.arcsin(np.minimum(graded_breaks(reach, width / 2.0, centre_panels) / ra, 1.0))
+        end, gap = th[:, -1:], th[:, -1:] - th[:, -2:-1]
+        small = np.minimum(gap, 0.5 * wz[:, None] / ra)
+        ratio = np.where(gap > 0, small / np.where(gap > 0, gap, 1.0), 1.0)
+        k = np.arange(1, rim_panels + 1) / rim_panels
+        return np.concatenate([th[:, :-1], end - gap * ratio ** k, end], axis=1)
+
+    def centre_ratio(width, reach):
+        return reach / np.minimum(width / 2.0, reach)
+
+    centre_panels = 1 + _panels_for(np.concatenate([centre_ratio(wyp, ryp), centre_ratio(wym, rym)]))
+    gaps = []
+    for width, reach in ((wyp, ryp), (wym, rym)):
+        th = np.arcsin(np.minimum(graded_breaks(reach, width / 2.0, centre_panels) / ra, 1.0))
+        gap = th[:, -1] - th[:, -2]
+        gaps.append(np.where(gap > 0, gap / np.maximum(np.minimum(gap, 0.5 * wz / ra), 1e-300), 1.0))
+    rim_panels = _panels_for(np.concatenate(gaps))
+    tp, wp = panel_nodes(side(wyp, ryp, centre_panels, rim_panels), n_disc)
+    tm, wm = panel_nodes(side(wym, rym, centre_panels, rim_panels), n_disc)
+    theta = np.concatenate([-tm[:, ::-1], tp], axis=1)
+    w_theta = np.concatenate([wm[:, ::-1], wp], axis=1)
+    z_panels = 1 + _panels_for(centre_ratio(wz, rz))
+    z_breaks = graded_breaks(rz, wz / 2.0, z_panels)
+
+    h = np.empty(len(alpha))
+    outside = 0
+    step = max(1, LAUNCH_NODES // (theta.shape[1] * z_panels * n_disc))
+    for s in range(0, len(alpha), step):
+        part = slice(s, s + step)
+        h[part], out = integrand.rows(geometry[part], theta[part], w_theta[part], z_breaks[part], n_disc)
+        outside += out
+        advance(len(h[part]))
+    z = np.bincount(index, weights=w_alpha * np.sin(alpha) * h, minlength=scene.bins)
+    nodes = theta.size * z_panels * n_disc
+    return dict(z=z, nodes=nodes, outside=outside,
+                panels=dict(alpha=len(alpha) // n_alpha, theta=theta.shape[1] // n_disc, z=z_panels))
+
+
+def quadrature_reference(scene: Scene, queue, tol: float = DEFAULT_TOL, n_alpha: int = DEFAULT_ALPHA_NODES,
+                         n_disc: int = DEFAULT_DISC_NODES, progress: bool | None = None) -> dict:
+    """The quadrature reference of a scene: levels of n, 2n, 3n, ... nodes per panel
+    (n = n_alpha in alpha, n_disc in y and z) until two consecutive ones differ by at
+    most tol (eps_est, the relative RMS difference of rho), at most MAX_LEVELS.
+
+    Returns the fields of a reference (lrt_cl.reference): rho of the last level,
+    rho_err = |last - previous| per bin (an upper estimate of its error), eps_est,
+    and ``converged`` (eps_est <= tol), ``smooth`` (False where a node fell outside
+    a lobe: the integrand is not analytic there and the estimate is no bound),
+    ``nodes`` (integrand evaluations), ``levels`` and ``seconds``."""
+    for name, v in (("n_alpha", n_alpha), ("n_disc", n_disc)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= 64:
+            raise ValueError(f"{name} must be an integer in [1, 64], got {v!r}")
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol < 1):
+        raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
+    t0 = time.perf_counter()
+    dom = scene.bin_solid_angles
+    # the bar counts alpha nodes weighted by the cost of their level (about k^3 at level k)
+    per_alpha = len(alpha_nodes(scene, n_alpha)[0]) // n_alpha
+    bar = Progress(per_alpha * n_alpha * (1 + 8), f"quadrature {scene.label()}", "work", enabled=progress)
+    done = [0]
+    levels, rho, rho_err, eps_est = [], None, None, math.inf
+    for k in range(1, MAX_LEVELS + 1):
+        if k > 2:
+            bar.total = bar.total + per_alpha * n_alpha * k ** 3
+
+        def advance(n, weight=k ** 2):
+            done[0] += weight * n
+            bar.update(done[0])
+
+        level = _level(queue, scene, k * n_alpha, k * n_disc, advance)
+        levels.append(level)
+        new = level["z"] / (level["z"].sum() * dom)
+        if rho is not None:
+            rho_err = np.abs(new - rho)
+            eps_est = float(np.sqrt(np.sum(rho_err ** 2) / np.sum(new ** 2)))
+        rho = new
+        if eps_est <= tol:
+            break
+    seconds = time.perf_counter() - t0
+    bar.close()
+    outside = sum(lv["outside"] for lv in levels)
+    return dict(rho=rho, rho_err=rho_err, edges_deg=scene.edges_deg, eps_est=np.float64(eps_est),
+                seconds=np.float64(seconds), nodes=np.int64(sum(lv["nodes"] for lv in levels)),
+                levels=np.int64(len(levels)), converged=np.bool_(eps_est <= tol), tol=np.float64(tol),
+                smooth=np.bool_(outside == 0), outside_nodes=np.int64(outside),
+                cutoff_deg=np.float64(math.degrees(cutoff_angle(scene))),
+                panels=np.array([levels[-1]["panels"][key] for key in ("alpha", "theta", "z")]))
