@@ -32,7 +32,7 @@ def main():
     for g in GRID_G:
         for ra in GRID_RA:
             sc = Scene.cell(g, ra)
-            ref = reference(scene=sc, samples=2e7, seed=0, queue=q, progress=False)
+            ref = reference(scene=sc, queue=q, progress=False)
             states, _ = exact_start(q, sc, a.chains, seed=3)
             for v in a.variants:
                 chains, steps = stationarity_size(v, sc, a.chains)

@@ -44,7 +44,7 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for g, ra in EXTREME_CELLS:
         sc = Scene.cell(g, ra)
-        ref = reference(scene=sc, samples=a.reference_samples, seed=0, queue=q)
+        ref = reference(scene=sc, queue=q)
         for prec in a.precisions.split(","):
             try:
                 states, _ = exact_start(q, sc, a.chains, seed=3, precision=prec)

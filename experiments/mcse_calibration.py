@@ -33,7 +33,7 @@ def main():
     a = ap.parse_args()
     os.environ.setdefault("LRT_CL_PROBE", "0")
     q = get_queue()
-    ref = reference(a.g, a.ra, a.reference_samples, seed=5, queue=q, progress=False)
+    ref = reference(a.g, a.ra, queue=q, progress=False)
     print(f"{a.variant} g={a.g:g} r_a={a.ra:g}, {a.steps:.3g} steps x {a.chains} chains; "
           f"reference eps_est {ref['eps_est']:.4g}")
     recs = []

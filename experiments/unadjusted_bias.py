@@ -29,7 +29,7 @@ def main():
     for g in GRID_G:
         for ra in GRID_RA:
             sc = Scene.cell(g, ra)
-            ref = reference(scene=sc, samples=a.reference_samples, seed=0, queue=q)
+            ref = reference(scene=sc, queue=q)
             states, _ = exact_start(q, sc, a.chains, seed=3)
             for name in ("nomala-T1", "nomala", "metropolis"):
                 st = stationarity_test(q, sc, name, ref, states, steps=20, seed=101)

@@ -91,23 +91,6 @@ LRT_FN real_t fast_log1p(real_t x)
 #endif
 }
 
-/* exp(x) - 1, accurate for tiny |x| (PoCL's expm1 is a scalar call). */
-LRT_FN real_t fast_expm1(real_t x)
-{
-    /* Taylor series for |x| <= 0.35; beyond it exp(x) - 1 loses nothing */
-#if LRT_DOUBLE
-    real_t p = (((((RL(1.0 / 87178291200.0) * x + RL(1.0 / 6227020800.0)) * x + RL(1.0 / 479001600.0)) * x
-                 + RL(1.0 / 39916800.0)) * x + RL(1.0 / 3628800.0)) * x + RL(1.0 / 362880.0)) * x
-               + RL(1.0 / 40320.0);                                          /* 1/14! .. 1/8! */
-#else
-    real_t p = RL(1.0 / 40320.0);
-#endif
-    p = (((((p * x + RL(1.0 / 5040.0)) * x + RL(1.0 / 720.0)) * x + RL(1.0 / 120.0)) * x + RL(1.0 / 24.0)) * x
-         + RL(1.0 / 6.0)) * x + RL(0.5);
-    real_t series = x + x * x * p;
-    return (fabs(x) <= RL(0.35)) ? series : exp(x) - RL(1.0);
-}
-
 /* exp(x) for every x: x = k ln 2 + r with |r| <= ln 2 / 2, e^r by its Taylor
  * polynomial (to r^13 in float64, r^7 in float32: below half an ulp), and 2^k
  * as two exact powers of two (their product underflows to subnormals and 0, and
@@ -145,6 +128,23 @@ LRT_FN real_t fast_exp(real_t x)
 #endif
     real_t e = p * two_k1 * two_k2;
     return IS_NAN(x) ? x : e;
+}
+
+/* exp(x) - 1, accurate for tiny |x| (PoCL's expm1 is a scalar call). */
+LRT_FN real_t fast_expm1(real_t x)
+{
+    /* Taylor series for |x| <= 0.35; beyond it exp(x) - 1 loses nothing */
+#if LRT_DOUBLE
+    real_t p = (((((RL(1.0 / 87178291200.0) * x + RL(1.0 / 6227020800.0)) * x + RL(1.0 / 479001600.0)) * x
+                 + RL(1.0 / 39916800.0)) * x + RL(1.0 / 3628800.0)) * x + RL(1.0 / 362880.0)) * x
+               + RL(1.0 / 40320.0);                                          /* 1/14! .. 1/8! */
+#else
+    real_t p = RL(1.0 / 40320.0);
+#endif
+    p = (((((p * x + RL(1.0 / 5040.0)) * x + RL(1.0 / 720.0)) * x + RL(1.0 / 120.0)) * x + RL(1.0 / 24.0)) * x
+         + RL(1.0 / 6.0)) * x + RL(0.5);
+    real_t series = x + x * x * p;
+    return (fabs(x) <= RL(0.35)) ? series : fast_exp(x) - RL(1.0);
 }
 
 /* cos and sin of 2 pi t for t in [0, 1) (the random numbers): a polynomial on

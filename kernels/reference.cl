@@ -9,6 +9,8 @@
  *      from x1 through a uniform point of the hole (prob hole_frac).
  * Its weight I / p is in the measure mu = domega(v1) domega(omega2), the same as
  * the chains' target, so weighted samples also serve as the chains' exact start.
+ * Width-generic: at LRT_WIDTH > 1 the lanes are samples W i .. W i + W - 1 of
+ * block i (rule V4), with the same bits as the scalar draws of those samples.
  */
 #include "path.cl"
 #include "rng.cl"
@@ -18,10 +20,11 @@
 typedef struct {
     vec3 v1, w;
     real_t log_weight;   /* ln(I / p); -INFINITY where V = 0 */
-    int bin;
+    index_t bin;
 } ref_sample_t;
 
-LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, real_t theta_frac)
+/* Sample i (block i of LRT_WIDTH samples). */
+LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, scalar_t hole_frac, scalar_t theta_frac)
 {
     ref_sample_t r;
     real_t u_vstrat, u_vpol, u_vaz, u_wstrat, u_w1, u_w2;
@@ -54,8 +57,8 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, 
     /* (b) the cos^g1 lobe about the specular direction */
     real_t log_w0 = fast_log(u_w1) / (RL(LRT_G1) + RL(1.0));
     real_t sin_t = sqrt(-fast_expm1(RL(2.0) * log_w0));
-    vec3 w_lobe = v3(exp(log_w0), sin_t * cw, sin_t * sw);
-    int hole = u_wstrat < hole_frac;
+    vec3 w_lobe = v3(fast_exp(log_w0), sin_t * cw, sin_t * sw);
+    mask_t hole = u_wstrat < hole_frac;
     r.w = v3_select(hole, w_hole, w_lobe);
     vec3 om2 = v3_comb(r.w.x, s1, r.w.y, pp, r.w.z, qq);
 
@@ -64,28 +67,58 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, real_t hole_frac, 
 
     /* mixture density of omega2 (solid angle), evaluated for valid paths only */
     real_t wperp2 = (r.w.y * r.w.y + r.w.z * r.w.z) / v3_dot(r.w, r.w);
-    real_t p_lobe = exp(LOBE_LOG_NORM + RL(0.5) * RL(LRT_G1) * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY))));
+    real_t p_lobe = fast_exp(LOBE_LOG_NORM + RL(0.5) * RL(LRT_G1) * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY))));
     /* hole: pdf = |x_a - x1|^2 / (pi r_a^2 cos) with |x_a - x1| = -x1_x / om2_x, cos = om2_x */
     real_t p_hole = x1.x * x1.x / (PI_R * SCENE_RA * SCENE_RA * om2.x * om2.x * om2.x);
     real_t p_w = (RL(1.0) - hole_frac) * p_lobe + hole_frac * p_hole;
 
-    r.log_weight = P.valid ? P.log_i - fast_log(p_v1 * p_w) : -INFINITY;
-    if (!IS_FINITE(r.log_weight)) r.log_weight = -INFINITY;
+    real_t log_weight = P.log_i - fast_log(p_v1 * p_w);
+    r.log_weight = (P.valid && IS_FINITE(log_weight)) ? log_weight : RL(-INFINITY);
     return r;
 }
 
-/* Weights and bins of samples offset .. offset + n - 1, for histograms. */
-kernel void reference_weights(uint seed, ulong offset, real_t hole_frac, real_t theta_frac,
-                              global real_t *weight, global int *bin)
+/* Weights and bins of samples offset .. offset + n - 1 (offset a multiple of LRT_WIDTH). */
+kernel void reference_weights(uint seed, ulong offset, scalar_t hole_frac, scalar_t theta_frac,
+                              global scalar_t *weight, global int *bin)
 {
     size_t g = get_global_id(0);
-    ref_sample_t r = draw_reference_sample(seed, offset + g, hole_frac, theta_frac);
-    weight[g] = exp(r.log_weight);
-    bin[g] = r.bin;
+    ref_sample_t r = draw_reference_sample(seed, offset / LRT_WIDTH + g, hole_frac, theta_frac);
+    LANES_REAL(g, weight) = fast_exp(r.log_weight);
+    LANES_INDEX(g, bin) = r.bin;
 }
 
+/* Per work-item, the sums of per_item consecutive weights (of n) by bin, accumulated in
+ * acc_t (double where the device has it, whatever the precision of the
+ * weights): partial[item * LRT_NBINS + bin], and the count of valid samples.  A loop, so scalar code; the
+ * sampler above stays vector code. */
+#if LRT_ACC_DOUBLE
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+typedef double acc_t;
+#else
+typedef float acc_t;
+#endif
+kernel void reference_bin_sums(global const scalar_t *weight, global const int *bin, int n, int per_item,
+                               global acc_t *partial, global uint *valid)
+{
+    size_t item = get_global_id(0);
+    acc_t sums[LRT_NBINS];
+    for (int b = 0; b < LRT_NBINS; ++b) sums[b] = 0;
+    global const scalar_t *w = weight + item * per_item;
+    global const int *k = bin + item * per_item;
+    uint n_valid = 0;
+    int run = min(per_item, n - (int)item * per_item);
+    for (int i = 0; i < run; ++i) {
+        sums[k[i]] += w[i];
+        n_valid += w[i] > 0;
+    }
+    valid[item] = n_valid;
+    global acc_t *out = partial + item * LRT_NBINS;
+    for (int b = 0; b < LRT_NBINS; ++b) out[b] = sums[b];
+}
+
+#if LRT_WIDTH == 1
 /* States and log-weights of chosen sample indices (the starts: ReferenceSampler.states_at). */
-kernel void reference_states_at(uint seed, global const ulong *index, real_t hole_frac, real_t theta_frac,
+kernel void reference_states_at(uint seed, global const ulong *index, scalar_t hole_frac, scalar_t theta_frac,
                                 global real_t *states, global real_t *log_weight)
 {
     size_t g = get_global_id(0);
@@ -95,3 +128,4 @@ kernel void reference_states_at(uint seed, global const ulong *index, real_t hol
     s[3] = r.w.x;  s[4] = r.w.y;  s[5] = r.w.z;
     log_weight[g] = r.log_weight;
 }
+#endif

@@ -103,13 +103,14 @@ LRT_FN void rng_words(uint seed, uint stream, ulong index, ulong step, uint slot
 #else
     const lanes_uint_t lane = (lanes_uint_t)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
 #endif
-    /* chain indices below 2^32 (chains.check_resources): the index's high word, in the
-     * third counter word of the scalar form, is 0 */
+    /* the lanes' indices W index + lane share their high word (W divides 2^32), which
+     * the scalar form puts in the third counter word */
+    ulong first = index * LRT_WIDTH;
     w[0] = (lanes_uint_t)(uint)step;
     w[1] = (lanes_uint_t)(uint)(step >> 32);
-    w[2] = (lanes_uint_t)slot;
+    w[2] = (lanes_uint_t)(slot | ((uint)(first >> 32) << 8));
     w[3] = (lanes_uint_t)stream;
-    philox4x32_10_lanes(w, (lanes_uint_t)((uint)index * LRT_WIDTH) + lane, (lanes_uint_t)seed);
+    philox4x32_10_lanes(w, (lanes_uint_t)(uint)first + lane, (lanes_uint_t)seed);
 }
 
 #endif

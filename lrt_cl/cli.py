@@ -55,7 +55,6 @@ def _add_common(p, defaults: bool = True):
 
 
 #: the demo's budget: about ten minutes on the project's 2-core machine (README)
-DEMO_SAMPLES = int(1e8)
 DEMO_SECONDS = 8.0
 
 
@@ -71,11 +70,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None, help="check only this device (P:D or a name substring)")
     p.add_argument("--chains", type=_count, default=None, help="chains per case (default: a run's default)")
 
-    p = sub.add_parser("reference", help="reference density by independent importance sampling")
+    p = sub.add_parser("reference", help="reference density: deterministic quadrature (default) or Monte Carlo")
     p.add_argument("--g", type=_number, required=True, help="glossiness of both mirrors")
     p.add_argument("--ra", type=_number, required=True, help="hole radius")
-    p.add_argument("--samples", type=_count, default=int(1e8))
-    p.add_argument("--batches", type=_count, default=32)
+    p.add_argument("--method", choices=("quadrature", "mc"), default="quadrature",
+                   help="quadrature (error by node doubling, default) or mc (independent importance sampling)")
+    p.add_argument("--eps", type=_number, default=None,
+                   help="error target: the quadrature's (default 1e-10), or mc grown until its eps_est is at most this")
+    p.add_argument("--samples", type=_count, default=None, help="mc: samples (default 1e8)")
+    p.add_argument("--batches", type=_count, default=None, help="mc: independent batches for its error (default 32)")
     p.add_argument("--out", required=True)
     p.add_argument("--no-cache", action="store_true")
     _add_common(p)
@@ -107,9 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=_positive_number, default=None,
                    help="device seconds per run (instead of, or as well as, --steps: whichever ends first)")
     p.add_argument("--chains", type=_count, default=None, help="default: 16384")
-    p.add_argument("--reference-samples", type=_count, default=None, help="default: 2e7")
-    p.add_argument("--reference-eps", type=_number, default=None,
-                   help="grow each reference until its eps_est is at most this (overrides --reference-samples)")
+    _add_reference_choice(p, "--reference-samples")
     p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
     p.add_argument("--out", default=None)
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
@@ -139,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
     p.add_argument("--out", default="results/demo")
-    p.add_argument("--samples", type=_count, default=DEMO_SAMPLES, help="reference samples per cell")
+    _add_reference_choice(p, "--samples")
     p.add_argument("--seconds", type=_positive_number, default=DEMO_SECONDS, help="device seconds per run")
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run (instead of --seconds)")
     p.add_argument("--chains", type=_count, default=16384)
@@ -147,28 +148,45 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _summary_reference(ref) -> str:
-    return (f"reference: {ref['samples']:.3g} samples in {ref['seconds']:.1f} s, eps_est {ref['eps_est']:.3g}, "
-            f"valid fraction {ref.get('valid_fraction', float('nan')):.3f}")
+def _add_reference_choice(p, samples_flag: str) -> None:
+    """The reference options of sweep and demo: the method, and its error target or samples."""
+    p.add_argument("--reference-method", choices=("quadrature", "mc"), default=None,
+                   help="the references: quadrature (the default) or mc (independent importance sampling; "
+                        f"the default when {samples_flag} is given)")
+    p.add_argument(samples_flag, type=_count, default=None, dest=samples_flag.lstrip("-").replace("-", "_"),
+                   help="mc: reference samples per cell (default 2e7)")
+    p.add_argument("--reference-eps", type=_number, default=None,
+                   help="the quadrature's error target (default 1e-10), or mc grown until its eps_est is at most this")
 
 
 def cmd_reference(a) -> None:
-    from .reference import reference, save_reference
+    from .reference import describe_reference, reference, save_reference
     from .results_io import check_writable
     from .scene import Scene
     check_writable(a.out)
     scene = Scene.cell(a.g, a.ra)
-    ref = reference(scene=scene, samples=a.samples, precision=a.precision, seed=a.seed, batches=a.batches,
-                    device=a.device, cache=not a.no_cache, progress=None if not a.quiet else False)
+    mc = {}
+    if a.method == "quadrature":
+        given = [flag for flag, v in (("--samples", a.samples), ("--batches", a.batches)) if v is not None]
+        if a.precision != "f64":
+            given.append("--precision")
+        if given:
+            raise ValueError(f"{', '.join(given)} apply to --method mc only (the quadrature is float64)")
+    else:
+        mc = dict(precision=a.precision, seed=a.seed)
+        if a.batches is not None:
+            mc["batches"] = a.batches
+    ref = reference(scene=scene, method=a.method, eps=a.eps, samples=a.samples, device=a.device,
+                    cache=not a.no_cache, progress=None if not a.quiet else False, **mc)
     save_reference(a.out, ref)
-    print(f"{scene.label()}: " + _summary_reference(ref) + f" -> {a.out}")
+    print(f"{scene.label()}: reference: {describe_reference(ref)} -> {a.out}")
 
 
 def cmd_run(a) -> None:
     from .device import get_queue
-    from .reference import load_reference, reference
+    from .reference import describe_reference, load_reference, reference
     from .results_io import check_writable
-    from .run import DEFAULT_CHAINS, DEFAULT_REFERENCE_SAMPLES, check_time_step_options, run, save_run
+    from .run import DEFAULT_CHAINS, check_time_step_options, run, save_run
     from .scene import Scene
     from .variants import KAPPA
     check_time_step_options(a.variant, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa)
@@ -183,14 +201,11 @@ def cmd_run(a) -> None:
               f"{-(-a.steps // chains) * chains} steps ({-(-a.steps // chains)} per chain)", file=sys.stderr)
     if a.reference:
         ref = load_reference(a.reference)
-        print(f"lrt-cl: reference {a.reference}: {int(ref['samples']):.3g} samples, eps_est {ref['eps_est']:.3g}",
-              file=sys.stderr)
+        print(f"lrt-cl: reference {a.reference}: {describe_reference(ref)}", file=sys.stderr)
     else:
-        ref = reference(scene=scene, samples=DEFAULT_REFERENCE_SAMPLES, queue=queue,
-                        progress=None if not a.quiet else False)
-        print(f"lrt-cl: no --reference given: using the importance-sampling reference of {scene.label()} with "
-              f"{int(ref['samples']):.3g} samples (seed 0), eps_est {ref['eps_est']:.3g} (computed once, cached)",
-              file=sys.stderr)
+        ref = reference(scene=scene, queue=queue, progress=None if not a.quiet else False)
+        print(f"lrt-cl: no --reference given: using the quadrature reference of {scene.label()} "
+              f"({describe_reference(ref)}; computed once, cached)", file=sys.stderr)
     rec = run(a.variant, steps=a.steps, seconds=a.seconds, scene=scene, chains=chains, seed=a.seed,
               precision=a.precision, reference=ref, start=a.start, dt=a.dt, dt_max=a.dt_max,
               kappa=KAPPA if a.kappa is None else a.kappa, queue=queue,
@@ -221,8 +236,8 @@ def cmd_sweep(a) -> None:
     ra = None if a.ra is None else _floats("ra", a.ra)
     # what was given on the command line, under the manifest's names (None: not given)
     given = dict(g=g, ra=ra, variants=variants, steps=a.steps, seconds=a.seconds, chains=a.chains,
-                 reference_samples=a.reference_samples, reference_eps=a.reference_eps, precision=a.precision,
-                 seed=a.seed)
+                 reference_method=a.reference_method, reference_samples=a.reference_samples,
+                 reference_eps=a.reference_eps, precision=a.precision, seed=a.seed)
     if a.resume:
         if a.out:
             raise ValueError("--resume DIR writes into DIR; do not combine it with --out")
@@ -283,11 +298,12 @@ def cmd_demo(a) -> None:
     if os.path.isfile(os.path.join(a.out, "manifest.json")):
         log(f"{a.out} holds a demo sweep: resuming it (finished runs are kept)")
         resume(a.out, device=a.device, quiet=a.quiet, log=log,
-               expect=dict(budget, reference_samples=a.samples, chains=a.chains, seed=a.seed,
-                           precision=a.precision))
+               expect=dict(budget, reference_method=a.reference_method, reference_samples=a.samples,
+                           reference_eps=a.reference_eps, chains=a.chains, seed=a.seed, precision=a.precision))
     else:
         sweep(a.out, **budget, chains=a.chains, seed=a.seed, precision=a.precision,
-              reference_samples=a.samples, device=a.device, quiet=a.quiet, log=log)
+              reference_method=a.reference_method, reference_samples=a.samples, reference_eps=a.reference_eps,
+              device=a.device, quiet=a.quiet, log=log)
     paths = plot_results(a.out)
     res = load_results(a.out)
     refs = {}

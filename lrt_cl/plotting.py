@@ -8,6 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .reference import describe_reference  # noqa: E402
+
 
 def _centres(edges):
     edges = np.asarray(edges)
@@ -111,7 +113,8 @@ def _convergence_figure(results, variants, path, title, seconds=True):
                 x = np.asarray(rec[xkey], float)
                 ok = x > 0
                 ax.loglog(x[ok], np.asarray(rec["err_eps"])[ok], lw=1, label=v)
-            ax.axhline(floor, color="k", ls=":", lw=1, label="reference error")
+            if floor >= ax.get_ylim()[0]:        # a quadrature reference's error lies far below
+                ax.axhline(floor, color="k", ls=":", lw=1, label="reference error")
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xlabel("chain-steps" if xkey == "err_steps" else "device seconds")
             ax.set_ylabel(r"$\epsilon$")
@@ -142,7 +145,7 @@ def summary_markdown(results) -> str:
     for g, ra in _cells(results):
         ref = _ref(results, g, ra)
         lines += [f"## g = {g:g}, r_a = {ra:g}", "",
-                  f"Reference: {int(ref['samples']):.3g} samples, eps_est {ref['eps_est']:.3g}.", "",
+                  f"Reference: {describe_reference(ref)}.", "",
                   "| variant | steps | eps | eps_Omega | MCSE estimate | acceptance | steps/s | "
                   + " | ".join(f"t(eps={x:g}) s" for x in THRESHOLDS) + " |",
                   "|---|---|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]

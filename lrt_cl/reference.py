@@ -1,11 +1,16 @@
-"""Reference densities rho_ref(alpha) by independent importance sampling
-(method.md 4, kernels/reference.cl), with their own error from independent
-batches, cached on disk.
+"""Reference densities rho_ref(alpha), each with its own stated error, cached on disk.
 
-The estimator: v1 from a mixture of the uniform sphere and a polar-uniform
-density about -e_x (evens the per-bin error towards alpha = 180 deg), omega2
-from a one-sample MIS mixture of the cos^g lobe and hole-point aiming.
-Weights I/p are binned by alpha on the host in float64.
+Two methods (method.md 4):
+
+- ``quadrature`` (the default): deterministic graded Gauss-Legendre quadrature in
+  the (omega3, y) parametrisation (lrt_cl/quadrature.py), error by node
+  doubling, 1e-10 or better in seconds;
+- ``mc``: independent importance sampling, the cross-check that shares nothing
+  with the quadrature but the scene: v1 from a mixture of the uniform sphere and
+  a polar-uniform density about -e_x (evens the per-bin error towards alpha =
+  180 deg), omega2 from a one-sample MIS mixture of the cos^g lobe and hole-point
+  aiming (kernels/reference.cl).  Weights I/p are summed by bin on the device
+  (in float64); its error comes from independent batches.
 """
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ import json
 import math
 import os
 import time
+import warnings
 
 import numpy as np
 import pyopencl as cl
@@ -34,11 +40,18 @@ DEFAULT_HOLE_FRACTION = 0.5
 DEFAULT_THETA_FRACTION = 0.8
 #: Independent batches for the error estimate.
 DEFAULT_BATCHES = 32
-#: Samples per kernel launch (memory: 12 bytes each in float64).
-LAUNCH_SIZE = 1 << 20
+#: Samples per kernel launch (device memory: 12 bytes each in float64).
+LAUNCH_SIZE = 1 << 22
+#: Batches are whole multiples of this many samples (the sampler's widest lanes).
+SAMPLE_BLOCK = 16
+#: Samples per work-item of the device binning (one partial histogram each).
+BIN_RUN = 1 << 12
 
-REFERENCE_FIELDS = {"rho": (1,), "rho_err": (1,), "edges_deg": (1,), "samples": (0,),
-                    "seconds": (0,), "eps_est": (0,)}
+REFERENCE_FIELDS = {"rho": (1,), "rho_err": (1,), "edges_deg": (1,), "seconds": (0,), "eps_est": (0,)}
+METHODS = ("quadrature", "mc")
+#: How the Monte Carlo weights are binned: on the device (the default) or on the host
+#: (np.bincount of every weight: the estimator as it was, kept for the bench's comparison).
+BINNINGS = ("device", "host")
 
 
 def relative_rms_error(rho, rho_ref, weights=None) -> float:
@@ -84,9 +97,15 @@ class ReferenceSampler:
         self.dtype = real_dtype(precision)
         self.hole_fraction = _check_fraction("hole_fraction", hole_fraction)
         self.theta_fraction = _check_fraction("theta_fraction", theta_fraction)
-        program = build_program(queue.context, scene, precision, "reference.cl")
+        self.acc_dtype = np.float64 if queue.device.double_fp_config else np.float32
+        # the sampler's work-items hold `lanes` samples (vector code on CPUs, rule V4)
+        self.lanes = 16 if queue.device.type & cl.device_type.CPU else 1
+        acc = {"LRT_ACC_DOUBLE": int(self.acc_dtype == np.float64)}
+        program = build_program(queue.context, scene, precision, "reference.cl", {**acc, "LRT_WIDTH": self.lanes})
         self._weights = cl.Kernel(program, "reference_weights")
-        self._states_at = cl.Kernel(program, "reference_states_at")
+        self._bin_sums = cl.Kernel(program, "reference_bin_sums")
+        scalar = build_program(queue.context, scene, precision, "reference.cl", acc)
+        self._states_at = cl.Kernel(scalar, "reference_states_at")
 
     def _args(self, seed, offset):
         return (np.uint32(seed), np.uint64(offset), self.dtype(self.hole_fraction), self.dtype(self.theta_fraction))
@@ -94,11 +113,32 @@ class ReferenceSampler:
     def _local(self, n: int):
         return local_size_for(self.queue.device, (n,))
 
-    def weights(self, seed: int, offset: int, n: int):
+    def _draw(self, seed: int, offset: int, n: int):
+        if offset % self.lanes or n % self.lanes:
+            raise ValueError(f"offset and n must be multiples of {self.lanes}, got {offset}, {n}")
         w = cla.empty(self.queue, n, self.dtype)
         b = cla.empty(self.queue, n, np.int32)
-        self._weights(self.queue, (n,), self._local(n), *self._args(seed, offset), w.data, b.data)
+        blocks = n // self.lanes
+        self._weights(self.queue, (blocks,), self._local(blocks), *self._args(seed, offset), w.data, b.data)
+        return w, b
+
+    def weights(self, seed: int, offset: int, n: int):
+        """Weights (float64) and bins of samples offset .. offset + n - 1, on the host."""
+        w, b = self._draw(seed, offset, n)
         return w.get().astype(np.float64), b.get()
+
+    def bin_sums(self, seed: int, offset: int, n: int):
+        """The sums of the weights of samples offset .. offset + n - 1 by bin, and how
+        many are valid, binned on the device (acc_dtype sums of BIN_RUN samples each,
+        added in float64 here)."""
+        w, b = self._draw(seed, offset, n)
+        items = -(-n // BIN_RUN)
+        partial = cla.empty(self.queue, items * self.scene.bins, self.acc_dtype)
+        valid = cla.empty(self.queue, items, np.uint32)
+        self._bin_sums(self.queue, (items,), self._local(items), w.data, b.data, np.int32(n), np.int32(BIN_RUN), partial.data,
+                       valid.data)
+        sums = partial.get().reshape(items, self.scene.bins).astype(np.float64).sum(axis=0)
+        return sums, int(valid.get().astype(np.int64).sum())
 
     def states(self, seed: int, offset: int, n: int):
         """States and log-weights of samples offset .. offset + n - 1."""
@@ -126,45 +166,112 @@ def _cache_key(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:20]
 
 
-def reference(g: float | None = None, ra: float | None = None, samples: float = 1e8, *,
-              scene: Scene | None = None, precision: str = "f64", seed: int = 0,
-              batches: int = DEFAULT_BATCHES, hole_fraction: float = DEFAULT_HOLE_FRACTION,
-              theta_fraction: float = DEFAULT_THETA_FRACTION, queue=None, device: str | None = None,
-              cache: bool = True, progress: bool | None = None) -> dict:
-    """Reference density of the arrival angle for one scene.
-
-    Give either (g, ra) for a grid cell or a Scene.  Returns a dict with
-    ``rho`` (density per steradian, sum rho dOmega = 1), ``rho_err`` (one sigma
-    per bin, from independent batches), ``edges_deg``, ``samples``, ``seconds``,
-    ``eps_est`` (estimated relative RMS error of rho), ``valid_fraction`` and
-    ``config`` (JSON text).  Cached under $LRT_CL_CACHE (default
-    ~/.cache/lrt_cl) keyed by everything that changes the result, the kernel
-    sources and the package version among them.
-    """
+def _scene_of(g, ra, scene) -> Scene:
     if scene is None:
         if g is None or ra is None:
             raise ValueError("give g and ra, or a Scene")
-        scene = Scene.cell(g, ra)
-    elif g is not None or ra is not None:
+        return Scene.cell(g, ra)
+    if g is not None or ra is not None:
         raise ValueError("give g and ra, or a Scene, not both")
-    check_precision(precision)
-    samples = _as_count("samples", samples)
-    batches = _as_count("batches", batches, minimum=2)
-    seed = _as_count("seed", seed, minimum=0)
-    if seed >= 2 ** 32:
-        raise ValueError(f"seed must be < 2**32, got {seed}")
-    per_batch = -(-samples // batches)
-    config = dict(scene=scene.as_dict(), precision=precision, seed=seed, samples=per_batch * batches,
-                  batches=batches, hole_fraction=float(hole_fraction), theta_fraction=float(theta_fraction),
-                  estimator_version=ESTIMATOR_VERSION, kernels=sources_hash(), version=__version__)
-    path = os.path.join(cache_dir(), "reference", _cache_key(config) + ".npz")
-    if cache and os.path.isfile(path):
+    return scene
+
+
+def _from_cache(path: str, config: dict):
+    if os.path.isfile(path):
         try:
             data = load_npz(path, REFERENCE_FIELDS, "reference")
             if str(data.get("config")) == json.dumps(config, sort_keys=True):
                 return _as_result(data)
         except ResultFileError:
             pass  # a damaged cache entry is recomputed and replaced
+    return None
+
+
+def _to_cache(path: str, res: dict) -> None:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    save_npz_atomic(path, **res)
+
+
+def reference(g: float | None = None, ra: float | None = None, *, scene: Scene | None = None,
+              method: str = "quadrature", eps: float | None = None, samples: float | None = None,
+              queue=None, device: str | None = None, cache: bool = True, progress: bool | None = None,
+              **mc_options) -> dict:
+    """Reference density of the arrival angle for one scene.
+
+    Give either (g, ra) for a grid cell or a Scene.  ``method`` is
+    ``"quadrature"`` (eps: its error target, default 1e-10) or ``"mc"`` (samples,
+    default 1e8, or eps: grown until eps_est <= eps; mc_options go to
+    mc_reference).  Returns a dict with ``rho`` (density per steradian,
+    sum rho dOmega = 1), ``rho_err`` (per bin: the quadrature's error estimate, or
+    one sigma of Monte Carlo), ``edges_deg``, ``eps_est`` (the relative RMS error
+    of rho so estimated), ``method``, ``seconds`` and ``config`` (JSON text), and
+    the method's own fields (quadrature: ``nodes``, ``converged``, ``smooth``;
+    mc: ``samples``, ``valid_fraction``).  Cached under $LRT_CL_CACHE (default
+    ~/.cache/lrt_cl) keyed by everything that changes the result, the kernel
+    sources and the package version among them.  A quadrature that cannot state
+    an error within eps says so (a warning, ``converged`` False).
+    """
+    scene = _scene_of(g, ra, scene)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "mc":
+        if eps is not None:
+            if samples is not None:
+                raise ValueError("give samples or eps for method 'mc', not both")
+            return reference_to_eps(eps, scene=scene, queue=queue, device=device, cache=cache, progress=progress,
+                                    **mc_options)
+        return mc_reference(scene=scene, samples=1e8 if samples is None else samples, queue=queue, device=device,
+                            cache=cache, progress=progress, **mc_options)
+    if samples is not None or mc_options:
+        raise ValueError(f"samples and {sorted(mc_options) or 'the Monte Carlo options'} apply to method 'mc' only")
+    from .quadrature import DEFAULT_TOL, QUADRATURE_VERSION, quadrature_reference
+    tol = DEFAULT_TOL if eps is None else check_target_eps(eps, "eps")
+    config = dict(scene=scene.as_dict(), method="quadrature", tol=tol, quadrature_version=QUADRATURE_VERSION,
+                  kernels=sources_hash(), version=__version__)
+    path = os.path.join(cache_dir(), "reference", _cache_key(config) + ".npz")
+    res = _from_cache(path, config) if cache else None
+    if res is None:
+        queue = queue or get_queue(device)
+        res = quadrature_reference(scene, queue, tol=tol, progress=progress)
+        res.update(method=np.str_("quadrature"), config=np.str_(json.dumps(config, sort_keys=True)),
+                   device=np.str_(queue_info(queue).label), version=np.str_(__version__))
+        if cache:
+            _to_cache(path, res)
+        res = _as_result(res)
+    if not (res["converged"] and res["smooth"]):
+        why = (f"a lobe cosine is <= 0 at {res['outside_nodes']} nodes (the integrand is not analytic there)"
+               if not res["smooth"] else f"eps_est {res['eps_est']:.3g} after {res['levels']} levels")
+        warnings.warn(f"{scene.label()}: the quadrature reference does not reach eps {tol:g}: {why}; "
+                      f"compare with method='mc'", stacklevel=2)
+    return res
+
+
+def mc_reference(g: float | None = None, ra: float | None = None, samples: float = 1e8, *,
+                 scene: Scene | None = None, precision: str = "f64", seed: int = 0,
+                 batches: int = DEFAULT_BATCHES, hole_fraction: float = DEFAULT_HOLE_FRACTION,
+                 theta_fraction: float = DEFAULT_THETA_FRACTION, binning: str = "device", queue=None,
+                 device: str | None = None, cache: bool = True, progress: bool | None = None) -> dict:
+    """The Monte Carlo reference (importance sampling with MIS) of one scene: the
+    fields of ``reference`` with ``rho_err`` one sigma per bin from ``batches``
+    independent batches, ``samples``, ``valid_fraction`` and ``sums_by_batch``."""
+    scene = _scene_of(g, ra, scene)
+    check_precision(precision)
+    if binning not in BINNINGS:
+        raise ValueError(f"binning must be one of {BINNINGS}, got {binning!r}")
+    samples = _as_count("samples", samples)
+    batches = _as_count("batches", batches, minimum=2)
+    seed = _as_count("seed", seed, minimum=0)
+    if seed >= 2 ** 32:
+        raise ValueError(f"seed must be < 2**32, got {seed}")
+    # whole blocks of SAMPLE_BLOCK samples per batch (the sampler's lanes on any device)
+    per_batch = -(-samples // (batches * SAMPLE_BLOCK)) * SAMPLE_BLOCK
+    config = dict(scene=scene.as_dict(), precision=precision, seed=seed, samples=per_batch * batches,
+                  batches=batches, hole_fraction=float(hole_fraction), theta_fraction=float(theta_fraction),
+                  estimator_version=ESTIMATOR_VERSION, kernels=sources_hash(), version=__version__)
+    path = os.path.join(cache_dir(), "reference", _cache_key(config) + ".npz")
+    cached = _from_cache(path, config) if cache else None
+    if cached is not None:
+        return cached
     queue = queue or get_queue(device)
     sampler = ReferenceSampler(queue, scene, precision, hole_fraction, theta_fraction)
     sums = np.zeros((batches, scene.bins))
@@ -176,22 +283,25 @@ def reference(g: float | None = None, ra: float | None = None, samples: float = 
         start = b * per_batch
         while start < (b + 1) * per_batch:
             n = min(LAUNCH_SIZE, (b + 1) * per_batch - start)
-            w, bins = sampler.weights(seed, start, n)
-            sums[b] += np.bincount(bins, weights=w, minlength=scene.bins)
-            n_valid += int(np.count_nonzero(w))
+            if binning == "device":
+                part, valid = sampler.bin_sums(seed, start, n)
+            else:
+                w, bins = sampler.weights(seed, start, n)
+                part, valid = np.bincount(bins, weights=w, minlength=scene.bins), int(np.count_nonzero(w))
+            sums[b] += part
+            n_valid += valid
             start += n
             done += n
             bar.update(done)
     seconds = time.perf_counter() - t0
     bar.close()
     res = summarize_batches(sums, scene)
-    res.update(samples=np.int64(per_batch * batches), seconds=np.float64(seconds),
+    res.update(method=np.str_("mc"), samples=np.int64(per_batch * batches), seconds=np.float64(seconds),
                valid_fraction=np.float64(n_valid / (per_batch * batches)),
                sums_by_batch=sums, config=np.str_(json.dumps(config, sort_keys=True)),
                device=np.str_(queue_info(queue).label), version=np.str_(__version__))
     if cache:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        save_npz_atomic(path, **res)
+        _to_cache(path, res)
     return _as_result(res)
 
 
@@ -210,13 +320,13 @@ def reference_to_eps(target: float, *, scene: Scene, pilot: float = 2e7, seed: i
     (ValueError, before sampling) a target whose projection exceeds max_samples."""
     target = check_target_eps(target)
     n = _as_count("pilot", pilot)
-    ref = reference(scene=scene, samples=n, seed=seed, **kw)
+    ref = mc_reference(scene=scene, samples=n, seed=seed, **kw)
     while ref["eps_est"] > target:
         n = math.ceil(n * (ref["eps_est"] / target) ** 2 * 1.15 / 1e6) * 1e6
         if n > max_samples:
             raise ValueError(f"{scene.label()}: eps_est {target:g} needs about {n:.3g} reference samples "
                              f"(pilot eps_est {ref['eps_est']:.3g}), above max_samples {max_samples:.3g}")
-        ref = reference(scene=scene, samples=n, seed=seed, **kw)
+        ref = mc_reference(scene=scene, samples=n, seed=seed, **kw)
     return ref
 
 
@@ -232,12 +342,36 @@ def summarize_batches(sums: np.ndarray, scene: Scene) -> dict:
 
 def _as_result(data: dict) -> dict:
     out = dict(data)
-    for k in ("samples",):
-        out[k] = int(out[k])
-    for k in ("seconds", "eps_est", "valid_fraction"):
+    out["method"] = str(out.get("method", "mc"))       # files from before the quadrature are Monte Carlo
+    for k in ("samples", "nodes", "levels", "outside_nodes"):
+        if k in out:
+            out[k] = int(out[k])
+    for k in ("seconds", "eps_est", "valid_fraction", "tol", "cutoff_deg"):
         if k in out:
             out[k] = float(out[k])
+    for k in ("converged", "smooth"):
+        if k in out:
+            out[k] = bool(out[k])
     return out
+
+
+def describe_reference(ref: dict) -> str:
+    """One line: the method, its size, its time and its stated error."""
+    method = ref.get("method", "mc")
+    if method == "quadrature":
+        size = f"quadrature, {ref.get('nodes', 0):.3g} nodes"
+    else:
+        size = f"Monte Carlo, {ref.get('samples', 0):.3g} samples"
+    return f"{size} in {ref.get('seconds', float('nan')):.1f} s, eps_est {ref['eps_est']:.3g}"
+
+
+def reference_record(ref: dict) -> dict:
+    """What a run records of its reference: method, eps_est and size."""
+    rec = dict(method=str(ref.get("method", "mc")), eps_est=float(ref.get("eps_est", float("nan"))))
+    for k in ("samples", "nodes"):
+        if k in ref:
+            rec[k] = int(ref[k])
+    return rec
 
 
 def check_reference(ref, source: str) -> None:

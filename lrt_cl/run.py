@@ -16,7 +16,7 @@ from .device import get_queue, queue_info
 from .kernel_build import check_precision
 from .layout_probe import choose_split
 from .progress import Progress
-from .reference import check_reference, load_reference, reference as compute_reference
+from .reference import check_reference, load_reference, reference as compute_reference, reference_record
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
 from .scene import Scene
 from .start import START_MODES, start_states
@@ -27,8 +27,6 @@ from .variants import DELTA_MAX, FD_STEPS, KAPPA, f32_divergence_warning, get_va
 DEFAULT_CHAINS = 16384
 #: error-series points per decade of steps
 RECORD_PER_DECADE = 10
-#: samples of the reference computed when a run is given none
-DEFAULT_REFERENCE_SAMPLES = 2e7
 #: the step cap of a run given only a time budget (record points are log-spaced up to it)
 MAX_BUDGET_STEPS = 1e13
 
@@ -137,8 +135,7 @@ class RunSession:
                       kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
                       scalar_constraints=bool(scalar_constraints), pilot=ts["pilot"],
                       record_per_decade=record_per_decade,
-                      reference=dict(eps_est=float(ref.get("eps_est", float("nan"))),
-                                     samples=int(ref.get("samples", 0))),
+                      reference=reference_record(ref),
                       device=queue_info(queue).label, version=__version__)
         config["layout"] = "split" if choose_split(queue, scene, v.name, precision, states, seed,
                                                    **cls._chain_keywords(config)) else "fused"
@@ -283,7 +280,7 @@ SERIES = ("err_steps", "err_eps", "err_eps_omega", "err_mcse", "err_seconds")
 
 def _resolve_reference(reference, scene, queue, device) -> dict:
     if reference is None:
-        ref = compute_reference(scene=scene, samples=DEFAULT_REFERENCE_SAMPLES, seed=0, queue=queue, device=device)
+        ref = compute_reference(scene=scene, queue=queue, device=device)
     elif isinstance(reference, str):
         ref = load_reference(reference)
     else:
@@ -305,7 +302,8 @@ def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | N
     ``err_seconds``, the run statistics (invalid_rate, nan_count, mean_dt,
     min_dt, max_drift_grad, max_drift_div, eps_mcse, ess, ess_per_s) and
     ``config`` (JSON text of every parameter).  ``reference`` is a reference
-    dict, a path to a reference npz, or None (computed and cached).
+    dict, a path to a reference npz, or None (the quadrature reference, computed
+    and cached).
     Keywords: chains, seed, precision, reference, scene, start, groups, dt,
     dt_max, kappa, h, h2, delta_max, drop_det_m, scalar_constraints,
     record_per_decade, queue, device."""

@@ -28,8 +28,8 @@ import numpy as np
 from . import __version__
 from .device import get_queue, queue_info
 from .progress import Progress
-from .reference import (check_target_eps, load_reference, reference as compute_reference, reference_to_eps,
-                        save_reference)
+from .reference import (METHODS, check_target_eps, describe_reference, load_reference, mc_reference,
+                        reference as compute_reference, reference_record, reference_to_eps, save_reference)
 from .results_io import LOCK_FILE, DirectoryLock, ResultFileError, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
@@ -195,8 +195,8 @@ def _summary(rec) -> dict:
 # -- the sweep -----------------------------------------------------------------
 def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float | None = 1e6, *,
           seconds: float | None = None, chains: int = 16384,
-          seed: int = 0, precision: str = "f64", reference_samples: float = DEFAULT_REFERENCE_SAMPLES,
-          reference_eps: float | None = None, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+          seed: int = 0, precision: str = "f64", reference_method: str | None = None,
+          reference_samples: float | None = None, reference_eps: float | None = None, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
           device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
           log=None) -> dict:
     """Run every (cell, variant) into a new results directory `out`; returns the manifest.
@@ -204,8 +204,10 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
     Each run ends after `steps` chain-steps or `seconds` of device time (steps=None:
     the budget alone; both: whichever comes first).
 
-    References have `reference_samples` samples each, or, with `reference_eps`,
-    as many as reach that eps_est (reference.reference_to_eps)."""
+    References (lrt_cl.reference) are the quadrature (``reference_method``, the
+    default unless reference_samples is given; ``reference_eps`` its error target) or Monte Carlo with
+    `reference_samples` samples each (default 2e7), or, with `reference_eps`, as
+    many as reach that eps_est (reference.reference_to_eps)."""
     g = _check_list("g", list(g), _number_entry("g"))
     ra = _check_list("ra", list(ra), _number_entry("ra"))
     variants = _check_list("variants", list(variants), lambda v: get_variant(v).name)
@@ -216,8 +218,16 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
         raise ValueError(f"precision must be f64 or f32, got {precision!r}")
     if steps is None and seconds is None:
         raise ValueError("give steps per run, seconds per run, or both")
+    if reference_method is None:                # given samples ask for Monte Carlo
+        reference_method = "quadrature" if reference_samples is None else "mc"
+    if reference_method not in METHODS:
+        raise ValueError(f"reference_method must be one of {METHODS}, got {reference_method!r}")
+    if reference_method == "quadrature" and reference_samples is not None:
+        raise ValueError("reference_samples applies to reference_method 'mc' only")
+    if reference_method == "mc" and reference_samples is None:
+        reference_samples = DEFAULT_REFERENCE_SAMPLES
     for name, val in (("steps", steps), ("chains", chains), ("reference_samples", reference_samples)):
-        if val is None and name == "steps":
+        if val is None and name in ("steps", "reference_samples"):
             continue
         if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 1):
             raise ValueError(f"{name} must be a number >= 1, got {val!r}")
@@ -243,16 +253,17 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
         for sub in ("references", "runs", "checkpoints"):
             os.makedirs(os.path.join(out, sub), exist_ok=True)
-        return _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_samples,
-                          reference_eps, checkpoint_interval, device, dask, progress, quiet, log)
+        return _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_method,
+                          reference_samples, reference_eps, checkpoint_interval, device, dask, progress, quiet, log)
 
 
-def _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_samples, reference_eps,
-               checkpoint_interval, device, dask, progress, quiet, log) -> dict:
+def _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_method, reference_samples,
+               reference_eps, checkpoint_interval, device, dask, progress, quiet, log) -> dict:
     queue = get_queue(device)
     params = dict(g=g, ra=ra, variants=variants, steps=None if steps is None else float(steps),
                   seconds=None if seconds is None else float(seconds), chains=int(chains), seed=int(seed),
-                  precision=precision, reference_samples=float(reference_samples),
+                  precision=precision, reference_method=reference_method,
+                  reference_samples=None if reference_samples is None else float(reference_samples),
                   reference_eps=reference_eps)
     manifest = dict(format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
                     python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
@@ -311,17 +322,21 @@ def _ensure_references(out, manifest, queue, progress, log):
             rel = os.path.join("references", name + ".npz")
             if os.path.exists(os.path.join(out, rel)):
                 os.unlink(os.path.join(out, rel))   # our own unlisted leftover of a killed write: recompute
-            if p.get("reference_eps"):
-                ref = reference_to_eps(p["reference_eps"], scene=Scene.cell(gi, ri), seed=p["seed"],
-                                       precision="f64", queue=queue, progress=progress)
+            scene = Scene.cell(gi, ri)
+            # sweeps from before the quadrature have no reference_method: Monte Carlo
+            if p.get("reference_method", "mc") == "quadrature":
+                ref = compute_reference(scene=scene, eps=p.get("reference_eps"), queue=queue, progress=progress)
+            elif p.get("reference_eps"):
+                ref = reference_to_eps(p["reference_eps"], scene=scene, seed=p["seed"], precision="f64", queue=queue,
+                                       progress=progress)
             else:
-                ref = compute_reference(scene=Scene.cell(gi, ri), samples=p["reference_samples"], seed=p["seed"],
-                                        precision="f64", queue=queue, progress=progress)
+                ref = mc_reference(scene=scene, samples=p["reference_samples"], seed=p["seed"], precision="f64",
+                                   queue=queue, progress=progress)
             save_reference(os.path.join(out, rel), ref)
             manifest["references"][name] = dict(file=rel, sha256=sha256_file(os.path.join(out, rel)),
-                                                eps_est=ref["eps_est"], samples=ref["samples"])
+                                                **reference_record(ref))
             _write_manifest(out, manifest)
-            log(f"reference {name}: eps_est {ref['eps_est']:.3g} ({ref['samples']:.3g} samples)")
+            log(f"reference {name}: {describe_reference(ref)}")
 
 
 def _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log):

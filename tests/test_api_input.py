@@ -68,7 +68,7 @@ def test_run_rejects(kw, error, needle):
 ])
 def test_reference_rejects(kw, needle):
     with pytest.raises(ValueError, match=needle):
-        lrt_cl.reference(100, 0.25, **dict(dict(samples=1e4, cache=False), **kw))
+        lrt_cl.reference(100, 0.25, method="mc", **dict(dict(samples=1e4, cache=False), **kw))
 
 
 def test_scene_rejects_nan_and_wrong_types():

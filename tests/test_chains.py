@@ -23,7 +23,6 @@ CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: default suite, at which every broken control below lies far outside the band
 #: 1 +- 5 sqrt(2/dof) ~ 1 +- 0.57 (fewer for the long T = 1 cases: validation.stationarity_size).
 STATIONARITY_CHAINS = 100_000 if FULL else 40_000
-REFERENCE_SAMPLES = 2e7
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +32,7 @@ def cell_data(queue):
     def get(g, ra):
         if (g, ra) not in cache:
             sc = Scene.cell(g, ra)
-            ref = reference(scene=sc, samples=REFERENCE_SAMPLES, seed=0, queue=queue)
+            ref = reference(scene=sc, queue=queue)
             states, info = exact_start(queue, sc, STATIONARITY_CHAINS, seed=3)
             cache[(g, ra)] = (sc, ref, states, info)
         return cache[(g, ra)]
@@ -290,7 +289,7 @@ def test_split_width_follows_the_chain_count(queue, n, width):
 
 
 def test_run_is_reproducible_and_complete(queue):
-    ref = reference(100, 0.25, 2e6, seed=1, queue=queue)
+    ref = reference(100, 0.25, queue=queue)
     recs = [run("metropolis", 100, 0.25, 2e5, chains=2048, seed=42, reference=ref, queue=queue) for _ in range(2)]
     np.testing.assert_array_equal(recs[0]["counts"], recs[1]["counts"])
     r = recs[0]

@@ -92,11 +92,11 @@ def test_the_reference_cache_follows_the_kernel_sources(monkeypatch, tmp_path):
     refmod = importlib.import_module("lrt_cl.reference")
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     cached = lambda: len(os.listdir(tmp_path / "reference"))      # noqa: E731
-    a = refmod.reference(100, 0.25, 1e5, seed=4)
-    refmod.reference(100, 0.25, 1e5, seed=4)
+    a = refmod.mc_reference(100, 0.25, 1e5, seed=4)
+    refmod.mc_reference(100, 0.25, 1e5, seed=4)
     assert cached() == 1
     monkeypatch.setattr(refmod, "sources_hash", lambda: "an edited kernel")
-    b = refmod.reference(100, 0.25, 1e5, seed=4)
+    b = refmod.mc_reference(100, 0.25, 1e5, seed=4)
     assert cached() == 2                              # recomputed, not served from the old entry
     np.testing.assert_array_equal(a["rho"], b["rho"])
 

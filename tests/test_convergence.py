@@ -24,7 +24,7 @@ DECADES = 1.6
 
 @pytest.fixture(scope="module")
 def ref(queue):
-    return reference(100, 0.25, 1e8, seed=5, queue=queue)
+    return reference(100, 0.25, queue=queue)
 
 
 def _slope(rec, ref):

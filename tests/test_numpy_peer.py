@@ -35,7 +35,7 @@ def test_numpy_peer_chain_keeps_the_target(queue):
     left out of the peer's ratio, chi2/dof is 2.65 (band 1 +- 0.60): the test can fail."""
     from lrt_cl.paths import evaluate_paths
     sc = Scene.cell(100.0, 0.25)
-    ref = reference(scene=sc, samples=2e7, seed=0, queue=queue)
+    ref = reference(scene=sc, queue=queue)
     states, _ = exact_start(queue, sc, 10_000, seed=3)
     v1, w, accepted = metropolis_steps(sc, states[:, :3], states[:, 3:], 50, dt=1.0, rng=np.random.default_rng(8))
     assert 0.1 < accepted / (50 * len(states)) < 0.6

@@ -45,7 +45,7 @@ CASES = [(1e6, 1e-3), (1.0, 0.25)] if not FULL else EXTREME_CELLS
 @pytest.mark.parametrize("precision", ["f64", "f32"])
 def test_chains_stay_finite_and_stationary_at_extremes(queue, g, ra, precision):
     sc = Scene.cell(g, ra)
-    ref = reference(scene=sc, samples=4e6, seed=0, queue=queue)
+    ref = reference(scene=sc, queue=queue)
     states, _ = exact_start(queue, sc, 10_000, seed=3, precision=precision)
     for name in ("full", "metropolis", "metropolis-T1", "nomala"):
         r = check(queue, sc, ref, states, name, precision, steps=20)
