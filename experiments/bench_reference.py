@@ -1,4 +1,4 @@
-"""Reference benchmark: samples per second and the time to reach eps_est <= 1e-3
+"""Monte Carlo reference benchmark: samples per second and the time to reach eps_est <= 1e-3
 (and the projected time for 1e-4) for each grid cell.
 
 eps_est falls like samples^(-1/2), so the time to a target is projected from a
@@ -10,7 +10,7 @@ import argparse
 import math
 
 from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference
+from lrt_cl.reference import mc_reference
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
 
 
@@ -28,14 +28,14 @@ def main():
     for g in GRID_G:
         for ra in GRID_RA:
             sc = Scene.cell(g, ra)
-            r = reference(scene=sc, samples=a.samples, precision=a.precision, seed=1, queue=q, cache=False)
+            r = mc_reference(scene=sc, samples=a.samples, precision=a.precision, seed=1, queue=q, cache=False)
             t3 = r["seconds"] * (r["eps_est"] / 1e-3) ** 2
             t4 = r["seconds"] * (r["eps_est"] / 1e-4) ** 2
             print(f"{sc.label():<18} {r['samples']:9.3g} {r['seconds']:8.1f} {r['samples'] / r['seconds']:10.3g} "
                   f"{r['valid_fraction']:6.3f} {r['eps_est']:9.3g} {t3:10.0f} {t4:10.0f}", flush=True)
             if a.confirm:
                 n = math.ceil(r["samples"] * (r["eps_est"] / 1e-3) ** 2 * 1.1)
-                c = reference(scene=sc, samples=n, precision=a.precision, seed=2, queue=q, cache=False)
+                c = mc_reference(scene=sc, samples=n, precision=a.precision, seed=2, queue=q, cache=False)
                 print(f"  confirmed: {c['samples']:.3g} samples in {c['seconds']:.0f} s -> eps_est {c['eps_est']:.3g}")
 
 

@@ -1,12 +1,11 @@
 """Issue 7.1: the preprint's experiment -- all nine variants on the 2x2 grid,
-equal chain-steps per run, against references grown to eps_est <= --reference-eps.
+equal chain-steps per run, against the quadrature references (stated error
+<= 1e-10; --reference-eps sets another target).
 
-    python experiments/study_preprint.py --steps 2e7 [--out results/study/preprint] [--reference-eps 1e-3]
+    python experiments/study_preprint.py --steps 2e7 [--out results/study/preprint] [--reference-eps E]
 
 Resumable: run the same command again after an interruption.  Writes the sweep
 (manifest, runs, references), figures 2-6 and summary.md (`lrt-cl plot`).
-The preprint asked for references at 1e-4; at ~2e6 samples/s that is ~100x the
-1e-3 cost (hours per cell here), so the default is 1e-3 (see docs/results.md).
 """
 import argparse
 import os
@@ -21,7 +20,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=float, default=2e7, help="chain-steps per run")
     ap.add_argument("--chains", type=int, default=16384)
-    ap.add_argument("--reference-eps", type=float, default=1e-3)
+    ap.add_argument("--reference-eps", type=float, default=None, help="the quadrature's error target (default 1e-10)")
     ap.add_argument("--precision", default="f64", choices=("f64", "f32"))
     ap.add_argument("--out", default="results/study/preprint")
     ap.add_argument("--quiet", action="store_true")

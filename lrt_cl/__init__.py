@@ -1,7 +1,7 @@
 """lrt_cl: Langevin Monte Carlo ray tracing on OpenCL.
 
 Python API (mirrors the CLI):
-    lrt_cl.reference(g, ra, samples, ...)  -> reference density record
+    lrt_cl.reference(g, ra, method=..., ...)  -> reference density record (quadrature or mc)
     lrt_cl.run(variant, g, ra, steps, ...)  -> run record
     lrt_cl.sweep(out, g=..., ra=..., variants=..., steps=...)  -> manifest of a results directory
     lrt_cl.resume(out), lrt_cl.load_results(out), lrt_cl.plot_results(out)

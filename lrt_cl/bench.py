@@ -44,6 +44,9 @@ FLOPS_PER_METRIC = 270
 #: per metric, Cholesky factor and solve of the divergence term (8 per step)
 FLOPS_PER_CHOLESKY = 270
 
+#: Monte Carlo reference samples per timed repeat of its bench row.
+REFERENCE_BENCH_SAMPLES = 1 << 24
+
 PEAK_SRC = """
 #if LRT_DOUBLE
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
@@ -189,11 +192,48 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
                 chains=len(states), steal=steal)
 
 
+def bench_mc_reference(queue, scene, precision: str, binning: str, repeats: int,
+                       samples: int = REFERENCE_BENCH_SAMPLES) -> dict:
+    """Samples per second of the Monte Carlo reference, its weights summed by bin on the
+    device (the default) or on the host (np.bincount of every weight transferred)."""
+    from .reference import LAUNCH_SIZE, ReferenceSampler
+    sampler = ReferenceSampler(queue, scene, precision)
+    launch = min(LAUNCH_SIZE, samples)
+
+    def batch(offset):
+        if binning == "device":
+            return sampler.bin_sums(7, offset, launch)[0]
+        w, b = sampler.weights(7, offset, launch)
+        return np.bincount(b, weights=w, minlength=scene.bins)
+
+    batch(0)                                   # compilation and first-touch excluded
+    rates = []
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(samples // launch):
+            batch((r * samples + k * launch) % (1 << 40))
+        rates.append(samples // launch * launch / (time.perf_counter() - t0))
+    return dict(reference="mc", binning=binning, precision=precision, samples_per_s=statistics.median(rates),
+                min=min(rates), max=max(rates), samples=samples)
+
+
+def bench_quadrature(queue, scene) -> dict:
+    """Seconds of the quadrature reference to its stated error (the build excluded)."""
+    from .quadrature import quadrature_reference
+    quadrature_reference(scene, queue, progress=False)
+    res = quadrature_reference(scene, queue, progress=False)
+    return dict(reference="quadrature", precision="f64", seconds=float(res["seconds"]),
+                eps_est=float(res["eps_est"]), nodes=int(res["nodes"]),
+                nodes_per_s=float(res["nodes"] / res["seconds"]))
+
+
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
               layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S,
-              progress: bool | None = None) -> list[dict]:
-    """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy peer."""
+              progress: bool | None = None, references: bool = False) -> list[dict]:
+    """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy
+    peer; with ``references``, rows of the Monte Carlo reference (each precision, binned on
+    the device and on the host) and of the quadrature reference per device."""
     scene = Scene.cell(g, ra)
     for lay in layouts:          # refused before any device work
         Layout.named(lay)
@@ -227,6 +267,22 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
                     emit(r)
     bar.update(len(rows))
     bar.close()
+    if references:
+        for q in queues:
+            info = queue_info(q)
+            for prec in precisions:
+                if prec == "f64" and not info.fp64:
+                    continue
+                for binning in ("device", "host"):
+                    r = bench_mc_reference(q, scene, prec, binning, repeats)
+                    r.update(device=info.label, cell=scene.label())
+                    rows.append(r)
+                    emit(r)
+            if info.fp64:
+                r = bench_quadrature(q, scene)
+                r.update(device=info.label, cell=scene.label())
+                rows.append(r)
+                emit(r)
     if numpy_peer:
         from .numpy_peer import bench_numpy_metropolis
         cpu0 = cpu_times()

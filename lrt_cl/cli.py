@@ -132,6 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--g", type=_number, default=100.0)
     p.add_argument("--ra", type=_number, default=0.25)
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
+    p.add_argument("--reference", action="store_true",
+                   help="also time the references: Monte Carlo samples/s binned on the device and on the host, "
+                        "and the quadrature's seconds (with --variants '' alone)")
     p.add_argument("--layouts", default="auto",
                    help="step layouts to time: auto (the default layout), fused (one kernel), "
                         "split (propose/stencil/accept), walk (many steps per launch; variants "
@@ -277,6 +280,12 @@ def cmd_bench(a) -> None:
         elif r.get("peer"):
             print(f"numpy peer (metropolis, f64): {r['steps_per_s']:.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]", flush=True)
+        elif r.get("reference") == "mc":
+            print(f"{r['device'][-40:]:<40} {r['precision']} reference mc, binned on the {r['binning']:<6} "
+                  f"{r['samples_per_s']:10.3g} samples/s [{r['min']:.3g}, {r['max']:.3g}]", flush=True)
+        elif r.get("reference") == "quadrature":
+            print(f"{r['device'][-40:]:<40} f64 reference quadrature: {r['seconds']:.2f} s to eps_est "
+                  f"{r['eps_est']:.2g} ({r['nodes']:.3g} nodes, {r['nodes_per_s']:.3g}/s)", flush=True)
         else:
             layout = r['layout'] + (f"/{r['width']}" if r['layout'] != "fused" else "")
             print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {layout:<8} "
@@ -285,7 +294,8 @@ def cmd_bench(a) -> None:
                   f" ({r['gflops_executed']:.2f} executed)  acc {r['acceptance']:.3f}"
                   + (f"  steal {100 * r['steal']:.0f}%" if r.get("steal") is not None else ""), flush=True)
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
-              numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit)
+              numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit,
+              references=a.reference)
 
 
 def cmd_demo(a) -> None:

@@ -29,3 +29,13 @@ def test_bench_rows_carry_the_documented_fields(queue):
     assert fused["acceptance"] == split["acceptance"] == walk["acceptance"]
     assert fused_m["acceptance"] == split_m["acceptance"]
     assert peer["peer"] == "numpy" and peer["variant"] == "metropolis" and peer["steps_per_s"] > 0
+
+
+def test_bench_reference_rows(queue):
+    from lrt_cl.bench import bench_mc_reference
+    from lrt_cl.scene import Scene
+    sc = Scene.cell(100.0, 0.025)
+    for binning in ("device", "host"):
+        r = bench_mc_reference(queue, sc, "f64", binning, repeats=2, samples=1 << 18)
+        assert r["reference"] == "mc" and r["binning"] == binning and r["samples"] == 1 << 18
+        assert 0 < r["min"] <= r["samples_per_s"] <= r["max"]
