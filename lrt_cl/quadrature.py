@@ -1,4 +1,4 @@
-"""The deterministic reference (method.md 4): rho_i by graded Gauss-Legendre
+"""The deterministic reference (docs/method.md 3a): rho_i by graded Gauss-Legendre
 quadrature over the arrival angle alpha and the hole point y, with its error
 estimated by node doubling.
 
@@ -9,9 +9,11 @@ By the axial symmetry rho depends on alpha alone, so (kernels/quadrature.cl)
 
 Paths exist only above the cut-off angle alpha_c, where x2 reaches the
 diaphragm plane (tan alpha_c = section radius / 2f), so that limit is exact.
-For every alpha the path through y = A is specular at both mirrors, so F
-peaks at the hole's centre; its widths along y_y, -y_y and y_z are measured per
-alpha node (probes of ln F) and the panels are graded from them:
+For every alpha the path through y = A is specular at both mirrors, so for
+all but the widest lobes F peaks at the hole's centre; its widths along y_y,
+-y_y and y_z (where ln F has fallen by PROBE_WIDTH_DROP from its value at the
+centre, wherever its maximum is) are measured per alpha node and the panels
+are graded from them:
 
 - y_y = r_a sin(theta), z in [0, r_a cos(theta)] (the upper half disc, doubled):
   the disc's rim is a coordinate line and the integrand is smooth in theta;
@@ -21,10 +23,13 @@ alpha node (probes of ln F) and the panels are graded from them:
 - z: panels geometric from the z width out to the reach, clipped to the rim;
 - alpha: the bins, and panels geometric towards alpha_c over the bins next to it.
 
-Two levels share those panels: n and 2n nodes per panel in every dimension.
-The finer is the result; |fine - coarse| per bin is its stated error (rho_err),
-an upper estimate, since Gauss-Legendre converges geometrically on analytic
-integrands.  A node where a lobe cosine is <= 0 (V = 0 inside the domain, where
+Levels k = 1, 2, 3 have k n nodes per panel in every dimension (the panels
+placed by the same rules, probed at each level's alpha nodes), until two
+consecutive ones agree within the target.  The last is the result;
+|last - previous| per bin is its stated error (rho_err), an upper estimate,
+since Gauss-Legendre converges geometrically on analytic integrands.  What
+the levels share -- the reach beyond which F is left out, the cut-off -- is
+tested apart (tests/test_quadrature.py).  A node where a lobe cosine is <= 0 (V = 0 inside the domain, where
 the integrand is not analytic) is counted: the result then says the estimate is
 not to be trusted (``smooth`` False).
 """
@@ -42,7 +47,7 @@ from .kernel_build import build_program
 from .progress import Progress
 from .scene import Scene
 
-#: Bump whenever the rule changes what it computes (cache key).
+#: Bump whenever the rule changes what it computes (part of the cache key, with this file's hash).
 QUADRATURE_VERSION = 1
 #: The error the rule aims at (eps_est, the relative RMS error of rho), and its most levels.
 DEFAULT_TOL = 1e-10
@@ -224,12 +229,11 @@ def peak_scales(integrand: ArrivalIntegrand, geometry: np.ndarray):
     return out
 
 
-def _level(queue, scene: Scene, n_alpha: int, n_disc: int, advance=lambda n: None) -> dict:
-    """One quadrature level: per-bin integrals Z_i with n_alpha and n_disc nodes per panel."""
-    integrand = ArrivalIntegrand(queue, scene)
-    ra = scene.ra
-    alpha, w_alpha, index = alpha_nodes(scene, n_alpha)
-    geometry = arrival_geometry(scene, alpha)
+def disc_integrals(integrand: ArrivalIntegrand, alpha: np.ndarray, n_disc: int, advance=lambda n: None) -> dict:
+    """H(alpha) = the integral of F over the hole at each alpha, by the graded rule with n_disc
+    Gauss-Legendre nodes per theta and z panel; with the nodes outside the lobes and the panels."""
+    ra = integrand.scene.ra
+    geometry = arrival_geometry(integrand.scene, alpha)
     (wyp, ryp), (wym, rym), (wz, rz) = peak_scales(integrand, geometry)
 
     # theta: centre panels, then the last one graded again towards its end (the rim)
@@ -266,10 +270,17 @@ def _level(queue, scene: Scene, n_alpha: int, n_disc: int, advance=lambda n: Non
         h[part], out = integrand.rows(geometry[part], theta[part], w_theta[part], z_breaks[part], n_disc)
         outside += out
         advance(len(h[part]))
-    z = np.bincount(index, weights=w_alpha * np.sin(alpha) * h, minlength=scene.bins)
-    nodes = theta.size * z_panels * n_disc
-    return dict(z=z, nodes=nodes, outside=outside,
-                panels=dict(alpha=len(alpha) // n_alpha, theta=theta.shape[1] // n_disc, z=z_panels))
+    return dict(h=h, outside=outside, nodes=theta.size * z_panels * n_disc,
+                panels=dict(theta=theta.shape[1] // n_disc, z=z_panels))
+
+
+def _level(queue, scene: Scene, n_alpha: int, n_disc: int, advance=lambda n: None) -> dict:
+    """One quadrature level: per-bin integrals Z_i with n_alpha and n_disc nodes per panel."""
+    alpha, w_alpha, index = alpha_nodes(scene, n_alpha)
+    disc = disc_integrals(ArrivalIntegrand(queue, scene), alpha, n_disc, advance)
+    z = np.bincount(index, weights=w_alpha * np.sin(alpha) * disc["h"], minlength=scene.bins)
+    return dict(z=z, nodes=disc["nodes"], outside=disc["outside"],
+                panels=dict(alpha=len(alpha) // n_alpha, **disc["panels"]))
 
 
 def quadrature_reference(scene: Scene, queue, tol: float = DEFAULT_TOL, n_alpha: int = DEFAULT_ALPHA_NODES,

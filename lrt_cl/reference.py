@@ -18,6 +18,7 @@ import hashlib
 import json
 import math
 import os
+import sys
 import time
 import warnings
 
@@ -162,6 +163,17 @@ def cache_dir() -> str:
     return os.environ.get("LRT_CL_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "lrt_cl")
 
 
+def rule_hash(*modules) -> str:
+    """A digest of the host modules whose code decides a reference's value (its rule or
+    sampler, besides the kernels): part of the cache key, so that an edited rule is never
+    answered from an old cache."""
+    h = hashlib.sha256()
+    for m in modules:
+        with open(m.__file__, "rb") as f:
+            h.update(f.read())
+    return h.hexdigest()[:16]
+
+
 def _cache_key(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -224,15 +236,16 @@ def reference(g: float | None = None, ra: float | None = None, *, scene: Scene |
                             cache=cache, progress=progress, **mc_options)
     if samples is not None or mc_options:
         raise ValueError(f"samples and {sorted(mc_options) or 'the Monte Carlo options'} apply to method 'mc' only")
-    from .quadrature import DEFAULT_TOL, QUADRATURE_VERSION, quadrature_reference
-    tol = DEFAULT_TOL if eps is None else check_target_eps(eps, "eps")
-    config = dict(scene=scene.as_dict(), method="quadrature", tol=tol, quadrature_version=QUADRATURE_VERSION,
+    from . import quadrature
+    tol = quadrature.DEFAULT_TOL if eps is None else check_target_eps(eps, "eps")
+    config = dict(scene=scene.as_dict(), method="quadrature", tol=tol,
+                  quadrature_version=quadrature.QUADRATURE_VERSION, rule=rule_hash(quadrature),
                   kernels=sources_hash(), version=__version__)
     path = os.path.join(cache_dir(), "reference", _cache_key(config) + ".npz")
     res = _from_cache(path, config) if cache else None
     if res is None:
         queue = queue or get_queue(device)
-        res = quadrature_reference(scene, queue, tol=tol, progress=progress)
+        res = quadrature.quadrature_reference(scene, queue, tol=tol, progress=progress)
         res.update(method=np.str_("quadrature"), config=np.str_(json.dumps(config, sort_keys=True)),
                    device=np.str_(queue_info(queue).label), version=np.str_(__version__))
         if cache:
@@ -267,7 +280,8 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
     per_batch = -(-samples // (batches * SAMPLE_BLOCK)) * SAMPLE_BLOCK
     config = dict(scene=scene.as_dict(), precision=precision, seed=seed, samples=per_batch * batches,
                   batches=batches, hole_fraction=float(hole_fraction), theta_fraction=float(theta_fraction),
-                  estimator_version=ESTIMATOR_VERSION, kernels=sources_hash(), version=__version__)
+                  estimator_version=ESTIMATOR_VERSION, sampler=rule_hash(sys.modules[__name__]),
+                  kernels=sources_hash(), version=__version__)
     path = os.path.join(cache_dir(), "reference", _cache_key(config) + ".npz")
     cached = _from_cache(path, config) if cache else None
     if cached is not None:

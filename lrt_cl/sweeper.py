@@ -224,6 +224,8 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
         raise ValueError(f"reference_method must be one of {METHODS}, got {reference_method!r}")
     if reference_method == "quadrature" and reference_samples is not None:
         raise ValueError("reference_samples applies to reference_method 'mc' only")
+    if reference_method == "mc" and reference_samples is not None and reference_eps is not None:
+        raise ValueError("give reference_samples or reference_eps for reference_method 'mc', not both")
     if reference_method == "mc" and reference_samples is None:
         reference_samples = DEFAULT_REFERENCE_SAMPLES
     for name, val in (("steps", steps), ("chains", chains), ("reference_samples", reference_samples)):
@@ -295,6 +297,8 @@ def resume(out: str, *, device=None, dask: str | None = None, progress: bool | N
 
 def check_resume_params(out: str, params: dict, expect: dict) -> None:
     """Refuse a resume whose asked-for parameters differ from those of the sweep in `out`."""
+    params = dict(params)
+    params.setdefault("reference_method", "mc")        # sweeps from before the quadrature
     differ = [f"{k} (asked {expect[k]!r}, the sweep has {params.get(k)!r})" for k in sorted(expect)
               if expect[k] is not None and _param_value(expect[k]) != _param_value(params.get(k))]
     if differ:

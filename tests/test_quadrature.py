@@ -6,9 +6,13 @@ Monte Carlo cross-check.
   by central differences (nothing shared with the kernel but the scene);
 - which validity conditions can bind inside the domain of a valid scene;
 - node doubling: the stated error <= 1e-10 on the grid and at the extremes;
-- the device-binned Monte Carlo reference against the quadrature: chi^2 per
-  degree of freedom within 1 +- 5 sqrt(2/dof) (a false-alarm rate of about 6e-7
-  per cell for a chi^2 variable; seeded), and its device binning against the host's.
+- H(alpha), the disc integral, against an independent rule (polar coordinates,
+  trapezoid in the angle, no probes), and the bins' integrals against an
+  independent alpha rule: what the levels of node doubling share;
+- the rule's settings (panel ratio, reach, first cut-off panel) changed: rho moves
+  by less than the stated error;
+- the device-binned Monte Carlo reference against the quadrature (seeded), and its
+  device binning against the host's.
 """
 import math
 
@@ -72,8 +76,9 @@ def test_integrand_is_the_path_contribution_times_the_jacobian(queue):
     """F dOmega(omega3) dA(y) = I dmu: F from the kernel against ln I of the twin's forward
     path plus ln |Jacobian| - ln sin(alpha) (dOmega(omega3) = sin alpha dalpha dphi)."""
     rng = np.random.default_rng(18)
-    for g, ra in ((100.0, 0.25), (1e4, 0.025), (30.0, 0.95 * SECTION)):
-        sc = Scene.cell(g, ra)
+    for sc in (Scene.cell(100.0, 0.25), Scene.cell(1e4, 0.025), Scene.cell(30.0, 0.95 * SECTION),
+               Scene(g1=100.0, g2=1e3, ra=0.25)):
+        g, ra = max(sc.g1, sc.g2), sc.ra
         n = 400
         alpha = Q.cutoff_angle(sc) + (np.pi - Q.cutoff_angle(sc)) * rng.uniform(0.001, 0.999, n)
         r, t = ra * np.sqrt(rng.uniform(0, 1, n)), rng.uniform(0, 2 * np.pi, n)
@@ -81,7 +86,7 @@ def test_integrand_is_the_path_contribution_times_the_jacobian(queue):
         r *= np.minimum(1.0, 3.0 / math.sqrt(g) / ra) if g > 1e3 else 1.0
         yy, yz = r * np.cos(t), r * np.sin(t)
         _, _, states = arrival_to_state(alpha, np.zeros(n), yy, yz)
-        tw = twin_eval(states, g, g, ra)
+        tw = twin_eval(states, sc.g1, sc.g2, ra)
         assert tw["valid"].all()
         np.testing.assert_allclose(tw["cos_alpha"], np.cos(alpha), rtol=0, atol=1e-12)
         expected = tw["log_i"] + np.log(jacobian(alpha, np.zeros(n), yy, yz)) - np.log(np.sin(alpha))
@@ -89,7 +94,7 @@ def test_integrand_is_the_path_contribution_times_the_jacobian(queue):
         got = np.array([integrand.log_f(Q.arrival_geometry(sc, alpha[i:i + 1]), yy[i:i + 1, None],
                                         yz[i:i + 1, None])[0, 0] for i in range(n)])
         # the central differences (h = 1e-6) carry ~1e-9 relative error
-        print(f"g={g:g} ra={ra:g}: max abs ln F error {np.max(np.abs(got - expected)):.2e}")
+        print(f"{sc.label()}: max abs ln F error {np.max(np.abs(got - expected)):.2e}")
         np.testing.assert_allclose(got, expected, rtol=0, atol=2e-7)
 
 
@@ -127,10 +132,94 @@ def test_node_doubling_states_1e10(queue, g, ra):
     assert np.all(res["rho"][:cut] == 0) and res["rho"][cut] > 0
 
 
+def independent_disc_integral(integrand, alpha: float, angles: int = 32768) -> float:
+    """H(alpha) in polar coordinates over the whole disc: the trapezoid rule in the angle
+    (periodic: geometric convergence once it resolves the ridge next to the cut-off, whose
+    angular width at the rim is w_z / r_a ~ 6e-4 at g = 1e6) and 16-node Gauss-Legendre on
+    radial panels geometric from 6e-8 r_a and again towards the rim (a large hole nears the
+    section of E1, where the integrand has a singularity just outside the disc), with no
+    probes or truncation."""
+    ra = integrand.scene.ra
+    breaks = np.unique(np.concatenate([[0.0], ra * 2.0 ** -np.arange(24, -1, -1.0),
+                                       ra * (1 - 2.0 ** -np.arange(2, 12.0))]))
+    r, wr = Q.panel_nodes(breaks, 16)
+    psi = 2 * np.pi * np.arange(angles) / angles
+    geom = Q.arrival_geometry(integrand.scene, np.array([alpha]))
+    total = 0.0
+    for k in range(0, len(r), 16):
+        rr, pp = np.meshgrid(r[k:k + 16], psi, indexing="ij")
+        f = np.exp(integrand.log_f(geom, (rr * np.cos(pp)).reshape(1, -1), (rr * np.sin(pp)).reshape(1, -1)))
+        total += float(np.sum(f.reshape(rr.shape).mean(axis=1) * 2 * np.pi * r[k:k + 16] * wr[k:k + 16]))
+    return total
+
+
+@pytest.mark.parametrize("g, ra, angles", [(1e4, 0.25, 4096), (100.0, 0.025, 2048), (1e6, 0.95 * SECTION, 32768),
+                                           (1.0, 0.95 * SECTION, 2048)])
+def test_disc_integral_against_an_independent_rule(queue, g, ra, angles):
+    """H(alpha) of the graded rule (probes, theta/z mapping, half disc doubled, reach) against
+    independent_disc_integral, next to the cut-off, in the middle and next to 180 deg."""
+    sc = Scene.cell(g, ra)
+    integrand = Q.ArrivalIntegrand(queue, sc)
+    alphas = Q.cutoff_angle(sc) + np.array([1e-3, 2e-2]), np.deg2rad([60.0, 120.0, 179.9])
+    alphas = np.concatenate(alphas)
+    graded = Q.disc_integrals(integrand, alphas, 2 * Q.DEFAULT_DISC_NODES)["h"]
+    independent = np.array([independent_disc_integral(integrand, a, angles) for a in alphas])
+    np.testing.assert_allclose(graded, independent, rtol=1e-11, atol=0)
+
+
+def test_bin_integrals_against_an_independent_alpha_rule(queue):
+    """Z_i of the cut-off bin, of a middle bin and of the last bin relative to one another:
+    the rule's rho against 32-node Gauss-Legendre over each bin (in t^2 from alpha_c in the
+    cut-off bin, where H changes fastest), of the same H.  Checks the alpha panels, their bins
+    and the sin(alpha) weight."""
+    sc = Scene.cell(1e4, 0.25)
+    res = Q.quadrature_reference(sc, queue, progress=False)
+    integrand = Q.ArrivalIntegrand(queue, sc)
+    edges = np.deg2rad(sc.edges_deg)
+    ac = Q.cutoff_angle(sc)
+    cut = int(math.degrees(ac))
+    x, w = Q.gauss_legendre_unit(32)
+    z = {}
+    for i in (cut, cut + 1, 90, 179):
+        lo, hi = max(edges[i], ac), edges[i + 1]
+        if i == cut:
+            alpha, wa = ac + (hi - ac) * x ** 2, (hi - ac) * 2 * x * w
+        else:
+            alpha, wa = lo + (hi - lo) * x, (hi - lo) * w
+        h = Q.disc_integrals(integrand, alpha, 2 * Q.DEFAULT_DISC_NODES)["h"]
+        z[i] = np.sum(wa * np.sin(alpha) * h)
+    p = res["rho"] * sc.bin_solid_angles
+    for i in (cut, cut + 1, 179):
+        assert abs((p[i] / p[90]) / (z[i] / z[90]) - 1) < 1e-10, i
+
+
+def test_the_rule_settings_do_not_change_rho(queue, monkeypatch):
+    """Finer panels, a farther reach and a smaller first cut-off panel move rho by less than
+    the stated error (1e-10): the choices both levels share are not what the result says."""
+    sc = Scene.cell(1e6, 0.95 * SECTION)
+    base = Q.quadrature_reference(sc, queue, progress=False)
+    monkeypatch.setattr(Q, "PANEL_RATIO", 2.0)
+    monkeypatch.setattr(Q, "PROBE_REACH_DROP", 150.0)
+    monkeypatch.setattr(Q, "CUTOFF_FIRST_PANEL", 1e-9)
+    other = Q.quadrature_reference(sc, queue, progress=False)
+    change = np.sqrt(np.sum((other["rho"] - base["rho"]) ** 2) / np.sum(base["rho"] ** 2))
+    assert change <= 1e-10 and base["eps_est"] <= 1e-10
+
+
+#: Monte Carlo against the quadrature: each bin's (rho_mc - rho_q)^2 / rho_err_mc^2 with rho_err
+#: from B = 32 batches is t^2 with B - 1 degrees of freedom, mean (B - 1)/(B - 3); the mean over
+#: ~158 bins has sd 0.127.  Band: that mean +- 0.8, and every |t| < 8: no case outside either in
+#: 4e5 simulated cells (a false-alarm rate below 1e-5 per cell).
+CHI2_CENTRE = 31 / 29
+CHI2_HALF_WIDTH = 0.8
+MAX_T = 8.0
+
+
 def _chi2_per_dof(mc, quad):
     var = mc["rho_err"] ** 2 + quad["rho_err"] ** 2
-    m = var > 0
-    return float(np.sum((mc["rho"][m] - quad["rho"][m]) ** 2 / var[m]) / m.sum()), int(m.sum())
+    m = (mc["rho"] > 0) & (mc["rho_err"] > 0)         # bins some batch reached
+    t = (mc["rho"][m] - quad["rho"][m]) / np.sqrt(var[m])
+    return float(np.mean(t ** 2)), float(np.max(np.abs(t)))
 
 
 @pytest.mark.parametrize("g, ra", [(g, ra) for g in GRID_G for ra in GRID_RA] + EXTREMES)
@@ -138,17 +227,17 @@ def test_monte_carlo_agrees_with_the_quadrature(queue, g, ra):
     sc = Scene.cell(g, ra)
     quad = reference(scene=sc, queue=queue, progress=False)
     mc = mc_reference(scene=sc, samples=4e6, seed=9, queue=queue, progress=False)
-    chi2, dof = _chi2_per_dof(mc, quad)
-    assert abs(chi2 - 1) < 5 * math.sqrt(2 / dof), (chi2, dof)
+    chi2, max_t = _chi2_per_dof(mc, quad)
+    assert abs(chi2 - CHI2_CENTRE) < CHI2_HALF_WIDTH and max_t < MAX_T, (chi2, max_t)
 
 
 def test_monte_carlo_detects_a_wrong_reference(queue):
-    """The chi^2 above has power: the quadrature of another glossiness (g = 120 for g = 100)
-    is refused by the same band."""
+    """The comparison above has power: the quadrature of another glossiness (g = 120 for
+    g = 100) is refused."""
     mc = mc_reference(100.0, 0.25, samples=4e6, seed=9, queue=queue, progress=False)
     wrong = reference(120.0, 0.25, queue=queue, progress=False)
-    chi2, dof = _chi2_per_dof(mc, wrong)
-    assert chi2 - 1 > 5 * math.sqrt(2 / dof)
+    chi2, max_t = _chi2_per_dof(mc, wrong)
+    assert chi2 - CHI2_CENTRE > CHI2_HALF_WIDTH or max_t > MAX_T
 
 
 def test_device_binning_equals_host_binning(queue):
