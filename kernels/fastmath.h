@@ -94,7 +94,7 @@ LRT_FN real_t fast_log1p(real_t x)
 /* exp(x) for every x: x = k ln 2 + r with |r| <= ln 2 / 2, e^r by its Taylor
  * polynomial (to r^13 in float64, r^7 in float32: below half an ulp), and 2^k
  * as two exact powers of two (their product underflows to subnormals and 0, and
- * overflows to inf, as exp does).  PoCL's exp stops the vectoriser. */
+ * overflows to inf, as exp does): plain arithmetic, so vector code (rule V5). */
 #if LRT_WIDTH == 1
 #define EXP_REAL_TO_BITS(k) ((bits_t)(k))
 #elif LRT_DOUBLE
