@@ -14,7 +14,7 @@ import pyopencl.array as cla
 
 from .buffers import (COUNTERS, N_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count, device_bytes,
                       ensemble_buffers, pair_fields, stencil_fields)
-from .device import local_size_for
+from .device import local_size_for, vector_lanes
 from .kernel_build import build_program, real_dtype, typed_kernel
 from .scene import Scene
 from .variants import Variant
@@ -110,9 +110,8 @@ def lane_width(device, n: int) -> int:
     measured faster than 8 in both precisions, docs/performance.md), one chain
     per work-item on GPUs, whose SIMT lanes are the chains; the widest of
     16, 8, 1 that divides n."""
-    if not device.type & cl.device_type.CPU:
-        return 1
-    return next(w for w in (16, 8, 1) if n % w == 0)
+    lanes = vector_lanes(device)
+    return next(w for w in (lanes, lanes // 2, 1) if w >= 1 and n % w == 0)
 
 
 def split_stencil_points(variant: Variant) -> int:

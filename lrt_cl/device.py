@@ -138,6 +138,17 @@ def find_device(spec: str | None = None) -> "cl.Device | None":
 CPU_GROUP_ITEMS = 64
 
 
+#: lanes per work-item of the explicitly vectorised kernels on a CPU (rule V4)
+CPU_VECTOR_LANES = 16
+
+
+def vector_lanes(device) -> int:
+    """Lanes per work-item of the kernels written for LRT_WIDTH lanes: CPU_VECTOR_LANES on
+    CPU devices (one 512-bit register per float32 value, two per float64 value), 1 on GPUs,
+    whose SIMT lanes are the work-items."""
+    return CPU_VECTOR_LANES if device.type & cl.device_type.CPU else 1
+
+
 def local_size_for(device, global_size) -> tuple | None:
     """The local size of a launch of `global_size` work-items (a tuple) on `device`:
     on CPUs the largest group of at most CPU_GROUP_ITEMS work-items along the first

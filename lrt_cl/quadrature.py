@@ -42,7 +42,7 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from .device import local_size_for
+from .device import local_size_for, vector_lanes
 from .kernel_build import build_program
 from .progress import Progress
 from .scene import Scene
@@ -69,8 +69,6 @@ PROBE_WIDTH_DROP = 0.5
 PROBE_REACH_DROP = 80.0
 #: Nodes per launch (16 MB of values).
 LAUNCH_NODES = 1 << 21
-#: Per alpha node: cos alpha, sin alpha, x2 (x, y), n2 (x, y), omega3 . n2 (ARRIVAL_FIELDS in the kernel).
-ARRIVAL_FIELDS = 7
 
 
 def cutoff_angle(scene: Scene) -> float:
@@ -79,7 +77,8 @@ def cutoff_angle(scene: Scene) -> float:
 
 
 def arrival_geometry(scene: Scene, alpha) -> np.ndarray:
-    """Per alpha (omega3 = (cos, sin, 0)): the row of ARRIVAL_FIELDS the kernel reads."""
+    """Per alpha (omega3 = (cos, sin, 0)) the row the kernel reads (its ARRIVAL_FIELDS):
+    cos alpha, sin alpha, x2 (x, y), the unit inward normal n2 (x, y), omega3 . n2."""
     alpha = np.asarray(alpha, dtype=np.float64)
     ca, sa = np.cos(alpha), np.sin(alpha)
     a2, b2, f = scene.a ** 2, scene.a ** 2 - scene.f ** 2, scene.f
@@ -151,7 +150,7 @@ class ArrivalIntegrand:
 
     def __init__(self, queue, scene: Scene):
         self.queue, self.scene = queue, scene
-        self.lanes = 16 if queue.device.type & cl.device_type.CPU else 1
+        self.lanes = vector_lanes(queue.device)
         program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
         self._points = cl.Kernel(program, "arrival_log_integrand_at")
         self._nodes = cl.Kernel(program, "quadrature_nodes")
@@ -236,27 +235,25 @@ def disc_integrals(integrand: ArrivalIntegrand, alpha: np.ndarray, n_disc: int, 
     geometry = arrival_geometry(integrand.scene, alpha)
     (wyp, ryp), (wym, rym), (wz, rz) = peak_scales(integrand, geometry)
 
-    # theta: centre panels, then the last one graded again towards its end (the rim)
-    def side(width, reach, centre_panels, rim_panels):
-        th = np.arcsin(np.minimum(graded_breaks(reach, width / 2.0, centre_panels) / ra, 1.0))
-        end, gap = th[:, -1:], th[:, -1:] - th[:, -2:-1]
-        small = np.minimum(gap, 0.5 * wz[:, None] / ra)
-        ratio = np.where(gap > 0, small / np.where(gap > 0, gap, 1.0), 1.0)
-        k = np.arange(1, rim_panels + 1) / rim_panels
-        return np.concatenate([th[:, :-1], end - gap * ratio ** k, end], axis=1)
-
     def centre_ratio(width, reach):
         return reach / np.minimum(width / 2.0, reach)
 
+    # theta: centre panels, then the last one graded again towards its end (the rim), down
+    # to the z width
     centre_panels = 1 + _panels_for(np.concatenate([centre_ratio(wyp, ryp), centre_ratio(wym, rym)]))
-    gaps = []
-    for width, reach in ((wyp, ryp), (wym, rym)):
-        th = np.arcsin(np.minimum(graded_breaks(reach, width / 2.0, centre_panels) / ra, 1.0))
-        gap = th[:, -1] - th[:, -2]
-        gaps.append(np.where(gap > 0, gap / np.maximum(np.minimum(gap, 0.5 * wz / ra), 1e-300), 1.0))
-    rim_panels = _panels_for(np.concatenate(gaps))
-    tp, wp = panel_nodes(side(wyp, ryp, centre_panels, rim_panels), n_disc)
-    tm, wm = panel_nodes(side(wym, rym, centre_panels, rim_panels), n_disc)
+    centre = [np.arcsin(np.minimum(graded_breaks(reach, width / 2.0, centre_panels) / ra, 1.0))
+              for width, reach in ((wyp, ryp), (wym, rym))]
+    gap = [th[:, -1:] - th[:, -2:-1] for th in centre]
+    small = [np.minimum(gp, 0.5 * wz[:, None] / ra) for gp in gap]
+    ratio = [np.where(gp > 0, sm / np.where(gp > 0, gp, 1.0), 1.0) for gp, sm in zip(gap, small)]
+    rim_panels = _panels_for(1.0 / np.maximum(np.concatenate(ratio), 1e-300))
+
+    def side(th, gp, rt):
+        k = np.arange(1, rim_panels + 1) / rim_panels
+        return np.concatenate([th[:, :-1], th[:, -1:] - gp * rt ** k, th[:, -1:]], axis=1)
+
+    tp, wp = panel_nodes(side(centre[0], gap[0], ratio[0]), n_disc)
+    tm, wm = panel_nodes(side(centre[1], gap[1], ratio[1]), n_disc)
     theta = np.concatenate([-tm[:, ::-1], tp], axis=1)
     w_theta = np.concatenate([wm[:, ::-1], wp], axis=1)
     z_panels = 1 + _panels_for(centre_ratio(wz, rz))
@@ -274,10 +271,11 @@ def disc_integrals(integrand: ArrivalIntegrand, alpha: np.ndarray, n_disc: int, 
                 panels=dict(theta=theta.shape[1] // n_disc, z=z_panels))
 
 
-def _level(queue, scene: Scene, n_alpha: int, n_disc: int, advance=lambda n: None) -> dict:
+def _level(integrand: ArrivalIntegrand, n_alpha: int, n_disc: int, advance=lambda n: None) -> dict:
     """One quadrature level: per-bin integrals Z_i with n_alpha and n_disc nodes per panel."""
+    scene = integrand.scene
     alpha, w_alpha, index = alpha_nodes(scene, n_alpha)
-    disc = disc_integrals(ArrivalIntegrand(queue, scene), alpha, n_disc, advance)
+    disc = disc_integrals(integrand, alpha, n_disc, advance)
     z = np.bincount(index, weights=w_alpha * np.sin(alpha) * disc["h"], minlength=scene.bins)
     return dict(z=z, nodes=disc["nodes"], outside=disc["outside"],
                 panels=dict(alpha=len(alpha) // n_alpha, **disc["panels"]))
@@ -302,9 +300,10 @@ def quadrature_reference(scene: Scene, queue, tol: float = DEFAULT_TOL, n_alpha:
     t0 = time.perf_counter()
     dom = scene.bin_solid_angles
     # the bar counts alpha nodes weighted by the cost of their level (about k^3 at level k)
-    per_alpha = len(alpha_nodes(scene, n_alpha)[0]) // n_alpha
+    per_alpha = len(alpha_breaks(scene)) - 1         # alpha panels
     bar = Progress(per_alpha * n_alpha * (1 + 8), f"quadrature {scene.label()}", "work", enabled=progress)
     done = [0]
+    integrand = ArrivalIntegrand(queue, scene)
     levels, rho, rho_err, eps_est = [], None, None, math.inf
     for k in range(1, MAX_LEVELS + 1):
         if k > 2:
@@ -314,7 +313,7 @@ def quadrature_reference(scene: Scene, queue, tol: float = DEFAULT_TOL, n_alpha:
             done[0] += weight * n
             bar.update(done[0])
 
-        level = _level(queue, scene, k * n_alpha, k * n_disc, advance)
+        level = _level(integrand, k * n_alpha, k * n_disc, advance)
         levels.append(level)
         new = level["z"] / (level["z"].sum() * dom)
         if rho is not None:

@@ -27,7 +27,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import __version__
-from .device import get_queue, local_size_for, queue_info
+from .device import get_queue, local_size_for, queue_info, vector_lanes
 from .kernel_build import build_program, check_precision, real_dtype, sources_hash
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
@@ -100,12 +100,13 @@ class ReferenceSampler:
         self.theta_fraction = _check_fraction("theta_fraction", theta_fraction)
         self.acc_dtype = np.float64 if queue.device.double_fp_config else np.float32
         # the sampler's work-items hold `lanes` samples (vector code on CPUs, rule V4)
-        self.lanes = 16 if queue.device.type & cl.device_type.CPU else 1
+        self.lanes = vector_lanes(queue.device)
         acc = {"LRT_ACC_DOUBLE": int(self.acc_dtype == np.float64)}
         program = build_program(queue.context, scene, precision, "reference.cl", {**acc, "LRT_WIDTH": self.lanes})
         self._weights = cl.Kernel(program, "reference_weights")
         self._bin_sums = cl.Kernel(program, "reference_bin_sums")
-        scalar = build_program(queue.context, scene, precision, "reference.cl", acc)
+        # the same build as above where the sampler is scalar code (lanes 1)
+        scalar = build_program(queue.context, scene, precision, "reference.cl", {**acc, "LRT_WIDTH": 1})
         self._states_at = cl.Kernel(scalar, "reference_states_at")
 
     def _args(self, seed, offset):

@@ -28,8 +28,8 @@ import numpy as np
 from . import __version__
 from .device import get_queue, queue_info
 from .progress import Progress
-from .reference import (METHODS, check_target_eps, describe_reference, load_reference, mc_reference,
-                        reference as compute_reference, reference_record, reference_to_eps, save_reference)
+from .reference import (METHODS, check_target_eps, describe_reference, load_reference,
+                        reference as compute_reference, reference_record, save_reference)
 from .results_io import LOCK_FILE, DirectoryLock, ResultFileError, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
@@ -326,16 +326,13 @@ def _ensure_references(out, manifest, queue, progress, log):
             rel = os.path.join("references", name + ".npz")
             if os.path.exists(os.path.join(out, rel)):
                 os.unlink(os.path.join(out, rel))   # our own unlisted leftover of a killed write: recompute
-            scene = Scene.cell(gi, ri)
             # sweeps from before the quadrature have no reference_method: Monte Carlo
-            if p.get("reference_method", "mc") == "quadrature":
-                ref = compute_reference(scene=scene, eps=p.get("reference_eps"), queue=queue, progress=progress)
-            elif p.get("reference_eps"):
-                ref = reference_to_eps(p["reference_eps"], scene=scene, seed=p["seed"], precision="f64", queue=queue,
-                                       progress=progress)
-            else:
-                ref = mc_reference(scene=scene, samples=p["reference_samples"], seed=p["seed"], precision="f64",
-                                   queue=queue, progress=progress)
+            method = p.get("reference_method", "mc")
+            eps = p.get("reference_eps") or None
+            mc = dict(seed=p["seed"], precision="f64") if method == "mc" else {}
+            samples = p["reference_samples"] if method == "mc" and eps is None else None
+            ref = compute_reference(scene=Scene.cell(gi, ri), method=method, eps=eps, samples=samples, queue=queue,
+                                    progress=progress, **mc)
             save_reference(os.path.join(out, rel), ref)
             manifest["references"][name] = dict(file=rel, sha256=sha256_file(os.path.join(out, rel)),
                                                 **reference_record(ref))

@@ -59,6 +59,18 @@ kernel void f(global const scalar_t *y, global scalar_t *out)
 """
 
 
+def scalar_and_lanes(queue, precision, src, x) -> list:
+    """The outputs of kernel f(x, out) of `src` built as scalar code and as 16-lane code."""
+    out = []
+    for width in (1, 16):
+        header = scene_header(Scene(), precision, {"LRT_WIDTH": width})
+        prg = cl.Program(queue.context, header + src).build(options=["-I", kernel_dir()])
+        d, o = cla.to_device(queue, x), cla.empty(queue, x.size, x.dtype)
+        prg.f(queue, (x.size // width,), None, d.data, o.data)
+        out.append(o.get())
+    return out
+
+
 @pytest.mark.parametrize("precision, dtype", [("f64", np.float64), ("f32", np.float32)])
 def test_vector_log1p_is_the_scalar_log1p(queue, precision, dtype):
     """fast_log1p of width-16 code (one division for both of its forms) gives the
@@ -68,13 +80,7 @@ def test_vector_log1p_is_the_scalar_log1p(queue, precision, dtype):
                         rng.uniform(-0.99, 3, 30000), np.exp(rng.uniform(-60, -1, 30000)) * rng.choice([-1, 1], 30000),
                         [0.0, -0.0, -1.0, -2.0, np.inf, -np.inf, np.nan, -0.2928932188134524, 0.41421356237309515]])
     y = np.resize(y, -(-y.size // 16) * 16).astype(dtype)
-    out = []
-    for width in (1, 16):
-        header = scene_header(Scene(), precision, {"LRT_WIDTH": width})
-        prg = cl.Program(queue.context, header + LOG1P_SRC).build(options=["-I", kernel_dir()])
-        d, o = cla.to_device(queue, y), cla.empty(queue, y.size, dtype)
-        prg.f(queue, (y.size // width,), None, d.data, o.data)
-        out.append(o.get())
+    out = scalar_and_lanes(queue, precision, LOG1P_SRC, y)
     np.testing.assert_array_equal(out[1], out[0])      # NaN where NaN; +0 and -0 compare equal
     with np.errstate(invalid="ignore", divide="ignore"):
         ref = np.log1p(y.astype(np.float64))
@@ -157,13 +163,7 @@ def test_fast_exp_against_numpy(queue, precision, dtype, rtol, lo, hi):
     x = np.concatenate([rng.uniform(lo, hi, 40000), rng.uniform(-1, 1, 20000), np.zeros(1),
                         [-1e4, -np.inf, 1e4, np.inf, np.nan, lo, hi]])
     x = np.resize(x, -(-x.size // 16) * 16).astype(dtype)
-    out = []
-    for width in (1, 16):
-        header = scene_header(Scene(), precision, {"LRT_WIDTH": width})
-        prg = cl.Program(queue.context, header + EXP_SRC).build(options=["-I", kernel_dir()])
-        d, o = cla.to_device(queue, x), cla.empty(queue, x.size, dtype)
-        prg.f(queue, (x.size // width,), None, d.data, o.data)
-        out.append(o.get())
+    out = scalar_and_lanes(queue, precision, EXP_SRC, x)
     np.testing.assert_array_equal(out[1], out[0])
     got = out[0].astype(np.float64)
     with np.errstate(over="ignore"):
