@@ -4,6 +4,7 @@ path throughput that bounds the step rate of the stencil variants.
 
     python experiments/kernel_times.py [--precision f64] [--variants full,metropolis]
                                        [--layout split|fused] [--width 16] [--rounds 3]
+                                       [--g 100] [--ra 0.25]
 
 Per kernel: the median over the launches of 10 steps, the best of --rounds
 such batches (the machine is shared: the minimum is the least disturbed).
@@ -22,7 +23,7 @@ from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import VARIANT_NAMES, get_variant
 
-KERNELS = ("_propose", "_stencil", "_accept", "_walk", "_step", "_count")
+KERNELS = ("_propose", "_compact", "_stencil", "_precondition", "_accept", "_walk", "_step", "_count")
 
 
 def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
@@ -69,11 +70,13 @@ def main(argv=None) -> None:
     ap.add_argument("--walk-steps", type=int, default=None,
                     help="steps per launch of the walk kernel (variants without a stencil; 1: propose + accept)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--g", type=float, default=100.0)
+    ap.add_argument("--ra", type=float, default=0.25)
     a = ap.parse_args(argv)
     if a.width is not None:      # tuned_chains builds the ensemble; the width is fixed for this script
         chains_mod.lane_width = lambda device, n: a.width
     q = get_queue()
-    scene = Scene.cell(100.0, 0.25)
+    scene = Scene.cell(a.g, a.ra)
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
     print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
     for name in a.variants.split(","):

@@ -91,6 +91,27 @@ typedef VN(int) mask_t;
 #define LANES_REAL(k, p) (((global real_t *)(p))[k])
 #define LANES_INDEX(k, p) (((global index_t *)(p))[k])
 #define LANES_COUNT(k, p) (((global count_t *)(p))[k])
+/* The reals p[idx lane by lane] (idx an index_t): a gather, and its scatter
+ * p[idx lane by lane] = v, for the chains of the split step's compacted
+ * proposals (kernels/compact.cl). */
+#if LRT_WIDTH == 1
+#define GATHER_REAL(p, idx) ((p)[idx])
+#define SCATTER_REAL(p, idx, v) ((p)[idx] = (v))
+#else
+#define LANE_LIST8(F_, p, idx) F_(p, idx, 0), F_(p, idx, 1), F_(p, idx, 2), F_(p, idx, 3), \
+                               F_(p, idx, 4), F_(p, idx, 5), F_(p, idx, 6), F_(p, idx, 7)
+#if LRT_WIDTH == 8
+#define LANE_LIST(F_, p, idx) LANE_LIST8(F_, p, idx)
+#else
+#define LANE_LIST(F_, p, idx) LANE_LIST8(F_, p, idx), F_(p, idx, 8), F_(p, idx, 9), F_(p, idx, a), F_(p, idx, b), \
+                              F_(p, idx, c), F_(p, idx, d), F_(p, idx, e), F_(p, idx, f)
+#endif
+#define LANE_LOAD_(p, idx, l) (p)[(idx).s##l]
+#define GATHER_REAL(p, idx) ((real_t)(LANE_LIST(LANE_LOAD_, p, idx)))
+#define SCATTER_REAL(p, idx, v) do { real_t v_ = (v); global scalar_t *p_ = (p); index_t i_ = (idx); \
+                                     LANE_LIST(LANE_STORE_, p_, i_); } while (0)
+#define LANE_STORE_(p, idx, l) ((p)[(idx).s##l] = v_.s##l)
+#endif
 
 #define RL(x) ((real_t)(x))
 #define SL(x) ((scalar_t)(x))

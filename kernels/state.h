@@ -23,6 +23,9 @@
 /* the 3-vector in fields f .. f + 2 */
 #define FIELD_V3(p, f) v3(FIELD(p, f), FIELD(p, (f) + 1), FIELD(p, (f) + 2))
 #define STORE_FIELD_V3(p, f, v) (FIELD(p, f) = (v).x, FIELD(p, (f) + 1) = (v).y, FIELD(p, (f) + 2) = (v).z)
+/* field f of the chains idx (an index_t, lane by lane), gathered */
+#define GATHER_FIELD(p, f, idx) GATHER_REAL((p) + (size_t)(f) * n, idx)
+#define GATHER_FIELD_V3(p, f, idx) v3(GATHER_FIELD(p, f, idx), GATHER_FIELD(p, (f) + 1, idx), GATHER_FIELD(p, (f) + 2, idx))
 
 /* Cached quantities that are constants of the variant are neither loaded nor
  * stored: init_chains writes them once, and every move would write the same

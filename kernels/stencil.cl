@@ -9,20 +9,23 @@
  * docs/performance.md).
  */
 #include "stencil.h"
-#include "state.h"
+#include "compact.cl"
 
-/* Launched as (n / LRT_WIDTH, N_STENCIL / STENCIL_BLOCK): work-item (i, blk)
- * evaluates the STENCIL_BLOCK points blk * STENCIL_BLOCK ... of the proposals
- * of chain (block) i, in the chart of X' (invalid proposals too: no branch
- * on the chains).  A work-item takes several points so that the chart frame
- * at X' (two divisions) is built once for them. */
-kernel void stencil_paths(uint n, global const scalar_t *prop, global scalar_t *sten, scalar_t h, scalar_t h2)
+/* Launched as (K, N_STENCIL / STENCIL_BLOCK), K <= n / LRT_WIDTH: work-item
+ * (k, blk) evaluates the STENCIL_BLOCK points blk * STENCIL_BLOCK ... of the
+ * valid proposals at compact blocks k, k + K, ... (compact.cl), in the chart of
+ * X', into the same blocks of sten.  A work-item takes several points so that
+ * the chart frame at X' (two divisions) is built once for them. */
+kernel void stencil_paths(uint n, global const scalar_t *prop, global const int *order, global const uint *count,
+                          global scalar_t *sten, scalar_t h, scalar_t h2)
 {
-    uint i = get_global_id(0);
     int blk = (int)get_global_id(1);
-    chart_t ch = chart_at(FIELD_V3(prop, P_V1), FIELD_V3(prop, P_W));
-    if (blk == 0)                              /* the 8 points of G (and grad ln I) */
-        stencil_pairs(n, i, &ch, sten, h, h2, 0, LRT_GRAD);
-    else                                       /* the divergence term's blocks */
-        stencil_pairs(n, i, &ch, sten, h, h2, blk * STENCIL_BLOCK, 0);
+    for (uint k = get_global_id(0); !compact_block_empty(k, count); k += get_global_size(0)) {
+        index_t chain = LANES_INDEX(k, order);
+        chart_t ch = chart_at(GATHER_FIELD_V3(prop, P_V1, chain), GATHER_FIELD_V3(prop, P_W, chain));
+        if (blk == 0)                              /* the 8 points of G (and grad ln I) */
+            stencil_pairs(n, k, &ch, sten, h, h2, 0, LRT_GRAD);
+        else                                       /* the divergence term's blocks */
+            stencil_pairs(n, k, &ch, sten, h, h2, blk * STENCIL_BLOCK, 0);
+    }
 }

@@ -1,18 +1,24 @@
-/* step_split.cl - the Markov step of mcmc_step (step.cl) in three kernels, so
- * that the stencil paths -- 8 per proposal, 72 with the divergence term, most
- * of the work -- run in a loop-free kernel that PoCL vectorises across
- * work-items (the fused step runs scalar, docs/performance.md):
+/* step_split.cl - the Markov step of mcmc_step (step.cl) in kernels of their
+ * own, so that the stencil paths -- 8 per proposal, 72 with the divergence
+ * term, most of the work -- run in a loop-free kernel that PoCL vectorises
+ * across work-items (the fused step runs scalar, docs/performance.md), and so
+ * that only the valid proposals pay for them (the early reject of method.md 9):
  *
  *   propose_step   (block of 16 chains)    draw u, map it to X', the path at X'
  *                  below (propose.cl, path.cl)
- *   stencil_paths  (block of 16 chains     constraints (and ln I where the
- *                   x 8 stencil points)    gradient needs it) around X'
+ *   compact_valid  (one work-group)        list the chains whose X' is valid
+ *                  in compact.cl
+ *   stencil_paths  (block of 16 valid      constraints (and ln I where the
+ *                   proposals x 8 points)  gradient needs it) around X'
  *                  in stencil.cl
- *   accept_step    (block of 16 chains)    G, M, L, b, dt at X' from the stencil;
- *                  in accept.cl            the decision and the move
+ *   precondition_proposals                 G, M, L, b, dt at X' from the stencil
+ *                  (block of 16 valid proposals) in accept.cl
+ *   accept_step    (block of 16 chains)    the decision and the move
+ *                  in accept.cl
  *
- * All three are width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1
- * on GPUs), one program (vectoriser rule V4, docs/performance.md).
+ * A variant without a stencil runs only propose_step and accept_step.  All are
+ * width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1 on GPUs), one
+ * program (vectoriser rule V4, docs/performance.md).
  *
  * Same random numbers, same stencil, same formulas as the fused step
  * (draw_proposal, stencil_pairs, stencil_precondition, decide_and_move are
@@ -20,7 +26,8 @@
  *
  * The proposal's scratch buffer, structure of arrays over the n chains:
  * prop[field * n + chain], the fields P_* (N_PROPOSAL_FIELDS) generated into the
- * build's header from lrt_cl/buffers.py; the stencil's is stencil.h's.
+ * build's header from lrt_cl/buffers.py; the stencil's is stencil.h's, at the
+ * compact positions, as are the preconditioners (Q_*, compact.cl).
  */
 #include "propose.cl"
 #include "stencil.cl"

@@ -179,15 +179,14 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     steal = steal_fraction(cpu0, cpu_times())
     st = ens.statistics()
     med = statistics.median(rates)
-    # useful work: valid proposals cost the full step, invalid ones one path and the overhead;
-    # executed work: the split step's kernels have no branch, so every proposal costs the full step
+    # valid proposals cost the full step, invalid ones one path and the overhead (every layout
+    # rejects them before the stencil: kernels/compact.cl, step.cl)
     valid = 1.0 - st["invalid_rate"]
     fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
-    fl_exec = flops_per_step(name) if ens.split else fl
     return dict(variant=name, precision=precision, width=ens.width, steps_per_batch=steps,
                 layout=ens.layout_name,
                 steps_per_s=med, min=min(rates), max=max(rates),
-                flops_per_step=fl, gflops=med * fl / 1e9, gflops_executed=med * fl_exec / 1e9,
+                flops_per_step=fl, gflops=med * fl / 1e9,
                 acceptance=st["acceptance"], invalid_rate=st["invalid_rate"], nan_count=st["nan_count"],
                 chains=len(states), steal=steal)
 

@@ -114,6 +114,33 @@ def lane_width(device, n: int) -> int:
     return next(w for w in (lanes, lanes // 2, 1) if w >= 1 and n % w == 0)
 
 
+#: work-items of the split step's compaction of the valid proposals on GPUs (kernels/compact.cl;
+#: one on CPUs, where a serial pass is cheapest)
+GPU_COMPACT_ITEMS = 256
+
+
+def compact_items(device) -> int:
+    """Work-items of the one work-group that compacts the valid proposals (kernels/compact.cl)."""
+    if device.type & cl.device_type.CPU:
+        return 1
+    return min(GPU_COMPACT_ITEMS, device.max_work_group_size)
+
+
+#: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit on
+#: CPUs: each strides over the blocks of valid proposals (kernels/compact.cl), a few per core
+#: so that the cores finish together
+CPU_COMPACT_ITEMS_PER_UNIT = 8
+
+
+def compact_launch(device, items: int) -> tuple:
+    """(global, local) size of the split step's kernels on compact positions: on CPUs a few
+    work-items per core, each a work-group of its own; elsewhere one work-item per block."""
+    if not device.type & cl.device_type.CPU:
+        return (items,), None
+    k = min(items, CPU_COMPACT_ITEMS_PER_UNIT * device.max_compute_units)
+    return (k,), (1,)
+
+
 def split_stencil_points(variant: Variant) -> int:
     """Stencil paths per proposal of the split step: every path of a step but X' itself."""
     return variant.paths_per_step - 1
@@ -214,11 +241,19 @@ class Chains:
             walk = build_program(queue.context, scene, precision, "walk.cl", {**opts, "LRT_WIDTH": self.width})
             self._walk = typed_kernel(walk, "walk_steps", precision)
         elif self.split:
-            # propose, stencil and accept: one width-generic program (kernels/step_split.cl)
-            wide = build_program(queue.context, scene, precision, "step_split.cl", {**opts, "LRT_WIDTH": self.width})
+            # propose, compact, stencil, precondition and accept: one width-generic program
+            # (kernels/step_split.cl); only the valid proposals pay for the stencil (compact.cl)
+            self._compact_items = compact_items(queue.device)
+            self._compact_launch = compact_launch(queue.device, items)
+            wide = build_program(queue.context, scene, precision, "step_split.cl",
+                                 {**opts, "LRT_WIDTH": self.width, "LRT_COMPACT_ITEMS": self._compact_items})
             self._propose = typed_kernel(wide, "propose_step", precision)
-            self._stencil = typed_kernel(wide, "stencil_paths", precision) if self._stencil_fields else None
             self._accept = typed_kernel(wide, "accept_step", precision)
+            self._compact = self._stencil = self._precondition = None
+            if self._stencil_fields:
+                self._compact = typed_kernel(wide, "compact_valid", precision)
+                self._stencil = typed_kernel(wide, "stencil_paths", precision)
+                self._precondition = typed_kernel(wide, "precondition_proposals", precision)
             self.stencil_points = split_stencil_points(variant)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.step_index = 0
@@ -285,13 +320,23 @@ class Chains:
             self._step(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
                        self.sten.data, seed, step, *self.params)
             return
-        self._propose(self.queue, (self.n // self.width,), self._wide_local, n, state.data, self.prop.data, seed, step)
-        if self._stencil is not None:
-            ls = None if self._wide_local is None else self._wide_local + (1,)
-            self._stencil(self.queue, (self.n // self.width, self.stencil_points // STENCIL_BLOCK), ls, n,
-                          self.prop.data, self.sten.data, self.params[0], self.params[1])
-        self._accept(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data, counters.data,
-                     stats.data, self.prop.data, self.sten.data, *self.params)
+        items = (self.n // self.width,)
+        self._propose(self.queue, items, self._wide_local, n, state.data, self.prop.data, seed, step)
+        if self._stencil is None:
+            # no stencil, no compaction: accept_step reads neither slot nor pcbuf
+            self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
+                         self.prop.data, self.sten.data, *self.params)
+            return
+        k = (self._compact_items,)
+        self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)
+        size, ls = self._compact_launch
+        self._stencil(self.queue, size + (self.stencil_points // STENCIL_BLOCK,), None if ls is None else ls + (1,),
+                      n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data, self.params[0],
+                      self.params[1])
+        self._precondition(self.queue, size, ls, n, self.sten.data, self.order.data, self.valid_count.data,
+                           self.pcbuf.data, *self.params)
+        self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
+                     self.prop.data, self.pcbuf.data, *self.params)
 
     def _launch_count(self, bins, hist, rows: int = 1) -> None:
         """Add every chain's bin after each of the last `rows` steps to its group's histogram

@@ -291,7 +291,7 @@ def cmd_bench(a) -> None:
             print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {layout:<8} "
                   f"{r['steps_per_s']:10.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]  {r['gflops']:6.2f} GFLOP/s of {r['peak_gflops']:.1f} peak"
-                  f" ({r['gflops_executed']:.2f} executed)  acc {r['acceptance']:.3f}"
+                  f"  acc {r['acceptance']:.3f}  invalid {r['invalid_rate']:.3f}"
                   + (f"  steal {100 * r['steal']:.0f}%" if r.get("steal") is not None else ""), flush=True)
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
               numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit,

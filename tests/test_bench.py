@@ -6,7 +6,7 @@ import pyopencl as cl
 from lrt_cl.bench import PEAK_WIDTHS, run_bench
 
 KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops", "peak_gflops", "layout",
-        "width", "gflops_executed", "peak_width", "steps_per_batch"}
+        "width", "peak_width", "steps_per_batch"}
 
 
 def test_bench_rows_carry_the_documented_fields(queue):
@@ -17,7 +17,7 @@ def test_bench_rows_carry_the_documented_fields(queue):
     for r in (fused, split, walk, fused_m, split_m):
         assert KEYS <= set(r)
         assert r["min"] <= r["steps_per_s"] <= r["max"] and r["steps_per_s"] > 0
-        assert 0 < r["gflops"] <= r["gflops_executed"] and r["peak_gflops"] > 0
+        assert 0 < r["gflops"] < r["peak_gflops"]
         assert r["peak_width"] in PEAK_WIDTHS
         assert r["steal"] is None or 0 <= r["steal"] <= 1
         assert r["steps_per_batch"] == 2

@@ -7,7 +7,7 @@ import pytest
 
 from conftest import FULL
 import lrt_cl.chains as chains_mod
-from lrt_cl.buffers import N_FIELDS
+from lrt_cl.buffers import N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
 from lrt_cl.chains import Chains
 from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
@@ -238,6 +238,57 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
         np.testing.assert_array_equal(other[1], out[0][1])
         assert other[2] == out[0][2]
     assert 0.05 < out[0][2]["acceptance"] < 1.0
+
+
+@pytest.mark.parametrize("items, width", [(1, 16), (7, 16), (64, 1), (3, 8)])
+def test_compaction_lists_the_valid_proposals(queue, items, width):
+    """kernels/compact.cl against np.flatnonzero: the chains of the valid proposals in
+    order, their count, and the rest of the last block the last valid chain again; with
+    one work-item (CPUs) and with the work-group scan of GPUs (several work-items, runs
+    that do not divide the chains), at valid rates from none to all."""
+    sc = Scene.cell(100.0, 0.025)
+    opts = {**get_variant("full").build_options(False, None), "LRT_SCALAR_CONSTRAINTS": 0,
+            "LRT_WIDTH": width, "LRT_COMPACT_ITEMS": items}
+    kernel = cl.Kernel(build_program(queue.context, sc, "f64", "step_split.cl", opts), "compact_valid")
+    n = 1024
+    rng = np.random.default_rng(items)
+    for rate in (0.0, 0.03, 0.29, 0.7, 1.0):
+        prop = np.zeros((N_PROPOSAL_FIELDS, n))
+        prop[PROPOSAL["VALID"]] = rng.random(n) < rate
+        d_prop = cla.to_device(queue, prop.ravel())
+        order = cla.to_device(queue, np.full(n, -5, np.int32))
+        count = cla.zeros(queue, 1, np.uint32)
+        kernel(queue, (items,), (items,), np.uint32(n), d_prop.data, order.data, count.data)
+        want = np.flatnonzero(prop[PROPOSAL["VALID"]])
+        c = int(count.get()[0])
+        assert c == len(want)
+        got = order.get()
+        np.testing.assert_array_equal(got[:c], want)
+        end = -(-c // width) * width
+        assert (got[c:end] == (want[-1] if c else -5)).all()
+        assert (got[end:] == -5).all()
+
+
+def test_split_step_compaction_launches(queue, monkeypatch):
+    """The split step with the compaction and strides of a GPU (a work-group scan, one
+    work-item per block) and with strides of several blocks per work-item, against the
+    fused step: identical chains."""
+    sc = Scene.cell(100.0, 0.025)
+    states, _ = exact_start(queue, sc, 1024, seed=9)
+    out = []
+    for items, launch in ((None, None), (5, lambda dev, k: ((k,), None)), (64, lambda dev, k: ((3,), (1,)))):
+        if items is not None:
+            monkeypatch.setattr(chains_mod, "compact_items", lambda dev, _k=items: _k)
+            monkeypatch.setattr(chains_mod, "compact_launch", launch)
+        ens = _ensemble(queue, sc, "nodiv", 1024, seed=5, split=items is not None, local_size=64)
+        ens.set_states(states)
+        ens.advance(12)
+        out.append((ens.flush().copy(), ens.states(), ens.statistics()))
+    for other in out[1:]:
+        np.testing.assert_array_equal(other[0], out[0][0])
+        np.testing.assert_array_equal(other[1], out[0][1])
+        assert other[2] == out[0][2]
+    assert 0.2 < out[0][2]["invalid_rate"] < 0.8
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
