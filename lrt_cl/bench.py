@@ -229,10 +229,13 @@ def bench_quadrature(queue, scene) -> dict:
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
               layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S,
-              progress: bool | None = None, references: bool = False) -> list[dict]:
+              progress: bool | None = None, references: bool = False, time_to_eps: float | None = None,
+              pilot_seconds: float | None = None) -> list[dict]:
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy
     peer; with ``references``, rows of the Monte Carlo reference (each precision, binned on
-    the device and on the host) and of the quadrature reference per device."""
+    the device and on the host) and of the quadrature reference per device; with
+    ``time_to_eps``, a row per Hastings variant and precision of the seconds to that error
+    predicted from a pilot run (lrt_cl.planner: MCSE-based eps^2 * seconds)."""
     scene = Scene.cell(g, ra)
     for lay in layouts:          # refused before any device work
         Layout.named(lay)
@@ -280,6 +283,22 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
             if info.fp64:
                 r = bench_quadrature(q, scene)
                 r.update(device=info.label, cell=scene.label())
+                rows.append(r)
+                emit(r)
+    if time_to_eps is not None:
+        from .planner import DEFAULT_PILOT_SECONDS, pilot, planned_cases, predict
+        from .reference import reference
+        for q in queues:
+            info = queue_info(q)
+            ref = reference(scene=scene, queue=q, progress=False)
+            hastings = [v for v in variants if get_variant(v).hastings]
+            precs = [p for p in precisions if p == "f32" or info.fp64]
+            for name, prec in planned_cases(scene, hastings, precs):
+                r = pilot(name, scene, prec, seconds=pilot_seconds or DEFAULT_PILOT_SECONDS, chains=chains,
+                          reference=ref, queue=q)
+                p = predict(r, time_to_eps)
+                r.update(time_to_eps=True, eps=float(time_to_eps), predicted_seconds=p["seconds"],
+                         predicted_steps=p["steps"], device=info.label)
                 rows.append(r)
                 emit(r)
     if numpy_peer:

@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="total chain-steps (rounded up to a multiple of --chains)")
     p.add_argument("--seconds", type=_positive_number, default=None,
                    help="device seconds of stepping (instead of, or as well as, --steps: whichever ends first)")
+    p.add_argument("--target-mcse", type=_positive_number, default=None, metavar="E",
+                   help="stop when the reference-free error estimate (MCSE) reaches E, checked at the "
+                        "record points (with --steps/--seconds: whichever ends first)")
     p.add_argument("--chains", type=_count, default=None)
     p.add_argument("--reference", default=None, help="reference npz (default: computed and cached)")
     p.add_argument("--start", choices=("exact", "preprint"), default="exact")
@@ -109,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run")
     p.add_argument("--seconds", type=_positive_number, default=None,
                    help="device seconds per run (instead of, or as well as, --steps: whichever ends first)")
+    p.add_argument("--target-mcse", type=_positive_number, default=None, metavar="E",
+                   help="end each run when its MCSE estimate reaches E (with --steps/--seconds: whichever "
+                        "ends first)")
     p.add_argument("--chains", type=_count, default=None, help="default: 16384")
     _add_reference_choice(p, "--reference-samples")
     p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
@@ -139,7 +145,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="step layouts to time: auto (the default layout), fused (one kernel), "
                         "split (propose/stencil/accept), walk (many steps per launch; variants "
                         "without a stencil), comma-separated")
+    p.add_argument("--time-to-eps", type=_positive_number, default=None, metavar="E",
+                   help="also predict each Hastings variant's device seconds to eps = E from a pilot run "
+                        "(MCSE-based eps^2 * seconds, lrt_cl.planner; e.g. 1e-3)")
+    p.add_argument("--pilot-seconds", type=_positive_number, default=None,
+                   help="device seconds of each --time-to-eps pilot (default 5)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
+
+    p = sub.add_parser("plan", help="pilot every variant and predict the time to an error eps; --run the best")
+    p.add_argument("--g", type=_number, required=True)
+    p.add_argument("--ra", type=_number, required=True)
+    p.add_argument("--eps", type=_positive_number, required=True, help="the error to reach (the MCSE estimate)")
+    p.add_argument("--budget", type=_positive_number, default=None, metavar="SECONDS",
+                   help="device seconds available: rows that do not fit are marked, --run stops there")
+    p.add_argument("--variants", default=None, help="comma-separated (default: the seven Hastings variants)")
+    p.add_argument("--precisions", default="f64,f32",
+                   help="f32 is piloted only where its divergence term is known to be right")
+    p.add_argument("--pilot-seconds", type=_positive_number, default=None, help="device seconds per pilot (default 5)")
+    p.add_argument("--chains", type=_count, default=None, help="default: 16384")
+    p.add_argument("--run", action="store_true", help="run the best settled choice until its MCSE reaches --eps")
+    p.add_argument("--out", default=None, help="with --run: the run record (npz)")
+    p.add_argument("--json", action="store_true", help="one JSON object per line")
+    p.add_argument("--device", default=None, help="OpenCL device: P:D or a name substring (see `lrt-cl devices`)")
+    p.add_argument("--seed", type=_seed, default=0, help="default: 0")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     p = sub.add_parser("demo", help="the demo: a ten-minute sweep of the 2x2 grid x nine variants, then its figures")
     p.add_argument("--out", default="results/demo")
@@ -193,8 +222,8 @@ def cmd_run(a) -> None:
     from .scene import Scene
     from .variants import KAPPA
     check_time_step_options(a.variant, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa)
-    if a.steps is None and a.seconds is None:
-        raise ValueError("give --steps N, --seconds S, or both")
+    if a.steps is None and a.seconds is None and a.target_mcse is None:
+        raise ValueError("give --steps N, --seconds S or --target-mcse E (any of them: whichever ends first)")
     check_writable(a.out)
     scene = Scene.cell(a.g, a.ra)
     queue = get_queue(a.device)             # an unknown device is refused before any note or work
@@ -209,14 +238,16 @@ def cmd_run(a) -> None:
         ref = reference(scene=scene, queue=queue, progress=None if not a.quiet else False)
         print(f"lrt-cl: no --reference given: using the quadrature reference of {scene.label()} "
               f"({describe_reference(ref)}; computed once, cached)", file=sys.stderr)
-    rec = run(a.variant, steps=a.steps, seconds=a.seconds, scene=scene, chains=chains, seed=a.seed,
+    rec = run(a.variant, steps=a.steps, seconds=a.seconds, target_mcse=a.target_mcse, scene=scene, chains=chains,
+              seed=a.seed,
               precision=a.precision, reference=ref, start=a.start, dt=a.dt, dt_max=a.dt_max,
               kappa=KAPPA if a.kappa is None else a.kappa, queue=queue,
               progress=None if not a.quiet else False)
     save_run(a.out, rec)
     print(f"{a.variant} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
           f"({float(rec['steps_per_s']):.3g} steps/s), acceptance {float(rec['acceptance']):.3f}, "
-          f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g} -> {a.out}")
+          f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g}, stopped by "
+          f"{rec['stopped']} -> {a.out}")
 
 
 def _floats(name, text):
@@ -238,7 +269,8 @@ def cmd_sweep(a) -> None:
     g = None if a.g is None else _floats("g", a.g)
     ra = None if a.ra is None else _floats("ra", a.ra)
     # what was given on the command line, under the manifest's names (None: not given)
-    given = dict(g=g, ra=ra, variants=variants, steps=a.steps, seconds=a.seconds, chains=a.chains,
+    given = dict(g=g, ra=ra, variants=variants, steps=a.steps, seconds=a.seconds, target_mcse=a.target_mcse,
+                 chains=a.chains,
                  reference_method=a.reference_method, reference_samples=a.reference_samples,
                  reference_eps=a.reference_eps, precision=a.precision, seed=a.seed)
     if a.resume:
@@ -248,8 +280,9 @@ def cmd_sweep(a) -> None:
                log=log, expect=given)
         out = a.resume
     else:
-        if not a.out or not (a.steps or a.seconds):
-            raise ValueError("a new sweep needs --steps N or --seconds S, and --out DIR (or --resume DIR)")
+        if not a.out or not (a.steps or a.seconds or a.target_mcse):
+            raise ValueError("a new sweep needs --steps N, --seconds S or --target-mcse E, and --out DIR "
+                             "(or --resume DIR)")
         # what was not given takes sweep()'s defaults; steps stays None with --seconds alone
         chosen = {k: v for k, v in given.items() if v is not None and k != "steps"}
         sweep(a.out, steps=a.steps, **chosen, checkpoint_interval=a.checkpoint_interval, device=a.device,
@@ -286,6 +319,11 @@ def cmd_bench(a) -> None:
         elif r.get("reference") == "quadrature":
             print(f"{r['device'][-40:]:<40} f64 reference quadrature: {r['seconds']:.2f} s to eps_est "
                   f"{r['eps_est']:.2g} ({r['nodes']:.3g} nodes, {r['nodes_per_s']:.3g}/s)", flush=True)
+        elif "time_to_eps" in r:
+            print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} time to eps {r['eps']:g}: "
+                  f"{r['predicted_seconds']:10.3g} s ({r['predicted_steps']:.3g} steps; eps^2 s "
+                  f"{r['eps2_seconds']:.3g} from a {r['pilot_seconds']:.1f} s pilot"
+                  f"{'' if r['settled'] else ', not settled'})", flush=True)
         else:
             layout = r['layout'] + (f"/{r['width']}" if r['layout'] != "fused" else "")
             print(f"{r['device'][-40:]:<40} {r['precision']} {r['variant']:<14} {layout:<8} "
@@ -293,9 +331,82 @@ def cmd_bench(a) -> None:
                   f"[{r['min']:.3g}, {r['max']:.3g}]  {r['gflops']:6.2f} GFLOP/s of {r['peak_gflops']:.1f} peak"
                   f"  acc {r['acceptance']:.3f}  invalid {r['invalid_rate']:.3f}"
                   + (f"  steal {100 * r['steal']:.0f}%" if r.get("steal") is not None else ""), flush=True)
+    if a.pilot_seconds is not None and a.time_to_eps is None:
+        raise ValueError("--pilot-seconds applies to --time-to-eps only")
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
               numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit,
-              references=a.reference)
+              references=a.reference, time_to_eps=a.time_to_eps, pilot_seconds=a.pilot_seconds)
+
+
+def _plan_line(r) -> str:
+    fits = "" if r["fits"] is None else ("  fits" if r["fits"] else "  over budget")
+    return (f"{r['variant']:<14} {r['precision']}  {r['predicted_seconds']:10.3g} s  {r['predicted_steps']:10.3g} steps"
+            f"  {r['steps_per_s']:9.3g} steps/s  eps^2 s {r['eps2_seconds']:9.3g}  acc {r['acceptance']:.2f}"
+            f"{'' if r['settled'] else '  not settled (drift x' + format(r['drift'], '.2f') + ')'}{fits}")
+
+
+def cmd_plan(a) -> None:
+    from .device import get_queue
+    from .planner import DEFAULT_PILOT_SECONDS, best, plan
+    from .reference import reference
+    from .results_io import check_writable
+    from .run import DEFAULT_CHAINS, run, save_run
+    from .scene import Scene
+    from .variants import HASTINGS_VARIANTS, get_variant
+    if not a.eps < 1:
+        raise ValueError(f"--eps must be below 1, got {a.eps:g}")
+    if a.run and not a.out:
+        raise ValueError("--run needs --out FILE for the run record")
+    if a.out and not a.run:
+        raise ValueError("--out applies to --run only")
+    if a.out:
+        check_writable(a.out)
+    variants = (HASTINGS_VARIANTS if a.variants is None
+                else [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()])
+    precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
+    for p in precisions:
+        if p not in ("f64", "f32"):
+            raise ValueError(f"unknown precision {p!r}; use f64 and/or f32")
+    scene = Scene.cell(a.g, a.ra)
+    queue = get_queue(a.device)
+    chains = a.chains or DEFAULT_CHAINS
+    ref = reference(scene=scene, queue=queue, progress=False)
+    pilot_s = DEFAULT_PILOT_SECONDS if a.pilot_seconds is None else a.pilot_seconds
+    if not a.json:
+        print(f"{scene.label()}: pilots of {pilot_s:g} device s, {chains} chains; predicted time to MCSE {a.eps:g}"
+              + (f" within {a.budget:g} s" if a.budget else ""), flush=True)
+    rows = plan(scene, a.eps, budget=a.budget, variants=variants, precisions=precisions, pilot_seconds=pilot_s,
+                chains=chains, seed=a.seed, reference=ref, queue=queue, progress=None if not a.quiet else False,
+                on_pilot=None if a.json else (lambda r: print("  pilot: " + _plan_line(r), flush=True)))
+    if a.json:
+        for r in rows:
+            print(json.dumps(dict(r, rank=rows.index(r) + 1)), flush=True)
+    else:
+        print("ranked (settled pilots first, then by predicted seconds):")
+        for k, r in enumerate(rows, 1):
+            print(f"{k:2d}. " + _plan_line(r))
+    choice = best(rows)
+    if not a.run:
+        return
+    if choice is None:
+        raise ValueError("no settled pilot fits the budget: nothing to run (try longer --pilot-seconds "
+                         "or a larger --budget)")
+    rec = run(choice["variant"], steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains,
+              seed=a.seed + 1, precision=choice["precision"], reference=ref, queue=queue,
+              progress=None if not a.quiet else False)
+    save_run(a.out, rec)
+    measured = float(rec["seconds"])
+    line = dict(variant=choice["variant"], precision=choice["precision"], eps=a.eps,
+                predicted_seconds=choice["predicted_seconds"], measured_seconds=measured,
+                ratio=measured / choice["predicted_seconds"], stopped=str(rec["stopped"]),
+                eps_mcse=float(rec["eps_mcse"]), eps_reference=float(rec["eps"]), steps=int(rec["steps"]), out=a.out)
+    if a.json:
+        print(json.dumps(dict(line, run=True)), flush=True)
+    else:
+        print(f"ran {choice['variant']} {choice['precision']}: stopped by {line['stopped']} after {measured:.1f} s "
+              f"(predicted {choice['predicted_seconds']:.3g} s, measured/predicted {line['ratio']:.2f}), "
+              f"{line['steps']:.3g} steps, MCSE {line['eps_mcse']:.3g}, eps against the reference "
+              f"{line['eps_reference']:.3g} -> {a.out}")
 
 
 def cmd_demo(a) -> None:
@@ -358,7 +469,7 @@ def cmd_devices(a) -> int:
 
 
 COMMANDS = {"devices": cmd_devices, "reference": cmd_reference, "run": cmd_run, "sweep": cmd_sweep,
-            "plot": cmd_plot, "bench": cmd_bench, "demo": cmd_demo}
+            "plot": cmd_plot, "bench": cmd_bench, "plan": cmd_plan, "demo": cmd_demo}
 
 
 def main(argv=None) -> int:

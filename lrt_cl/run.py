@@ -86,7 +86,8 @@ class RunSession:
         self.points = record_points(config["iterations"], config["record_per_decade"])
 
     @classmethod
-    def new(cls, variant, g=None, ra=None, steps=1e6, *, seconds=None, chains=None, seed=0, precision="f64", reference=None,
+    def new(cls, variant, g=None, ra=None, steps=1e6, *, seconds=None, target_mcse=None, chains=None, seed=0,
+            precision="f64", reference=None,
             scene=None, start="exact", groups=DEFAULT_GROUPS, dt=None, dt_max=None, kappa=KAPPA, h=None, h2=None,
             delta_max=DELTA_MAX, drop_det_m=False, scalar_constraints=False, record_per_decade=RECORD_PER_DECADE,
             queue=None, device=None) -> "RunSession":
@@ -99,9 +100,10 @@ class RunSession:
         if start not in START_MODES:
             raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
         chains = DEFAULT_CHAINS if chains is None else _positive("chains", chains, integer=True)
-        if steps is None and seconds is None:
-            raise ValueError("give steps, seconds, or both")
+        if steps is None and seconds is None and target_mcse is None:
+            raise ValueError("give steps, seconds or target_mcse (any of them: whichever ends first)")
         seconds = None if seconds is None else _positive("seconds", seconds)
+        target_mcse = None if target_mcse is None else _positive("target_mcse", target_mcse)
         budget_only = steps is None
         steps = MAX_BUDGET_STEPS if budget_only else _positive("steps", steps)
         seed = int(seed)
@@ -129,7 +131,8 @@ class RunSession:
         # places its record points
         config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(),
                       steps=None if budget_only else n_iter * chains,
-                      steps_requested=None if budget_only else steps, seconds_budget=seconds, chains=chains,
+                      steps_requested=None if budget_only else steps, seconds_budget=seconds,
+                      target_mcse=target_mcse, chains=chains,
                       iterations=n_iter, seed=seed, precision=precision,
                       start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
                       kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
@@ -165,13 +168,30 @@ class RunSession:
         return self.budget is not None and self.seconds >= self.budget
 
     @property
+    def target_reached(self) -> bool:
+        """Whether the reference-free error estimate (the MCSE, stats.group_error) has reached
+        the run's target at its last record point."""
+        target = self.config.get("target_mcse")
+        return target is not None and bool(self.series["err_mcse"]) and self.series["err_mcse"][-1] <= target
+
+    @property
+    def stopped(self) -> str:
+        """What ended the run: "target", "steps" or "seconds" ("" while it goes on)."""
+        if self.target_reached:
+            return "target"
+        if self.done >= self.config["iterations"]:
+            return "steps"
+        return "seconds" if self.out_of_time else ""
+
+    @property
     def finished(self) -> bool:
-        return self.done >= self.config["iterations"] or self.out_of_time
+        return bool(self.stopped)
 
     def advance(self, progress=None, on_checkpoint=None, checkpoint_interval: float = 30.0,
                 label: str | None = None) -> None:
-        """Run to the end (the last step, or the time budget), recording the error at every
-        record point and, where the budget ends the run, at its last step."""
+        """Run to the end (the last step, the time budget, or the target MCSE, checked at the
+        record points), recording the error at every record point and, where the budget ends
+        the run, at its last step."""
         chains = self.config["chains"]
         label = label or f"{self.config['variant']} {self.scene.label()}"
         if self.budget is None:
@@ -184,7 +204,7 @@ class RunSession:
         # a chunk takes about a second, so checkpoints and the bar stay timely
         rate = None
         points = [int(p) for p in self.points[self.points > self.done]]
-        while points and not self.out_of_time:
+        while points and not self.out_of_time and not self.target_reached:
             p = points.pop(0)
             while self.done < p and not self.out_of_time:
                 # the first chunk (also after a restore, possibly far from its next point) is one
@@ -259,7 +279,7 @@ class RunSession:
         ge = group_error(cbg, dom)
         total = int(self.done * self.config["chains"])
         sec = self.seconds
-        stopped = "steps" if self.done >= self.config["iterations"] else "seconds"
+        stopped = self.stopped or "seconds"
         out = dict(counts=counts, counts_by_group=cbg.copy(), steps=np.int64(total), seconds=np.float64(sec),
                    stopped=np.str_(stopped),
                    acceptance=np.float64(stats["acceptance"]), rho=ge["rho"], rho_err=ge["rho_err"],
@@ -293,8 +313,10 @@ def _resolve_reference(reference, scene, queue, device) -> dict:
 
 def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | None = None, **kw) -> dict:
     """Run `steps` total chain-steps of a variant, or for `seconds` of device time (with
-    steps=None; both: whichever ends first); returns the run record.  ``stopped`` says
-    which ended it: "steps" or "seconds".
+    steps=None), or until the reference-free error estimate is at most `target_mcse`
+    (checked at the record points, RECORD_PER_DECADE per decade of steps): whichever ends
+    first; returns the run record.  ``stopped`` says which ended it: "steps", "seconds"
+    or "target".
 
     The record has ``counts`` (bins, uint64), ``counts_by_group``, ``steps``,
     ``seconds`` (device wall-clock), ``acceptance``, the error series
@@ -304,7 +326,7 @@ def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | N
     ``config`` (JSON text of every parameter).  ``reference`` is a reference
     dict, a path to a reference npz, or None (the quadrature reference, computed
     and cached).
-    Keywords: chains, seed, precision, reference, scene, start, groups, dt,
+    Keywords: target_mcse, chains, seed, precision, reference, scene, start, groups, dt,
     dt_max, kappa, h, h2, delta_max, drop_det_m, scalar_constraints,
     record_per_decade, queue, device."""
     session = RunSession.new(variant, g, ra, steps, seconds=seconds, **kw)

@@ -178,7 +178,8 @@ def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
             raise SweepError(f"checkpoint of {run_id} belongs to another run")
     else:
         session = RunSession.new(entry["variant"], entry["g"], entry["ra"], params["steps"],
-                                 seconds=params.get("seconds"), chains=params["chains"],
+                                 seconds=params.get("seconds"), target_mcse=params.get("target_mcse"),
+                                 chains=params["chains"],
                                  seed=params["seed"], precision=params["precision"], reference=ref, queue=queue)
     session.advance(progress=progress, label=run_id, checkpoint_interval=checkpoint_interval,
                     on_checkpoint=lambda s: save_checkpoint(out, run_id, s))
@@ -189,20 +190,23 @@ def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
 
 
 def _summary(rec) -> dict:
-    return {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance", "steps_per_s", "seconds")}
+    out = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance", "steps_per_s", "seconds")}
+    out["stopped"] = str(rec["stopped"]) if "stopped" in rec else "steps"
+    return out
 
 
 # -- the sweep -----------------------------------------------------------------
 def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float | None = 1e6, *,
-          seconds: float | None = None, chains: int = 16384,
+          seconds: float | None = None, target_mcse: float | None = None, chains: int = 16384,
           seed: int = 0, precision: str = "f64", reference_method: str | None = None,
           reference_samples: float | None = None, reference_eps: float | None = None, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
           device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
           log=None) -> dict:
     """Run every (cell, variant) into a new results directory `out`; returns the manifest.
 
-    Each run ends after `steps` chain-steps or `seconds` of device time (steps=None:
-    the budget alone; both: whichever comes first).
+    Each run ends after `steps` chain-steps, `seconds` of device time, or when its
+    reference-free error estimate reaches `target_mcse` (any of them; several:
+    whichever comes first); its summary says which ("stopped").
 
     References (lrt_cl.reference) are the quadrature (``reference_method``, the
     default unless reference_samples is given; ``reference_eps`` its error target) or Monte Carlo with
@@ -216,8 +220,11 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
             Scene.cell(gi, ri)                      # validate every cell before anything is written
     if precision not in ("f64", "f32"):
         raise ValueError(f"precision must be f64 or f32, got {precision!r}")
-    if steps is None and seconds is None:
-        raise ValueError("give steps per run, seconds per run, or both")
+    if steps is None and seconds is None and target_mcse is None:
+        raise ValueError("give steps per run, seconds per run or target_mcse (any of them)")
+    if target_mcse is not None and not (isinstance(target_mcse, (int, float)) and np.isfinite(target_mcse)
+                                        and target_mcse > 0):
+        raise ValueError(f"target_mcse must be a positive number, got {target_mcse!r}")
     if reference_method is None:                # given samples ask for Monte Carlo
         reference_method = "quadrature" if reference_samples is None else "mc"
     if reference_method not in METHODS:
@@ -255,15 +262,17 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
         for sub in ("references", "runs", "checkpoints"):
             os.makedirs(os.path.join(out, sub), exist_ok=True)
-        return _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_method,
-                          reference_samples, reference_eps, checkpoint_interval, device, dask, progress, quiet, log)
+        return _new_sweep(out, g, ra, variants, steps, seconds, target_mcse, chains, seed, precision,
+                          reference_method, reference_samples, reference_eps, checkpoint_interval, device, dask,
+                          progress, quiet, log)
 
 
-def _new_sweep(out, g, ra, variants, steps, seconds, chains, seed, precision, reference_method, reference_samples,
-               reference_eps, checkpoint_interval, device, dask, progress, quiet, log) -> dict:
+def _new_sweep(out, g, ra, variants, steps, seconds, target_mcse, chains, seed, precision, reference_method,
+               reference_samples, reference_eps, checkpoint_interval, device, dask, progress, quiet, log) -> dict:
     queue = get_queue(device)
     params = dict(g=g, ra=ra, variants=variants, steps=None if steps is None else float(steps),
-                  seconds=None if seconds is None else float(seconds), chains=int(chains), seed=int(seed),
+                  seconds=None if seconds is None else float(seconds),
+                  target_mcse=None if target_mcse is None else float(target_mcse), chains=int(chains), seed=int(seed),
                   precision=precision, reference_method=reference_method,
                   reference_samples=None if reference_samples is None else float(reference_samples),
                   reference_eps=reference_eps)

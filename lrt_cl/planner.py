@@ -1,0 +1,102 @@
+"""Time to accuracy: how long each variant needs to reach an error eps, predicted from a
+short pilot run (`lrt-cl plan`, `lrt-cl bench --time-to-eps`).
+
+Once a run's error falls like steps^-1/2, eps^2 * seconds is a constant of the variant, the
+cell, the precision and the device.  The pilot measures it with the reference-free error
+estimate (the MCSE from independent groups of chains, stats.group_error; calibrated against
+exact references in docs/results.md 5), so no reference is needed for the prediction:
+
+    seconds(eps) = mcse^2 * seconds_pilot / eps^2,   steps(eps) = mcse^2 * steps_pilot / eps^2.
+
+A pilot is *settled* when mcse^2 * steps at its end is within SETTLED_RATIO of its value at
+half the steps: before the chains have forgotten their start, or while a slow chain has not
+yet been seen to move, the product still drifts and the prediction is a guess.  Only the
+Hastings variants are planned by default: the MCSE of an unadjusted chain says nothing of
+its bias."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .run import DEFAULT_CHAINS, RunSession
+from .variants import HASTINGS_VARIANTS, f32_divergence_warning, get_variant
+
+#: device seconds of a pilot run
+DEFAULT_PILOT_SECONDS = 5.0
+#: a settled pilot's mcse^2 * steps at the end and at half its steps differ by at most this factor
+SETTLED_RATIO = 1.5
+
+
+def planned_cases(scene, variants=HASTINGS_VARIANTS, precisions=("f64", "f32")) -> list[tuple[str, str]]:
+    """(variant, precision) pairs worth a pilot: float32 only where its divergence term is
+    known to be right (variants.f32_divergence_warning)."""
+    return [(get_variant(v).name, p) for v in variants for p in precisions
+            if not (p == "f32" and f32_divergence_warning(v, scene, p))]
+
+
+def cost_from_series(steps, seconds, mcse) -> dict:
+    """The constants eps^2 * seconds and eps^2 * steps at the end of a run's error series
+    (err_steps, err_seconds, err_mcse), and whether they have settled (SETTLED_RATIO)."""
+    steps, seconds, mcse = (np.asarray(x, np.float64) for x in (steps, seconds, mcse))
+    if len(steps) == 0 or not np.isfinite(mcse[-1]) or mcse[-1] <= 0:
+        return dict(eps2_seconds=math.inf, eps2_steps=math.inf, settled=False, drift=math.inf)
+    c_steps = mcse ** 2 * steps
+    half = int(np.searchsorted(steps, steps[-1] / 2))
+    drift = float(c_steps[-1] / c_steps[half]) if c_steps[half] > 0 else math.inf
+    return dict(eps2_seconds=float(mcse[-1] ** 2 * seconds[-1]), eps2_steps=float(c_steps[-1]),
+                settled=bool(1 / SETTLED_RATIO <= drift <= SETTLED_RATIO), drift=drift)
+
+
+def predict(cost: dict, eps: float) -> dict:
+    """Seconds and chain-steps to reach eps from a pilot's constants."""
+    return dict(seconds=cost["eps2_seconds"] / eps ** 2, steps=cost["eps2_steps"] / eps ** 2)
+
+
+def pilot(variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
+          reference=None, queue=None, progress=False) -> dict:
+    """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
+    cost_from_series.  ``reference`` only feeds the run record (the prediction does not use it)."""
+    session = RunSession.new(variant, steps=None, seconds=seconds, scene=scene, chains=chains, seed=seed,
+                             precision=precision, reference=reference, queue=queue)
+    session.advance(progress=progress, label=f"pilot {variant} {precision}")
+    rec = session.record()
+    cost = cost_from_series(rec["err_steps"], rec["err_seconds"], rec["err_mcse"])
+    return dict(variant=get_variant(variant).name, precision=precision, cell=scene.label(), chains=chains,
+                pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
+                steps_per_s=float(rec["steps_per_s"]), acceptance=float(rec["acceptance"]),
+                invalid_rate=float(rec["invalid_rate"]), mcse=float(rec["eps_mcse"]), **cost)
+
+
+def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=("f64", "f32"),
+         pilot_seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0, reference=None, queue=None,
+         progress=False, on_pilot=None) -> list[dict]:
+    """Pilot every planned (variant, precision) and rank them by predicted seconds to eps
+    (settled pilots first); each row adds ``predicted_seconds``, ``predicted_steps`` and
+    ``fits`` (within `budget` seconds, where one is given).  on_pilot(row) after each."""
+    eps = float(eps)
+    if not (math.isfinite(eps) and 0 < eps < 1):
+        raise ValueError(f"eps must lie in (0, 1), got {eps!r}")
+    if budget is not None and not (math.isfinite(budget) and budget > 0):
+        raise ValueError(f"budget must be a positive number of seconds, got {budget!r}")
+    cases = planned_cases(scene, variants, precisions)
+    if not cases:
+        raise ValueError("nothing to plan: no variant and precision left (float32 is planned only where "
+                         "its divergence term is known to be right)")
+    rows = []
+    for variant, precision in cases:
+        row = pilot(variant, scene, precision, seconds=pilot_seconds, chains=chains, seed=seed,
+                    reference=reference, queue=queue, progress=progress)
+        p = predict(row, eps)
+        row.update(eps=eps, predicted_seconds=p["seconds"], predicted_steps=p["steps"],
+                   fits=None if budget is None else bool(p["seconds"] <= budget))
+        rows.append(row)
+        if on_pilot is not None:
+            on_pilot(row)
+    rows.sort(key=lambda r: (not r["settled"], r["predicted_seconds"]))
+    return rows
+
+
+def best(rows: list[dict]) -> dict | None:
+    """The first settled row that fits the budget (rows as plan() ranks them), else None."""
+    return next((r for r in rows if r["settled"] and r["fits"] is not False), None)

@@ -1,0 +1,90 @@
+"""lrt_cl.planner and `lrt-cl plan`: the time-to-accuracy prediction from a pilot's
+MCSE (eps^2 * seconds), its settledness check, the ranking and --run to the target."""
+import json
+
+import numpy as np
+import pytest
+
+from lrt_cl import cli
+from lrt_cl.planner import SETTLED_RATIO, best, cost_from_series, plan, planned_cases, predict
+from lrt_cl.scene import Scene
+
+
+def test_cost_of_a_series_falling_like_steps_to_the_minus_half():
+    steps = np.logspace(3, 6, 31)
+    seconds = steps / 2e5
+    mcse = 0.4 / np.sqrt(steps)
+    c = cost_from_series(steps, seconds, mcse)
+    assert c["settled"] and c["drift"] == pytest.approx(1.0)
+    assert c["eps2_steps"] == pytest.approx(0.16) and c["eps2_seconds"] == pytest.approx(0.16 / 2e5)
+    p = predict(c, 1e-3)
+    assert p["steps"] == pytest.approx(1.6e5) and p["seconds"] == pytest.approx(0.8)
+
+
+@pytest.mark.parametrize("power, settled", [(0.5, True), (0.35, True), (0.1, False), (0.0, False), (1.0, False)])
+def test_a_series_that_still_drifts_is_not_settled(power, settled):
+    """mcse ~ steps^-power: eps^2 * steps changes by 2^(1 - 2 power) between half and end."""
+    steps = np.logspace(2, 5, 31)
+    c = cost_from_series(steps, steps / 1e5, steps ** -power)
+    assert c["drift"] == pytest.approx(2.0 ** (1 - 2 * power), rel=0.05)
+    assert c["settled"] is settled
+    assert (2.0 ** abs(1 - 2 * power) <= SETTLED_RATIO) is settled
+
+
+def test_empty_or_zero_series_cost_infinity():
+    assert cost_from_series([], [], [])["eps2_seconds"] == np.inf
+    c = cost_from_series([10, 20], [1, 2], [0.0, 0.0])
+    assert not c["settled"] and c["eps2_steps"] == np.inf
+
+
+def test_float32_is_planned_only_where_its_divergence_is_checked():
+    wide, narrow = Scene.cell(100.0, 0.25), Scene.cell(1e6, 0.025)
+    assert ("full", "f32") in planned_cases(wide)
+    assert ("full", "f32") not in planned_cases(narrow) and ("full", "f64") in planned_cases(narrow)
+    assert ("metropolis", "f32") in planned_cases(narrow)
+    assert all(v != "nomala" for v, _ in planned_cases(wide))       # unadjusted: not planned
+
+
+def test_plan_ranks_pilots_and_the_best_fits_the_budget(queue):
+    sc = Scene.cell(100.0, 0.25)
+    rows = plan(sc, 0.01, budget=1e9, variants=["metropolis-T1", "metropolis"], precisions=["f64"],
+                pilot_seconds=0.6, chains=512, queue=queue)
+    assert [r["variant"] for r in rows] != [] and len(rows) == 2
+    keys = [(not r["settled"], r["predicted_seconds"]) for r in rows]
+    assert keys == sorted(keys)
+    for r in rows:
+        assert r["pilot_seconds"] >= 0.6 and r["pilot_steps"] > 0 and 0 < r["mcse"] < 1
+        assert r["predicted_seconds"] == pytest.approx(r["mcse"] ** 2 * r["pilot_seconds"] / 1e-4)
+        assert r["fits"] is True
+    chosen = best(rows)
+    assert chosen is None or (chosen["settled"] and chosen is next(r for r in rows if r["settled"]))
+    with pytest.raises(ValueError, match="eps"):
+        plan(sc, 2.0)
+    with pytest.raises(ValueError, match="budget"):
+        plan(sc, 0.01, budget=-1)
+
+
+def test_plan_cli_runs_the_best_choice_to_the_target(tmp_path, capsys):
+    out = str(tmp_path / "best.npz")
+    rc = cli.main(["plan", "--g", "100", "--ra", "0.25", "--eps", "0.03", "--variants", "metropolis-T1",
+                   "--precisions", "f64", "--pilot-seconds", "0.8", "--chains", "512", "--run", "--out", out,
+                   "--json", "--quiet"])
+    assert rc == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    ran = lines[-1]
+    assert ran["run"] and ran["variant"] == "metropolis-T1" and ran["stopped"] == "target"
+    assert ran["eps_mcse"] <= 0.03 and ran["measured_seconds"] > 0 and ran["ratio"] > 0
+    from lrt_cl.run import load_run
+    assert str(load_run(out)["stopped"]) == "target"
+
+
+@pytest.mark.parametrize("args, needle", [(["--eps", "0"], "eps"), (["--eps", "1.5"], "below 1"),
+                                          (["--eps", "0.01", "--run"], "--out"),
+                                          (["--eps", "0.01", "--out", "x.npz"], "--run only"),
+                                          (["--eps", "0.01", "--precisions", "f16"], "precision")])
+def test_plan_bad_input_is_refused(args, needle, capsys):
+    try:
+        rc = cli.main(["plan", "--g", "100", "--ra", "0.25", *args])
+    except SystemExit as e:          # argparse's refusal
+        rc = e.code
+    assert rc == 2 and needle in capsys.readouterr().err
