@@ -25,7 +25,9 @@ kernel void precondition_proposals(uint n, global const scalar_t *sten, global c
                                    scalar_t reg, scalar_t dt_fixed, scalar_t dt_max, scalar_t kappa2)
 {
     const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
-    for (uint k = get_global_id(0); !compact_block_empty(k, count); k += get_global_size(0)) {
+    uint first, end;
+    compact_blocks(count, &first, &end);
+    for (uint k = first; k < end; ++k) {
         precond_t pc = stencil_precondition(sten, n, k, &prm);
         scatter_precond(pcbuf, n, LANES_INDEX(k, order), &pc);
     }

@@ -9,10 +9,10 @@
  *   count[0]   the number of valid proposals
  *
  * The stencil and preconditioner kernels then work on the blocks of compact
- * positions below count (their work-items stride over them: a launch of fixed
- * size, no count read back by the host),
- * and the preconditioner kernel stores each one at its chain's place in pcbuf,
- * where accept_step reads it.  A chain's numbers do not depend on the lane or
+ * positions below count, each work-item a contiguous run of them (a launch of
+ * fixed size: no count is read back by the host), and the preconditioner
+ * kernel stores each preconditioner at its chain's place in pcbuf, where
+ * accept_step reads it.  A chain's numbers do not depend on the lane or
  * block that computes them, so the chains are the same bits as without the
  * compaction (tests/test_chains.py compares the layouts), and the repeated last
  * chain stores the same bits as its first lane.  An invalid proposal's place in
@@ -64,10 +64,15 @@ kernel void compact_valid(uint n, global const scalar_t *prop, global int *order
     }
 }
 
-/* Whether compact block k (positions LRT_WIDTH k ..) holds no valid proposal. */
-LRT_FN int compact_block_empty(uint k, global const uint *count)
+/* The compact blocks (of LRT_WIDTH positions) that hold valid proposals, shared
+ * out among the launch's work-items along dimension 0 in contiguous runs: this
+ * work-item's run is [*first, *end). */
+LRT_FN void compact_blocks(global const uint *count, uint *first, uint *end)
 {
-    return (uint)(k * LRT_WIDTH) >= count[0];
+    const uint blocks = (count[0] + LRT_WIDTH - 1) / LRT_WIDTH;
+    const uint items = get_global_size(0), per = (blocks + items - 1) / items;
+    *first = min(blocks, (uint)get_global_id(0) * per);
+    *end = min(blocks, *first + per);
 }
 
 /* The preconditioners of the valid proposals of chains `chain` (lane by lane),

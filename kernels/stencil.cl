@@ -20,7 +20,9 @@ kernel void stencil_paths(uint n, global const scalar_t *prop, global const int 
                           global scalar_t *sten, scalar_t h, scalar_t h2)
 {
     int blk = (int)get_global_id(1);
-    for (uint k = get_global_id(0); !compact_block_empty(k, count); k += get_global_size(0)) {
+    uint first, end;
+    compact_blocks(count, &first, &end);
+    for (uint k = first; k < end; ++k) {
         index_t chain = LANES_INDEX(k, order);
         chart_t ch = chart_at(GATHER_FIELD_V3(prop, P_V1, chain), GATHER_FIELD_V3(prop, P_W, chain));
         if (blk == 0)                              /* the 8 points of G (and grad ln I) */

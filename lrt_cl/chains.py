@@ -127,7 +127,7 @@ def compact_items(device) -> int:
 
 
 #: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit on
-#: CPUs: each strides over the blocks of valid proposals (kernels/compact.cl), a few per core
+#: CPUs: each takes a contiguous run of the blocks of valid proposals (kernels/compact.cl), a few per core
 #: so that the cores finish together
 CPU_COMPACT_ITEMS_PER_UNIT = 8
 

@@ -270,8 +270,8 @@ def test_compaction_lists_the_valid_proposals(queue, items, width):
 
 
 def test_split_step_compaction_launches(queue, monkeypatch):
-    """The split step with the compaction and strides of a GPU (a work-group scan, one
-    work-item per block) and with strides of several blocks per work-item, against the
+    """The split step with the compaction and launch of a GPU (a work-group scan, one
+    work-item per block) and with runs of several blocks per work-item, against the
     fused step: identical chains."""
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9)
