@@ -4,17 +4,19 @@ baseline tree (a checkout of the code before the change), the two interleaved ce
 so that both see the same machine.
 
     git worktree add /tmp/baseline <rev>
-    python experiments/early_reject.py --baseline /tmp/baseline [--out results/early_reject]
+    python experiments/early_reject.py --baseline /tmp/baseline [--rounds 2] [--out results/early_reject]
 
 Per row: the invalid rate (the same in both trees: the chains are the same bits), steps/s
-of each tree (the median of --repeats batches), the speed-up, and the ideal speed-up if
-only valid proposals paid for the whole step, 1 / (1 - invalid rate).  Writes rows.jsonl
+of each tree (per round the median of --repeats batches, then the median over --rounds
+alternating rounds, baseline first), the speed-up, and the ideal speed-up if only valid
+proposals paid for the whole step, 1 / (1 - invalid rate).  Writes rows.jsonl
 and table.md into --out."""
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 
@@ -55,6 +57,7 @@ def main(argv=None) -> None:
     ap.add_argument("--precisions", default="f64,f32")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=2, help="alternating baseline/new rounds per cell and precision")
     ap.add_argument("--worker", nargs=4, metavar=("G", "RA", "PRECISION", "VARIANTS"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
@@ -69,9 +72,14 @@ def main(argv=None) -> None:
     with open(os.path.join(a.out, "rows.jsonl"), "w") as log:
         for g, ra in CELLS:
             for prec in a.precisions.split(","):
-                base = tree_rows(os.path.abspath(a.baseline), g, ra, prec, variants, a.steps, a.repeats)
-                new = tree_rows(HERE, g, ra, prec, variants, a.steps, a.repeats)
-                for b, n in zip(base, new):
+                rounds = [(tree_rows(os.path.abspath(a.baseline), g, ra, prec, variants, a.steps, a.repeats),
+                           tree_rows(HERE, g, ra, prec, variants, a.steps, a.repeats)) for _ in range(a.rounds)]
+                for k, n in enumerate(rounds[0][1]):
+                    base_rates = [rd[0][k]["steps_per_s"] for rd in rounds]
+                    new_rates = [rd[1][k]["steps_per_s"] for rd in rounds]
+                    b = dict(rounds[0][0][k], steps_per_s=statistics.median(base_rates))
+                    n = dict(n, steps_per_s=statistics.median(new_rates), rounds_new=new_rates,
+                             rounds_baseline=base_rates)
                     r = dict(n, baseline_steps_per_s=b["steps_per_s"], baseline_invalid_rate=b["invalid_rate"],
                              speedup=n["steps_per_s"] / b["steps_per_s"], ideal=1.0 / (1.0 - n["invalid_rate"]))
                     r["of_ideal"] = r["speedup"] / r["ideal"]

@@ -226,16 +226,51 @@ def bench_quadrature(queue, scene) -> dict:
                 nodes_per_s=float(res["nodes"] / res["seconds"]))
 
 
+def bench_jax_rows(queue, scene, variants, precisions, chains, steps, repeats, rows, emit) -> list[dict]:
+    """The JAX peer's rows (or one row saying why there are none)."""
+    import importlib.util
+    if importlib.util.find_spec("jax") is None:
+        r = dict(peer="jax", skipped="jax is not installed: pip install 'lrt_cl[peers]'")
+        emit(r)
+        return [r]
+    from .jax_peer import PEER_VARIANTS, run_in_child
+    out = []
+    info = queue_info(queue)
+    for prec in precisions:
+        if prec == "f64" and not info.fp64:
+            continue
+        states, _ = exact_start(queue, scene, chains, seed=2, precision=prec)
+        for name in variants:
+            if name not in PEER_VARIANTS:
+                continue
+            _, ts = tuned_chains(queue, scene, name, states, 1, prec)
+            cpu0 = cpu_times()
+            r = run_in_child(scene, name, states, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], precision=prec,
+                             steps=steps, repeats=repeats)["row"]
+            ours = next((x for x in rows if x.get("variant") == name and x.get("precision") == prec
+                         and x.get("device") == info.label and "steps_per_s" in x and not x.get("peer")
+                         and "time_to_eps" not in x), None)
+            r.update(peer="jax", variant=name, precision=prec, device="jax (host CPU)", cell=scene.label(),
+                     steal=steal_fraction(cpu0, cpu_times()),
+                     ratio=None if ours is None else ours["steps_per_s"] / r["steps_per_s"])
+            out.append(r)
+            emit(r)
+    return out
+
+
 def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
               layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S,
               progress: bool | None = None, references: bool = False, time_to_eps: float | None = None,
-              pilot_seconds: float | None = None) -> list[dict]:
+              pilot_seconds: float | None = None, jax_peer: bool = True) -> list[dict]:
     """Benchmark and emit one dict per (device, precision, variant, layout), plus the numpy
     peer; with ``references``, rows of the Monte Carlo reference (each precision, binned on
     the device and on the host) and of the quadrature reference per device; with
     ``time_to_eps``, a row per Hastings variant and precision of the seconds to that error
-    predicted from a pilot run (lrt_cl.planner: MCSE-based eps^2 * seconds)."""
+    predicted from a pilot run (lrt_cl.planner: MCSE-based eps^2 * seconds).  ``jax_peer``:
+    rows of the JAX peer (lrt_cl.jax_peer, where jax is installed) for its variants, on the
+    host CPU with the same chains, start and time steps, with ``ratio``: lrt_cl's default
+    layout on the first device over the peer."""
     scene = Scene.cell(g, ra)
     for lay in layouts:          # refused before any device work
         Layout.named(lay)
@@ -301,6 +336,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
                          predicted_steps=p["steps"], device=info.label)
                 rows.append(r)
                 emit(r)
+    if jax_peer:
+        rows += bench_jax_rows(queues[0], scene, variants, precisions, chains, steps, repeats, rows, emit)
     if numpy_peer:
         from .numpy_peer import bench_numpy_metropolis
         cpu0 = cpu_times()

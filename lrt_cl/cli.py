@@ -138,6 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--g", type=_number, default=100.0)
     p.add_argument("--ra", type=_number, default=0.25)
     p.add_argument("--no-numpy", action="store_true", help="skip the numpy peer")
+    p.add_argument("--no-jax", action="store_true",
+                   help="skip the JAX peer (timed where jax is installed: pip install 'lrt_cl[peers]')")
     p.add_argument("--reference", action="store_true",
                    help="also time the references: Monte Carlo samples/s binned on the device and on the host, "
                         "and the quadrature's seconds (with --variants '' alone)")
@@ -310,6 +312,13 @@ def cmd_bench(a) -> None:
     def emit(r):
         if a.json:
             print(json.dumps(r), flush=True)
+        elif r.get("peer") == "jax":
+            if "skipped" in r:
+                print(f"jax peer: not timed ({r['skipped']})", flush=True)
+            else:
+                ratio = "" if r["ratio"] is None else f"  lrt_cl {r['ratio']:.2f}x"
+                print(f"jax peer ({r['variant']}, {r['precision']}): {r['steps_per_s']:.3g} steps/s "
+                      f"[{r['min']:.3g}, {r['max']:.3g}]{ratio}", flush=True)
         elif r.get("peer"):
             print(f"numpy peer (metropolis, f64): {r['steps_per_s']:.3g} steps/s "
                   f"[{r['min']:.3g}, {r['max']:.3g}]", flush=True)
@@ -335,7 +344,8 @@ def cmd_bench(a) -> None:
         raise ValueError("--pilot-seconds applies to --time-to-eps only")
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
               numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit,
-              references=a.reference, time_to_eps=a.time_to_eps, pilot_seconds=a.pilot_seconds)
+              references=a.reference, time_to_eps=a.time_to_eps, pilot_seconds=a.pilot_seconds,
+              jax_peer=not a.no_jax)
 
 
 def _plan_line(r) -> str:

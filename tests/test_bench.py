@@ -12,7 +12,7 @@ KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops",
 def test_bench_rows_carry_the_documented_fields(queue):
     # min_batch_s=0: every row times the same steps, so that the layouts' statistics can be compared
     rows = run_bench(variants=["metropolis-T1", "metropolis"], precisions=("f64",), chains=1024, steps=2, repeats=2,
-                     layouts=("fused", "split", "walk"), emit=lambda r: None, min_batch_s=0)
+                     layouts=("fused", "split", "walk"), emit=lambda r: None, min_batch_s=0, jax_peer=False)
     fused, split, walk, fused_m, split_m, peer = rows     # no walk row for metropolis: it has a stencil
     for r in (fused, split, walk, fused_m, split_m):
         assert KEYS <= set(r)
