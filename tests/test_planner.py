@@ -88,3 +88,15 @@ def test_plan_bad_input_is_refused(args, needle, capsys):
     except SystemExit as e:          # argparse's refusal
         rc = e.code
     assert rc == 2 and needle in capsys.readouterr().err
+
+
+def test_bench_rows_of_the_time_to_eps(queue):
+    from lrt_cl.bench import run_bench
+    rows = run_bench(variants=["metropolis-T1", "nomala-T1"], precisions=("f64",), chains=256, steps=2, repeats=2,
+                     numpy_peer=False, jax_peer=False, emit=lambda r: None, min_batch_s=0, time_to_eps=0.01,
+                     pilot_seconds=0.5)
+    timed = [r for r in rows if r.get("time_to_eps")]
+    assert [r["variant"] for r in timed] == ["metropolis-T1"]          # Hastings variants only
+    r = timed[0]
+    assert r["eps"] == 0.01 and r["predicted_seconds"] == pytest.approx(r["eps2_seconds"] / 1e-4)
+    assert r["pilot_seconds"] >= 0.5 and r["device"] == rows[0]["device"]
