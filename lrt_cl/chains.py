@@ -84,7 +84,7 @@ class Layout:
 
     @classmethod
     def named(cls, name: str) -> "Layout":
-        """auto (the default), fused (one kernel), split (propose/stencil/accept, also for the
+        """auto (the default), fused (one kernel), split (propose/compact/stencil/precondition/accept, also for the
         variants without a stencil) or walk (many steps per launch where the variant has no
         stencil; the split step elsewhere)."""
         layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
@@ -224,8 +224,8 @@ class Chains:
         # state, bins, counters, stats, hist, sten; prop (split) or bin_rows (walk)
         for name, (count, dtype) in buffers.items():
             setattr(self, name, cla.zeros(queue, count, dtype))
-        # the split step (kernels/step_split.cl): three launches per step; the stencil and accept
-        # kernels (kernels/stencil.cl, accept.cl) are vector code of `width` chains per work-item
+        # the split step (kernels/step_split.cl): five launches per step (two for a variant without a
+        # stencil), vector code of `width` chains per work-item
         self.split = split
         self.width = 1
         if self.split:

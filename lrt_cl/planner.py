@@ -24,8 +24,10 @@ from .variants import HASTINGS_VARIANTS, f32_divergence_warning, get_variant
 
 #: device seconds of a pilot run
 DEFAULT_PILOT_SECONDS = 5.0
-#: a settled pilot's mcse^2 * steps at the end and at half its steps differ by at most this factor
-SETTLED_RATIO = 1.5
+#: a settled pilot's mcse^2 * steps at the end and at half its steps differ by at most this factor:
+#: of eight pilots checked against runs to the target (docs/results.md 6), the five within 1.06
+#: predicted the time within 0.78-1.25x, the three at 1.21-1.28 within 0.69-2.46x
+SETTLED_RATIO = 1.2
 
 
 def planned_cases(scene, variants=HASTINGS_VARIANTS, precisions=("f64", "f32")) -> list[tuple[str, str]]:

@@ -220,7 +220,7 @@ def test_histogram_count_forms_agree(queue):
                                                         ("metropolis", "f32", (1, 8, 16)),
                                                         ("full", "f32", (1, 16))])
 def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
-    """kernels/step_split.cl (three launches) with its stencil and accept
+    """kernels/step_split.cl (five launches: the early reject's compaction among them) with its stencil and accept
     kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
     against mcmc_step: same random numbers and formulas, so identical chains."""
     sc = Scene.cell(100.0, 0.025)

@@ -21,7 +21,7 @@ def test_cost_of_a_series_falling_like_steps_to_the_minus_half():
     assert p["steps"] == pytest.approx(1.6e5) and p["seconds"] == pytest.approx(0.8)
 
 
-@pytest.mark.parametrize("power, settled", [(0.5, True), (0.35, True), (0.1, False), (0.0, False), (1.0, False)])
+@pytest.mark.parametrize("power, settled", [(0.5, True), (0.42, True), (0.3, False), (0.0, False), (1.0, False)])
 def test_a_series_that_still_drifts_is_not_settled(power, settled):
     """mcse ~ steps^-power: eps^2 * steps changes by 2^(1 - 2 power) between half and end."""
     steps = np.logspace(2, 5, 31)
