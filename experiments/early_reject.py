@@ -20,6 +20,8 @@ import statistics
 import subprocess
 import sys
 
+import perf_tables  # noqa: E402  (experiments/, the script's own directory)
+
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CELLS = ((100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025))
 STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1", "nomala")
@@ -89,15 +91,10 @@ def main(argv=None) -> None:
                     print(f"g={g:g} ra={ra:g} {prec} {r['variant']:<11} invalid {r['invalid_rate']:.3f}  "
                           f"{b['steps_per_s']:.3g} -> {n['steps_per_s']:.3g} steps/s  x{r['speedup']:.2f} "
                           f"(ideal x{r['ideal']:.2f}, {100 * r['of_ideal']:.0f} %)", flush=True)
-    lines = ["| cell | precision | variant | invalid rate | before [steps/s] | after [steps/s] | speed-up | "
-             "ideal 1/(1-invalid) | of ideal |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| g={r['g']:g}, r_a={r['ra']:g} | {r['precision']} | {r['variant']} | {r['invalid_rate']:.3f} | "
-                     f"{r['baseline_steps_per_s']:.3g} | {r['steps_per_s']:.3g} | {r['speedup']:.2f} | "
-                     f"{r['ideal']:.2f} | {100 * r['of_ideal']:.0f} % |")
+    table = perf_tables.reject(rows)
     with open(os.path.join(a.out, "table.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
-    print("\n".join(lines))
+        f.write(table + "\n")
+    print(table)
 
 
 if __name__ == "__main__":

@@ -323,7 +323,7 @@ class Chains:
         items = (self.n // self.width,)
         self._propose(self.queue, items, self._wide_local, n, state.data, self.prop.data, seed, step)
         if self._stencil is None:
-            # no stencil, no compaction: accept_step reads neither slot nor pcbuf
+            # no stencil, no compaction: accept_step does not read pcbuf
             self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
                          self.prop.data, self.sten.data, *self.params)
             return
