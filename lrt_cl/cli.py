@@ -97,7 +97,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "record points (with --steps/--seconds: whichever ends first)")
     p.add_argument("--chains", type=_count, default=None)
     p.add_argument("--reference", default=None, help="reference npz (default: computed and cached)")
-    p.add_argument("--start", choices=("exact", "preprint"), default="exact")
+    p.add_argument("--start", default="exact", metavar="exact|preprint|FILE.npz",
+                   help="exact (SIR draws of the target, default), preprint (ray-traced allowed paths, needs "
+                        "burn-in) or a states file of --save-states (its chain count is the run's)")
+    p.add_argument("--save-states", default=None, metavar="FILE.npz",
+                   help="write the chains' final states there, to start another run from them")
     p.add_argument("--dt", type=_number, default=None, help="fixed dt of fixed-dt variants (overrides the pilot)")
     p.add_argument("--dt-max", type=_number, default=None, help="dt_max of adaptive-dt variants")
     p.add_argument("--kappa", type=_number, default=None,
@@ -220,16 +224,20 @@ def cmd_run(a) -> None:
     from .device import get_queue
     from .reference import describe_reference, load_reference, reference
     from .results_io import check_writable
-    from .run import DEFAULT_CHAINS, check_time_step_options, run, save_run
+    from .run import DEFAULT_CHAINS, RunSession, check_time_step_options, save_run
     from .scene import Scene
+    from .start import resolve_start, save_states
     from .variants import KAPPA
     check_time_step_options(a.variant, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa)
     if a.steps is None and a.seconds is None and a.target_mcse is None:
         raise ValueError("give --steps N, --seconds S or --target-mcse E (any of them: whichever ends first)")
     check_writable(a.out)
+    if a.save_states:
+        check_writable(a.save_states)
+    _, given, _ = resolve_start(a.start)     # a bad start file is refused before any work
     scene = Scene.cell(a.g, a.ra)
     queue = get_queue(a.device)             # an unknown device is refused before any note or work
-    chains = a.chains or DEFAULT_CHAINS
+    chains = a.chains or (DEFAULT_CHAINS if given is None else len(given))
     if a.steps is not None and a.steps % chains:
         print(f"lrt-cl: note: --steps {a.steps} is not a multiple of {chains} chains; running "
               f"{-(-a.steps // chains) * chains} steps ({-(-a.steps // chains)} per chain)", file=sys.stderr)
@@ -240,16 +248,18 @@ def cmd_run(a) -> None:
         ref = reference(scene=scene, queue=queue, progress=None if not a.quiet else False)
         print(f"lrt-cl: no --reference given: using the quadrature reference of {scene.label()} "
               f"({describe_reference(ref)}; computed once, cached)", file=sys.stderr)
-    rec = run(a.variant, steps=a.steps, seconds=a.seconds, target_mcse=a.target_mcse, scene=scene, chains=chains,
-              seed=a.seed,
-              precision=a.precision, reference=ref, start=a.start, dt=a.dt, dt_max=a.dt_max,
-              kappa=KAPPA if a.kappa is None else a.kappa, queue=queue,
-              progress=None if not a.quiet else False)
+    session = RunSession.new(a.variant, steps=a.steps, seconds=a.seconds, target_mcse=a.target_mcse, scene=scene,
+                             chains=chains, seed=a.seed, precision=a.precision, reference=ref, start=a.start,
+                             dt=a.dt, dt_max=a.dt_max, kappa=KAPPA if a.kappa is None else a.kappa, queue=queue)
+    session.advance(progress=None if not a.quiet else False)
+    rec = session.record()
     save_run(a.out, rec)
+    if a.save_states:
+        save_states(a.save_states, session.ens.states(), session.state_source())
     print(f"{a.variant} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
           f"({float(rec['steps_per_s']):.3g} steps/s), acceptance {float(rec['acceptance']):.3f}, "
           f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g}, stopped by "
-          f"{rec['stopped']} -> {a.out}")
+          f"{rec['stopped']} -> {a.out}" + (f", states -> {a.save_states}" if a.save_states else ""))
 
 
 def _floats(name, text):

@@ -22,10 +22,11 @@ LINE_INTERVAL = 10.0
 
 class Progress:
     """``enabled``: None draws a bar on a terminal and plain lines elsewhere; True forces
-    the bar; False prints nothing.  ``lines`` forces the plain lines."""
+    the bar; False prints nothing.  ``lines`` forces the plain lines.  ``initial``: the work
+    already done before this bar (a resumed run), left out of the rate and the ETA."""
 
     def __init__(self, total: float, label: str = "", unit: str = "steps", enabled: bool | None = None,
-                 stream=None, min_interval: float = 0.2, lines: bool | None = None):
+                 stream=None, min_interval: float = 0.2, lines: bool | None = None, initial: float = 0.0):
         self.total = float(total)
         self.label = label
         self.unit = unit
@@ -36,7 +37,7 @@ class Progress:
         self.start = time.perf_counter()
         self.last = self.start if self.lines else 0.0
         self.min_interval = LINE_INTERVAL if self.lines else min_interval
-        self.done = 0.0
+        self.initial = self.done = float(initial)
         self._final_written = False
 
     def update(self, done: float, extra: str = "") -> None:
@@ -52,7 +53,7 @@ class Progress:
             self._final_written = True
         self.last = now
         el = now - self.start
-        rate = self.done / el if el > 0 else 0.0
+        rate = (self.done - self.initial) / el if el > 0 else 0.0
         frac = min(1.0, self.done / self.total) if self.total > 0 else 1.0
         eta = (self.total - self.done) / rate if rate > 0 else float("inf")
         counts = (f"{100 * frac:5.1f}% {self.done:.3g}/{self.total:.3g} {self.unit} {rate:.3g}/s "
@@ -68,7 +69,7 @@ class Progress:
         if not self.enabled:
             return
         if self.lines:
-            if not self._final_written and self.done > 0:
+            if not self._final_written and self.done > self.initial:
                 self.last = float("-inf")
                 self.update(self.done)
             return

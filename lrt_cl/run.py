@@ -19,7 +19,7 @@ from .progress import Progress
 from .reference import check_reference, load_reference, reference as compute_reference, reference_record
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
 from .scene import Scene
-from .start import START_MODES, start_states
+from .start import given_start, resolve_start, start_states
 from .stats import errors_against, group_error
 from .tuning import resolve_time_steps
 from .variants import DELTA_MAX, FD_STEPS, KAPPA, f32_divergence_warning, get_variant
@@ -97,9 +97,12 @@ class RunSession:
             if g is None or ra is None:
                 raise ValueError("give g and ra, or a Scene")
             scene = Scene.cell(g, ra)
-        if start not in START_MODES:
-            raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
-        chains = DEFAULT_CHAINS if chains is None else _positive("chains", chains, integer=True)
+        start_mode, given, start_source = resolve_start(start)
+        if chains is None:
+            chains = DEFAULT_CHAINS if given is None else len(given)
+        chains = _positive("chains", chains, integer=True)
+        if given is not None and len(given) != chains:
+            raise ValueError(f"{len(given)} start states given for {chains} chains")
         if steps is None and seconds is None and target_mcse is None:
             raise ValueError("give steps, seconds or target_mcse (any of them: whichever ends first)")
         seconds = None if seconds is None else _positive("seconds", seconds)
@@ -125,7 +128,10 @@ class RunSession:
         n_iter = max(1, int(math.ceil(steps / chains)))
         ref = _resolve_reference(reference, scene, queue, device)
         queue = queue or get_queue(device)
-        states, start_info = start_states(queue, scene, chains, seed, precision, start)
+        if given is None:
+            states, start_info = start_states(queue, scene, chains, seed, precision, start_mode)
+        else:
+            states, start_info = given_start(queue, scene, given, precision, start_source)
         ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
         # a run with a time budget alone has no step count; `iterations` is then the cap that
         # places its record points
@@ -195,11 +201,11 @@ class RunSession:
         chains = self.config["chains"]
         label = label or f"{self.config['variant']} {self.scene.label()}"
         if self.budget is None:
-            bar = Progress(self.config["iterations"] * chains, label, "steps", enabled=progress)
             shown = lambda: self.done * chains      # noqa: E731
+            bar = Progress(self.config["iterations"] * chains, label, "steps", enabled=progress, initial=shown())
         else:
-            bar = Progress(self.budget, label, "device s", enabled=progress)
             shown = lambda: min(self.seconds, self.budget)      # noqa: E731
+            bar = Progress(self.budget, label, "device s", enabled=progress, initial=shown())
         last_ckpt = time.perf_counter()
         # a chunk takes about a second, so checkpoints and the bar stay timely
         rate = None
@@ -270,6 +276,12 @@ class RunSession:
         ens.warm_up()
         series = {k: list(np.asarray(snap["ckpt_series_" + k]).tolist()) for k in SERIES}
         return cls(config, ref, queue, ens, series, float(snap["ckpt_seconds"]), int(snap["ckpt_done"]))
+
+    def state_source(self) -> dict:
+        """Where the chains' current states come from, for a states file (start.save_states)."""
+        c = self.config
+        return dict(variant=c["variant"], scene=c["scene"], precision=c["precision"], seed=c["seed"],
+                    chains=c["chains"], steps=int(self.done * c["chains"]), start=c["start"].get("mode"))
 
     def record(self) -> dict:
         cbg = self.ens.counts_by_group

@@ -5,12 +5,20 @@ exact: sampling-importance-resampling from the reference sampler, so every
        is unbiased from the first step (the default);
 preprint: each chain starts at a plain allowed path found by ray tracing
        (lobe sampling), as the preprint's one chain did: needs burn-in.
+given states (an n x 6 array of v1, w, or a states file written by
+       `save_states`, e.g. `lrt-cl run --save-states`): the chains continue
+       from where another run left them, so a start bias of the SIR draw can
+       be told from a defect of a variant (docs/results.md 8).
 """
 from __future__ import annotations
+
+import hashlib
+import json
 
 import numpy as np
 
 from .reference import LAUNCH_SIZE, ReferenceSampler
+from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
 
 START_MODES = ("exact", "preprint")
 #: [decision] the resampling pool holds at least this many valid candidates per chain.
@@ -82,6 +90,54 @@ def preprint_start(queue, scene, n: int, seed: int, precision: str = "f64") -> t
         total += len(got[-1])
         offset += LAUNCH_SIZE
     return np.concatenate(got), dict(mode="preprint", candidates=offset)
+
+
+STATES_FORMAT = "lrt_cl-states/1"
+
+
+def save_states(path: str, states, source: dict) -> None:
+    """Write chain states (n x 6: v1, w) with a description of the run that left them there."""
+    states = np.asarray(states, np.float64)
+    if states.ndim != 2 or states.shape[1] != 6:
+        raise ValueError(f"states must have shape (n, 6), got {states.shape}")
+    save_npz_atomic(path, states=states, format=np.str_(STATES_FORMAT),
+                    source=np.str_(json.dumps(source, sort_keys=True)))
+
+
+def load_states(path: str) -> tuple[np.ndarray, dict]:
+    """(states, source) of a states file written by save_states."""
+    data = load_npz(path, {"states": (2,), "format": (0,), "source": (0,)}, "states")
+    if str(data["format"]) != STATES_FORMAT:
+        raise ResultFileError(f"{path}: not a states file ({STATES_FORMAT}), format {str(data['format'])!r}")
+    states = np.asarray(data["states"], np.float64)
+    if states.shape[1] != 6 or not np.all(np.isfinite(states)):
+        raise ResultFileError(f"{path}: states must be finite, shape (n, 6), got {states.shape}")
+    return states, json_field(data, "source", path)
+
+
+def resolve_start(start):
+    """A start argument as (mode, states or None, source): a mode name, an (n, 6) array or a
+    states file.  Checked before any computation."""
+    if isinstance(start, str) and start in START_MODES:
+        return start, None, None
+    if isinstance(start, str):
+        if not start.endswith(".npz"):
+            raise ValueError(f"start must be one of {START_MODES} or a states file (.npz), got {start!r}")
+        states, source = load_states(start)
+        return "states", states, dict(source, file=start)
+    states = np.asarray(start, dtype=np.float64)
+    if states.ndim != 2 or states.shape[1] != 6 or not np.all(np.isfinite(states)):
+        raise ValueError(f"start states must be a finite (n, 6) array of v1, w, got shape {states.shape}")
+    return "states", states, {"file": None}
+
+
+def given_start(queue, scene, states, precision, source) -> tuple[np.ndarray, dict]:
+    bad = np.flatnonzero(~_valid_as_held(queue, scene, states, precision))
+    if len(bad):
+        raise ValueError(f"{len(bad)} of the {len(states)} given start states are not valid paths of "
+                         f"{scene.label()} in {precision} (first: chain {bad[0]})")
+    digest = hashlib.sha256(np.ascontiguousarray(states).tobytes()).hexdigest()
+    return states.copy(), dict(mode="states", sha256=digest, source=source)
 
 
 def start_states(queue, scene, n, seed, precision="f64", mode="exact"):

@@ -13,6 +13,7 @@ import pytest
 
 import lrt_cl
 from lrt_cl import cli, progress
+from lrt_cl.chains import prepare_states
 
 
 def _cli(*args, **kw):
@@ -39,6 +40,26 @@ def test_run_says_how_it_rounded_and_which_reference_it_used(tmp_path):
     assert "not a multiple of 64 chains; running 1024 steps" in r.stderr
     assert "no --reference given" in r.stderr and "eps_est" in r.stderr
     assert int(lrt_cl.load_run(str(tmp_path / "x.npz"))["steps"]) == 1024
+
+
+def test_a_run_continues_from_the_states_another_left(tmp_path):
+    first, states = tmp_path / "first.npz", tmp_path / "states.npz"
+    r = _cli(*RUN, "--variant", "metropolis", "--steps", "6400", "--seed", "3", "--out", str(first),
+             "--save-states", str(states))
+    assert r.returncode == 0 and "states ->" in r.stdout, r.stderr
+    held, source = lrt_cl.load_states(str(states))
+    assert held.shape == (64, 6) and source["steps"] == 6400 and source["variant"] == "metropolis"
+    # the chain count comes from the file; the chains start where the first run left them (v1 and w
+    # renormalised, as every start is: chains.prepare_states)
+    s = lrt_cl.RunSession.new("nodiv", 100, 0.25, steps=640, start=str(states), seed=4)
+    assert s.config["chains"] == 64 and s.config["start"]["mode"] == "states"
+    assert s.config["start"]["source"]["file"] == str(states) and len(s.config["start"]["sha256"]) == 64
+    np.testing.assert_array_equal(s.ens.states(), prepare_states(held, np.float64))
+    np.testing.assert_allclose(s.ens.states(), held, rtol=0, atol=1e-15)
+    r = _cli(*RUN[:-3], "--quiet", "--variant", "nodiv", "--steps", "640", "--start", str(states),
+             "--out", str(tmp_path / "second.npz"))
+    assert r.returncode == 0, r.stderr
+    assert int(lrt_cl.load_run(str(tmp_path / "second.npz"))["steps"]) == 640
 
 
 def test_a_time_budget_ends_the_run():
@@ -72,6 +93,12 @@ def test_progress_off_a_terminal_is_plain_lines_at_most_every_interval(monkeypat
     quiet = io.StringIO()
     progress.Progress(100, "q", stream=quiet, enabled=False).update(100)
     assert quiet.getvalue() == ""
+    # a resumed run: the rate and the ETA count only the work done since this bar began
+    out = io.StringIO()
+    bar = progress.Progress(1000, "resumed", "steps", stream=out, initial=600)
+    clock[0] += progress.LINE_INTERVAL
+    bar.update(700)
+    assert "700/1e+03 steps 10/s ETA 0:30" in out.getvalue(), out.getvalue()
 
 
 def test_an_internal_error_is_not_dressed_as_bad_input(monkeypatch, capsys):
