@@ -22,7 +22,7 @@ from lrt_cl.reference import reference_to_eps  # noqa: E402
 from lrt_cl.run import run, save_run  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
 from lrt_cl.start import exact_start  # noqa: E402
-from lrt_cl.stats import deviation_above  # noqa: E402
+from lrt_cl.stats import region_deviation  # noqa: E402
 from lrt_cl.variants import DELTA_MAX, DT_MAX, FD_STEPS, KAPPA, get_variant  # noqa: E402
 
 PCTS = (50, 90, 99, 99.9, 100)
@@ -112,7 +112,7 @@ def fixdt_runs(q, a, summary):
                       scalar_constraints=scalar, progress=False)
             save_run(os.path.join(a.out, f"fixdt_{sc.label().replace(' ', '_').replace(',', '')}_{form}"
                                          f"_{rec['steps']:.0e}.npz"), rec)
-            z = deviation_above(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
+            z = region_deviation(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
             summary["fixdt"][f"{sc.label()} {form}"] = dict(eps=float(rec["eps"]), eps_mcse=float(rec["eps_mcse"]),
                                                             **z, acceptance=float(rec["acceptance"]),
                                                             max_drift_div=float(rec["max_drift_div"]))

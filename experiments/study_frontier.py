@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 
 from lrt_cl import load_results  # noqa: E402
 from lrt_cl.scene import Scene  # noqa: E402
-from lrt_cl.stats import deviation_above  # noqa: E402
+from lrt_cl.stats import region_deviation  # noqa: E402
 from lrt_cl.plotting import HASTINGS_ORDER, UNADJUSTED_ORDER, _cells, _ref, _run, time_to_reach  # noqa: E402
 
 VARIANTS = HASTINGS_ORDER + UNADJUSTED_ORDER
@@ -123,7 +123,7 @@ def high_angles(results, out):
             rec = _run(results, g, ra, v)
             if rec is None:
                 continue
-            d = deviation_above(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
+            d = region_deviation(rec["counts_by_group"], ref, sc.bin_solid_angles, sc.edges_deg, 170.0)
             rows.append(f"| g={g:g}, r_a={ra:g} | {v} | {d['bins']} | {d['mean_z']:+.2f} | {d['chi2_per_bin']:.2f} | "
                         f"{d['rel_dev']:+.4f} |")
     return "\n".join(rows) + "\n"

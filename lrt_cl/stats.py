@@ -73,14 +73,21 @@ def chi_square_vs_reference(counts, rho_ref, rho_ref_err, solid_angles, min_expe
                 passed=abs(chi2 / dof - 1) <= 5 * math.sqrt(2 / dof))
 
 
-def deviation_above(counts_by_group, ref, solid_angles, edges_deg, above: float = 170.0) -> dict:
-    """How far a run's density lies from a reference in the bins from `above`
-    degrees on: per-bin z = (rho - rho_ref) / sqrt(MCSE^2 + rho_ref_err^2)
-    (run MCSE from its groups); returns mean z, mean z^2, the number of bins
-    and the relative deviation of the summed density there.  A systematic
-    error shows as |mean z| >> 1/sqrt(bins); noise as mean z^2 ~ 1."""
-    ge = group_error(counts_by_group, solid_angles)
-    sel = np.asarray(edges_deg)[:-1] >= above
+def region_deviation(counts_by_group, ref, solid_angles, edges_deg, lo: float, hi: float = 180.0,
+                     min_per_group: float = 10.0) -> dict:
+    """How far a run's density lies from a reference in the bins within [lo, hi] degrees:
+    per-bin z = (rho - rho_ref) / sqrt(MCSE^2 + rho_ref_err^2) (run MCSE from its groups);
+    returns mean z, mean z^2, the number of bins and the relative deviation of the summed
+    density there.  A systematic error shows as |mean z| >> 1/sqrt(bins); noise as
+    mean z^2 ~ 1 (neighbouring bins are correlated through the chains, so mean z of
+    noise spreads wider than 1/sqrt(bins)).  Bins expecting fewer than min_per_group
+    counts per group (next to the cut-off angle) are left out: their MCSE is meaningless."""
+    cbg = np.asarray(counts_by_group, np.float64)
+    ge = group_error(cbg, solid_angles)
+    edges = np.asarray(edges_deg)
+    p_ref = np.asarray(ref["rho"]) * solid_angles
+    expected = p_ref / p_ref.sum() * cbg.sum() / cbg.shape[0]
+    sel = (edges[:-1] >= lo) & (edges[1:] <= hi) & (expected >= min_per_group)
     rho_ref, err_ref = np.asarray(ref["rho"])[sel], np.asarray(ref["rho_err"])[sel]
     z = (ge["rho"][sel] - rho_ref) / np.sqrt(ge["rho_err"][sel] ** 2 + err_ref ** 2)
     return dict(mean_z=float(z.mean()), chi2_per_bin=float(np.mean(z ** 2)), bins=int(sel.sum()),
