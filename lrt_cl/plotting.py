@@ -98,7 +98,18 @@ def _density_figure(results, variants, path, title, magnify=None):
     plt.close(fig)
 
 
+#: the band drawn around each run's MCSE in the convergence figures: an exact chain's eps lay
+#: within it at 97-100 % of the recorded points of the study (docs/results.md 5)
+MCSE_BAND = 2.0
+#: more curves than this in a panel: each run's MCSE as a dashed line, not a band
+MAX_BANDS = 3
+
+
 def _convergence_figure(results, variants, path, title, seconds=True):
+    """eps against steps (and device seconds) per cell; each run's MCSE band (MCSE / 2 to
+    2 MCSE: where an unbiased run's eps lies) shaded in its colour (with many curves, the
+    MCSE dashed), and the point where eps meets the reference's own error marked (the
+    error named in the title where it is off the axis)."""
     cells = _cells(results)
     rows = 2 if seconds else 1
     fig, axes = plt.subplots(rows, len(cells), figsize=(4.5 * len(cells), 4 * rows), squeeze=False)
@@ -111,14 +122,29 @@ def _convergence_figure(results, variants, path, title, seconds=True):
                 if rec is None:
                     continue
                 x = np.asarray(rec[xkey], float)
+                eps = np.asarray(rec["err_eps"], float)
                 ok = x > 0
-                ax.loglog(x[ok], np.asarray(rec["err_eps"])[ok], lw=1, label=v)
-            if floor >= ax.get_ylim()[0]:        # a quadrature reference's error lies far below
-                ax.axhline(floor, color="k", ls=":", lw=1, label="reference error")
+                line, = ax.loglog(x[ok], eps[ok], lw=1, label=v)
+                if "err_mcse" in rec:
+                    mcse = np.asarray(rec["err_mcse"], float)[ok]
+                    if len(variants) <= MAX_BANDS:
+                        ax.fill_between(x[ok], mcse / MCSE_BAND, mcse * MCSE_BAND, color=line.get_color(),
+                                        alpha=0.15, lw=0)
+                    else:
+                        ax.loglog(x[ok], mcse, color=line.get_color(), lw=0.8, ls="--", alpha=0.7)
+                met = np.flatnonzero(ok & (eps <= floor))
+                if len(met):
+                    ax.plot(x[met[0]], eps[met[0]], "o", color=line.get_color(), ms=5, mfc="none")
+            panel = f"g = {g:g}, $r_a$ = {ra:g}"
+            if floor >= ax.get_ylim()[0]:
+                ax.axhline(floor, color="k", ls=":", lw=1, label="reference error (o: eps meets it)")
+            else:
+                panel += f" (reference error {floor:.1g})"
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xlabel("chain-steps" if xkey == "err_steps" else "device seconds")
-            ax.set_ylabel(r"$\epsilon$")
-            ax.set_title(f"g = {g:g}, $r_a$ = {ra:g}")
+            ax.set_ylabel(r"$\epsilon$, " + ("band: MCSE $\div$/$\times$ %g" % MCSE_BAND
+                                              if len(variants) <= MAX_BANDS else "dashed: MCSE"))
+            ax.set_title(panel, fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
         axes[0, j].legend(fontsize=7)
     fig.suptitle(title)
