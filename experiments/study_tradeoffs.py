@@ -1,6 +1,6 @@
 """Issue 7.3: the trade-offs users ask for, each at a fixed budget of chain-steps
 in one grid cell (default g = 100, r_a = 0.025, the cell of the preprint's
-fixed-dt failure), against a reference with eps_est <= 1e-3:
+fixed-dt failure), against the quadrature reference (error ~1e-16, docs/method.md 3a):
 
     python experiments/study_tradeoffs.py STUDY [--steps 4e6] [--out results/study/tradeoffs]
 
@@ -23,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.reference import reference_to_eps  # noqa: E402
+from lrt_cl.reference import reference  # noqa: E402
 from lrt_cl.run import run  # noqa: E402
 from lrt_cl.scene import Scene  # noqa: E402
 from lrt_cl.variants import DT_MAX, FD_STEPS, KAPPA  # noqa: E402
@@ -114,13 +114,12 @@ def main(argv=None):
     ap.add_argument("--steps", type=float, default=4e6)
     ap.add_argument("--g", type=float, default=100.0)
     ap.add_argument("--ra", type=float, default=0.025)
-    ap.add_argument("--reference-eps", type=float, default=1e-3)
     ap.add_argument("--out", default="results/study/tradeoffs")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     q = get_queue()
     sc = Scene.cell(a.g, a.ra)
-    ctx = dict(queue=q, scene=sc, steps=a.steps, ref=reference_to_eps(a.reference_eps, scene=sc, queue=q))
+    ctx = dict(queue=q, scene=sc, steps=a.steps, ref=reference(scene=sc, queue=q))
     print(f"device: {queue_info(q).label}; {sc.label()}; {a.steps:.3g} chain-steps per run; "
           f"defaults kappa={KAPPA}, dt_max={DT_MAX}, h, h2 = {FD_STEPS['f64']}")
     for name in (STUDIES if a.study == "all" else [a.study]):
