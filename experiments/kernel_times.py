@@ -23,7 +23,7 @@ from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import VARIANT_NAMES, get_variant
 
-KERNELS = ("_propose", "_compact", "_stencil", "_precondition", "_accept", "_walk", "_step", "_count")
+KERNELS = ("_propose", "_tally", "_compact", "_stencil", "_precondition", "_accept", "_walk", "_step", "_count")
 
 
 def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:

@@ -8,15 +8,13 @@
  *              the end of the last block of LRT_WIDTH repeat the last chain
  *   count[0]   the number of valid proposals
  *
- * The stencil and preconditioner kernels then work on the blocks of compact
- * positions below count, each work-item a contiguous run of them (a launch of
- * fixed size: no count is read back by the host), and the preconditioner
- * kernel stores each preconditioner at its chain's place in pcbuf, where
- * accept_step reads it.  A chain's numbers do not depend on the lane or
- * block that computes them, so the chains are the same bits as without the
+ * The stencil and accept kernels then work on the blocks of compact positions
+ * below count, each work-item a contiguous run of them (a launch of fixed
+ * size: no count is read back by the host), gathering and scattering their
+ * chains through order.  A chain's numbers do not depend on the lane or block
+ * that computes them, so the chains are the same bits as without the
  * compaction (tests/test_chains.py compares the layouts), and the repeated last
- * chain stores the same bits as its first lane.  An invalid proposal's place in
- * pcbuf holds what an earlier step left there; accept_step refuses it unread.
+ * chain stores the same bits as its first lane.
  */
 #ifndef LRT_COMPACT_CL
 #define LRT_COMPACT_CL
@@ -73,40 +71,6 @@ LRT_FN void compact_blocks(global const uint *count, uint *first, uint *end)
     const uint items = get_global_size(0), per = (blocks + items - 1) / items;
     *first = min(blocks, (uint)get_global_id(0) * per);
     *end = min(blocks, *first + per);
-}
-
-/* The preconditioners of the valid proposals of chains `chain` (lane by lane),
- * each at its chain's place in pcbuf (the fields Q_* of lrt_cl/buffers.py
- * PRECOND_FIELDS), which accept_step reads as the chains' block. */
-#define SCATTER_Q(f, v) SCATTER_REAL(pcbuf + (size_t)(f) * n, chain, v)
-LRT_FN void scatter_precond(global scalar_t *pcbuf, uint n, index_t chain, const precond_t *pc)
-{
-#pragma unroll
-    for (int k = 0; k < 10; ++k) SCATTER_Q(Q_L + k, pc->L[k]);
-#pragma unroll
-    for (int k = 0; k < 4; ++k) SCATTER_Q(Q_B + k, pc->b[k]);
-    SCATTER_Q(Q_DT, pc->dt);
-    SCATTER_Q(Q_GRAD_W, pc->grad_w);
-    SCATTER_Q(Q_DIV_W, pc->div_w);
-    SCATTER_Q(Q_OK, pc->ok ? RL(1.0) : RL(0.0));
-}
-
-/* What accept_step needs of the preconditioners of chain (block) i (not inv_diag). */
-LRT_FN precond_t load_proposal_precond(global const scalar_t *pcbuf, uint n, uint i)
-{
-    precond_t pc;
-#pragma unroll
-    for (int k = 0; k < 10; ++k) pc.L[k] = FIELD(pcbuf, Q_L + k);
-#pragma unroll
-    for (int k = 0; k < 4; ++k) {
-        pc.b[k] = FIELD(pcbuf, Q_B + k);
-        pc.inv_diag[k] = RL(0.0);
-    }
-    pc.dt = FIELD(pcbuf, Q_DT);
-    pc.grad_w = FIELD(pcbuf, Q_GRAD_W);
-    pc.div_w = FIELD(pcbuf, Q_DIV_W);
-    pc.ok = FIELD(pcbuf, Q_OK) != RL(0.0);
-    return pc;
 }
 
 #endif

@@ -92,32 +92,32 @@ LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, m
 #endif
 }
 
-/* The decision and the move: the counters, the statistics of the state the
- * step started from, and the next state with its cache.  bin_new is the
- * histogram bin of X'. */
+/* The decision on X' and its count in the tally, and X moved to X' where
+ * accepted: returns where (the caller stores X and the tally). */
+LRT_FN mask_t decide_step(current_t *X, tally_t *t, const real_t u[4], vec3 v1n, vec3 wn, mask_t valid,
+                          real_t log_i_new, const precond_t *pn, real_t u_acc)
+{
+    mask_t bad;
+    mask_t accept = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc, &bad);
+    tally_decision(t, valid, bad, accept);
+    move_current(X, accept, v1n, wn, log_i_new, pn);
+    return accept;
+}
+
+/* The whole end of a step of chain block i: the tally (the state the step
+ * started from, the decision), the decision and the move, stored.  bin_new is
+ * the histogram bin of X'. */
 LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *bin, global uint *counts,
                             global scalar_t *stats, current_t *X, const real_t u[4], vec3 v1n, vec3 wn,
                             mask_t valid, real_t log_i_new, index_t bin_new, const precond_t *pn,
                             real_t u_acc)
 {
-    mask_t bad;
-    mask_t accept = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc, &bad);
-    const real_t grad_w = LRT_GRAD ? FIELD(state, F_GRAD_W) : RL(0.0);
-    const real_t div_w = LRT_DIV ? FIELD(state, F_DIV_W) : RL(0.0);
+    real_t grad_w, div_w;
+    load_drift_parts(state, n, i, &grad_w, &div_w);
     tally_t t = load_tally(n, i, counts, stats);
-    tally_step(&t, valid, bad, accept, X->dt, grad_w, div_w);
+    tally_start(&t, valid, X->dt, grad_w, div_w);
+    mask_t accept = decide_step(X, &t, u, v1n, wn, valid, log_i_new, pn, u_acc);
     store_tally(n, i, &t, counts, stats);
-
-    /* the next state, in X (no branch around the stores) */
-    move_current(X, accept, v1n, wn, log_i_new, pn);
-    store_current(state, n, i, X);
-#if LRT_GRAD
-    FIELD(state, F_GRAD_W) = accept ? pn->grad_w : grad_w;
-#endif
-#if LRT_DIV
-    FIELD(state, F_DIV_W) = accept ? pn->div_w : div_w;
-#endif
-    LANES_INDEX(i, bin) = MASK_TO_INDEX(accept) ? bin_new : LANES_INDEX(i, bin);
+    store_move(state, bin, n, i, X, accept, pn, grad_w, div_w, bin_new);
 }
-
 #endif

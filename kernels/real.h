@@ -91,12 +91,12 @@ typedef VN(int) mask_t;
 #define LANES_REAL(k, p) (((global real_t *)(p))[k])
 #define LANES_INDEX(k, p) (((global index_t *)(p))[k])
 #define LANES_COUNT(k, p) (((global count_t *)(p))[k])
-/* The reals p[idx lane by lane] (idx an index_t): a gather, and its scatter
- * p[idx lane by lane] = v, for the chains of the split step's compacted
- * proposals (kernels/compact.cl). */
+/* The elements p[idx lane by lane] (idx an index_t) as a T (real_t, index_t,
+ * count_t): a gather, and its scatter p[idx lane by lane] = v, for the chains of
+ * the split step's compacted proposals (kernels/compact.cl). */
 #if LRT_WIDTH == 1
-#define GATHER_REAL(p, idx) ((p)[idx])
-#define SCATTER_REAL(p, idx, v) ((p)[idx] = (v))
+#define GATHER_LANES(T, p, idx) ((p)[idx])
+#define SCATTER_LANES(T, p, idx, v) ((p)[idx] = (v))
 #else
 #define LANE_LIST8(F_, p, idx) F_(p, idx, 0), F_(p, idx, 1), F_(p, idx, 2), F_(p, idx, 3), \
                                F_(p, idx, 4), F_(p, idx, 5), F_(p, idx, 6), F_(p, idx, 7)
@@ -107,11 +107,11 @@ typedef VN(int) mask_t;
                               F_(p, idx, c), F_(p, idx, d), F_(p, idx, e), F_(p, idx, f)
 #endif
 #define LANE_LOAD_(p, idx, l) (p)[(idx).s##l]
-#define GATHER_REAL(p, idx) ((real_t)(LANE_LIST(LANE_LOAD_, p, idx)))
-#define SCATTER_REAL(p, idx, v) do { real_t v_ = (v); global scalar_t *p_ = (p); index_t i_ = (idx); \
-                                     LANE_LIST(LANE_STORE_, p_, i_); } while (0)
 #define LANE_STORE_(p, idx, l) ((p)[(idx).s##l] = v_.s##l)
+#define GATHER_LANES(T, p, idx) ((T)(LANE_LIST(LANE_LOAD_, p, idx)))
+#define SCATTER_LANES(T, p, idx, v) do { T v_ = (v); index_t i_ = (idx); LANE_LIST(LANE_STORE_, p, i_); } while (0)
 #endif
+#define GATHER_REAL(p, idx) GATHER_LANES(real_t, p, idx)
 
 #define RL(x) ((real_t)(x))
 #define SL(x) ((scalar_t)(x))

@@ -42,26 +42,6 @@ typedef struct {
     real_t log_i, L[10], b[4], dt;
 } current_t;
 
-LRT_FN current_t load_current(global const scalar_t *state, uint n, uint i)
-{
-    current_t X;
-    X.v1 = FIELD_V3(state, F_V1);
-    X.w = FIELD_V3(state, F_W);
-    X.log_i = FIELD(state, F_LOGI);
-#if CONST_L && LRT_WIDTH > 1
-    metric_init(SL(1.0), X.L);                 /* I, packed as L is */
-#else
-    /* (scalar code loads it: with L = I folded into the T = 1 proposal the four
-     * equal offsets u_k break vectoriser rule V2) */
-#pragma unroll
-    for (int k = 0; k < 10; ++k) X.L[k] = FIELD(state, F_L + k);
-#endif
-#pragma unroll
-    for (int k = 0; k < 4; ++k) X.b[k] = CONST_B ? RL(0.0) : FIELD(state, F_B + k);
-    X.dt = FIELD(state, F_DT);
-    return X;
-}
-
 /* X <- X' = (v1n, wn) with its cache where accepted: selected field by field
  * (no branch).  The constant caches (CONST_L, CONST_B) stay as they are. */
 LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t log_i_new, const precond_t *pn)
@@ -80,23 +60,6 @@ LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t 
     X->dt = accept ? pn->dt : X->dt;
 }
 
-/* X and the caches a step can change into chain i of the state buffer. */
-LRT_FN void store_current(global scalar_t *state, uint n, uint i, const current_t *X)
-{
-    STORE_FIELD_V3(state, F_V1, X->v1);
-    STORE_FIELD_V3(state, F_W, X->w);
-    FIELD(state, F_LOGI) = X->log_i;
-#if !CONST_L
-#pragma unroll
-    for (int k = 0; k < 10; ++k) FIELD(state, F_L + k) = X->L[k];
-#endif
-#if !CONST_B
-#pragma unroll
-    for (int k = 0; k < 4; ++k) FIELD(state, F_B + k) = X->b[k];
-#endif
-    FIELD(state, F_DT) = X->dt;
-}
-
 /* What a chain's steps add up: the counters C_* (accepted, invalid proposals,
  * valid proposals refused for a value that is not finite) and the statistics S_*
  * of the states the steps started from (sum and minimum of dt, the largest
@@ -106,33 +69,12 @@ typedef struct {
     real_t s[N_STATISTICS];
 } tally_t;
 
-LRT_FN tally_t load_tally(uint n, uint i, global const uint *counts, global const scalar_t *stats)
-{
-    tally_t t;
-#pragma unroll
-    for (int k = 0; k < N_COUNTERS; ++k) t.c[k] = COUNTER(counts, k);
-#pragma unroll
-    for (int k = 0; k < N_STATISTICS; ++k) t.s[k] = FIELD(stats, k);
-    return t;
-}
-
-LRT_FN void store_tally(uint n, uint i, const tally_t *t, global uint *counts, global scalar_t *stats)
-{
-#pragma unroll
-    for (int k = 0; k < N_COUNTERS; ++k) COUNTER(counts, k) = t->c[k];
-#pragma unroll
-    for (int k = 0; k < N_STATISTICS; ++k) FIELD(stats, k) = t->s[k];
-}
-
-/* One step: its decision (valid proposal, refused as not finite, accepted) and
- * the state it started from (dt and the whitened drift parts; without the
- * gradient or the divergence term those stay 0). */
-LRT_FN void tally_step(tally_t *t, mask_t valid, mask_t bad, mask_t accept, real_t dt, real_t grad_w,
-                       real_t div_w)
+/* The part of a step's tally known before its decision: whether the proposal
+ * is valid, and the state the step started from (dt and the whitened drift
+ * parts; without the gradient or the divergence term those stay 0). */
+LRT_FN void tally_start(tally_t *t, mask_t valid, real_t dt, real_t grad_w, real_t div_w)
 {
     t->c[C_INVALID] += MASK_TO_COUNT(!valid);
-    t->c[C_NAN] += MASK_TO_COUNT(valid & bad);
-    t->c[C_ACCEPTED] += MASK_TO_COUNT(accept);
     t->s[S_SUM_DT] += dt;
     t->s[S_MIN_DT] = fmin(t->s[S_MIN_DT], dt);
 #if LRT_GRAD
@@ -142,5 +84,36 @@ LRT_FN void tally_step(tally_t *t, mask_t valid, mask_t bad, mask_t accept, real
     t->s[S_MAX_DIV] = fmax(t->s[S_MAX_DIV], div_w);
 #endif
 }
+
+/* The decision: valid proposals refused as not finite, and accepted ones. */
+LRT_FN void tally_decision(tally_t *t, mask_t valid, mask_t bad, mask_t accept)
+{
+    t->c[C_NAN] += MASK_TO_COUNT(valid & bad);
+    t->c[C_ACCEPTED] += MASK_TO_COUNT(accept);
+}
+
+/* The loads and stores of a chain's state and tally (state_io.h), for two kinds
+ * of chain index i: a block of LRT_WIDTH consecutive chains (uint i, vector
+ * accesses: load_current, ...) and chains lane by lane (index_t i, gathers and
+ * scatters: load_current_at, ..., for the split step's compacted proposals,
+ * compact.cl). */
+#define IO_FN(name) name
+#define IO_INDEX uint
+#define AT(p, f) FIELD(p, f)
+#define AT_SET(p, f, v) (FIELD(p, f) = (v))
+#define AT_COUNT(p, f) COUNTER(p, f)
+#define AT_SET_COUNT(p, f, v) (COUNTER(p, f) = (v))
+#define AT_BIN(p) LANES_INDEX(i, p)
+#define AT_SET_BIN(p, v) (LANES_INDEX(i, p) = (v))
+#include "state_io.h"
+#define IO_FN(name) name##_at
+#define IO_INDEX index_t
+#define AT(p, f) GATHER_FIELD(p, f, i)
+#define AT_SET(p, f, v) SCATTER_LANES(real_t, (p) + (size_t)(f) * n, i, v)
+#define AT_COUNT(p, f) GATHER_LANES(count_t, (p) + (size_t)(f) * n, i)
+#define AT_SET_COUNT(p, f, v) SCATTER_LANES(count_t, (p) + (size_t)(f) * n, i, v)
+#define AT_BIN(p) GATHER_LANES(index_t, p, i)
+#define AT_SET_BIN(p, v) SCATTER_LANES(index_t, p, i, v)
+#include "state_io.h"
 
 #endif

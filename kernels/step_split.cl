@@ -11,23 +11,23 @@
  *   stencil_paths  (block of 16 valid      constraints (and ln I where the
  *                   proposals x 8 points)  gradient needs it) around X'
  *                  in stencil.cl
- *   precondition_proposals                 G, M, L, b, dt at X' from the stencil
- *                  (block of 16 valid proposals) in accept.cl
- *   accept_step    (block of 16 chains)    the decision and the move
+ *   accept_proposals (block of 16 valid    G, M, L, b, dt at X' from the stencil,
+ *                  proposals)              the decision and the move
  *                  in accept.cl
  *
- * A variant without a stencil runs only propose_step and accept_step.  All are
+ * A variant without a stencil runs only propose_step and accept_step (block of
+ * 16 chains: the decision and the move).  All are
  * width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1 on GPUs), one
  * program (vectoriser rule V4, docs/performance.md).
  *
  * Same random numbers, same stencil, same formulas as the fused step
- * (draw_proposal, stencil_pairs, stencil_precondition, decide_and_move are
+ * (draw_proposal, stencil_pairs, stencil_precondition, decide_step are
  * shared): the same chains (tests/test_chains.py compares them).
  *
  * The proposal's scratch buffer, structure of arrays over the n chains:
  * prop[field * n + chain], the fields P_* (N_PROPOSAL_FIELDS) generated into the
  * build's header from lrt_cl/buffers.py; the stencil's is stencil.h's, at the
- * compact positions, as are the preconditioners (Q_*, compact.cl).
+ * compact positions (compact.cl).
  */
 #include "propose.cl"
 #include "stencil.cl"
@@ -52,3 +52,19 @@ kernel void propose_step(uint n, global const scalar_t *state, global scalar_t *
     FIELD(prop, P_VALID) = Pn.valid ? RL(1.0) : RL(0.0);
     FIELD(prop, P_UACC) = u_acc;
 }
+
+#if LRT_NEEDS_STENCIL
+/* The start of the step of every chain (block) i in its tally, from its
+ * proposal's validity: accept_proposals sees only the valid proposals.
+ * Launched with n / LRT_WIDTH work-items. */
+kernel void tally_starts(uint n, global const scalar_t *state, global const scalar_t *prop, global uint *counts,
+                         global scalar_t *stats)
+{
+    uint i = get_global_id(0);
+    real_t grad_w, div_w;
+    load_drift_parts(state, n, i, &grad_w, &div_w);
+    tally_t t = load_tally(n, i, counts, stats);
+    tally_start(&t, FIELD(prop, P_VALID) != RL(0.0), FIELD(state, F_DT), grad_w, div_w);
+    store_tally(n, i, &t, counts, stats);
+}
+#endif

@@ -35,10 +35,8 @@ LRT_FN void walk_step(current_t *X, index_t *bin, tally_t *t, uint i, uint seed,
     vec3 v1n, wn;
     draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(v1n, wn);
-    mask_t bad;
-    mask_t accept = decide(X, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &bad);
-    tally_step(t, Pn.valid, bad, accept, X->dt, RL(0.0), RL(0.0));   /* no drift */
-    move_current(X, accept, v1n, wn, Pn.log_i, pn);
+    tally_start(t, Pn.valid, X->dt, RL(0.0), RL(0.0));   /* no drift */
+    mask_t accept = decide_step(X, t, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc);
     *bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : *bin;
 }
 

@@ -19,10 +19,6 @@ STATE_FIELDS = (("V1", 3), ("W", 3), ("LOGI", 1),
 PROPOSAL_FIELDS = (("V1", 3), ("W", 3), ("U", 4), ("LOGI", 1),
                    ("BIN", 1),    # histogram bin of X' (exact in a real)
                    ("VALID", 1), ("UACC", 1))
-#: the split step's preconditioners of the valid proposals, from precondition_proposals to
-#: accept_step, at their chains' places (kernels/compact.cl, accept.cl)
-PRECOND_FIELDS = (("L", 10), ("B", 4), ("DT", 1), ("GRAD_W", 1), ("DIV_W", 1),
-                  ("OK", 1))      # 1: finite, M positive definite (exact in a real)
 #: per-chain counters (uint) and statistics (real)
 COUNTERS = ("ACCEPTED", "INVALID", "NAN")
 STATISTICS = ("SUM_DT", "MIN_DT", "MAX_GRAD", "MAX_DIV")
@@ -48,8 +44,6 @@ STATE = _offsets(STATE_FIELDS)
 N_FIELDS = sum(size for _, size in STATE_FIELDS)
 PROPOSAL = _offsets(PROPOSAL_FIELDS)
 N_PROPOSAL_FIELDS = sum(size for _, size in PROPOSAL_FIELDS)
-PRECOND = _offsets(PRECOND_FIELDS)
-N_PRECOND_FIELDS = sum(size for _, size in PRECOND_FIELDS)
 
 
 def constraint_count(scalar_constraints: bool = False) -> int:
@@ -90,7 +84,7 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
     if proposal:
         b["prop"] = (N_PROPOSAL_FIELDS * n, real)
         if stencil:
-            b.update(order=(n, np.int32), valid_count=(1, np.uint32), pcbuf=(N_PRECOND_FIELDS * n, real))
+            b.update(order=(n, np.int32), valid_count=(1, np.uint32))
     if bin_rows:
         b["bin_rows"] = (bin_rows * n, np.int32)
     return b
@@ -108,8 +102,6 @@ def header_defines(options: dict) -> dict:
     d["N_FIELDS"] = N_FIELDS
     d.update({f"P_{k}": v for k, v in PROPOSAL.items()})
     d["N_PROPOSAL_FIELDS"] = N_PROPOSAL_FIELDS
-    d.update({f"Q_{k}": v for k, v in PRECOND.items()})
-    d["N_PRECOND_FIELDS"] = N_PRECOND_FIELDS
     d.update({f"C_{k}": i for i, k in enumerate(COUNTERS)})
     d["N_COUNTERS"] = len(COUNTERS)
     d.update({f"S_{k}": i for i, k in enumerate(STATISTICS)})

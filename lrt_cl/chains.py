@@ -241,19 +241,21 @@ class Chains:
             walk = build_program(queue.context, scene, precision, "walk.cl", {**opts, "LRT_WIDTH": self.width})
             self._walk = typed_kernel(walk, "walk_steps", precision)
         elif self.split:
-            # propose, compact, stencil, precondition and accept: one width-generic program
-            # (kernels/step_split.cl); only the valid proposals pay for the stencil (compact.cl)
+            # propose, compact, stencil and accept: one width-generic program (kernels/step_split.cl);
+            # only the valid proposals pay for the stencil, the preconditioner and the decision (compact.cl)
             self._compact_items = compact_items(queue.device)
             self._compact_launch = compact_launch(queue.device, items)
             wide = build_program(queue.context, scene, precision, "step_split.cl",
                                  {**opts, "LRT_WIDTH": self.width, "LRT_COMPACT_ITEMS": self._compact_items})
             self._propose = typed_kernel(wide, "propose_step", precision)
-            self._accept = typed_kernel(wide, "accept_step", precision)
-            self._compact = self._stencil = self._precondition = None
+            self._compact = self._stencil = None
             if self._stencil_fields:
+                self._tally = typed_kernel(wide, "tally_starts", precision)
                 self._compact = typed_kernel(wide, "compact_valid", precision)
                 self._stencil = typed_kernel(wide, "stencil_paths", precision)
-                self._precondition = typed_kernel(wide, "precondition_proposals", precision)
+                self._accept = typed_kernel(wide, "accept_proposals", precision)
+            else:
+                self._accept = typed_kernel(wide, "accept_step", precision)
             self.stencil_points = split_stencil_points(variant)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.step_index = 0
@@ -323,20 +325,19 @@ class Chains:
         items = (self.n // self.width,)
         self._propose(self.queue, items, self._wide_local, n, state.data, self.prop.data, seed, step)
         if self._stencil is None:
-            # no stencil, no compaction: accept_step does not read pcbuf
+            # no stencil, no compaction: accept_step decides every chain
             self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
-                         self.prop.data, self.sten.data, *self.params)
+                         self.prop.data, *self.params)
             return
+        self._tally(self.queue, items, self._wide_local, n, state.data, self.prop.data, counters.data, stats.data)
         k = (self._compact_items,)
         self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)
         size, ls = self._compact_launch
         self._stencil(self.queue, size + (self.stencil_points // STENCIL_BLOCK,), None if ls is None else ls + (1,),
                       n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data, self.params[0],
                       self.params[1])
-        self._precondition(self.queue, size, ls, n, self.sten.data, self.order.data, self.valid_count.data,
-                           self.pcbuf.data, *self.params)
-        self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
-                     self.prop.data, self.pcbuf.data, *self.params)
+        self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, stats.data, self.prop.data,
+                     self.sten.data, self.order.data, self.valid_count.data, *self.params)
 
     def _launch_count(self, bins, hist, rows: int = 1) -> None:
         """Add every chain's bin after each of the last `rows` steps to its group's histogram
