@@ -71,8 +71,9 @@ def main():
     ref = reference(scene=scene, queue=q)
     print(f"device: {queue_info(q).label}; {a.variant} {scene.label()} {a.precision}, {a.steps:.3g} steps per arm")
     heads = " | ".join(f"{lo}-{hi} deg: z / z^2" for lo, hi in REGIONS)
-    print(f"| arm | chains | steps/chain | seed | eps | MCSE | eps/MCSE | {heads} | acceptance |")
-    print("|---" * (8 + len(REGIONS)) + "|")
+    print(f"| arm | chains | steps/chain | seed | eps | MCSE | eps/MCSE | {heads} | above 160 deg: relative deviation "
+          f"± s.e. (z) | acceptance |")
+    print("|---" * (9 + len(REGIONS)) + "|")
     rows = []
     for arm, chains, seed in arms(a):
         path = os.path.join(a.out, f"{arm}_c{chains}_seed{seed}_{a.steps:.0e}.npz")
@@ -85,22 +86,26 @@ def main():
         rec = load_run(path)
         z = [region_deviation(rec["counts_by_group"], ref, scene.bin_solid_angles, scene.edges_deg, lo, hi)
              for lo, hi in REGIONS]
+        above = region_deviation(rec["counts_by_group"], ref, scene.bin_solid_angles, scene.edges_deg, 160, 180)
         row = dict(arm=arm, chains=chains, seed=seed, steps=int(rec["steps"]), eps=float(rec["eps"]),
                    mcse=float(rec["eps_mcse"]), acceptance=float(rec["acceptance"]),
-                   regions={f"{lo}-{hi}": d for (lo, hi), d in zip(REGIONS, z)},
+                   regions={f"{lo}-{hi}": d for (lo, hi), d in zip(REGIONS, z)}, above_160=above,
                    err_steps=rec["err_steps"].tolist(), err_eps=rec["err_eps"].tolist(),
                    err_mcse=rec["err_mcse"].tolist())
         rows.append(row)
         cells = " | ".join(f"{d['mean_z']:+.2f} / {d['chi2_per_bin']:.2f}" for d in z)
         print(f"| {arm} | {chains} | {int(rec['steps']) // chains} | {seed} | {row['eps']:.4f} | {row['mcse']:.4f} | "
-              f"{row['eps'] / row['mcse']:.2f} | {cells} | {row['acceptance']:.3f} |", flush=True)
+              f"{row['eps'] / row['mcse']:.2f} | {cells} | {above['rel_dev']:+.4f} ± {above['rel_dev_err']:.4f} "
+              f"({above['rel_dev'] / above['rel_dev_err']:+.1f}) | {row['acceptance']:.3f} |", flush=True)
     with open(os.path.join(a.out, "summary.json"), "w") as fh:
         json.dump(dict(variant=a.variant, scene=scene.as_dict(), steps=a.steps, burn=a.burn, rows=rows), fh)
     for arm in ("sir", "metro"):
         r = [x for x in rows if x["arm"] == arm]
         ratio = np.sqrt(np.mean([x["eps"] ** 2 for x in r]) / np.mean([x["mcse"] ** 2 for x in r]))
-        z = np.mean([x["regions"]["160-170"]["mean_z"] + x["regions"]["170-180"]["mean_z"] for x in r]) / 2
-        print(f"{arm}: rms eps / rms MCSE over {len(r)} seeds {ratio:.2f}; mean z above 160 deg {z:+.2f}")
+        dev = np.mean([x["above_160"]["rel_dev"] for x in r])
+        dev_err = np.sqrt(np.sum([x["above_160"]["rel_dev_err"] ** 2 for x in r])) / len(r)
+        print(f"{arm}: rms eps / rms MCSE over {len(r)} seeds {ratio:.2f}; mean relative deviation above 160 deg "
+              f"{dev:+.4f} ± {dev_err:.4f}")
 
 
 if __name__ == "__main__":

@@ -77,11 +77,13 @@ def region_deviation(counts_by_group, ref, solid_angles, edges_deg, lo: float, h
                      min_per_group: float = 10.0) -> dict:
     """How far a run's density lies from a reference in the bins within [lo, hi] degrees:
     per-bin z = (rho - rho_ref) / sqrt(MCSE^2 + rho_ref_err^2) (run MCSE from its groups);
-    returns mean z, mean z^2, the number of bins and the relative deviation of the summed
-    density there.  A systematic error shows as |mean z| >> 1/sqrt(bins); noise as
-    mean z^2 ~ 1 (neighbouring bins are correlated through the chains, so mean z of
-    noise spreads wider than 1/sqrt(bins)).  Bins expecting fewer than min_per_group
-    counts per group (next to the cut-off angle) are left out: their MCSE is meaningless."""
+    returns mean z, mean z^2, the number of bins, the relative deviation of the summed
+    density there and its standard error from the groups' own sums (rel_dev_err: it
+    carries the correlation of neighbouring bins, which mean z does not, so
+    rel_dev / rel_dev_err is the region's z).  A systematic error shows as
+    |rel_dev| >> rel_dev_err; noise as mean z^2 ~ 1.  Bins expecting fewer than
+    min_per_group counts per group (next to the cut-off angle) are left out: their
+    MCSE is meaningless."""
     cbg = np.asarray(counts_by_group, np.float64)
     ge = group_error(cbg, solid_angles)
     edges = np.asarray(edges_deg)
@@ -90,5 +92,8 @@ def region_deviation(counts_by_group, ref, solid_angles, edges_deg, lo: float, h
     sel = (edges[:-1] >= lo) & (edges[1:] <= hi) & (expected >= min_per_group)
     rho_ref, err_ref = np.asarray(ref["rho"])[sel], np.asarray(ref["rho_err"])[sel]
     z = (ge["rho"][sel] - rho_ref) / np.sqrt(ge["rho_err"][sel] ** 2 + err_ref ** 2)
+    region_sums = density(cbg, solid_angles)[:, sel].sum(axis=1)
+    sum_err = math.sqrt(region_sums.var(ddof=1) / cbg.shape[0] + np.sum(err_ref ** 2))
     return dict(mean_z=float(z.mean()), chi2_per_bin=float(np.mean(z ** 2)), bins=int(sel.sum()),
-                rel_dev=float(np.sum(ge["rho"][sel] - rho_ref) / np.sum(rho_ref)))
+                rel_dev=float(np.sum(ge["rho"][sel] - rho_ref) / np.sum(rho_ref)),
+                rel_dev_err=float(sum_err / np.sum(rho_ref)))
