@@ -232,10 +232,13 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
         assert ens.width == (width or 1)
         ens.set_states(states)
         ens.advance(15)
-        out.append((ens.flush().copy(), ens.states(), ens.statistics()))
+        # per chain as well as pooled: the whole state buffer (caches included), each
+        # chain's counters, statistics and last bin (the split step scatters them lane by lane)
+        out.append((ens.flush().copy(), ens.states(), ens.statistics(), ens.state.get(), ens.counters.get(),
+                    ens.stats.get(), ens.bins.get()))
     for other in out[1:]:
-        np.testing.assert_array_equal(other[0], out[0][0])
-        np.testing.assert_array_equal(other[1], out[0][1])
+        for got, want in zip(other[:2] + other[3:], out[0][:2] + out[0][3:]):
+            np.testing.assert_array_equal(got, want)
         assert other[2] == out[0][2]
     assert 0.05 < out[0][2]["acceptance"] < 1.0
 
@@ -283,10 +286,11 @@ def test_split_step_compaction_launches(queue, monkeypatch):
         ens = _ensemble(queue, sc, "nodiv", 1024, seed=5, split=items is not None, local_size=64)
         ens.set_states(states)
         ens.advance(12)
-        out.append((ens.flush().copy(), ens.states(), ens.statistics()))
+        out.append((ens.flush().copy(), ens.states(), ens.statistics(), ens.state.get(), ens.counters.get(),
+                    ens.stats.get(), ens.bins.get()))
     for other in out[1:]:
-        np.testing.assert_array_equal(other[0], out[0][0])
-        np.testing.assert_array_equal(other[1], out[0][1])
+        for got, want in zip(other[:2] + other[3:], out[0][:2] + out[0][3:]):
+            np.testing.assert_array_equal(got, want)
         assert other[2] == out[0][2]
     assert 0.2 < out[0][2]["invalid_rate"] < 0.8
 
