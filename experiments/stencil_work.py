@@ -1,0 +1,93 @@
+"""The early reject's speed-up on the work it targets (issue "Performance II"): the device
+time per step of every kernel but the proposal and the histogram count (the compaction,
+the stencil, the preconditioner, the decision and the move), of this tree and of a
+baseline tree, per variant, cell and precision, against the ideal 1 / (1 - invalid rate)
+if only valid proposals paid for that work.  The two trees run one after the other per
+cell and precision (experiments/kernel_times.py, best of --rounds batches per kernel).
+
+    python experiments/stencil_work.py --baseline <tree of another commit> \
+        [--rates results/early_reject/rows.jsonl] [--out results/stencil_work]
+
+The invalid rates come from early_reject.py's rows (the same chains in both trees).
+Writes rows.jsonl and table.md into --out."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CELLS = ((100.0, 0.25), (100.0, 0.025), (1e4, 0.025))
+STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1", "nomala")
+#: kernels that run for every chain whatever its proposal, in both trees
+EVERY_CHAIN = ("propose", "count")
+LINE = re.compile(r"^(\S+)\s+width\s+\d+\s+wall\s+([\d.]+) ms/step.*kernels \[ms\]: (.*?)(\s+stencil [\d.e+]+ paths/s)?$")
+
+
+def tree_times(tree, g, ra, precision, variants, rounds) -> dict:
+    """{variant: (wall ms/step, {kernel: ms/step})} of kernel_times.py run against `tree`."""
+    env = dict(os.environ, PYTHONPATH=tree)
+    cmd = [sys.executable, os.path.join(HERE, "experiments", "kernel_times.py"), "--g", str(g), "--ra", str(ra),
+           "--precision", precision, "--variants", ",".join(variants), "--rounds", str(rounds)]
+    out = subprocess.run(cmd, env=env, cwd="/", capture_output=True, text=True, check=True).stdout
+    times = {}
+    for line in out.splitlines():
+        m = LINE.match(line.strip())
+        if m:
+            parts = dict((k, float(v)) for k, v in (p.rsplit(" ", 1) for p in m.group(3).split(", ")))
+            times[m.group(1)] = (float(m.group(2)), parts)
+    return times
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", required=True, help="source tree of the code before the change")
+    ap.add_argument("--rates", default="results/early_reject/rows.jsonl")
+    ap.add_argument("--out", default="results/stencil_work")
+    ap.add_argument("--variants", default=",".join(STENCIL_VARIANTS))
+    ap.add_argument("--precisions", default="f64,f32")
+    ap.add_argument("--rounds", type=int, default=2)
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    rates = {}
+    with open(a.rates) as fh:
+        for line in fh:
+            r = json.loads(line)
+            rates[(r["g"], r["ra"], r["precision"], r["variant"])] = r["invalid_rate"]
+    variants = a.variants.split(",")
+    head = ("| cell | precision | variant | invalid rate | work before [ms/step] | after | speed-up | ideal | of ideal "
+            "| whole step before / after [ms] |")
+    lines = [head, "|---" * 10 + "|"]
+    print("\n".join(lines), flush=True)
+    with open(os.path.join(a.out, "rows.jsonl"), "w") as rows:
+        for g, ra in CELLS:
+            for precision in a.precisions.split(","):
+                before = tree_times(a.baseline, g, ra, precision, variants, a.rounds)
+                after = tree_times(HERE, g, ra, precision, variants, a.rounds)
+                for v in variants:
+                    (wb, kb), (wa, ka) = before[v], after[v]
+                    work_b = sum(t for k, t in kb.items() if k not in EVERY_CHAIN)
+                    work_a = sum(t for k, t in ka.items() if k not in EVERY_CHAIN)
+                    rate = rates.get((g, ra, precision, v))
+                    ideal = None if rate is None else 1 / (1 - rate)
+                    row = dict(g=g, ra=ra, precision=precision, variant=v, invalid_rate=rate, work_before=work_b,
+                               work_after=work_a, speed_up=work_b / work_a, ideal=ideal, wall_before=wb,
+                               wall_after=wa, kernels_before=kb, kernels_after=ka)
+                    rows.write(json.dumps(row) + "\n")
+                    rows.flush()
+                    of = "--" if ideal is None else f"{row['speed_up'] / ideal:.0%}"
+                    line = (f"| g={g:g}, r_a={ra:g} | {precision} | {v} | "
+                            f"{'--' if rate is None else f'{rate:.3f}'} | {work_b:.2f} | {work_a:.2f} | "
+                            f"{row['speed_up']:.2f} | {'--' if ideal is None else f'{ideal:.2f}'} | {of} | "
+                            f"{wb:.2f} / {wa:.2f} |")
+                    lines.append(line)
+                    print(line, flush=True)
+    with open(os.path.join(a.out, "table.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
