@@ -81,12 +81,24 @@ def plan(rows):
 
 
 def reject(rows):
-    lines = ["| cell | precision | variant | invalid rate | before [steps/s] | after [steps/s] | speed-up | "
-             "ideal | of ideal |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| g={r['g']:g}, r_a={r['ra']:g} | {r['precision']} | {r['variant']} | {r['invalid_rate']:.3f} | "
-                     f"{r['baseline_steps_per_s']:.3g} | {r['steps_per_s']:.3g} | {r['speedup']:.2f} | "
-                     f"{r['ideal']:.2f} | {100 * r['of_ideal']:.0f} % |")
+    """One line per cell and variant, the precisions side by side: before -> after steps/s,
+    the speed-up and its share of the ideal 1 / (1 - invalid rate)."""
+    precisions = list(dict.fromkeys(r["precision"] for r in rows))
+    by = {(r["g"], r["ra"], r["variant"], r["precision"]): r for r in rows}
+    keys = list(dict.fromkeys((r["g"], r["ra"], r["variant"]) for r in rows))
+    head = "| cell | variant | invalid rate | ideal | " + " | ".join(
+        f"{p}: before -> after [steps/s] | {p} speed-up (of ideal)" for p in precisions) + " |"
+    lines = [head, "|---" * (4 + 2 * len(precisions)) + "|"]
+    for g, ra, v in keys:
+        first = next(by[(g, ra, v, p)] for p in precisions if (g, ra, v, p) in by)
+        cells = []
+        for p in precisions:
+            r = by.get((g, ra, v, p))
+            cells += ["--", "--"] if r is None else [
+                f"{r['baseline_steps_per_s']:.3g} -> {r['steps_per_s']:.3g}",
+                f"{r['speedup']:.2f} ({100 * r['of_ideal']:.0f} %)"]
+        lines.append(f"| g={g:g}, r_a={ra:g} | {v} | {first['invalid_rate']:.3f} | {first['ideal']:.2f} | "
+                     + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
