@@ -30,6 +30,7 @@ STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vard
 def worker(g, ra, precision, variants, steps, repeats) -> None:
     """One tree's rows for one cell and precision, as JSON lines on stdout."""
     from lrt_cl.bench import bench_variant
+    from lrt_cl.chains import ChainsError
     from lrt_cl.device import get_queue
     from lrt_cl.scene import Scene
     from lrt_cl.start import exact_start
@@ -37,7 +38,11 @@ def worker(g, ra, precision, variants, steps, repeats) -> None:
     sc = Scene.cell(g, ra)
     states, _ = exact_start(q, sc, 16384, seed=2, precision=precision)
     for name in variants:
-        r = bench_variant(q, sc, name, precision, states, steps=steps, repeats=repeats)
+        try:
+            r = bench_variant(q, sc, name, precision, states, steps=steps, repeats=repeats)
+        except ChainsError as e:     # a start refused at this precision (docs/stability.md): no row
+            print(json.dumps(dict(variant=name, refused=str(e))), flush=True)
+            continue
         print(json.dumps(dict(variant=name, g=g, ra=ra, precision=precision, steps_per_s=r["steps_per_s"],
                               min=r["min"], max=r["max"], invalid_rate=r["invalid_rate"],
                               acceptance=r["acceptance"])), flush=True)
@@ -60,6 +65,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=2, help="alternating baseline/new rounds per cell and precision")
+    ap.add_argument("--cells", default=None, help="g:ra,g:ra,... (default: the 2x2 grid)")
     ap.add_argument("--worker", nargs=4, metavar=("G", "RA", "PRECISION", "VARIANTS"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
@@ -72,11 +78,15 @@ def main(argv=None) -> None:
     variants = a.variants.split(",")
     rows = []
     with open(os.path.join(a.out, "rows.jsonl"), "w") as log:
-        for g, ra in CELLS:
+        cells = CELLS if a.cells is None else [tuple(float(x) for x in c.split(":")) for c in a.cells.split(",")]
+        for g, ra in cells:
             for prec in a.precisions.split(","):
                 rounds = [(tree_rows(os.path.abspath(a.baseline), g, ra, prec, variants, a.steps, a.repeats),
                            tree_rows(HERE, g, ra, prec, variants, a.steps, a.repeats)) for _ in range(a.rounds)]
                 for k, n in enumerate(rounds[0][1]):
+                    if "refused" in n or "refused" in rounds[0][0][k]:
+                        print(f"g={g:g} ra={ra:g} {prec} {n['variant']:<11} refused: {n.get('refused', '')}", flush=True)
+                        continue
                     base_rates = [rd[0][k]["steps_per_s"] for rd in rounds]
                     new_rates = [rd[1][k]["steps_per_s"] for rd in rounds]
                     b = dict(rounds[0][0][k], steps_per_s=statistics.median(base_rates))

@@ -17,6 +17,7 @@ import statistics
 import time
 
 import lrt_cl.chains as chains_mod
+from lrt_cl.chains import ChainsError
 from lrt_cl.device import get_queue
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
@@ -80,8 +81,12 @@ def main(argv=None) -> None:
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
     print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
     for name in a.variants.split(","):
-        ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split", groups=a.groups,
-                              local_size=a.local_size, walk_steps=a.walk_steps)
+        try:
+            ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split",
+                                  groups=a.groups, local_size=a.local_size, walk_steps=a.walk_steps)
+        except ChainsError as e:     # a start refused at this precision (docs/stability.md)
+            print(f"# {name}: refused: {e}", flush=True)
+            continue
         best, wall = kernel_times(ens, rounds=a.rounds)
         parts = ", ".join(f"{k[1:]} {v:.2f}" for k, v in best.items())
         line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"

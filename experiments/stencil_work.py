@@ -3,7 +3,8 @@ time per step of every kernel but the proposal and the histogram count (the comp
 the stencil, the preconditioner, the decision and the move), of this tree and of a
 baseline tree, per variant, cell and precision, against the ideal 1 / (1 - invalid rate)
 if only valid proposals paid for that work.  The two trees run one after the other per
-cell and precision (experiments/kernel_times.py, best of --rounds batches per kernel).
+cell and precision, --alternations times (experiments/kernel_times.py; per kernel the
+best of all batches of a tree).
 
     python experiments/stencil_work.py --baseline <tree of another commit> \
         [--rates results/early_reject/rows.jsonl] [--out results/stencil_work]
@@ -20,10 +21,12 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CELLS = ((100.0, 0.25), (100.0, 0.025), (1e4, 0.025))
+CELLS = ((100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025))
 STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1", "nomala")
 #: kernels that run for every chain whatever its proposal, in both trees
 EVERY_CHAIN = ("propose", "count")
+HEAD = ("| cell | precision | variant | invalid rate | work before [ms/step] | after | speed-up | ideal | of ideal "
+        "| whole step before / after [ms] |")
 LINE = re.compile(r"^(\S+)\s+width\s+\d+\s+wall\s+([\d.]+) ms/step.*kernels \[ms\]: (.*?)(\s+stencil [\d.e+]+ paths/s)?$")
 
 
@@ -42,6 +45,48 @@ def tree_times(tree, g, ra, precision, variants, rounds) -> dict:
     return times
 
 
+def least(times: list[dict]) -> dict:
+    """Per variant the smallest wall time and per kernel the smallest time over several runs."""
+    out = {}
+    for v in set.intersection(*(set(t) for t in times)):
+        kernels = {k: min(t[v][1][k] for t in times) for k in times[0][v][1]}
+        out[v] = (min(t[v][0] for t in times), kernels)
+    return out
+
+
+def table_line(row) -> str:
+    rate, ideal = row["invalid_rate"], row["ideal"]
+    rate_s, ideal_s = ("--", "--") if ideal is None else (f"{rate:.3f}", f"{ideal:.2f}")
+    of = "--" if ideal is None else f"{row['speed_up'] / ideal:.0%}"
+    return (f"| g={row['g']:g}, r_a={row['ra']:g} | {row['precision']} | {row['variant']} | {rate_s} | "
+            f"{row['work_before']:.2f} | {row['work_after']:.2f} | {row['speed_up']:.2f} | {ideal_s} | {of} | "
+            f"{row['wall_before']:.2f} / {row['wall_after']:.2f} |")
+
+
+def combine(dirs) -> list[str]:
+    """The table of several runs' rows.jsonl pooled: per row the least work and wall time of
+    each tree over all runs (runs in separate processes differ by up to ~40 % per kernel
+    on this shared machine; the least is the least disturbed)."""
+    pooled = {}
+    for d in dirs:
+        with open(os.path.join(d, "rows.jsonl")) as fh:
+            for line in fh:
+                r = json.loads(line)
+                key = (r["g"], r["ra"], r["precision"], r["variant"])
+                if key in pooled:
+                    p = pooled[key]
+                    for k in ("work_before", "work_after", "wall_before", "wall_after"):
+                        p[k] = min(p[k], r[k])
+                    p["runs"] += 1
+                else:
+                    pooled[key] = dict(r, runs=1)
+    lines = []
+    for r in pooled.values():
+        r["speed_up"] = r["work_before"] / r["work_after"]
+        lines.append(table_line(r))
+    return lines
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", required=True, help="source tree of the code before the change")
@@ -49,25 +94,37 @@ def main():
     ap.add_argument("--out", default="results/stencil_work")
     ap.add_argument("--variants", default=",".join(STENCIL_VARIANTS))
     ap.add_argument("--precisions", default="f64,f32")
-    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=2, help="batches per kernel_times.py run (its best is kept)")
+    ap.add_argument("--alternations", type=int, default=3, help="baseline / this tree runs, alternating")
+    ap.add_argument("--combine", nargs="+", metavar="DIR", help="only pool the rows of earlier runs' --out dirs")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
+    if a.combine:
+        lines = [HEAD, "|---" * 10 + "|"] + combine(a.combine)
+        print("\n".join(lines))
+        with open(os.path.join(a.out, "table.md"), "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        return
     rates = {}
     with open(a.rates) as fh:
         for line in fh:
             r = json.loads(line)
             rates[(r["g"], r["ra"], r["precision"], r["variant"])] = r["invalid_rate"]
     variants = a.variants.split(",")
-    head = ("| cell | precision | variant | invalid rate | work before [ms/step] | after | speed-up | ideal | of ideal "
-            "| whole step before / after [ms] |")
-    lines = [head, "|---" * 10 + "|"]
+    lines = [HEAD, "|---" * 10 + "|"]
     print("\n".join(lines), flush=True)
     with open(os.path.join(a.out, "rows.jsonl"), "w") as rows:
         for g, ra in CELLS:
             for precision in a.precisions.split(","):
-                before = tree_times(a.baseline, g, ra, precision, variants, a.rounds)
-                after = tree_times(HERE, g, ra, precision, variants, a.rounds)
+                # baseline and this tree alternating --alternations times: per kernel the least
+                # disturbed (smallest) time, so that a slow minute of the shared machine does not
+                # fall on one tree only
+                runs = [(tree_times(a.baseline, g, ra, precision, variants, a.rounds),
+                         tree_times(HERE, g, ra, precision, variants, a.rounds)) for _ in range(a.alternations)]
+                before, after = (least([r[k] for r in runs]) for k in (0, 1))
                 for v in variants:
+                    if v not in before or v not in after:    # refused at this precision
+                        continue
                     (wb, kb), (wa, ka) = before[v], after[v]
                     work_b = sum(t for k, t in kb.items() if k not in EVERY_CHAIN)
                     work_a = sum(t for k, t in ka.items() if k not in EVERY_CHAIN)
@@ -78,13 +135,8 @@ def main():
                                wall_after=wa, kernels_before=kb, kernels_after=ka)
                     rows.write(json.dumps(row) + "\n")
                     rows.flush()
-                    of = "--" if ideal is None else f"{row['speed_up'] / ideal:.0%}"
-                    line = (f"| g={g:g}, r_a={ra:g} | {precision} | {v} | "
-                            f"{'--' if rate is None else f'{rate:.3f}'} | {work_b:.2f} | {work_a:.2f} | "
-                            f"{row['speed_up']:.2f} | {'--' if ideal is None else f'{ideal:.2f}'} | {of} | "
-                            f"{wb:.2f} / {wa:.2f} |")
-                    lines.append(line)
-                    print(line, flush=True)
+                    lines.append(table_line(row))
+                    print(lines[-1], flush=True)
     with open(os.path.join(a.out, "table.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
 
