@@ -115,19 +115,19 @@ def _convergence_figure(results, variants, path, title, seconds=True):
     fig, axes = plt.subplots(rows, len(cells), figsize=(4.5 * len(cells), 4 * rows), squeeze=False)
     for j, (g, ra) in enumerate(cells):
         floor = _ref(results, g, ra)["eps_est"]
+        present = [v for v in variants if _run(results, g, ra, v) is not None]
+        bands = len(present) <= MAX_BANDS
         for i, xkey in enumerate(("err_steps", "err_seconds")[:rows]):
             ax = axes[i, j]
-            for v in variants:
+            for v in present:
                 rec = _run(results, g, ra, v)
-                if rec is None:
-                    continue
                 x = np.asarray(rec[xkey], float)
                 eps = np.asarray(rec["err_eps"], float)
                 ok = x > 0
                 line, = ax.loglog(x[ok], eps[ok], lw=1, label=v)
                 if "err_mcse" in rec:
                     mcse = np.asarray(rec["err_mcse"], float)[ok]
-                    if len(variants) <= MAX_BANDS:
+                    if bands:
                         ax.fill_between(x[ok], mcse / MCSE_BAND, mcse * MCSE_BAND, color=line.get_color(),
                                         alpha=0.15, lw=0)
                     else:
@@ -142,8 +142,8 @@ def _convergence_figure(results, variants, path, title, seconds=True):
                 panel += f" (reference error {floor:.1g})"
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xlabel("chain-steps" if xkey == "err_steps" else "device seconds")
-            ax.set_ylabel(r"$\epsilon$, " + ("band: MCSE $\div$/$\times$ %g" % MCSE_BAND
-                                              if len(variants) <= MAX_BANDS else "dashed: MCSE"))
+            ax.set_ylabel(r"$\epsilon$, " + (r"band: MCSE $\div$/$\times$ %g" % MCSE_BAND
+                                              if bands else "dashed: MCSE"))
             ax.set_title(panel, fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
         axes[0, j].legend(fontsize=7)
