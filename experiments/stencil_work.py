@@ -63,8 +63,29 @@ def table_line(row) -> str:
             f"{row['wall_before']:.2f} / {row['wall_after']:.2f} |")
 
 
-def combine(dirs) -> list[str]:
-    """The table of several runs' rows.jsonl pooled: per row the least work and wall time of
+def side_by_side(rows) -> list[str]:
+    """One line per cell and variant, the precisions side by side."""
+    precisions = list(dict.fromkeys(r["precision"] for r in rows))
+    by = {(r["g"], r["ra"], r["variant"], r["precision"]): r for r in rows}
+    keys = list(dict.fromkeys((r["g"], r["ra"], r["variant"]) for r in rows))
+    lines = ["| cell | variant | invalid rate | ideal | " + " | ".join(
+        f"{p}: work before -> after [ms/step] | {p} speed-up (of ideal)" for p in precisions) + " |",
+        "|---" * (4 + 2 * len(precisions)) + "|"]
+    for g, ra, v in keys:
+        first = next(by[(g, ra, v, p)] for p in precisions if (g, ra, v, p) in by)
+        cells = []
+        for p in precisions:
+            r = by.get((g, ra, v, p))
+            cells += ["--", "(refused)"] if r is None else [
+                f"{r['work_before']:.2f} -> {r['work_after']:.2f}",
+                f"{r['speed_up']:.2f} ({r['speed_up'] / r['ideal']:.0%})"]
+        lines.append(f"| g={g:g}, r_a={ra:g} | {v} | {first['invalid_rate']:.3f} | {first['ideal']:.2f} | "
+                     + " | ".join(cells) + " |")
+    return lines
+
+
+def combine(dirs) -> list[dict]:
+    """The rows of several runs' rows.jsonl pooled: per row the least work and wall time of
     each tree over all runs (runs in separate processes differ by up to ~40 % per kernel
     on this shared machine; the least is the least disturbed)."""
     pooled = {}
@@ -80,11 +101,9 @@ def combine(dirs) -> list[str]:
                     p["runs"] += 1
                 else:
                     pooled[key] = dict(r, runs=1)
-    lines = []
     for r in pooled.values():
         r["speed_up"] = r["work_before"] / r["work_after"]
-        lines.append(table_line(r))
-    return lines
+    return list(pooled.values())
 
 
 def main():
@@ -100,7 +119,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     if a.combine:
-        lines = [HEAD, "|---" * 10 + "|"] + combine(a.combine)
+        lines = side_by_side(combine(a.combine))
         print("\n".join(lines))
         with open(os.path.join(a.out, "table.md"), "w") as fh:
             fh.write("\n".join(lines) + "\n")
