@@ -14,8 +14,7 @@ import numpy as np
 from lrt_cl.scene import Scene
 from lrt_cl.stats import region_deviation
 from lrt_cl.sweeper import cell_name, load_results
-
-REGIONS = ((22, 60), (60, 120), (120, 160), (160, 170), (170, 180))
+from start_hypothesis import REGIONS  # experiments/, the script's own directory
 
 
 def at_decades(rec) -> list[dict]:

@@ -80,26 +80,34 @@ def plan(rows):
             "Fastest settled choice per cell: " + "; ".join(best) + ".")
 
 
-def reject(rows):
-    """One line per cell and variant, the precisions side by side: before -> after steps/s,
-    the speed-up and its share of the ideal 1 / (1 - invalid rate)."""
+def by_cell_and_variant(rows, columns, cells_of, missing=("--", "--")) -> list[str]:
+    """One line per cell and variant with the precisions side by side: the invalid rate and
+    the ideal speed-up, then for each precision the two `columns` that cells_of(row) gives
+    (`missing` where a precision has no row)."""
     precisions = list(dict.fromkeys(r["precision"] for r in rows))
     by = {(r["g"], r["ra"], r["variant"], r["precision"]): r for r in rows}
     keys = list(dict.fromkeys((r["g"], r["ra"], r["variant"]) for r in rows))
     head = "| cell | variant | invalid rate | ideal | " + " | ".join(
-        f"{p}: before -> after [steps/s] | {p} speed-up (of ideal)" for p in precisions) + " |"
+        f"{p}: {columns[0]} | {p} {columns[1]}" for p in precisions) + " |"
     lines = [head, "|---" * (4 + 2 * len(precisions)) + "|"]
     for g, ra, v in keys:
         first = next(by[(g, ra, v, p)] for p in precisions if (g, ra, v, p) in by)
         cells = []
         for p in precisions:
             r = by.get((g, ra, v, p))
-            cells += ["--", "--"] if r is None else [
-                f"{r['baseline_steps_per_s']:.3g} -> {r['steps_per_s']:.3g}",
-                f"{r['speedup']:.2f} ({100 * r['of_ideal']:.0f} %)"]
+            cells += list(missing) if r is None else list(cells_of(r))
         lines.append(f"| g={g:g}, r_a={ra:g} | {v} | {first['invalid_rate']:.3f} | {first['ideal']:.2f} | "
                      + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return lines
+
+
+def reject(rows):
+    """early_reject.py's rows: before -> after steps/s, the speed-up and its share of the
+    ideal 1 / (1 - invalid rate)."""
+    return "\n".join(by_cell_and_variant(
+        rows, ("before -> after [steps/s]", "speed-up (of ideal)"),
+        lambda r: (f"{r['baseline_steps_per_s']:.3g} -> {r['steps_per_s']:.3g}",
+                   f"{r['speedup']:.2f} ({100 * r['of_ideal']:.0f} %)")))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,8 @@ import re
 import subprocess
 import sys
 
+import perf_tables  # experiments/, the script's own directory
+
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CELLS = ((100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025))
 STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1", "nomala")
@@ -64,24 +66,12 @@ def table_line(row) -> str:
 
 
 def side_by_side(rows) -> list[str]:
-    """One line per cell and variant, the precisions side by side."""
-    precisions = list(dict.fromkeys(r["precision"] for r in rows))
-    by = {(r["g"], r["ra"], r["variant"], r["precision"]): r for r in rows}
-    keys = list(dict.fromkeys((r["g"], r["ra"], r["variant"]) for r in rows))
-    lines = ["| cell | variant | invalid rate | ideal | " + " | ".join(
-        f"{p}: work before -> after [ms/step] | {p} speed-up (of ideal)" for p in precisions) + " |",
-        "|---" * (4 + 2 * len(precisions)) + "|"]
-    for g, ra, v in keys:
-        first = next(by[(g, ra, v, p)] for p in precisions if (g, ra, v, p) in by)
-        cells = []
-        for p in precisions:
-            r = by.get((g, ra, v, p))
-            cells += ["--", "(refused)"] if r is None else [
-                f"{r['work_before']:.2f} -> {r['work_after']:.2f}",
-                f"{r['speed_up']:.2f} ({r['speed_up'] / r['ideal']:.0%})"]
-        lines.append(f"| g={g:g}, r_a={ra:g} | {v} | {first['invalid_rate']:.3f} | {first['ideal']:.2f} | "
-                     + " | ".join(cells) + " |")
-    return lines
+    """One line per cell and variant, the precisions side by side (perf_tables)."""
+    return perf_tables.by_cell_and_variant(
+        rows, ("work before -> after [ms/step]", "speed-up (of ideal)"),
+        lambda r: (f"{r['work_before']:.2f} -> {r['work_after']:.2f}",
+                   f"{r['speed_up']:.2f} ({r['speed_up'] / r['ideal']:.0%})"),
+        missing=("--", "(refused)"))
 
 
 def combine(dirs) -> list[dict]:
