@@ -20,10 +20,11 @@
 #if LRT_NEEDS_STENCIL
 /* Launched with K <= n / LRT_WIDTH work-items: work-item k takes the valid
  * proposals at its run of compact blocks (compact.cl), their chains gathered
- * and scattered through order.  propose_step has tallied the start of every
- * chain's step; a chain whose proposal is invalid stays as it is. */
+ * and scattered through order.  tally_starts has tallied the start of every
+ * chain's step, so only the decision's counters are added here; a chain whose
+ * proposal is invalid stays as it is. */
 kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, global uint *counts,
-                             global scalar_t *stats, global const scalar_t *prop, global const scalar_t *sten,
+                             global const scalar_t *prop, global const scalar_t *sten,
                              global const int *order, global const uint *count, scalar_t h, scalar_t h2,
                              scalar_t reg, scalar_t dt_fixed, scalar_t dt_max, scalar_t kappa2)
 {
@@ -38,10 +39,11 @@ kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, gl
 #pragma unroll
         for (int j = 0; j < 4; ++j) u[j] = GATHER_FIELD(prop, P_U + j, c);
         load_drift_parts_at(state, n, c, &grad_w, &div_w);
-        tally_t t = load_tally_at(n, c, counts, stats);
+        tally_t t;
+        load_decision_counts_at(n, c, counts, &t);
         mask_t accept = decide_step(&X, &t, u, GATHER_FIELD_V3(prop, P_V1, c), GATHER_FIELD_V3(prop, P_W, c),
                                     MASK_TRUE, GATHER_FIELD(prop, P_LOGI, c), &pn, GATHER_FIELD(prop, P_UACC, c));
-        store_tally_at(n, c, &t, counts, stats);
+        store_decision_counts_at(n, c, &t, counts);
         store_move_at(state, bin, n, c, &X, accept, &pn, grad_w, div_w, REAL_TO_INDEX(GATHER_FIELD(prop, P_BIN, c)));
     }
 }

@@ -52,13 +52,22 @@ kernel void compact_valid(uint n, global const scalar_t *prop, global int *order
         count[0] = s;
     }
     barrier(CLK_LOCAL_MEM_FENCE);
+    /* without a branch on the flag (~50 % mispredicted at these invalid rates):
+     * every chain is written at the next position, which only a valid one
+     * advances; the test on the run's end is predictable, and keeps the last
+     * speculative write off the next work-item's first position */
     uint at = offset[t];
-    for (uint j = lo; j < hi; ++j) {
-        if (valid[j] != SL(0.0)) order[at++] = (int)j;
+    const uint end = at + c;
+    for (uint j = lo; j < hi && at < end; ++j) {
+        order[at] = (int)j;
+        at += valid[j] != SL(0.0);
     }
-    /* the rest of the last block: the last valid chain again */
-    if (t == LRT_COMPACT_ITEMS - 1 && at > 0) {
-        for (uint k = at; k % LRT_WIDTH; ++k) order[k] = order[at - 1];
+    /* the rest of the last block: the last valid chain again (written by
+     * whichever work-item listed it, hence the barrier) */
+    barrier(CLK_GLOBAL_MEM_FENCE);
+    if (t == 0) {
+        const uint s = count[0];
+        for (uint k = s; s > 0 && k % LRT_WIDTH; ++k) order[k] = order[s - 1];
     }
 }
 

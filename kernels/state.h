@@ -31,10 +31,11 @@
  * stored: init_chains writes them once, and every move would write the same
  * values back (L = I without the preconditioner, b = 0 without a drift,
  * |L^T b_grad| = 0 without the gradient, |L^T b_div| = 0 without the
- * divergence).  Less memory traffic per step, and the compiler folds the
+ * divergence, dt = dt_fixed without the adaptive step).  Less memory traffic per step, and the compiler folds the
  * arithmetic with the constants (the T = 1 proposal's triangular solve). */
 #define CONST_L (!LRT_PRECOND)
 #define CONST_B (!LRT_GRAD && !LRT_DIV)
+#define CONST_DT (!LRT_ADAPTIVE)
 
 /* The current state of chain i and its cache. */
 typedef struct {

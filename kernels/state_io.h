@@ -56,7 +56,9 @@ LRT_FN void IO_FN(store_current)(global scalar_t *state, uint n, IO_INDEX i, con
 #pragma unroll
     for (int k = 0; k < 4; ++k) AT_SET(state, F_B + k, X->b[k]);
 #endif
+#if !CONST_DT
     AT_SET(state, F_DT, X->dt);
+#endif
 }
 
 /* The state X a step moved chains i to (move_current), with the drift parts of
@@ -91,6 +93,21 @@ LRT_FN void IO_FN(store_tally)(uint n, IO_INDEX i, const tally_t *t, global uint
     for (int k = 0; k < N_COUNTERS; ++k) AT_SET_COUNT(counts, k, t->c[k]);
 #pragma unroll
     for (int k = 0; k < N_STATISTICS; ++k) AT_SET(stats, k, t->s[k]);
+}
+
+/* The counters of a step's decision alone (tally_decision): the split step's
+ * accept kernel sees only valid proposals and adds just these, tally_starts
+ * having tallied every chain's start. */
+LRT_FN void IO_FN(load_decision_counts)(uint n, IO_INDEX i, global const uint *counts, tally_t *t)
+{
+    t->c[C_NAN] = AT_COUNT(counts, C_NAN);
+    t->c[C_ACCEPTED] = AT_COUNT(counts, C_ACCEPTED);
+}
+
+LRT_FN void IO_FN(store_decision_counts)(uint n, IO_INDEX i, const tally_t *t, global uint *counts)
+{
+    AT_SET_COUNT(counts, C_NAN, t->c[C_NAN]);
+    AT_SET_COUNT(counts, C_ACCEPTED, t->c[C_ACCEPTED]);
 }
 
 #undef IO_FN

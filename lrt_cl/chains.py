@@ -336,8 +336,8 @@ class Chains:
         self._stencil(self.queue, size + (self.stencil_points // STENCIL_BLOCK,), None if ls is None else ls + (1,),
                       n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data, self.params[0],
                       self.params[1])
-        self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, stats.data, self.prop.data,
-                     self.sten.data, self.order.data, self.valid_count.data, *self.params)
+        self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, self.prop.data, self.sten.data,
+                     self.order.data, self.valid_count.data, *self.params)
 
     def _launch_count(self, bins, hist, rows: int = 1) -> None:
         """Add every chain's bin after each of the last `rows` steps to its group's histogram
