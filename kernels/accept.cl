@@ -32,7 +32,7 @@ kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, gl
     uint first, end;
     compact_blocks(count, &first, &end);
     for (uint k = first; k < end; ++k) {
-        const index_t c = LANES_INDEX(k, order);
+        const lanes_t c = lanes_of(k, order);
         const precond_t pn = stencil_precondition(sten, n, k, &prm);
         current_t X = load_current_at(state, n, c);
         real_t u[4], grad_w, div_w;

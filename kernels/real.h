@@ -113,6 +113,42 @@ typedef VN(int) mask_t;
 #endif
 #define GATHER_REAL(p, idx) GATHER_LANES(real_t, p, idx)
 
+/* The chains of a compact block (kernels/compact.cl), for the split step's
+ * gathers and scatters: c lane by lane, and run where they are LRT_WIDTH
+ * consecutive chains from c's first lane on -- most blocks where few proposals
+ * are invalid -- which the accesses then make as one unaligned vector access
+ * instead of LRT_WIDTH scalar ones (the lane-by-lane form is 16 loads and
+ * inserts per field, most of the accept kernel's time).  A compacted block is
+ * increasing, and strictly so unless its end repeats the last chain (c's last
+ * two lanes equal), so it is consecutive where it is strict and spans
+ * LRT_WIDTH - 1.  LRT_LANE_RUNS=0 (build option) always goes lane by lane. */
+#ifndef LRT_LANE_RUNS
+#define LRT_LANE_RUNS 1
+#endif
+typedef struct {
+    index_t c;
+    int run;
+} lanes_t;
+#if LRT_WIDTH == 1
+#define GATHER_AT(T, p, L) GATHER_LANES(T, p, (L).c)
+#define SCATTER_AT(T, p, L, v) SCATTER_LANES(T, p, (L).c, v)
+#else
+#if LRT_WIDTH == 8
+#define LANES_SPAN(c) ((c).s7 - (c).s0)
+#define LANES_STRICT_END(c) ((c).s6 != (c).s7)
+#else
+#define LANES_SPAN(c) ((c).sf - (c).s0)
+#define LANES_STRICT_END(c) ((c).se != (c).sf)
+#endif
+typedef real_t __attribute__((aligned(sizeof(scalar_t)))) unaligned_real_t;
+typedef index_t __attribute__((aligned(4))) unaligned_index_t;
+typedef count_t __attribute__((aligned(4))) unaligned_count_t;
+#define RUN_LANES(T, p, L) (*(global LRT_CAT(unaligned_, T) *)((p) + (L).c.s0))
+#define GATHER_AT(T, p, L) ((L).run ? RUN_LANES(T, p, L) : GATHER_LANES(T, p, (L).c))
+#define SCATTER_AT(T, p, L, v) do { T w_ = (v); \
+        if ((L).run) RUN_LANES(T, p, L) = w_; else SCATTER_LANES(T, p, (L).c, w_); } while (0)
+#endif
+
 #define RL(x) ((real_t)(x))
 #define SL(x) ((scalar_t)(x))
 
@@ -120,6 +156,19 @@ typedef VN(int) mask_t;
 
 /* Every helper is forced inline (vectoriser rule V3, docs/performance.md). */
 #define LRT_FN static inline __attribute__((always_inline))
+
+/* The chains of compact block k of order, as lanes_t. */
+LRT_FN lanes_t lanes_of(uint k, global const int *order)
+{
+    lanes_t L;
+    L.c = LANES_INDEX(k, order);
+#if LRT_WIDTH == 1
+    L.run = 0;
+#else
+    L.run = LRT_LANE_RUNS && LANES_STRICT_END(L.c) && LANES_SPAN(L.c) == LRT_WIDTH - 1;
+#endif
+    return L;
+}
 
 /* NaN / infinity tests in plain comparisons, not isnan/isfinite calls (rule V3). */
 #define IS_NAN(x) ((x) != (x))

@@ -23,9 +23,9 @@
 /* the 3-vector in fields f .. f + 2 */
 #define FIELD_V3(p, f) v3(FIELD(p, f), FIELD(p, (f) + 1), FIELD(p, (f) + 2))
 #define STORE_FIELD_V3(p, f, v) (FIELD(p, f) = (v).x, FIELD(p, (f) + 1) = (v).y, FIELD(p, (f) + 2) = (v).z)
-/* field f of the chains idx (an index_t, lane by lane), gathered */
-#define GATHER_FIELD(p, f, idx) GATHER_REAL((p) + (size_t)(f) * n, idx)
-#define GATHER_FIELD_V3(p, f, idx) v3(GATHER_FIELD(p, f, idx), GATHER_FIELD(p, (f) + 1, idx), GATHER_FIELD(p, (f) + 2, idx))
+/* field f of the chains L (a lanes_t, real.h), gathered */
+#define GATHER_FIELD(p, f, L) GATHER_AT(real_t, (p) + (size_t)(f) * n, L)
+#define GATHER_FIELD_V3(p, f, L) v3(GATHER_FIELD(p, f, L), GATHER_FIELD(p, (f) + 1, L), GATHER_FIELD(p, (f) + 2, L))
 
 /* Cached quantities that are constants of the variant are neither loaded nor
  * stored: init_chains writes them once, and every move would write the same
@@ -95,8 +95,9 @@ LRT_FN void tally_decision(tally_t *t, mask_t valid, mask_t bad, mask_t accept)
 
 /* The loads and stores of a chain's state and tally (state_io.h), for two kinds
  * of chain index i: a block of LRT_WIDTH consecutive chains (uint i, vector
- * accesses: load_current, ...) and chains lane by lane (index_t i, gathers and
- * scatters: load_current_at, ..., for the split step's compacted proposals,
+ * accesses: load_current, ...) and the chains of a compact block (lanes_t i,
+ * real.h: gathers and scatters, or one vector access where they are
+ * consecutive: load_current_at, ..., for the split step's compacted proposals,
  * compact.cl). */
 #define IO_FN(name) name
 #define IO_INDEX uint
@@ -108,13 +109,13 @@ LRT_FN void tally_decision(tally_t *t, mask_t valid, mask_t bad, mask_t accept)
 #define AT_SET_BIN(p, v) (LANES_INDEX(i, p) = (v))
 #include "state_io.h"
 #define IO_FN(name) name##_at
-#define IO_INDEX index_t
+#define IO_INDEX lanes_t
 #define AT(p, f) GATHER_FIELD(p, f, i)
-#define AT_SET(p, f, v) SCATTER_LANES(real_t, (p) + (size_t)(f) * n, i, v)
-#define AT_COUNT(p, f) GATHER_LANES(count_t, (p) + (size_t)(f) * n, i)
-#define AT_SET_COUNT(p, f, v) SCATTER_LANES(count_t, (p) + (size_t)(f) * n, i, v)
-#define AT_BIN(p) GATHER_LANES(index_t, p, i)
-#define AT_SET_BIN(p, v) SCATTER_LANES(index_t, p, i, v)
+#define AT_SET(p, f, v) SCATTER_AT(real_t, (p) + (size_t)(f) * n, i, v)
+#define AT_COUNT(p, f) GATHER_AT(count_t, (p) + (size_t)(f) * n, i)
+#define AT_SET_COUNT(p, f, v) SCATTER_AT(count_t, (p) + (size_t)(f) * n, i, v)
+#define AT_BIN(p) GATHER_AT(index_t, p, i)
+#define AT_SET_BIN(p, v) SCATTER_AT(index_t, p, i, v)
 #include "state_io.h"
 
 #endif

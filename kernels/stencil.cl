@@ -23,7 +23,7 @@ kernel void stencil_paths(uint n, global const scalar_t *prop, global const int 
     uint first, end;
     compact_blocks(count, &first, &end);
     for (uint k = first; k < end; ++k) {
-        index_t chain = LANES_INDEX(k, order);
+        const lanes_t chain = lanes_of(k, order);
         chart_t ch = chart_at(GATHER_FIELD_V3(prop, P_V1, chain), GATHER_FIELD_V3(prop, P_W, chain));
         if (blk == 0)                              /* the 8 points of G (and grad ln I) */
             stencil_pairs(n, k, &ch, sten, h, h2, 0, LRT_GRAD);

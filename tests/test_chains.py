@@ -243,6 +243,33 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
     assert 0.05 < out[0][2]["acceptance"] < 1.0
 
 
+@pytest.mark.parametrize("variant, precision, width", [("nodiv", "f64", 16), ("full-fixdt", "f32", 16),
+                                                       ("metropolis", "f64", 8)])
+def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width):
+    """Where few proposals are invalid (g = 1e4, r_a = 0.25) most compact blocks are
+    consecutive chains, which the split step loads and stores as one vector access
+    (real.h lanes_of) and the rest lane by lane, in the same launch: identical chains
+    to the fused step, and both kinds of block were taken."""
+    sc = Scene.cell(1e4, 0.25)
+    n = 1024
+    states, _ = exact_start(queue, sc, n, seed=9, precision=precision)
+    out, runs = [], []
+    for split in (False, True):
+        ens = _ensemble(queue, sc, variant, n, seed=5, precision=precision, split=split, local_size=64,
+                        width=width if split else None)
+        ens.set_states(states)
+        for _ in range(12):
+            ens.advance(1)
+            if split:
+                order, count = ens.order.get(), int(ens.valid_count.get()[0])
+                blocks = order[:-(-count // width) * width].reshape(-1, width)
+                runs.append((np.diff(blocks, axis=1) == 1).all(axis=1).mean())
+        out.append((ens.flush().copy(), ens.state.get(), ens.counters.get(), ens.stats.get(), ens.bins.get()))
+    for got, want in zip(out[1], out[0]):
+        np.testing.assert_array_equal(got, want)
+    assert 0.5 < min(runs) < 1.0
+
+
 @pytest.mark.parametrize("items, width", [(1, 16), (7, 16), (64, 1), (3, 8)])
 def test_compaction_lists_the_valid_proposals(queue, items, width):
     """kernels/compact.cl against np.flatnonzero: the chains of the valid proposals in
