@@ -4,15 +4,21 @@ path throughput that bounds the step rate of the stencil variants.
 
     python experiments/kernel_times.py [--precision f64] [--variants full,metropolis]
                                        [--layout split|fused] [--width 16] [--rounds 3]
-                                       [--g 100] [--ra 0.25]
+                                       [--g 100] [--ra 0.25] [--serve]
 
 Per kernel: the median over the launches of 10 steps, the best of --rounds
 such batches (the machine is shared: the minimum is the least disturbed).
+With --serve the ensembles are built once and each line "VARIANT" on stdin
+times one batch of that variant, answered by one JSON line on stdout: two
+such servers of two source trees, asked in turn, see the same minutes of the
+machine (experiments/stencil_work.py).
 """
 from __future__ import annotations
 
 import argparse
 import collections
+import json
+import sys
 import statistics
 import time
 
@@ -73,19 +79,34 @@ def main(argv=None) -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--g", type=float, default=100.0)
     ap.add_argument("--ra", type=float, default=0.25)
+    ap.add_argument("--serve", action="store_true", help="time one batch per variant named on stdin (JSON out)")
     a = ap.parse_args(argv)
     if a.width is not None:      # tuned_chains builds the ensemble; the width is fixed for this script
         chains_mod.lane_width = lambda device, n: a.width
     q = get_queue()
     scene = Scene.cell(a.g, a.ra)
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
+    def ensemble(name):
+        try:
+            return tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split",
+                                groups=a.groups, local_size=a.local_size, walk_steps=a.walk_steps)[0]
+        except ChainsError as e:     # a start refused at this precision (docs/stability.md)
+            print(f"# {name}: refused: {e}", file=sys.stderr if a.serve else sys.stdout, flush=True)
+            return None
+
+    if a.serve:
+        ensembles = {name: ensemble(name) for name in a.variants.split(",")}
+        print(json.dumps({"ready": [k for k, e in ensembles.items() if e is not None]}), flush=True)
+        for line in sys.stdin:
+            name = line.strip()
+            best, wall = kernel_times(ensembles[name], rounds=1)
+            print(json.dumps({"variant": name, "wall": wall, "kernels": {k[1:]: v for k, v in best.items()}}),
+                  flush=True)
+        return
     print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
     for name in a.variants.split(","):
-        try:
-            ens, _ = tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split",
-                                  groups=a.groups, local_size=a.local_size, walk_steps=a.walk_steps)
-        except ChainsError as e:     # a start refused at this precision (docs/stability.md)
-            print(f"# {name}: refused: {e}", flush=True)
+        ens = ensemble(name)
+        if ens is None:
             continue
         best, wall = kernel_times(ens, rounds=a.rounds)
         parts = ", ".join(f"{k[1:]} {v:.2f}" for k, v in best.items())

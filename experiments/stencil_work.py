@@ -2,9 +2,9 @@
 time per step of every kernel but the proposal and the histogram count (the compaction,
 the stencil, the preconditioner, the decision and the move), of this tree and of a
 baseline tree, per variant, cell and precision, against the ideal 1 / (1 - invalid rate)
-if only valid proposals paid for that work.  The two trees run one after the other per
-cell and precision, --alternations times (experiments/kernel_times.py; per kernel the
-best of all batches of a tree).
+if only valid proposals paid for that work.  The two trees run side by side per cell
+and precision, batch by batch in turn (experiments/kernel_times.py --serve; per
+kernel the least of a tree's --rounds batches).
 
     python experiments/stencil_work.py --baseline <tree of another commit> \
         [--rates results/early_reject/rows.jsonl] [--out results/stencil_work]
@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 
@@ -29,31 +28,42 @@ STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vard
 EVERY_CHAIN = ("propose", "count")
 HEAD = ("| cell | precision | variant | invalid rate | work before [ms/step] | after | speed-up | ideal | of ideal "
         "| whole step before / after [ms] |")
-LINE = re.compile(r"^(\S+)\s+width\s+\d+\s+wall\s+([\d.]+) ms/step.*kernels \[ms\]: (.*?)(\s+stencil [\d.e+]+ paths/s)?$")
 
 
-def tree_times(tree, g, ra, precision, variants, rounds) -> dict:
-    """{variant: (wall ms/step, {kernel: ms/step})} of kernel_times.py run against `tree`."""
-    env = dict(os.environ, PYTHONPATH=tree)
-    cmd = [sys.executable, os.path.join(HERE, "experiments", "kernel_times.py"), "--g", str(g), "--ra", str(ra),
-           "--precision", precision, "--variants", ",".join(variants), "--rounds", str(rounds)]
-    out = subprocess.run(cmd, env=env, cwd="/", capture_output=True, text=True, check=True).stdout
-    times = {}
-    for line in out.splitlines():
-        m = LINE.match(line.strip())
-        if m:
-            parts = dict((k, float(v)) for k, v in (p.rsplit(" ", 1) for p in m.group(3).split(", ")))
-            times[m.group(1)] = (float(m.group(2)), parts)
-    return times
+def lockstep_times(trees, g, ra, precision, variants, rounds) -> list[dict]:
+    """Per tree {variant: (wall ms/step, {kernel: ms/step})}, the least over `rounds` batches:
+    one kernel_times.py server per tree (its ensembles built once), asked in turn batch by
+    batch, the first tree alternating, so that the trees see the same minutes of the shared
+    machine (runs in separate processes one after the other differ by up to ~40 % here)."""
+    servers = []
+    for tree in trees:
+        cmd = [sys.executable, os.path.join(HERE, "experiments", "kernel_times.py"), "--g", str(g), "--ra", str(ra),
+               "--precision", precision, "--variants", ",".join(variants), "--serve"]
+        servers.append(subprocess.Popen(cmd, env=dict(os.environ, PYTHONPATH=tree), cwd="/", text=True,
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE))
 
+    def answer(server) -> dict:
+        for line in server.stdout:
+            if line.startswith("{"):
+                return json.loads(line)
+        raise RuntimeError(f"kernel_times.py --serve ended (exit {server.wait()})")
 
-def least(times: list[dict]) -> dict:
-    """Per variant the smallest wall time and per kernel the smallest time over several runs."""
-    out = {}
-    for v in set.intersection(*(set(t) for t in times)):
-        kernels = {k: min(t[v][1][k] for t in times) for k in times[0][v][1]}
-        out[v] = (min(t[v][0] for t in times), kernels)
-    return out
+    ready = [set(answer(s)["ready"]) for s in servers]
+    common = [v for v in variants if all(v in r for r in ready)]
+    best = [{} for _ in trees]
+    for r in range(rounds):
+        for v in common:
+            for k in (range(len(trees)) if r % 2 == 0 else reversed(range(len(trees)))):
+                servers[k].stdin.write(v + "\n")
+                servers[k].stdin.flush()
+                t = answer(servers[k])
+                wall, kernels = best[k].get(v, (float("inf"), {}))
+                best[k][v] = (min(wall, t["wall"]),
+                              {name: min(kernels.get(name, float("inf")), ms) for name, ms in t["kernels"].items()})
+    for s in servers:
+        s.stdin.close()
+        s.wait()
+    return best
 
 
 def table_line(row) -> str:
@@ -103,8 +113,8 @@ def main():
     ap.add_argument("--out", default="results/stencil_work")
     ap.add_argument("--variants", default=",".join(STENCIL_VARIANTS))
     ap.add_argument("--precisions", default="f64,f32")
-    ap.add_argument("--rounds", type=int, default=2, help="batches per kernel_times.py run (its best is kept)")
-    ap.add_argument("--alternations", type=int, default=3, help="baseline / this tree runs, alternating")
+    ap.add_argument("--rounds", type=int, default=8, help="batches of each variant per tree, the trees in turn "
+                    "(per kernel the least is kept)")
     ap.add_argument("--combine", nargs="+", metavar="DIR", help="only pool the rows of earlier runs' --out dirs")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
@@ -125,12 +135,7 @@ def main():
     with open(os.path.join(a.out, "rows.jsonl"), "w") as rows:
         for g, ra in CELLS:
             for precision in a.precisions.split(","):
-                # baseline and this tree alternating --alternations times: per kernel the least
-                # disturbed (smallest) time, so that a slow minute of the shared machine does not
-                # fall on one tree only
-                runs = [(tree_times(a.baseline, g, ra, precision, variants, a.rounds),
-                         tree_times(HERE, g, ra, precision, variants, a.rounds)) for _ in range(a.alternations)]
-                before, after = (least([r[k] for r in runs]) for k in (0, 1))
+                before, after = lockstep_times((a.baseline, HERE), g, ra, precision, variants, a.rounds)
                 for v in variants:
                     if v not in before or v not in after:    # refused at this precision
                         continue

@@ -1,11 +1,13 @@
 /* step_split.cl - the Markov step of mcmc_step (step.cl) in kernels of their
  * own, so that the stencil paths -- 8 per proposal, 72 with the divergence
- * term, most of the work -- run in a loop-free kernel that PoCL vectorises
- * across work-items (the fused step runs scalar, docs/performance.md), and so
- * that only the valid proposals pay for them (the early reject of method.md 9):
+ * term, most of the work -- run as vector code of 16 chains per work-item (the
+ * fused step runs scalar, docs/performance.md), and so that only the valid
+ * proposals pay for them (the early reject of method.md 9):
  *
  *   propose_step   (block of 16 chains)    draw u, map it to X', the path at X'
  *                  below (propose.cl, path.cl)
+ *   tally_starts   (block of 16 chains)    the step's start and validity in
+ *                  below                   each chain's tally
  *   compact_valid  (one work-group)        list the chains whose X' is valid
  *                  in compact.cl
  *   stencil_paths  (block of 16 valid      constraints (and ln I where the

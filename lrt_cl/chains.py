@@ -84,7 +84,7 @@ class Layout:
 
     @classmethod
     def named(cls, name: str) -> "Layout":
-        """auto (the default), fused (one kernel), split (propose/compact/stencil/precondition/accept, also for the
+        """auto (the default), fused (one kernel), split (propose/tally/compact/stencil/accept, also for the
         variants without a stencil) or walk (many steps per launch where the variant has no
         stencil; the split step elsewhere)."""
         layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),

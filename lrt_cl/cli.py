@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "and the quadrature's seconds (with --variants '' alone)")
     p.add_argument("--layouts", default="auto",
                    help="step layouts to time: auto (the default layout), fused (one kernel), "
-                        "split (propose/compact/stencil/precondition/accept), walk (many steps per launch; variants "
+                        "split (propose/tally/compact/stencil/accept), walk (many steps per launch; variants "
                         "without a stencil), comma-separated")
     p.add_argument("--time-to-eps", type=_positive_number, default=None, metavar="E",
                    help="also predict each Hastings variant's device seconds to eps = E from a pilot run "
