@@ -92,8 +92,8 @@ typedef VN(int) mask_t;
 #define LANES_INDEX(k, p) (((global index_t *)(p))[k])
 #define LANES_COUNT(k, p) (((global count_t *)(p))[k])
 /* The elements p[idx lane by lane] (idx an index_t) as a T (real_t, index_t,
- * count_t): a gather, and its scatter p[idx lane by lane] = v, for the chains of
- * the split step's compacted proposals (kernels/compact.cl). */
+ * count_t): a gather, and its scatter p[idx lane by lane] = v -- the general
+ * case of GATHER_AT and SCATTER_AT below. */
 #if LRT_WIDTH == 1
 #define GATHER_LANES(T, p, idx) ((p)[idx])
 #define SCATTER_LANES(T, p, idx, v) ((p)[idx] = (v))
@@ -111,7 +111,6 @@ typedef VN(int) mask_t;
 #define GATHER_LANES(T, p, idx) ((T)(LANE_LIST(LANE_LOAD_, p, idx)))
 #define SCATTER_LANES(T, p, idx, v) do { T v_ = (v); index_t i_ = (idx); LANE_LIST(LANE_STORE_, p, i_); } while (0)
 #endif
-#define GATHER_REAL(p, idx) GATHER_LANES(real_t, p, idx)
 
 /* The chains of a compact block (kernels/compact.cl), for the split step's
  * gathers and scatters: c lane by lane, and run where they are LRT_WIDTH

@@ -27,12 +27,13 @@
 #define GATHER_FIELD(p, f, L) GATHER_AT(real_t, (p) + (size_t)(f) * n, L)
 #define GATHER_FIELD_V3(p, f, L) v3(GATHER_FIELD(p, f, L), GATHER_FIELD(p, (f) + 1, L), GATHER_FIELD(p, (f) + 2, L))
 
-/* Cached quantities that are constants of the variant are neither loaded nor
- * stored: init_chains writes them once, and every move would write the same
- * values back (L = I without the preconditioner, b = 0 without a drift,
- * |L^T b_grad| = 0 without the gradient, |L^T b_div| = 0 without the
- * divergence, dt = dt_fixed without the adaptive step).  Less memory traffic per step, and the compiler folds the
- * arithmetic with the constants (the T = 1 proposal's triangular solve). */
+/* Cached quantities that are constants of the variant are not stored after
+ * init_chains, since every move would write the same values back (L = I
+ * without the preconditioner, b = 0 without a drift, |L^T b_grad| = 0 without
+ * the gradient, |L^T b_div| = 0 without the divergence, dt = dt_fixed without
+ * the adaptive step), and all but dt are not loaded either.  Less memory
+ * traffic per step, and the compiler folds the arithmetic with the constants
+ * (the T = 1 proposal's triangular solve). */
 #define CONST_L (!LRT_PRECOND)
 #define CONST_B (!LRT_GRAD && !LRT_DIV)
 #define CONST_DT (!LRT_ADAPTIVE)
@@ -44,7 +45,8 @@ typedef struct {
 } current_t;
 
 /* X <- X' = (v1n, wn) with its cache where accepted: selected field by field
- * (no branch).  The constant caches (CONST_L, CONST_B) stay as they are. */
+ * (no branch).  The constant caches (CONST_L, CONST_B) stay as they are; with
+ * CONST_DT both sides of the dt select are dt_fixed. */
 LRT_FN void move_current(current_t *X, mask_t accept, vec3 v1n, vec3 wn, real_t log_i_new, const precond_t *pn)
 {
     X->v1 = v3_select(accept, v1n, X->v1);

@@ -241,7 +241,7 @@ class Chains:
             walk = build_program(queue.context, scene, precision, "walk.cl", {**opts, "LRT_WIDTH": self.width})
             self._walk = typed_kernel(walk, "walk_steps", precision)
         elif self.split:
-            # propose, compact, stencil and accept: one width-generic program (kernels/step_split.cl);
+            # propose, tally, compact, stencil and accept: one width-generic program (kernels/step_split.cl);
             # only the valid proposals pay for the stencil, the preconditioner and the decision (compact.cl)
             self._compact_items = compact_items(queue.device)
             self._compact_launch = compact_launch(queue.device, items)

@@ -8,7 +8,7 @@ import pytest
 from conftest import FULL
 import lrt_cl.chains as chains_mod
 from lrt_cl.buffers import N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
-from lrt_cl.chains import Chains
+from lrt_cl.chains import Chains, ChainsError
 from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.reference import reference
@@ -248,8 +248,9 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
 def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width):
     """Where few proposals are invalid (g = 1e4, r_a = 0.25) most compact blocks are
     consecutive chains, which the split step loads and stores as one vector access
-    (real.h lanes_of) and the rest lane by lane, in the same launch: identical chains
-    to the fused step, and both kinds of block were taken."""
+    (real.h lanes_of), and the rest lane by lane, in the same launch: identical chains
+    to the fused step.  That both kinds of full block occurred is counted from the
+    compaction's order (a run path reading the wrong chains fails the comparison)."""
     sc = Scene.cell(1e4, 0.25)
     n = 1024
     states, _ = exact_start(queue, sc, n, seed=9, precision=precision)
@@ -262,12 +263,36 @@ def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width)
             ens.advance(1)
             if split:
                 order, count = ens.order.get(), int(ens.valid_count.get()[0])
-                blocks = order[:-(-count // width) * width].reshape(-1, width)
-                runs.append((np.diff(blocks, axis=1) == 1).all(axis=1).mean())
+                full = order[:count // width * width].reshape(-1, width)      # the padded last block aside
+                runs.append((np.diff(full, axis=1) == 1).all(axis=1).mean())
         out.append((ens.flush().copy(), ens.state.get(), ens.counters.get(), ens.stats.get(), ens.bins.get()))
     for got, want in zip(out[1], out[0]):
         np.testing.assert_array_equal(got, want)
     assert 0.5 < min(runs) < 1.0
+
+
+def test_split_step_counts_non_finite_proposals(queue):
+    """Chains started at the edges of path space at g = 1e6 (tests/test_edges.py) propose
+    some valid paths whose stencil or Hastings ratio is not finite; the split step refuses
+    and counts them (C_NAN, in accept_proposals) exactly as the fused step does."""
+    from twin import EDGE_KINDS, edge_states
+    sc = Scene.cell(1e6, 1e-3)
+    rng = np.random.default_rng(7)
+    states = np.concatenate([edge_states(k, (1e-2, 1e-4, 1e-6, 1e-8, 1e-10), 200, 1e-3, rng)[0]
+                             for k in EDGE_KINDS])
+    out = []
+    for split in (False, True):
+        ens = _ensemble(queue, sc, "full", 2944, seed=5, split=split, local_size=64, dt=0.01, dt_max=0.01)
+        try:
+            ens.set_states(states[:2944])
+        except ChainsError as e:       # the few states whose divergence stencil crosses the cut
+            ens.set_states(np.delete(states, e.chains, axis=0)[:2944])
+        ens.advance(20)
+        out.append((ens.statistics(), ens.counters.get(), ens.stats.get(), ens.state.get()))
+    assert out[1][0] == out[0][0]
+    for got, want in zip(out[1][1:], out[0][1:]):
+        np.testing.assert_array_equal(got, want)
+    assert out[0][0]["nan_count"] > 0      # 25 here: the count is exercised
 
 
 @pytest.mark.parametrize("items, width", [(1, 16), (7, 16), (64, 1), (3, 8)])
