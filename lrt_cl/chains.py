@@ -45,10 +45,9 @@ class ResourceError(ValueError):
     """An ensemble that the device cannot hold or launch; names the limit."""
 
 
-#: the default step layout of every variant: the split step (propose, stencil and accept kernels,
-#: kernels/step_split.cl; the walk kernel for the variants without a stencil), measured 1.2-2.8x
-#: the fused step in float64 on PoCL CPU and 2.3-4.5x in float32 (docs/performance.md); all
-#: layouts give identical chains
+#: the default step layout of every variant: the split step (kernels/step_split.cl; the walk kernel
+#: for the variants without a stencil), vector code where PoCL runs the fused step scalar
+#: (docs/performance.md, rule V1); all layouts give identical chains
 DEFAULT_SPLIT = True
 
 #: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
