@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
-from twin import EDGE_KINDS, edge_states, twin_eval  # noqa: E402
+from twin import EDGE_DELTAS, EDGE_KINDS, edge_states, twin_eval  # noqa: E402
 
 from lrt_cl.chains import ChainsError, prepare_states  # noqa: E402
 from lrt_cl.device import get_queue, queue_info  # noqa: E402
@@ -21,7 +21,6 @@ from lrt_cl.paths import evaluate_paths  # noqa: E402
 from lrt_cl.scene import Scene  # noqa: E402
 from lrt_cl.tuning import tuned_chains  # noqa: E402
 
-DELTAS = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
 CELLS = [(1.0, 0.25), (100.0, 0.25), (1e4, 0.025), (1e6, 1e-3)]
 VARIANTS = ("full", "nodiv", "metropolis", "metropolis-T1", "nomala")
 
@@ -32,7 +31,7 @@ def main():
     ap.add_argument("--steps", type=int, default=20)
     a = ap.parse_args()
     q = get_queue()
-    print(f"device: {queue_info(q).label}; {a.per_delta} states per (kind, delta), deltas {DELTAS}\n")
+    print(f"device: {queue_info(q).label}; {a.per_delta} states per (kind, delta), deltas {EDGE_DELTAS}\n")
     print("| g | r_a | edge | f64 ln I max rel. err | f32: held valid | f32 ln I max rel. err |")
     print("|---|---|---|---|---|---|")
     pools = {}
@@ -41,7 +40,7 @@ def main():
         rng = np.random.default_rng(7)
         pool = []
         for kind in EDGE_KINDS:
-            s, _ = edge_states(kind, DELTAS, a.per_delta, ra, rng)
+            s, _ = edge_states(kind, EDGE_DELTAS, a.per_delta, ra, rng)
             pool.append(s)
             t = twin_eval(s, g, g, ra)
             k = evaluate_paths(q, sc, s, "f64")

@@ -18,8 +18,8 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import sys
 import statistics
+import sys
 import time
 
 import lrt_cl.chains as chains_mod
@@ -86,6 +86,7 @@ def main(argv=None) -> None:
     q = get_queue()
     scene = Scene.cell(a.g, a.ra)
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
+
     def ensemble(name):
         try:
             return tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split",

@@ -275,11 +275,9 @@ def test_split_step_counts_non_finite_proposals(queue):
     """Chains started at the edges of path space at g = 1e6 (tests/test_edges.py) propose
     some valid paths whose stencil or Hastings ratio is not finite; the split step refuses
     and counts them (C_NAN, in accept_proposals) exactly as the fused step does."""
-    from twin import EDGE_KINDS, edge_states
+    from twin import all_edge_states
     sc = Scene.cell(1e6, 1e-3)
-    rng = np.random.default_rng(7)
-    states = np.concatenate([edge_states(k, (1e-2, 1e-4, 1e-6, 1e-8, 1e-10), 200, 1e-3, rng)[0]
-                             for k in EDGE_KINDS])
+    states = all_edge_states(200, 1e-3, np.random.default_rng(7))
     out = []
     for split in (False, True):
         ens = _ensemble(queue, sc, "full", 2944, seed=5, split=split, local_size=64, dt=0.01, dt_max=0.01)

@@ -13,9 +13,8 @@ from lrt_cl.paths import evaluate_paths
 from lrt_cl.scene import Scene
 from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import get_variant
-from twin import EDGE_KINDS, edge_states, twin_eval
+from twin import EDGE_DELTAS, EDGE_KINDS, all_edge_states, edge_states, twin_eval
 
-DELTAS = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
 CELLS = [(100.0, 0.25), (1e6, 1e-3)]
 
 
@@ -23,7 +22,7 @@ CELLS = [(100.0, 0.25), (1e6, 1e-3)]
 @pytest.mark.parametrize("kind", EDGE_KINDS)
 def test_path_kernel_matches_twin_at_edges(queue, g, ra, kind):
     rng = np.random.default_rng(hash((kind, g)) % 2 ** 32)
-    states, _ = edge_states(kind, DELTAS, 400, ra, rng)
+    states, _ = edge_states(kind, EDGE_DELTAS, 400, ra, rng)
     sc = Scene.cell(g, ra)
     t = twin_eval(states, g, g, ra)
     assert t["valid"].all()            # the construction: every state valid, within delta of its edge
@@ -50,7 +49,7 @@ def test_path_kernel_matches_twin_at_edges(queue, g, ra, kind):
 def test_chains_started_at_edges_stay_valid_and_finite(queue, g, ra, precision):
     sc = Scene.cell(g, ra)
     rng = np.random.default_rng(7)
-    states = np.concatenate([edge_states(k, DELTAS, 200, ra, rng)[0] for k in EDGE_KINDS])
+    states = all_edge_states(200, ra, rng)
     dtype = np.float32 if precision == "f32" else np.float64
     held = prepare_states(states, dtype).astype(np.float64)
     # valid as the chains will hold them: set_states prepares held once more (normalised again in

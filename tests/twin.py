@@ -95,6 +95,8 @@ def random_states(rng, n, spread=0.05):
 
 # -- states at the edges of path space (issue 6) -----------------------------
 EDGE_KINDS = ("cut", "normal", "rim")
+#: the distances from the edge the edge tests and experiments/edges.py start at
+EDGE_DELTAS = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
 
 
 def _state_aiming(x1, target, a=A_SEMI, f=F):
@@ -147,3 +149,8 @@ def edge_states(kind, deltas, n_per_delta, ra, rng, a=A_SEMI, f=F):
         out.append(_state_aiming(x1, target, a, f))
         dl.append(np.full(n, d))
     return np.concatenate(out), np.concatenate(dl)
+
+
+def all_edge_states(n_per_delta, ra, rng):
+    """edge_states of every kind (EDGE_KINDS) at every distance (EDGE_DELTAS), concatenated."""
+    return np.concatenate([edge_states(k, EDGE_DELTAS, n_per_delta, ra, rng)[0] for k in EDGE_KINDS])
