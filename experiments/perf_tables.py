@@ -82,8 +82,8 @@ def plan(rows):
 
 def by_cell_and_variant(rows, columns, cells_of, missing=("--", "--")) -> list[str]:
     """One line per cell and variant with the precisions side by side: the invalid rate and
-    the ideal speed-up, then for each precision the two `columns` that cells_of(row) gives
-    (`missing` where a precision has no row)."""
+    the ideal speed-up ("--" where the row has no rate), then for each precision the two
+    `columns` that cells_of(row) gives (`missing` where a precision has no row)."""
     precisions = list(dict.fromkeys(r["precision"] for r in rows))
     by = {(r["g"], r["ra"], r["variant"], r["precision"]): r for r in rows}
     keys = list(dict.fromkeys((r["g"], r["ra"], r["variant"]) for r in rows))
@@ -96,8 +96,8 @@ def by_cell_and_variant(rows, columns, cells_of, missing=("--", "--")) -> list[s
         for p in precisions:
             r = by.get((g, ra, v, p))
             cells += list(missing) if r is None else list(cells_of(r))
-        lines.append(f"| g={g:g}, r_a={ra:g} | {v} | {first['invalid_rate']:.3f} | {first['ideal']:.2f} | "
-                     + " | ".join(cells) + " |")
+        rate = "-- | --" if first["ideal"] is None else f"{first['invalid_rate']:.3f} | {first['ideal']:.2f}"
+        lines.append(f"| g={g:g}, r_a={ra:g} | {v} | {rate} | " + " | ".join(cells) + " |")
     return lines
 
 

@@ -66,10 +66,15 @@ def lockstep_times(trees, g, ra, precision, variants, rounds) -> list[dict]:
     return best
 
 
+def of_ideal(row) -> str:
+    """The speed-up's share of the ideal, "--" where the rates file has no invalid rate."""
+    return "--" if row["ideal"] is None else f"{row['speed_up'] / row['ideal']:.0%}"
+
+
 def table_line(row) -> str:
     rate, ideal = row["invalid_rate"], row["ideal"]
     rate_s, ideal_s = ("--", "--") if ideal is None else (f"{rate:.3f}", f"{ideal:.2f}")
-    of = "--" if ideal is None else f"{row['speed_up'] / ideal:.0%}"
+    of = of_ideal(row)
     return (f"| g={row['g']:g}, r_a={row['ra']:g} | {row['precision']} | {row['variant']} | {rate_s} | "
             f"{row['work_before']:.2f} | {row['work_after']:.2f} | {row['speed_up']:.2f} | {ideal_s} | {of} | "
             f"{row['wall_before']:.2f} / {row['wall_after']:.2f} |")
@@ -80,7 +85,7 @@ def side_by_side(rows) -> list[str]:
     return perf_tables.by_cell_and_variant(
         rows, ("work before -> after [ms/step]", "speed-up (of ideal)"),
         lambda r: (f"{r['work_before']:.2f} -> {r['work_after']:.2f}",
-                   f"{r['speed_up']:.2f} ({r['speed_up'] / r['ideal']:.0%})"),
+                   f"{r['speed_up']:.2f} ({of_ideal(r)})"),
         missing=("--", "(refused)"))
 
 
