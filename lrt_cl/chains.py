@@ -9,12 +9,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pyopencl as cl
 import pyopencl.array as cla
 
 from .buffers import (COUNTERS, N_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count, device_bytes,
                       ensemble_buffers, pair_fields, stencil_fields)
-from .device import local_size_for, vector_lanes
+from .device import local_size_for
 from .kernel_build import build_program, real_dtype, typed_kernel
 from .scene import Scene
 from .variants import Variant
@@ -51,6 +50,7 @@ class ResourceError(ValueError):
 DEFAULT_SPLIT = True
 
 #: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
+#: and of the walk kernel; which of them a device runs is tried (lrt_cl/widths.py)
 WIDTHS = (1, 8, 16)
 
 #: steps per launch of the walk kernel (kernels/walk.cl), the split step of the variants without a
@@ -69,8 +69,9 @@ class Layout:
         (``DEFAULT_SPLIT``; tuning.tuned_chains: the layout chooser's choice);
     walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS``; 1: the propose
         and accept kernels instead; ignored by the variants with a stencil);
-    width: chains per work-item of the split step's vector kernels (None: ``lane_width``);
-    atomic_count: the histogram count by atomic increments (None: on GPUs only);
+    width: chains per work-item of the split step's vector kernels (None: ``chosen_width``);
+    atomic_count: the histogram count by atomic increments (None: where the split step runs
+        one chain per work-item);
     local_size: the work-group size (None: device.local_size_for)."""
     split: bool | None = None
     walk_steps: int | None = None
@@ -103,40 +104,44 @@ def walks(variant: Variant) -> bool:
     return not variant.needs_stencil
 
 
-def lane_width(device, n: int) -> int:
-    """Chains per work-item of the split step's vector kernels: 16 on CPU
-    devices (one 512-bit register per float32 value, two per float64 value;
-    measured faster than 8 in both precisions, docs/performance.md), one chain
-    per work-item on GPUs, whose SIMT lanes are the chains; the widest of
-    16, 8, 1 that divides n."""
-    lanes = vector_lanes(device)
-    return next(w for w in (lanes, lanes // 2, 1) if w >= 1 and n % w == 0)
+def chosen_width(device, variant: Variant, precision: str, n: int, drop_det_m: bool = False,
+                 scalar_constraints: bool = False, broken_term: str | None = None) -> int:
+    """Chains per work-item of the variant's split step (or walk kernel) on `device`: the
+    fastest width that the width probe found to build, run and follow width 1 bit for bit
+    there (lrt_cl/widths.py), among those that divide n."""
+    from .widths import chains_program, width_for
+    return width_for(device, chains_program(variant.name, precision, drop_det_m, scalar_constraints, broken_term),
+                     divides=n)
 
 
-#: work-items of the split step's compaction of the valid proposals on GPUs (kernels/compact.cl;
-#: one on CPUs, where a serial pass is cheapest)
-GPU_COMPACT_ITEMS = 256
+#: work-items of the split step's compaction of the valid proposals where the chains are one
+#: per work-item (kernels/compact.cl: a work-group scan; one work-item, a serial pass, where a
+#: work-item is a vector of chains)
+SCAN_COMPACT_ITEMS = 256
 
 
-def compact_items(device) -> int:
-    """Work-items of the one work-group that compacts the valid proposals (kernels/compact.cl)."""
-    if device.type & cl.device_type.CPU:
+def compact_items(device, width: int) -> int:
+    """Work-items of the one work-group that compacts the valid proposals (kernels/compact.cl):
+    a serial pass where the work-items are vectors of chains (width > 1: CPUs, whose cores are
+    few), a work-group scan where they are single chains (the device's lanes are its work-items)."""
+    if width > 1:
         return 1
-    return min(GPU_COMPACT_ITEMS, device.max_work_group_size)
+    return min(SCAN_COMPACT_ITEMS, device.max_work_group_size)
 
 
-#: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit on
-#: CPUs: each takes a contiguous run of the blocks of valid proposals (kernels/compact.cl), a few per core
-#: so that the cores finish together
-CPU_COMPACT_ITEMS_PER_UNIT = 8
+#: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit
+#: where a work-item is a vector of chains: each takes a contiguous run of the blocks of valid
+#: proposals (kernels/compact.cl), a few per core so that the cores finish together
+VECTOR_COMPACT_ITEMS_PER_UNIT = 8
 
 
-def compact_launch(device, items: int) -> tuple:
-    """(global, local) size of the split step's kernels on compact positions: on CPUs a few
-    work-items per core, each a work-group of its own; elsewhere one work-item per block."""
-    if not device.type & cl.device_type.CPU:
-        return (items,), None
-    k = min(items, CPU_COMPACT_ITEMS_PER_UNIT * device.max_compute_units)
+def compact_launch(device, items: int, width: int) -> tuple:
+    """(global, local) size of the split step's kernels on compact positions: where a work-item
+    is a vector of chains, a few work-items per compute unit, each a work-group of its own;
+    else one work-item per block, in groups of local_size_for."""
+    if width == 1:
+        return (items,), local_size_for(device, (items,))
+    k = min(items, VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units)
     return (k,), (1,)
 
 
@@ -206,12 +211,6 @@ class Chains:
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = typed_kernel(prg, "init_chains", precision)
         self._step = typed_kernel(prg, "mcmc_step", precision)
-        # the histogram count: without atomics on CPUs (one work-item per group), atomics on GPUs
-        if atomic_count is None:
-            atomic_count = not queue.device.type & cl.device_type.CPU
-        self._count_by_group = not atomic_count
-        hist = build_program(queue.context, scene, precision, "hist.cl")
-        self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
         self._opts = opts
         self._probes = {}
         # results never depend on the work-group size (tests check it); None: local_size_for
@@ -228,9 +227,17 @@ class Chains:
         self.split = split
         self.width = 1
         if self.split:
-            self.width = lane_width(queue.device, n) if width is None else int(width)
+            self.width = (chosen_width(queue.device, variant, precision, n, drop_det_m, scalar_constraints, broken_term)
+                          if width is None else int(width))
             if self.width not in WIDTHS or n % self.width:
                 raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
+        # the histogram count: by atomic increments where the split step's work-items are single
+        # chains (the device's lanes are its work-items), else one work-item per group
+        if atomic_count is None:
+            atomic_count = self.split and self.width == 1
+        self._count_by_group = not atomic_count
+        hist = build_program(queue.context, scene, precision, "hist.cl")
+        self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
         items = n // self.width
         self._wide_local = (self.local_size if local_size and items % self.local_size[0] == 0
                             else local_size_for(queue.device, (items,)))
@@ -242,8 +249,8 @@ class Chains:
         elif self.split:
             # propose, tally, compact, stencil and accept: one width-generic program (kernels/step_split.cl);
             # only the valid proposals pay for the stencil, the preconditioner and the decision (compact.cl)
-            self._compact_items = compact_items(queue.device)
-            self._compact_launch = compact_launch(queue.device, items)
+            self._compact_items = compact_items(queue.device, self.width)
+            self._compact_launch = compact_launch(queue.device, items, self.width)
             wide = build_program(queue.context, scene, precision, "step_split.cl",
                                  {**opts, "LRT_WIDTH": self.width, "LRT_COMPACT_ITEMS": self._compact_items})
             self._propose = typed_kernel(wide, "propose_step", precision)

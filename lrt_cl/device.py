@@ -99,9 +99,18 @@ def _pocl_version(platform_version: str) -> tuple[int, ...]:
     return (int(m.group(1)), int(m.group(2))) if m else (0, 0)
 
 
+#: platforms that simulate a device (Oclgrind: races, bounds and uninitialised reads checked,
+#: hundreds of times slower): never the default device, and among "every device" only when named
+SIMULATOR_PLATFORMS = ("Oclgrind",)
+
+
+def is_simulator(info: DeviceInfo) -> bool:
+    return any(s.lower() in info.platform.lower() for s in SIMULATOR_PLATFORMS)
+
+
 def _rank(info: DeviceInfo):
     kind_rank = {"GPU": 3, "ACCELERATOR": 2, "CPU": 1}.get(info.kind, 0)
-    return (kind_rank, _pocl_version(info.platform_version), info.compute_units)
+    return (not is_simulator(info), kind_rank, _pocl_version(info.platform_version), info.compute_units)
 
 
 def find_device(spec: str | None = None) -> "cl.Device | None":
@@ -115,7 +124,7 @@ def find_device(spec: str | None = None) -> "cl.Device | None":
     if spec is None:
         if os.environ.get("PYOPENCL_CTX"):
             return None
-        return max(devices, key=lambda d: _rank(d[0]))[1]
+        return _best(devices)
     spec = str(spec).strip()
     m = re.fullmatch(r"(\d+):(\d+)", spec)
     for info, dev in devices:
@@ -129,35 +138,40 @@ def find_device(spec: str | None = None) -> "cl.Device | None":
     raise DeviceError(f"unknown device {spec!r}; available: {known}")
 
 
-#: work-items per work-group that the host asks of CPU devices.  PoCL runs a work-group
-#: on one worker thread and keeps the private values that live across the kernel's loops
-#: in per-group context arrays on that thread's stack (8 MiB: glibc's default from
-#: RLIMIT_STACK); left to choose, PoCL 3.0 takes groups of up to 4096 work-items, and the
-#: split step's full f64 stencil (2304 of 16-chain work-items) overflows it
-#: (docs/stability.md, experiments/pocl_stack.py).  64 leaves 128 KiB of stack per work-item.
-CPU_GROUP_ITEMS = 64
+def _best(devices) -> "cl.Device":
+    """The best device that runs the kernels: by _rank, skipping simulators and the devices
+    where the reference sampler runs at no width (widths.health: probed once, cached)."""
+    from .widths import health
+    reasons = []
+    for info, dev in sorted(devices, key=lambda d: _rank(d[0]), reverse=True):
+        if is_simulator(info):
+            reasons.append(f"{info.spec} ({info.label}): a simulator, used only when named")
+            continue
+        why = health(dev)
+        if why is None:
+            return dev
+        reasons.append(f"{info.spec} ({info.label}): {why}")
+    raise DeviceError("no OpenCL device runs the kernels: " + "; ".join(reasons))
 
 
-#: lanes per work-item of the explicitly vectorised kernels on a CPU (rule V4)
-CPU_VECTOR_LANES = 16
+#: work-items per work-group that the host asks of every device (at most its own limit).  PoCL
+#: runs a work-group on one worker thread and keeps the private values that live across the
+#: kernel's loops in per-group context arrays on that thread's stack (8 MiB: glibc's default from
+#: RLIMIT_STACK); left to choose, PoCL 3.0 takes groups of up to 4096 work-items, and the split
+#: step's full f64 stencil (2304 of 16-chain work-items) overflows it (docs/stability.md,
+#: experiments/pocl_stack.py).  64 leaves 128 KiB of stack per work-item, and is a whole number
+#: of a GPU's SIMT lanes.
+GROUP_ITEMS = 64
 
 
-def vector_lanes(device) -> int:
-    """Lanes per work-item of the kernels written for LRT_WIDTH lanes: CPU_VECTOR_LANES on
-    CPU devices (one 512-bit register per float32 value, two per float64 value), 1 on GPUs,
-    whose SIMT lanes are the work-items."""
-    return CPU_VECTOR_LANES if device.type & cl.device_type.CPU else 1
-
-
-def local_size_for(device, global_size) -> tuple | None:
-    """The local size of a launch of `global_size` work-items (a tuple) on `device`:
-    on CPUs the largest group of at most CPU_GROUP_ITEMS work-items along the first
-    dimension that divides it (1 along the others); on other devices None, the driver's
-    choice.  Results never depend on the work-group size (tests/test_chains.py)."""
-    if not device.type & cl.device_type.CPU:
-        return None
+def local_size_for(device, global_size) -> tuple:
+    """The local size of a launch of `global_size` work-items (a tuple) on `device`: the
+    largest group of at most GROUP_ITEMS (and the device's maximum) work-items along the first
+    dimension that divides it, 1 along the others.  Results never depend on the work-group
+    size (tests/test_chains.py)."""
     first = int(global_size[0])
-    items = next(k for k in range(min(CPU_GROUP_ITEMS, first), 0, -1) if first % k == 0) if first else 1
+    top = max(1, min(GROUP_ITEMS, int(device.max_work_group_size), first))
+    items = next(k for k in range(top, 0, -1) if first % k == 0) if first else 1
     return (items,) + (1,) * (len(global_size) - 1)
 
 

@@ -42,7 +42,7 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from .device import local_size_for, vector_lanes
+from .device import local_size_for
 from .kernel_build import build_program
 from .progress import Progress
 from .scene import Scene
@@ -146,11 +146,14 @@ def alpha_nodes(scene: Scene, n: int):
 class ArrivalIntegrand:
     """The kernels of quadrature.cl for one scene: ln F at points, and sums of F over
     the z nodes of (alpha node, theta node) rows.  Their work-items hold `lanes`
-    points of one alpha node (16 on CPUs, where that is vector code; 1 on GPUs)."""
+    points of one alpha node (the width probe's choice: lrt_cl/widths.py)."""
 
-    def __init__(self, queue, scene: Scene):
+    def __init__(self, queue, scene: Scene, lanes: int | None = None):
         self.queue, self.scene = queue, scene
-        self.lanes = vector_lanes(queue.device)
+        if lanes is None:
+            from .widths import Program, width_for
+            lanes = width_for(queue.device, Program("quadrature", "f64"))
+        self.lanes = lanes
         program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
         self._points = cl.Kernel(program, "arrival_log_integrand_at")
         self._nodes = cl.Kernel(program, "quadrature_nodes")
@@ -203,9 +206,11 @@ class ArrivalIntegrand:
         row_outside = cla.empty(q, sums.size, np.float64)
         self._row_sums(q, (blocks,), local_size_for(q.device, (blocks,)), value.data, outside.data,
                        np.int32(per_row), sums.data, row_outside.data)
-        rows = 2.0 * sums.get().reshape(n_alpha, n_theta)          # both halves of the disc
+        # both halves of the disc; the padding cut off before the sums (numpy's pairwise sums round
+        # by the length, so the sums are the same at every width)
+        rows = 2.0 * sums.get().reshape(n_alpha, n_theta)[:, :m]
         outside_nodes = int(row_outside.get().reshape(n_alpha, n_theta)[:, :m].sum())
-        return np.sum(rows * w_theta * ra * np.cos(theta), axis=1), outside_nodes
+        return np.sum(rows * w_theta[:, :m] * ra * np.cos(theta[:, :m]), axis=1), outside_nodes
 
 
 def peak_scales(integrand: ArrivalIntegrand, geometry: np.ndarray):

@@ -27,7 +27,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import __version__
-from .device import get_queue, local_size_for, queue_info, vector_lanes
+from .device import get_queue, local_size_for, queue_info
 from .kernel_build import build_program, check_precision, real_dtype, sources_hash
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
@@ -92,22 +92,37 @@ class ReferenceSampler:
     """The device sampler: weights and bins, or states and log-weights."""
 
     def __init__(self, queue, scene: Scene, precision: str = "f64",
-                 hole_fraction: float = DEFAULT_HOLE_FRACTION, theta_fraction: float = DEFAULT_THETA_FRACTION):
+                 hole_fraction: float = DEFAULT_HOLE_FRACTION, theta_fraction: float = DEFAULT_THETA_FRACTION,
+                 lanes: int | None = None):
         check_precision(precision)
         self.queue, self.scene, self.precision = queue, scene, precision
         self.dtype = real_dtype(precision)
         self.hole_fraction = _check_fraction("hole_fraction", hole_fraction)
         self.theta_fraction = _check_fraction("theta_fraction", theta_fraction)
         self.acc_dtype = np.float64 if queue.device.double_fp_config else np.float32
-        # the sampler's work-items hold `lanes` samples (vector code on CPUs, rule V4)
-        self.lanes = vector_lanes(queue.device)
-        acc = {"LRT_ACC_DOUBLE": int(self.acc_dtype == np.float64)}
-        program = build_program(queue.context, scene, precision, "reference.cl", {**acc, "LRT_WIDTH": self.lanes})
-        self._weights = cl.Kernel(program, "reference_weights")
-        self._bin_sums = cl.Kernel(program, "reference_bin_sums")
-        # the same build as above where the sampler is scalar code (lanes 1)
-        scalar = build_program(queue.context, scene, precision, "reference.cl", {**acc, "LRT_WIDTH": 1})
+        self._acc = {"LRT_ACC_DOUBLE": int(self.acc_dtype == np.float64)}
+        # the sampler's work-items hold `lanes` samples (vector code where the device builds it
+        # right: lrt_cl/widths.py), chosen and built on the first draw
+        self._lanes = lanes
+        self._weights = self._bin_sums = None
+        scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
         self._states_at = cl.Kernel(scalar, "reference_states_at")
+
+    @property
+    def lanes(self) -> int:
+        """Samples per work-item of the weights kernel (the width probe's choice unless given)."""
+        if self._lanes is None:
+            from .widths import Program, width_for
+            self._lanes = width_for(self.queue.device, Program("reference", self.precision))
+        return self._lanes
+
+    def _wide(self):
+        if self._weights is None:
+            program = build_program(self.queue.context, self.scene, self.precision, "reference.cl",
+                                    {**self._acc, "LRT_WIDTH": self.lanes})
+            self._weights = cl.Kernel(program, "reference_weights")
+            self._bin_sums = cl.Kernel(program, "reference_bin_sums")
+        return self._weights, self._bin_sums
 
     def _args(self, seed, offset):
         return (np.uint32(seed), np.uint64(offset), self.dtype(self.hole_fraction), self.dtype(self.theta_fraction))
@@ -121,7 +136,7 @@ class ReferenceSampler:
         w = cla.empty(self.queue, n, self.dtype)
         b = cla.empty(self.queue, n, np.int32)
         blocks = n // self.lanes
-        self._weights(self.queue, (blocks,), self._local(blocks), *self._args(seed, offset), w.data, b.data)
+        self._wide()[0](self.queue, (blocks,), self._local(blocks), *self._args(seed, offset), w.data, b.data)
         return w, b
 
     def weights(self, seed: int, offset: int, n: int):
@@ -137,7 +152,7 @@ class ReferenceSampler:
         items = -(-n // BIN_RUN)
         partial = cla.empty(self.queue, items * self.scene.bins, self.acc_dtype)
         valid = cla.empty(self.queue, items, np.uint32)
-        self._bin_sums(self.queue, (items,), self._local(items), w.data, b.data, np.int32(n), np.int32(BIN_RUN), partial.data,
+        self._wide()[1](self.queue, (items,), self._local(items), w.data, b.data, np.int32(n), np.int32(BIN_RUN), partial.data,
                        valid.data)
         sums = partial.get().reshape(items, self.scene.bins).astype(np.float64).sum(axis=0)
         return sums, int(valid.get().astype(np.int64).sum())

@@ -10,11 +10,10 @@ import warnings
 import numpy as np
 
 from . import __version__
-from .buffers import N_FIELDS, STATE
 from .chains import DEFAULT_GROUPS, Chains
 from .device import get_queue, queue_info
 from .kernel_build import check_precision
-from .layout_probe import choose_split
+from .widths import choose_split
 from .progress import Progress
 from .reference import check_reference, load_reference, reference as compute_reference, reference_record
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
@@ -146,8 +145,8 @@ class RunSession:
                       record_per_decade=record_per_decade,
                       reference=reference_record(ref),
                       device=queue_info(queue).label, version=__version__)
-        config["layout"] = "split" if choose_split(queue, scene, v.name, precision, states, seed,
-                                                   **cls._chain_keywords(config)) else "fused"
+        config["layout"] = "split" if choose_split(queue.device, v.name, precision, drop_det_m,
+                                                   scalar_constraints) else "fused"
         ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()
@@ -264,11 +263,8 @@ class RunSession:
         config = json.loads(str(snap["config"]))
         if config.get("layout") is None or config.get("device") != queue_info(queue).label:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
-            n = config["chains"]
-            states = np.asarray(snap["ckpt_state"]).reshape(N_FIELDS, n)[STATE["V1"]:STATE["W"] + 3].T
-            config["layout"] = "split" if choose_split(queue, Scene(**config["scene"]), config["variant"],
-                                                       config["precision"], states, config["seed"],
-                                                       **cls._chain_keywords(config)) else "fused"
+            config["layout"] = "split" if choose_split(queue.device, config["variant"], config["precision"],
+                                                       config["drop_det_m"], config["scalar_constraints"]) else "fused"
             config["device"] = queue_info(queue).label
         ens = cls._chains(config, queue)
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")

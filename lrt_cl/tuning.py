@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from .chains import Chains
-from .layout_probe import choose_split
+from .widths import choose_split
 from .variants import (DELTA_MAX, DT_FIXED_PREPRINT, DT_MAX, FD_STEPS, KAPPA, PILOT_TARGET_MALA,
                        PILOT_TARGET_RW, Variant, get_variant, resolve_broken_term)
 
@@ -77,7 +77,7 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
                  split: bool | None = None, **layout) -> tuple[Chains, dict]:
     """An ensemble of a variant placed at `states`, its time steps tuned as a
     run tunes them (default FD steps of the precision); returns (chains, time steps).
-    ``split=None``: the layout chooser's choice (layout_probe.choose_split).
+    ``split=None``: the layout chooser's choice (widths.choose_split).
     `layout`: Chains' keywords that change only the speed (local_size, width, atomic_count)."""
     v = get_variant(variant)
     h, h2 = FD_STEPS[precision]
@@ -88,7 +88,7 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
               scalar_constraints=scalar_constraints, broken_term=broken_term)
     if split is None:
-        split = choose_split(queue, scene, v.name, precision, states, seed, **kw)
+        split = choose_split(queue.device, v.name, precision, drop_det_m, scalar_constraints, broken_term)
     ens = Chains(queue, scene, v, len(states), seed, precision, split=split, **kw, **layout)
     ens.set_states(states)
     return ens, ts

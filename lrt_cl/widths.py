@@ -1,0 +1,360 @@
+"""The width of each wide program on a device: chosen by trying it, never by the device's type.
+
+The split step's kernels (kernels/step_split.cl), the walk kernel (walk.cl), the reference
+sampler (reference.cl) and the quadrature (quadrature.cl) are written for LRT_WIDTH chains or
+samples per work-item (kernels/real.h): 16 or 8 lanes are vector code by construction (rule V4
+of docs/performance.md), 1 is one lane per work-item.  Which widths a device's compiler builds,
+and builds right, is a property of the compiler and the program, not of the device type: the
+pip PoCL's generic CPU target builds 16-lane float64 kernels on one CPU and aborts on another,
+and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where it was tried:
+
+* A child process builds the program at each width of CANDIDATES (1 first), runs a fixed
+  workload on it (`WORKLOADS`) and saves every output buffer and the workload's time.
+* A width is kept where its child exited cleanly and its outputs equal width 1's bit for
+  bit; the fastest kept width is taken.  A child that dies (a signal, LLVM's abort), raises
+  or exceeds PROBE_TIMEOUT_S fails that width; the child is started again for the widths left.
+* A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceError
+  naming the reason).
+
+Verdicts are cached in $LRT_CL_CACHE/widths.json per device (platform, driver, name), package
+version, kernel sources, the host code that launches them and program (family, precision, build switches); not the scene's
+constants, which change no code path.  A child killed from outside (SIGKILL of the OOM killer,
+SIGTERM) gives no verdict and is not cached: the run takes width 1 for now.
+``LRT_CL_PROBE=0`` skips the probes: every wide program takes width 1 (correct everywhere
+width 1 is, and slow on CPUs).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+
+import numpy as np
+
+from . import __version__
+from .device import DeviceError
+from .kernel_build import sources_hash
+
+ENV_PROBE = "LRT_CL_PROBE"
+#: the widths a wide program is tried at, in the order tried (1 is the reference)
+CANDIDATES = (1, 16, 8)
+#: seconds one child may take for its widths (a failing 16-lane build of the pip PoCL takes
+#: 1.5-3 minutes to crash; a passing full f64 build about 10-30 s)
+PROBE_TIMEOUT_S = 300
+#: the signals of a crash in the driver or compiler (a verdict); others come from outside
+CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, signal.SIGABRT)
+#: the chains of the bit-identity workload: a multiple of 16, not of 16 x PROBE_GROUPS
+PROBE_CHAINS = 208
+PROBE_GROUPS = 5
+#: steps of the bit-identity workload; the timed workload's chains and steps
+PROBE_STEPS = 6
+TIMED_CHAINS, TIMED_STEPS = 4096, 2
+
+
+class ProgramFails(DeviceError):
+    """A wide program that does not run on a device at any width (its width 1 fails)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Program:
+    """A wide program, as the width probe keys it: `family` is "chains" (the split step or walk
+    kernel of `variant` with its build switches), "reference" or "quadrature"."""
+    family: str
+    precision: str = "f64"
+    variant: str | None = None
+    drop_det_m: bool = False
+    scalar_constraints: bool = False
+    broken_term: str | None = None
+
+    def label(self) -> str:
+        what = self.family if self.variant is None else f"{self.variant} ({self.family})"
+        extra = [k for k in ("drop_det_m", "scalar_constraints") if getattr(self, k)]
+        extra += [f"broken {self.broken_term}"] if self.broken_term else []
+        return f"{what} {self.precision}" + (f" [{', '.join(extra)}]" if extra else "")
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """What the probe found: the width taken, and per width tried "ok" with its seconds or
+    the reason it failed."""
+    width: int
+    tried: dict
+
+    @property
+    def runs(self) -> bool:
+        return self.width > 0
+
+
+def cache_file() -> str:
+    from .reference import cache_dir
+    return os.path.join(cache_dir(), "widths.json")
+
+
+def _device_key(device) -> dict:
+    return dict(platform=device.platform.name.strip(), platform_version=device.platform.version.strip(),
+                device=device.name.strip(), driver=device.driver_version.strip())
+
+
+#: the host modules whose code launches each family's kernels (part of the key)
+FAMILY_MODULES = {"chains": "chains", "reference": "reference", "quadrature": "quadrature"}
+
+
+def probe_key(device, program: Program) -> str:
+    import importlib
+    from .reference import rule_hash
+    host = rule_hash(sys.modules[__name__], importlib.import_module("." + FAMILY_MODULES[program.family], __package__))
+    return json.dumps(dict(_device_key(device), version=__version__, kernels=sources_hash(), host=host,
+                           **dataclasses.asdict(program)), sort_keys=True)
+
+
+def _read_cache() -> dict:
+    try:
+        with open(cache_file()) as f:
+            data = json.load(f)
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_cache(key: str, entry: dict) -> None:
+    path = cache_file()
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    data = _read_cache()
+    data[key] = entry
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".widths.")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1, sort_keys=True)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def device_spec(device) -> str:
+    """The "P:D" spec of a device, for the child process."""
+    from .device import list_devices
+    for info, dev in list_devices():
+        if dev.int_ptr == device.int_ptr:
+            return info.spec
+    raise LookupError(f"device {device.name} not found among the platforms")
+
+
+def _cached(device, program: Program) -> Verdict | None:
+    hit = _read_cache().get(probe_key(device, program))
+    if isinstance(hit, dict) and isinstance(hit.get("width"), int) and isinstance(hit.get("tried"), dict):
+        return Verdict(hit["width"], hit["tried"])
+    return None
+
+
+def probe(device, program: Program) -> Verdict:
+    """The verdict on `program` at every candidate width on `device`: from the cache, else
+    tried in child processes (and cached where it is a verdict)."""
+    if os.environ.get(ENV_PROBE, "1") == "0":
+        return Verdict(1, {"1": "assumed (LRT_CL_PROBE=0)"})
+    hit = _cached(device, program)
+    if hit is not None:
+        return hit
+    tried, outputs, cacheable = {}, {}, True
+    left = list(CANDIDATES)
+    with tempfile.TemporaryDirectory(prefix="lrt_cl_widths.") as tmp:
+        while left:
+            done, failure = _run_child(tmp, device, program, left)
+            for w, seconds in done:
+                tried[str(w)] = dict(ok=True, seconds=seconds)
+                with np.load(os.path.join(tmp, f"w{w}.npz")) as f:
+                    outputs[w] = {k: f[k] for k in f.files}
+                left.remove(w)
+            if failure is None:
+                break
+            w, reason, verdict = failure
+            tried[str(w)] = dict(ok=False, reason=reason)
+            cacheable &= verdict
+            left.remove(w)
+            if w == 1:
+                break
+    if 1 in outputs:
+        for w in [w for w in outputs if w != 1]:
+            diff = [k for k in outputs[1] if not _same_bits(outputs[w][k], outputs[1][k])]
+            if diff:
+                tried[str(w)] = dict(ok=False, reason=f"differs from width 1 in {', '.join(diff)}")
+                del outputs[w]
+        width = min(outputs, key=lambda w: (tried[str(w)]["seconds"], -w))
+    else:
+        width = 0
+    verdict = Verdict(width, tried)
+    if cacheable:
+        _write_cache(probe_key(device, program), dict(width=width, tried=tried))
+    wrong = {w: t["reason"] for w, t in tried.items() if not t["ok"] and w != "1"}
+    if wrong and width > 0:
+        warnings.warn(f"{program.label()} on {device.name.strip()}: width {', '.join(wrong)} not used "
+                      f"({'; '.join(f'{w}: {r}' for w, r in wrong.items())}); width {width} taken",
+                      RuntimeWarning, stacklevel=3)
+    return verdict
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def _run_child(tmp: str, device, program: Program, widths: list) -> tuple[list, tuple | None]:
+    """One child for `widths` in order: ([(width, seconds) done], None) or, where the child
+    stopped early, (done, (width that failed, reason, whether the reason is a verdict))."""
+    for f in os.listdir(tmp):
+        if f.endswith(".done"):
+            os.unlink(os.path.join(tmp, f))
+    with open(os.path.join(tmp, "args.json"), "w") as f:
+        json.dump(dict(device=device_spec(device), program=dataclasses.asdict(program), widths=widths), f)
+    env = dict(os.environ, **{ENV_PROBE: "0"})
+    cmd = [sys.executable, "-m", "lrt_cl.widths", tmp]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=PROBE_TIMEOUT_S, env=env)
+        rc, err = proc.returncode, proc.stderr
+    except subprocess.TimeoutExpired as e:
+        rc, err = None, e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
+    done = []
+    for w in widths:
+        mark = os.path.join(tmp, f"w{w}.done")
+        if not os.path.exists(mark):
+            break
+        with open(mark) as f:
+            done.append((w, float(f.read())))
+    if len(done) == len(widths):
+        return done, None
+    failed = widths[len(done)]
+    if rc is None:
+        return done, (failed, f"no result within {PROBE_TIMEOUT_S} s", True)
+    lines = [x for x in (err or "").strip().splitlines() if x.strip()]
+    # the last line that says what went wrong (LLVM's and pyopencl's errors, a Python exception)
+    last = next((x.strip() for x in reversed(lines) if "error" in x.lower()), lines[-1].strip() if lines else "")
+    if rc < 0:
+        sig = signal.Signals(-rc)
+        return done, (failed, f"killed by {sig.name}" + (f" ({last[:160]})" if last else ""), sig in CRASH_SIGNALS)
+    return done, (failed, f"exit {rc}: {last[:200] or 'no output'}", True)
+
+
+# -- the workloads (in the child) ---------------------------------------------------------------
+def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
+    from .chains import Chains
+    from .scene import Scene
+    from .start import exact_start
+    from .variants import DELTA_MAX, FD_STEPS, get_variant
+    v = get_variant(program.variant)
+    scene = Scene.cell(100.0, 0.025)          # many invalid proposals (an invalid rate of about 0.6)
+    states, _ = exact_start(queue, scene, PROBE_CHAINS, seed=11, precision=program.precision)
+    h, h2 = FD_STEPS[program.precision]
+    dt = 0.05 if v.precond else 1e-3
+    kw = dict(dt_fixed=dt, dt_max=dt, kappa=1.0, h=h, h2=h2, reg=1.0 / DELTA_MAX ** 2,
+              drop_det_m=program.drop_det_m, scalar_constraints=program.scalar_constraints,
+              broken_term=program.broken_term, split=True, width=width)
+    ens = Chains(queue, scene, v, PROBE_CHAINS, 5, program.precision, groups=PROBE_GROUPS, **kw)
+    ens.set_states(states)
+    ens.advance(PROBE_STEPS)
+    ens.flush()
+    out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
+               counts=ens.counts_by_group)
+    timed = Chains(queue, scene, v, TIMED_CHAINS, 5, program.precision, **kw)
+    timed.set_states(np.resize(states, (TIMED_CHAINS, 6)))
+    return out, _best_seconds(queue, lambda: timed.advance(TIMED_STEPS))
+
+
+def _reference_workload(queue, program: Program, width: int) -> tuple[dict, float]:
+    from .reference import ReferenceSampler
+    from .scene import Scene
+    sampler = ReferenceSampler(queue, Scene.cell(100.0, 0.025), program.precision, lanes=width)
+    n = 1 << 14
+    w, b = sampler.weights(7, 16 * 3, n)
+    sums, valid = sampler.bin_sums(7, 0, n)
+    out = dict(weights=w, bins=b, sums=sums, valid=np.int64(valid))
+    return out, _best_seconds(queue, lambda: sampler.bin_sums(7, 0, 1 << 18))
+
+
+def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, float]:
+    from . import quadrature
+    from .scene import Scene
+    integrand = quadrature.ArrivalIntegrand(queue, Scene.cell(100.0, 0.025), lanes=width)
+    level = quadrature._level(integrand, 2, 2)
+    return dict(z=level["z"], outside=np.int64(level["outside"])), _best_seconds(
+        queue, lambda: quadrature._level(integrand, 2, 3))
+
+
+WORKLOADS = {"chains": _chains_workload, "reference": _reference_workload, "quadrature": _quadrature_workload}
+
+
+def _best_seconds(queue, work, repeats: int = 3) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        work()
+        queue.finish()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def _child(tmp: str) -> None:
+    from .device import get_queue
+    with open(os.path.join(tmp, "args.json")) as f:
+        a = json.load(f)
+    program = Program(**a["program"])
+    queue = get_queue(a["device"])
+    for w in a["widths"]:
+        out, seconds = WORKLOADS[program.family](queue, program, w)
+        np.savez(os.path.join(tmp, f"w{w}.npz"), **out)
+        with open(os.path.join(tmp, f"w{w}.done"), "w") as f:
+            f.write(repr(seconds))
+
+
+# -- what the rest of the package asks ----------------------------------------------------------
+def width_for(device, program: Program, divides: int | None = None) -> int:
+    """The width to build `program` at: the probe's choice, or where it does not divide
+    `divides` (the chain count), the fastest kept width that does; ProgramFails where none runs."""
+    verdict = probe(device, program)
+    if not verdict.runs:
+        reasons = "; ".join(f"width {w}: {t.get('reason')}" for w, t in verdict.tried.items() if not t["ok"])
+        raise ProgramFails(f"{program.label()} does not run on {device.name.strip()} ({reasons}); "
+                           f"the verdict is cached in {cache_file()}")
+    if divides is None or divides % verdict.width == 0:
+        return verdict.width
+    kept = [int(w) for w, t in verdict.tried.items() if t.get("ok") and divides % int(w) == 0]
+    return min(kept, key=lambda w: (verdict.tried[str(w)].get("seconds", 0.0), -w))
+
+
+def health(device) -> str | None:
+    """None where the device runs a wide program (the reference sampler in float32, which
+    every device has) at some width, else the one-line reason it does not."""
+    verdict = probe(device, Program("reference", "f32"))
+    if verdict.runs:
+        return None
+    return "; ".join(f"width {w}: {t.get('reason')}" for w, t in verdict.tried.items() if not t["ok"])
+
+
+def chains_program(variant: str, precision: str, drop_det_m: bool = False, scalar_constraints: bool = False,
+                   broken_term: str | None = None) -> Program:
+    return Program("chains", precision, variant, bool(drop_det_m), bool(scalar_constraints), broken_term)
+
+
+def choose_split(device, variant: str, precision: str, drop_det_m: bool = False, scalar_constraints: bool = False,
+                 broken_term: str | None = None) -> bool:
+    """The layout chooser: the split step (chains.DEFAULT_SPLIT) where the variant's split
+    program runs on the device at some width, else the fused step (with a warning)."""
+    from .chains import DEFAULT_SPLIT
+    if not DEFAULT_SPLIT:
+        return False
+    program = chains_program(variant, precision, drop_det_m, scalar_constraints, broken_term)
+    verdict = probe(device, program)
+    if not verdict.runs:
+        warnings.warn(f"the split step of {program.label()} does not run on {device.name.strip()} "
+                      f"({verdict.tried.get('1', {}).get('reason')}); using the fused layout", RuntimeWarning,
+                      stacklevel=2)
+    return verdict.runs
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1])
