@@ -63,17 +63,19 @@ class ProgramFails(DeviceError):
 
 @dataclasses.dataclass(frozen=True)
 class Program:
-    """A wide program, as the width probe keys it: `family` is "chains" (the split step or walk
-    kernel of `variant` with its build switches), "reference" or "quadrature"."""
+    """A wide program, as the width probe keys it: `family` is "chains" (the split step of
+    `variant` with its build switches, or with `walk` its walk kernel), "reference" or
+    "quadrature"."""
     family: str
     precision: str = "f64"
     variant: str | None = None
     drop_det_m: bool = False
     scalar_constraints: bool = False
     broken_term: str | None = None
+    walk: bool = False
 
     def label(self) -> str:
-        what = self.family if self.variant is None else f"{self.variant} ({self.family})"
+        what = self.family if self.variant is None else f"{self.variant} ({'walk' if self.walk else 'split step'})"
         extra = [k for k in ("drop_det_m", "scalar_constraints") if getattr(self, k)]
         extra += [f"broken {self.broken_term}"] if self.broken_term else []
         return f"{what} {self.precision}" + (f" [{', '.join(extra)}]" if extra else "")
@@ -253,7 +255,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     dt = 0.05 if v.precond else 1e-3
     kw = dict(dt_fixed=dt, dt_max=dt, kappa=1.0, h=h, h2=h2, reg=1.0 / DELTA_MAX ** 2,
               drop_det_m=program.drop_det_m, scalar_constraints=program.scalar_constraints,
-              broken_term=program.broken_term, split=True, width=width)
+              broken_term=program.broken_term, split=True, width=width, walk_steps=None if program.walk else 1)
     ens = Chains(queue, scene, v, PROBE_CHAINS, 5, program.precision, groups=PROBE_GROUPS, **kw)
     ens.set_states(states)
     ens.advance(PROBE_STEPS)
@@ -336,8 +338,14 @@ def health(device) -> str | None:
 
 
 def chains_program(variant: str, precision: str, drop_det_m: bool = False, scalar_constraints: bool = False,
-                   broken_term: str | None = None) -> Program:
-    return Program("chains", precision, variant, bool(drop_det_m), bool(scalar_constraints), broken_term)
+                   broken_term: str | None = None, walk: bool | None = None) -> Program:
+    """The program of a variant's split step; `walk` None: the walk kernel where the variant
+    has no stencil (the split layout's default, chains.walks)."""
+    if walk is None:
+        from .chains import walks
+        from .variants import get_variant
+        walk = walks(get_variant(variant))
+    return Program("chains", precision, variant, bool(drop_det_m), bool(scalar_constraints), broken_term, bool(walk))
 
 
 def choose_split(device, variant: str, precision: str, drop_det_m: bool = False, scalar_constraints: bool = False,

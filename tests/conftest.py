@@ -11,26 +11,47 @@ sys.path.insert(0, os.path.dirname(__file__))
 FULL = os.environ.get("LRT_CL_FULL", "") not in ("", "0")
 
 
+#: which devices the tests that take `queue` run on: unset, the default device (and every
+#: device found for the oracle tests); "all", every device found but simulators; else a
+#: comma-separated list of device specs ("P:D" or a name substring, simulators included),
+#: as pyopencl's PYOPENCL_TEST selects its test devices
+ENV_TEST_DEVICES = "LRT_CL_TEST_DEVICES"
+
+
+def _test_devices(all_devices: bool) -> list:
+    """(spec, label) of the devices to run a test on."""
+    from lrt_cl.device import find_device, is_simulator, list_devices
+    found = list_devices()
+    chosen = os.environ.get(ENV_TEST_DEVICES, "").strip()
+    if chosen and chosen != "all":
+        specs = [find_device(s.strip()).int_ptr for s in chosen.split(",") if s.strip()]
+        return [(i.spec, i.label) for i, d in found if d.int_ptr in specs]
+    if chosen == "all" or all_devices:
+        return [(i.spec, i.label) for i, _ in found if not is_simulator(i)]
+    best = find_device(None)
+    return [(i.spec, i.label) for i, d in found if best is not None and d.int_ptr == best.int_ptr] or [(None, "default")]
+
+
+def pytest_generate_tests(metafunc):
+    if "queue" in metafunc.fixturenames:
+        devices = _test_devices(all_devices=metafunc.definition.get_closest_marker("oracle") is not None)
+        metafunc.parametrize("queue", [spec for spec, _ in devices], indirect=True, scope="session",
+                             ids=[f"dev{spec}" for spec, _ in devices])
+
+
 @pytest.fixture(scope="session")
-def queue():
+def queue(request):
     from lrt_cl.device import get_queue
-    return get_queue()
+    return get_queue(getattr(request, "param", None))
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _cache_dir(tmp_path_factory):
-    # references computed by the tests are cached for the session only unless
-    # the caller points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run)
+def pytest_configure(config):
+    # references and width verdicts computed by the tests are cached for the session only
+    # unless the caller points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run);
+    # set before collection, which chooses the devices (widths.health)
     if not os.environ.get("LRT_CL_CACHE"):
-        os.environ["LRT_CL_CACHE"] = str(tmp_path_factory.mktemp("lrt_cl_cache"))
-
-
-@pytest.fixture(scope="session", autouse=True)
-def _no_layout_probe():
-    # the layout chooser's child-process probe (lrt_cl/layout_probe.py) would run once per
-    # variant x precision x chain count of every test run; tests/test_devices.py runs every
-    # layout in child processes and tests the probe itself
-    os.environ.setdefault("LRT_CL_PROBE", "0")
+        import tempfile
+        os.environ["LRT_CL_CACHE"] = tempfile.mkdtemp(prefix="lrt_cl_test_cache.")
 
 
 @pytest.fixture
@@ -55,3 +76,12 @@ def lock_holder():
     for proc in procs:
         proc.kill()
         proc.wait()
+
+
+def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16)) -> tuple:
+    """Those of `widths` that the width probe keeps for the variant's split program on the
+    queue's device (lrt_cl/widths.py): the tests that name a width run it only where the
+    device builds it right (the probe warns of the others)."""
+    from lrt_cl.widths import chains_program, probe
+    verdict = probe(queue.device, chains_program(variant, precision))
+    return tuple(w for w in widths if verdict.tried.get(str(w), {}).get("ok"))

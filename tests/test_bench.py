@@ -1,8 +1,6 @@
 """`lrt-cl bench` rows: the fields the performance issue asks for, and the
 layout they describe (no timing is asserted: speed targets live in the
 benchmark, docs/performance.md)."""
-import pyopencl as cl
-
 from lrt_cl.bench import PEAK_WIDTHS, run_bench
 
 KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops", "peak_gflops", "layout",
@@ -22,9 +20,11 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert r["steal"] is None or 0 <= r["steal"] <= 1
         assert r["steps_per_batch"] == 2
     assert (fused["layout"], fused["width"]) == ("fused", 1)
-    cpu = bool(queue.device.type & cl.device_type.CPU)
-    assert (split["layout"], split["width"]) == ("split", 16 if cpu else 1)
-    assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", 16 if cpu else 1, "split")
+    # the widths the probe chose on this device (lrt_cl/widths.py)
+    from lrt_cl.widths import chains_program, width_for
+    chosen = width_for(queue.device, chains_program("metropolis-T1", "f64"), divides=1024)
+    assert (split["layout"], split["width"]) == ("split", chosen)
+    assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", chosen, "split")
     # the same chains in every layout (tests/test_chains.py checks them bit for bit)
     assert fused["acceptance"] == split["acceptance"] == walk["acceptance"]
     assert fused_m["acceptance"] == split_m["acceptance"]

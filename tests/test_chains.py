@@ -5,7 +5,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 import pytest
 
-from conftest import FULL
+from conftest import FULL, kept_widths
 import lrt_cl.chains as chains_mod
 from lrt_cl.buffers import N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
 from lrt_cl.chains import Chains, ChainsError
@@ -226,7 +226,7 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
-    for split, width in ((False, None),) + tuple((True, w) for w in widths):
+    for split, width in ((False, None),) + tuple((True, w) for w in kept_widths(queue, variant, precision, widths)):
         ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64,
                         width=width)
         assert ens.width == (width or 1)
@@ -251,6 +251,8 @@ def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width)
     (real.h lanes_of), and the rest lane by lane, in the same launch: identical chains
     to the fused step.  That both kinds of full block occurred is counted from the
     compaction's order (a run path reading the wrong chains fails the comparison)."""
+    if width not in kept_widths(queue, variant, precision):
+        pytest.skip(f"width {width} is not kept for {variant} {precision} on this device")
     sc = Scene.cell(1e4, 0.25)
     n = 1024
     states, _ = exact_start(queue, sc, n, seed=9, precision=precision)
@@ -299,8 +301,10 @@ def test_compaction_lists_the_valid_proposals(queue, items, width):
     order, their count, and the rest of the last block the last valid chain again; with
     one work-item (CPUs) and with the work-group scan of GPUs (several work-items, runs
     that do not divide the chains), at valid rates from none to all."""
+    if width not in kept_widths(queue, "metropolis", "f64"):
+        pytest.skip(f"width {width} is not kept for metropolis f64 on this device")
     sc = Scene.cell(100.0, 0.025)
-    opts = {**get_variant("full").build_options(False, None), "LRT_SCALAR_CONSTRAINTS": 0,
+    opts = {**get_variant("metropolis").build_options(False, None), "LRT_SCALAR_CONSTRAINTS": 0,
             "LRT_WIDTH": width, "LRT_COMPACT_ITEMS": items}
     kernel = cl.Kernel(build_program(queue.context, sc, "f64", "step_split.cl", opts), "compact_valid")
     n = 1024
@@ -329,9 +333,9 @@ def test_split_step_compaction_launches(queue, monkeypatch):
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9)
     out = []
-    for items, launch in ((None, None), (5, lambda dev, k: ((k,), None)), (64, lambda dev, k: ((3,), (1,)))):
+    for items, launch in ((None, None), (5, lambda dev, k, w: ((k,), None)), (64, lambda dev, k, w: ((3,), (1,)))):
         if items is not None:
-            monkeypatch.setattr(chains_mod, "compact_items", lambda dev, _k=items: _k)
+            monkeypatch.setattr(chains_mod, "compact_items", lambda dev, width, _k=items: _k)
             monkeypatch.setattr(chains_mod, "compact_launch", launch)
         ens = _ensemble(queue, sc, "nodiv", 1024, seed=5, split=items is not None, local_size=64)
         ens.set_states(states)
@@ -355,9 +359,12 @@ def test_walk_follows_the_fused_step(queue, precision):
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
+    kept = kept_widths(queue, "metropolis-T1", precision)
     for kw in (dict(split=False), dict(split=True, walk_steps=1), dict(split=True, width=16),
                dict(split=True, width=8, walk_steps=5), dict(split=True, width=1, walk_steps=7, groups=7),
                dict(split=True, width=16, walk_steps=4, atomic_count=True)):
+        if kw.get("width", 1) not in kept:
+            continue
         ens = _ensemble(queue, sc, "metropolis-T1", 1024, seed=5, precision=precision, local_size=64, **kw)
         assert ens.walk_steps == kw.get("walk_steps", chains_mod.WALK_STEPS if kw["split"] else 1)
         ens.set_states(states)
@@ -385,8 +392,12 @@ def test_split_width_follows_the_chain_count(queue, n, width):
         ens.set_states(states)
         ens.advance(5)
         out.append((ens.width, ens.flush().copy(), ens.states()))
-    expected = width if queue.device.type & cl.device_type.CPU else 1
-    assert (out[0][0], out[1][0]) == (1, expected)
+    # the probe's choice, or the fastest kept width that divides n
+    from lrt_cl.widths import chains_program, probe
+    verdict = probe(queue.device, chains_program("metropolis", "f64"))
+    kept = [w for w in (1, 8, 16) if verdict.tried[str(w)]["ok"] and n % w == 0]
+    expected = verdict.width if n % verdict.width == 0 else min(kept, key=lambda w: verdict.tried[str(w)]["seconds"])
+    assert (out[0][0], out[1][0]) == (1, expected) and expected <= width
     np.testing.assert_array_equal(out[1][1], out[0][1])
     np.testing.assert_array_equal(out[1][2], out[0][2])
     with pytest.raises(ValueError, match="width must be one of"):

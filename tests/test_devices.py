@@ -8,6 +8,7 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import pytest
 
 from lrt_cl.device import list_devices
@@ -15,7 +16,11 @@ from lrt_cl.device_check import check_case
 from lrt_cl.run import DEFAULT_CHAINS
 from lrt_cl.variants import VARIANT_NAMES
 
-DEVICES = [(info.spec, info.label, info.fp64) for info, _ in list_devices()]
+from conftest import _test_devices
+
+#: every device found but simulators, or those LRT_CL_TEST_DEVICES names
+DEVICES = [(info.spec, info.label, info.fp64) for info, _ in list_devices()
+           if info.spec in {spec for spec, _ in _test_devices(all_devices=True)}]
 CASES = [(spec, name, prec) for spec, _, fp64 in DEVICES for prec in (("f64", "f32") if fp64 else ("f32",))
          for name in VARIANT_NAMES]
 
@@ -61,59 +66,79 @@ def test_there_are_devices_to_test():
     assert CASES, "no OpenCL device found: the per-device cases would test nothing"
 
 
-def test_a_crash_outside_the_child_is_not_cached(queue, monkeypatch, tmp_path):
-    from lrt_cl import layout_probe
+def _fake_children(monkeypatch, behaviour):
+    """widths._run_child replaced: behaviour[w] is an output array (the child ran width w) or
+    a (reason, verdict) pair (the child stopped there); returns the list of widths asked."""
+    from lrt_cl import widths
+    asked = []
+
+    def run_child(tmp, device, program, left):
+        asked.append(list(left))
+        done = []
+        for w in left:
+            b = behaviour[w]
+            if isinstance(b, tuple):
+                return done, (w, *b)
+            np.savez(os.path.join(tmp, f"w{w}.npz"), state=b)
+            done.append((w, {1: 3.0, 16: 1.0, 8: 2.0}[w]))
+        return done, None
+    monkeypatch.setattr(widths, "_run_child", run_child)
+    return asked
+
+
+@pytest.fixture
+def probe_env(monkeypatch, tmp_path):
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     monkeypatch.setenv("LRT_CL_PROBE", "1")
-    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: subprocess.CompletedProcess([], -9, "", ""))
-    scene, states, kw = _probe_args(queue)
+
+
+def test_a_width_that_differs_from_width_1_is_not_used(queue, monkeypatch, probe_env):
+    from lrt_cl import widths
+    ok, wrong = np.arange(6.0), np.arange(6.0)
+    wrong[3] = np.nextafter(wrong[3], 9.0)                 # one ulp in one chain
+    asked = _fake_children(monkeypatch, {1: ok, 16: wrong, 8: ok})
+    prog = widths.chains_program("metropolis", "f64")
+    with pytest.warns(RuntimeWarning, match="width 16 not used.*differs from width 1 in state"):
+        assert widths.width_for(queue.device, prog) == 8
+    assert asked == [[1, 16, 8]]
+    # cached: answered without a child, and 16 | 208 chains but not 8 | 212 is respected
+    assert widths.width_for(queue.device, prog) == 8 and asked == [[1, 16, 8]]
+    assert widths.width_for(queue.device, prog, divides=212) == 1
+
+
+def test_a_crashing_width_is_skipped_and_the_rest_tried(queue, monkeypatch, probe_env):
+    from lrt_cl import widths
+    ok = np.arange(6.0)
+    asked = _fake_children(monkeypatch, {1: ok, 16: ("killed by SIGABRT (LLVM ERROR: Do not know how to "
+                                                      "scalarize)", True), 8: ok})
+    with pytest.warns(RuntimeWarning, match="SIGABRT"):
+        assert widths.width_for(queue.device, widths.Program("reference", "f32")) == 8
+    assert asked == [[1, 16, 8], [8]]                       # a new child for the widths left
+
+
+def test_a_program_that_fails_at_width_1_is_refused_with_its_reason(queue, monkeypatch, probe_env):
+    from lrt_cl import widths
+    from lrt_cl.device import DeviceError
+    _fake_children(monkeypatch, {1: ("exit 1: clCreateKernel failed: INVALID_KERNEL_NAME", True)})
+    with pytest.raises(DeviceError, match="does not run on .*INVALID_KERNEL_NAME"):
+        widths.width_for(queue.device, widths.Program("reference", "f32"))
+    assert "INVALID_KERNEL_NAME" in widths.health(queue.device)
+
+
+def test_a_child_killed_from_outside_gives_no_verdict(queue, monkeypatch, probe_env):
+    from lrt_cl import widths
+    _fake_children(monkeypatch, {1: np.zeros(3), 16: ("killed by SIGKILL", False), 8: np.zeros(3)})
     with pytest.warns(RuntimeWarning, match="SIGKILL"):
-        assert not layout_probe.choose_split(queue, scene, "metropolis", "f32", states, 3, **kw)
-    assert not os.path.exists(layout_probe.cache_file())
+        assert widths.width_for(queue.device, widths.chains_program("nodiv", "f32")) == 8
+    assert not os.path.exists(widths.cache_file())
 
 
-def _probe_args(queue, n=256):
-    from lrt_cl.scene import Scene
-    from lrt_cl.start import exact_start
-    scene = Scene.cell(100, 0.25)
-    states, _ = exact_start(queue, scene, n, seed=3, precision="f32")
-    kw = dict(dt_fixed=0.01, dt_max=0.3, kappa=1.0, h=3e-3, h2=1e-2, reg=4.0, groups=1, drop_det_m=False,
-              scalar_constraints=False)
-    return scene, states, kw
-
-
-def test_layout_probe_runs_a_child_and_caches(queue, monkeypatch, tmp_path):
-    from lrt_cl import layout_probe
-    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
-    monkeypatch.setenv("LRT_CL_PROBE", "1")
-    scene, states, kw = _probe_args(queue)
-    assert layout_probe.choose_split(queue, scene, "metropolis", "f32", states, 3, **kw)
-    cached = json.load(open(layout_probe.cache_file()))
-    assert list(cached.values()) == [{"runs": True}]
-    # a second choice is answered from the cache: no child
-    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: pytest.fail("probed twice"))
-    assert layout_probe.choose_split(queue, scene, "metropolis", "f32", states, 3, **kw)
-
-
-def test_a_child_killed_by_a_signal_means_the_fused_layout(queue, monkeypatch, tmp_path):
-    from lrt_cl import layout_probe
-    from lrt_cl.tuning import tuned_chains
-    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
-    monkeypatch.setenv("LRT_CL_PROBE", "1")
-    crashed = subprocess.CompletedProcess([], -11, "", "")
-    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: crashed)
-    scene, states, kw = _probe_args(queue)
-    with pytest.warns(RuntimeWarning, match="SIGSEGV"):
-        ens, _ = tuned_chains(queue, scene, "nodiv", states, 3, "f32", dt_max=0.3)
-    assert not ens.split
-    assert list(json.load(open(layout_probe.cache_file())).values()) == [{"runs": False, "signal": "SIGSEGV"}]
-    # an edited kernel is a new key: probed again
-    monkeypatch.setattr(layout_probe, "sources_hash", lambda: "edited")
-    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: subprocess.CompletedProcess([], 0, "", ""))
-    with pytest.warns(RuntimeWarning, match="failed"):
-        ens, _ = tuned_chains(queue, scene, "nodiv", states, 3, "f32", dt_max=0.3)
-    assert not ens.split                              # a clean exit without the child's report is no proof
-    ran = subprocess.CompletedProcess([], 0, '{"layout": "split", "steps": 2}\n', "")
-    monkeypatch.setattr(layout_probe.subprocess, "run", lambda *a, **k: ran)
-    ens, _ = tuned_chains(queue, scene, "nodiv", states, 3, "f32", dt_max=0.3)
-    assert ens.split
+def test_the_probe_runs_children_on_the_device(queue, probe_env):
+    """The real children on this device: the walk kernel of metropolis-T1 in float32 and the
+    quadrature, at every candidate width; a verdict for each width, width 1 always kept."""
+    from lrt_cl import widths
+    for prog in (widths.chains_program("metropolis-T1", "f32"), widths.Program("quadrature", "f64")):
+        verdict = widths.probe(queue.device, prog)
+        assert set(verdict.tried) == {"1", "16", "8"} and verdict.tried["1"]["ok"]
+        assert verdict.width in (1, 8, 16) and verdict.tried[str(verdict.width)]["ok"]
+    assert len(json.load(open(widths.cache_file()))) == 2
