@@ -496,11 +496,14 @@ def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     from .chains import ChainsError
-    from .device import DeviceError
+    from .device import DeviceError, DeviceFault
     from .results_io import ResultFileError
     from .scene import SceneError
     try:
         rc = COMMANDS[a.command](a)
+    except DeviceFault as e:     # a driver or compiler failure: not the user's input
+        print(f"lrt-cl: device failure: {e}", file=sys.stderr)
+        return 3
     except (ValueError, SceneError, DeviceError, ResultFileError, ChainsError, OSError) as e:
         print(f"lrt-cl: error: {e}", file=sys.stderr)
         return 2

@@ -27,6 +27,12 @@ class DeviceError(RuntimeError):
     """No usable OpenCL device, or a device that cannot do what was asked."""
 
 
+class DeviceFault(DeviceError):
+    """A device that fails at what it should do: a program its compiler does not build or
+    builds wrong, results that are not finite.  A driver failure, not the user's input
+    (`lrt-cl` exits with code 3); nothing computed from it is cached."""
+
+
 @dataclasses.dataclass(frozen=True)
 class DeviceInfo:
     platform_index: int
@@ -201,12 +207,18 @@ def device_table() -> str:
     rows = list_devices()
     if not rows:
         return "no OpenCL devices found"
-    best = find_device(None) if not os.environ.get("PYOPENCL_CTX") else None
+    from .widths import health
+    try:
+        best = find_device(None) if not os.environ.get("PYOPENCL_CTX") else None
+    except DeviceError:
+        best = None
     lines = []
     for info, dev in rows:
         mark = "*" if best is not None and dev.int_ptr == best.int_ptr else " "
+        why = "a simulator: used only when named" if is_simulator(info) else health(dev)
+        lines.append(f"{mark} {info.spec}  {info.kind:<4} {info.label}"
+                     + (f"\n      NOT USED by default: {why}" if why else ""))
         lines.append(
-            f"{mark} {info.spec}  {info.kind:<4} {info.label}\n"
             f"      {info.platform_version}\n"
             f"      fp64={'yes' if info.fp64 else 'no'}  int64 atomics={'yes' if info.int64_atomics else 'no'}"
             f"  compute units={info.compute_units}  max work-group={info.max_work_group_size}"

@@ -262,6 +262,7 @@ def reference(g: float | None = None, ra: float | None = None, *, scene: Scene |
     if res is None:
         queue = queue or get_queue(device)
         res = quadrature.quadrature_reference(scene, queue, tol=tol, progress=progress)
+        check_finite_result(res, queue, "the quadrature")
         res.update(method=np.str_("quadrature"), config=np.str_(json.dumps(config, sort_keys=True)),
                    device=np.str_(queue_info(queue).label), version=np.str_(__version__))
         if cache:
@@ -326,6 +327,7 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
     seconds = time.perf_counter() - t0
     bar.close()
     res = summarize_batches(sums, scene)
+    check_finite_result(res, queue, "the Monte Carlo reference")
     res.update(method=np.str_("mc"), samples=np.int64(per_batch * batches), seconds=np.float64(seconds),
                valid_fraction=np.float64(n_valid / (per_batch * batches)),
                sums_by_batch=sums, config=np.str_(json.dumps(config, sort_keys=True)),
@@ -333,6 +335,16 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
     if cache:
         _to_cache(path, res)
     return _as_result(res)
+
+
+def check_finite_result(res: dict, queue, what: str) -> None:
+    """A reference whose density or error is not finite is a device fault (the kernels give
+    finite values wherever the device computes them right): refused before it is cached."""
+    bad = [k for k in ("rho", "rho_err", "eps_est") if res.get(k) is not None and not np.all(np.isfinite(res[k]))]
+    if bad:
+        from .device import DeviceFault
+        raise DeviceFault(f"{what} of {queue_info(queue).label} gave non-finite {', '.join(bad)}: the device "
+                          "computes the kernels wrongly (nothing was cached; try another device, `lrt-cl devices`)")
 
 
 def check_target_eps(target, name: str = "target eps") -> float:

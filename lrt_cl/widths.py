@@ -13,7 +13,7 @@ and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where 
 * A width is kept where its child exited cleanly and its outputs equal width 1's bit for
   bit; the fastest kept width is taken.  A child that dies (a signal, LLVM's abort), raises
   or exceeds PROBE_TIMEOUT_S fails that width; the child is started again for the widths left.
-* A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceError
+* A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceFault
   naming the reason).
 
 Verdicts are cached in $LRT_CL_CACHE/widths.json per device (platform, driver, name), package
@@ -38,7 +38,7 @@ import warnings
 import numpy as np
 
 from . import __version__
-from .device import DeviceError
+from .device import DeviceFault
 from .kernel_build import sources_hash
 
 ENV_PROBE = "LRT_CL_PROBE"
@@ -49,15 +49,16 @@ CANDIDATES = (1, 16, 8)
 PROBE_TIMEOUT_S = 300
 #: the signals of a crash in the driver or compiler (a verdict); others come from outside
 CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, signal.SIGABRT)
-#: the chains of the bit-identity workload: a multiple of 16, not of 16 x PROBE_GROUPS
-PROBE_CHAINS = 208
+#: the chains of the chains workload: a multiple of 16, not of 16 x PROBE_GROUPS, and of 64 x 16,
+#: so that every width launches groups of 64 work-items, as a run of the default size does (PoCL
+#: compiles a kernel anew for each local size)
+PROBE_CHAINS = 1024
 PROBE_GROUPS = 5
-#: steps of the bit-identity workload; the timed workload's chains and steps
-PROBE_STEPS = 6
-TIMED_CHAINS, TIMED_STEPS = 4096, 2
+#: steps of the workload compared, then of each of the three timed repeats
+PROBE_STEPS, TIMED_STEPS = 6, 2
 
 
-class ProgramFails(DeviceError):
+class ProgramFails(DeviceFault):
     """A wide program that does not run on a device at any width (its width 1 fails)."""
 
 
@@ -261,10 +262,8 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     ens.advance(PROBE_STEPS)
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
-               counts=ens.counts_by_group)
-    timed = Chains(queue, scene, v, TIMED_CHAINS, 5, program.precision, **kw)
-    timed.set_states(np.resize(states, (TIMED_CHAINS, 6)))
-    return out, _best_seconds(queue, lambda: timed.advance(TIMED_STEPS))
+               counts=ens.counts_by_group.copy())
+    return out, _best_seconds(queue, lambda: ens.advance(TIMED_STEPS))
 
 
 def _reference_workload(queue, program: Program, width: int) -> tuple[dict, float]:

@@ -101,7 +101,7 @@ def test_a_width_that_differs_from_width_1_is_not_used(queue, monkeypatch, probe
     with pytest.warns(RuntimeWarning, match="width 16 not used.*differs from width 1 in state"):
         assert widths.width_for(queue.device, prog) == 8
     assert asked == [[1, 16, 8]]
-    # cached: answered without a child, and 16 | 208 chains but not 8 | 212 is respected
+    # cached: answered without a child, and a chain count that 8 does not divide takes a kept width that does
     assert widths.width_for(queue.device, prog) == 8 and asked == [[1, 16, 8]]
     assert widths.width_for(queue.device, prog, divides=212) == 1
 
