@@ -8,11 +8,12 @@ and builds right, is a property of the compiler and the program, not of the devi
 pip PoCL's generic CPU target builds 16-lane float64 kernels on one CPU and aborts on another,
 and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where it was tried:
 
-* A child process builds the program at each width of CANDIDATES (1 first), runs a fixed
-  workload on it (`WORKLOADS`) and saves every output buffer and the workload's time.
-* A width is kept where its child exited cleanly and its outputs equal width 1's bit for
-  bit; the fastest kept width is taken.  A child that dies (a signal, LLVM's abort), raises
-  or exceeds PROBE_TIMEOUT_S fails that width; the child is started again for the widths left.
+* A child process per width of CANDIDATES builds the program at that width, runs a fixed
+  workload on it (`WORKLOADS`) and saves every output buffer; the children build side by
+  side, then time the workload one at a time.
+* A width is kept where its child finished and its outputs equal width 1's bit for bit; the
+  fastest kept width is taken.  A child that dies (a signal, LLVM's abort), raises or
+  exceeds PROBE_TIMEOUT_S fails that width alone.
 * A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceFault
   naming the reason).
 
@@ -42,7 +43,7 @@ from .device import DeviceFault
 from .kernel_build import sources_hash
 
 ENV_PROBE = "LRT_CL_PROBE"
-#: the widths a wide program is tried at, in the order tried (1 is the reference)
+#: the widths a wide program is tried at (1 is the reference)
 CANDIDATES = (1, 16, 8)
 #: seconds one child may take for its widths (a failing 16-lane build of the pip PoCL takes
 #: 1.5-3 minutes to crash; a passing full f64 build about 10-30 s)
@@ -160,35 +161,27 @@ def probe(device, program: Program) -> Verdict:
     """The verdict on `program` at every candidate width on `device`: from the cache, else
     tried in child processes (and cached where it is a verdict)."""
     if os.environ.get(ENV_PROBE, "1") == "0":
-        return Verdict(1, {"1": "assumed (LRT_CL_PROBE=0)"})
+        return Verdict(1, {"1": dict(ok=True, seconds=0.0, reason="not probed (LRT_CL_PROBE=0)")})
     hit = _cached(device, program)
     if hit is not None:
         return hit
     tried, outputs, cacheable = {}, {}, True
-    left = list(CANDIDATES)
     with tempfile.TemporaryDirectory(prefix="lrt_cl_widths.") as tmp:
-        while left:
-            done, failure = _run_child(tmp, device, program, left)
-            for w, seconds in done:
+        for w, (seconds, reason, verdict) in _run_children(tmp, device, program, CANDIDATES).items():
+            if reason is None:
                 tried[str(w)] = dict(ok=True, seconds=seconds)
                 with np.load(os.path.join(tmp, f"w{w}.npz")) as f:
                     outputs[w] = {k: f[k] for k in f.files}
-                left.remove(w)
-            if failure is None:
-                break
-            w, reason, verdict = failure
-            tried[str(w)] = dict(ok=False, reason=reason)
-            cacheable &= verdict
-            left.remove(w)
-            if w == 1:
-                break
+            else:
+                tried[str(w)] = dict(ok=False, reason=reason)
+                cacheable &= verdict
     if 1 in outputs:
         for w in [w for w in outputs if w != 1]:
             diff = [k for k in outputs[1] if not _same_bits(outputs[w][k], outputs[1][k])]
             if diff:
                 tried[str(w)] = dict(ok=False, reason=f"differs from width 1 in {', '.join(diff)}")
                 del outputs[w]
-        width = min(outputs, key=lambda w: (tried[str(w)]["seconds"], -w))
+        width = _fastest({w: tried[str(w)]["seconds"] for w in outputs})
     else:
         width = 0
     verdict = Verdict(width, tried)
@@ -202,45 +195,82 @@ def probe(device, program: Program) -> Verdict:
     return verdict
 
 
+#: a wider width is taken unless a narrower one is this much faster (timings of a few
+#: milliseconds differ by 10-30 % from run to run; the widths give the same chains)
+TIME_MARGIN = 0.15
+
+
+def _fastest(seconds: dict) -> int:
+    """The widest width whose time is within TIME_MARGIN of the fastest."""
+    best = min(seconds.values())
+    return max(w for w, t in seconds.items() if t <= best * (1 + TIME_MARGIN))
+
+
 def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
     return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
-def _run_child(tmp: str, device, program: Program, widths: list) -> tuple[list, tuple | None]:
-    """One child for `widths` in order: ([(width, seconds) done], None) or, where the child
-    stopped early, (done, (width that failed, reason, whether the reason is a verdict))."""
-    for f in os.listdir(tmp):
-        if f.endswith(".done"):
-            os.unlink(os.path.join(tmp, f))
+def _run_children(tmp: str, device, program: Program, widths) -> dict:
+    """One child per width: width 1's first, alone (it builds the programs that do not depend
+    on the width, which the driver's cache then gives the others), then the others side by
+    side; once each is ready or gone, they time their workloads one at a time, so that no
+    timing shares the cores.  Returns per width tried (seconds, None, True) or (None, reason,
+    whether the reason is a verdict); where width 1 fails, the others are not tried."""
     with open(os.path.join(tmp, "args.json"), "w") as f:
-        json.dump(dict(device=device_spec(device), program=dataclasses.asdict(program), widths=widths), f)
+        json.dump(dict(device=device_spec(device), program=dataclasses.asdict(program)), f)
     env = dict(os.environ, **{ENV_PROBE: "0"})
-    cmd = [sys.executable, "-m", "lrt_cl.widths", tmp]
+    deadline = time.monotonic() + PROBE_TIMEOUT_S
+    procs = {}
+
+    def start(w):
+        with open(os.path.join(tmp, f"w{w}.err"), "w") as err:
+            procs[w] = subprocess.Popen([sys.executable, "-m", "lrt_cl.widths", tmp, str(w)], env=env,
+                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
+
+    def mark(w, what):
+        return os.path.exists(os.path.join(tmp, f"w{w}.{what}"))
+
+    def wait_for(w, what):
+        while not mark(w, what) and procs[w].poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=PROBE_TIMEOUT_S, env=env)
-        rc, err = proc.returncode, proc.stderr
-    except subprocess.TimeoutExpired as e:
-        rc, err = None, e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
-    done = []
-    for w in widths:
-        mark = os.path.join(tmp, f"w{w}.done")
-        if not os.path.exists(mark):
-            break
-        with open(mark) as f:
-            done.append((w, float(f.read())))
-    if len(done) == len(widths):
-        return done, None
-    failed = widths[len(done)]
-    if rc is None:
-        return done, (failed, f"no result within {PROBE_TIMEOUT_S} s", True)
-    lines = [x for x in (err or "").strip().splitlines() if x.strip()]
-    # the last line that says what went wrong (LLVM's and pyopencl's errors, a Python exception)
-    last = next((x.strip() for x in reversed(lines) if "error" in x.lower()), lines[-1].strip() if lines else "")
-    if rc < 0:
-        sig = signal.Signals(-rc)
-        return done, (failed, f"killed by {sig.name}" + (f" ({last[:160]})" if last else ""), sig in CRASH_SIGNALS)
-    return done, (failed, f"exit {rc}: {last[:200] or 'no output'}", True)
+        first, rest = widths[0], list(widths[1:])
+        start(first)
+        wait_for(first, "ready")
+        if mark(first, "ready"):
+            for w in rest:
+                start(w)
+            for w in rest:
+                wait_for(w, "ready")
+        for w in procs:
+            if mark(w, "ready"):
+                open(os.path.join(tmp, f"w{w}.go"), "w").close()
+                wait_for(w, "done")
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+    out = {}
+    for w, p in procs.items():
+        if mark(w, "done"):
+            with open(os.path.join(tmp, f"w{w}.done")) as f:
+                out[w] = (float(f.read()), None, True)
+            continue
+        with open(os.path.join(tmp, f"w{w}.err"), errors="replace") as f:
+            lines = [x.strip() for x in f.read().splitlines() if x.strip()]
+        # the last line that says what went wrong (LLVM's and pyopencl's errors, a Python exception)
+        last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")
+        rc = p.returncode
+        if rc == -signal.SIGKILL and time.monotonic() >= deadline:
+            out[w] = (None, f"no result within {PROBE_TIMEOUT_S} s", True)
+        elif rc < 0:
+            sig = signal.Signals(-rc)
+            out[w] = (None, f"killed by {sig.name}" + (f" ({last[:160]})" if last else ""), sig in CRASH_SIGNALS)
+        else:
+            out[w] = (None, f"exit {rc}: {last[:200] or 'no output'}", True)
+    return out
 
 
 # -- the workloads (in the child) ---------------------------------------------------------------
@@ -263,7 +293,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
                counts=ens.counts_by_group.copy())
-    return out, _best_seconds(queue, lambda: ens.advance(TIMED_STEPS))
+    return out, lambda: ens.advance(TIMED_STEPS)
 
 
 def _reference_workload(queue, program: Program, width: int) -> tuple[dict, float]:
@@ -274,7 +304,7 @@ def _reference_workload(queue, program: Program, width: int) -> tuple[dict, floa
     w, b = sampler.weights(7, 16 * 3, n)
     sums, valid = sampler.bin_sums(7, 0, n)
     out = dict(weights=w, bins=b, sums=sums, valid=np.int64(valid))
-    return out, _best_seconds(queue, lambda: sampler.bin_sums(7, 0, 1 << 18))
+    return out, lambda: sampler.bin_sums(7, 0, 1 << 18)
 
 
 def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, float]:
@@ -282,8 +312,7 @@ def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, flo
     from .scene import Scene
     integrand = quadrature.ArrivalIntegrand(queue, Scene.cell(100.0, 0.025), lanes=width)
     level = quadrature._level(integrand, 2, 2)
-    return dict(z=level["z"], outside=np.int64(level["outside"])), _best_seconds(
-        queue, lambda: quadrature._level(integrand, 2, 3))
+    return dict(z=level["z"], outside=np.int64(level["outside"])), lambda: quadrature._level(integrand, 2, 3)
 
 
 WORKLOADS = {"chains": _chains_workload, "reference": _reference_workload, "quadrature": _quadrature_workload}
@@ -299,17 +328,26 @@ def _best_seconds(queue, work, repeats: int = 3) -> float:
     return min(times)
 
 
-def _child(tmp: str) -> None:
+def _child(tmp: str, width: int) -> None:
+    """Build and run `width`'s workload, save its outputs, mark it ready; time it once the
+    parent says go."""
     from .device import get_queue
     with open(os.path.join(tmp, "args.json")) as f:
         a = json.load(f)
     program = Program(**a["program"])
     queue = get_queue(a["device"])
-    for w in a["widths"]:
-        out, seconds = WORKLOADS[program.family](queue, program, w)
-        np.savez(os.path.join(tmp, f"w{w}.npz"), **out)
-        with open(os.path.join(tmp, f"w{w}.done"), "w") as f:
-            f.write(repr(seconds))
+    out, timed = WORKLOADS[program.family](queue, program, width)
+    queue.finish()
+    np.savez(os.path.join(tmp, f"w{width}.npz"), **out)
+    open(os.path.join(tmp, f"w{width}.ready"), "w").close()
+    parent, deadline = os.getppid(), time.monotonic() + PROBE_TIMEOUT_S
+    while not os.path.exists(os.path.join(tmp, f"w{width}.go")):
+        if os.getppid() != parent or time.monotonic() > deadline:
+            sys.exit("the probe's parent is gone")
+        time.sleep(0.01)
+    seconds = _best_seconds(queue, timed)
+    with open(os.path.join(tmp, f"w{width}.done"), "w") as f:
+        f.write(repr(seconds))
 
 
 # -- what the rest of the package asks ----------------------------------------------------------
@@ -323,8 +361,7 @@ def width_for(device, program: Program, divides: int | None = None) -> int:
                            f"the verdict is cached in {cache_file()}")
     if divides is None or divides % verdict.width == 0:
         return verdict.width
-    kept = [int(w) for w, t in verdict.tried.items() if t.get("ok") and divides % int(w) == 0]
-    return min(kept, key=lambda w: (verdict.tried[str(w)].get("seconds", 0.0), -w))
+    return _fastest({int(w): t["seconds"] for w, t in verdict.tried.items() if t.get("ok") and divides % int(w) == 0})
 
 
 def health(device) -> str | None:
@@ -364,4 +401,4 @@ def choose_split(device, variant: str, precision: str, drop_det_m: bool = False,
 
 
 if __name__ == "__main__":
-    _child(sys.argv[1])
+    _child(sys.argv[1], int(sys.argv[2]))

@@ -67,22 +67,25 @@ def test_there_are_devices_to_test():
 
 
 def _fake_children(monkeypatch, behaviour):
-    """widths._run_child replaced: behaviour[w] is an output array (the child ran width w) or
-    a (reason, verdict) pair (the child stopped there); returns the list of widths asked."""
+    """widths._run_children replaced: behaviour[w] is an output array (the child ran width w)
+    or a (reason, verdict) pair (the child failed); returns the lists of widths asked."""
     from lrt_cl import widths
     asked = []
 
-    def run_child(tmp, device, program, left):
-        asked.append(list(left))
-        done = []
-        for w in left:
+    def run_children(tmp, device, program, candidates):
+        asked.append(list(candidates))
+        out = {}
+        for w in candidates:
             b = behaviour[w]
             if isinstance(b, tuple):
-                return done, (w, *b)
-            np.savez(os.path.join(tmp, f"w{w}.npz"), state=b)
-            done.append((w, {1: 3.0, 16: 1.0, 8: 2.0}[w]))
-        return done, None
-    monkeypatch.setattr(widths, "_run_child", run_child)
+                out[w] = (None, *b)
+                if w == 1:              # as the real children: nothing else tried
+                    break
+            else:
+                np.savez(os.path.join(tmp, f"w{w}.npz"), state=b)
+                out[w] = ({1: 3.0, 16: 1.0, 8: 2.0}[w], None, True)
+        return out
+    monkeypatch.setattr(widths, "_run_children", run_children)
     return asked
 
 
@@ -113,7 +116,7 @@ def test_a_crashing_width_is_skipped_and_the_rest_tried(queue, monkeypatch, prob
                                                       "scalarize)", True), 8: ok})
     with pytest.warns(RuntimeWarning, match="SIGABRT"):
         assert widths.width_for(queue.device, widths.Program("reference", "f32")) == 8
-    assert asked == [[1, 16, 8], [8]]                       # a new child for the widths left
+    assert asked == [[1, 16, 8]]
 
 
 def test_a_program_that_fails_at_width_1_is_refused_with_its_reason(queue, monkeypatch, probe_env):
