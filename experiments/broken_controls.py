@@ -8,7 +8,6 @@ chi2/dof (* outside the band) and the acceptance.
     python experiments/broken_controls.py [--chains 40000]     # about 20 minutes here
 """
 import argparse
-import os
 
 from lrt_cl.device import get_queue
 from lrt_cl.reference import reference
@@ -25,7 +24,6 @@ def main():
     ap.add_argument("--chains", type=int, default=40000)
     ap.add_argument("--variants", nargs="*", default=VARIANTS)
     a = ap.parse_args()
-    os.environ.setdefault("LRT_CL_PROBE", "0")
     q = get_queue()
     print("| cell | variant | chains x K | none | " + " | ".join(BROKEN_TERMS) + " |")
     print("|---" * (4 + len(BROKEN_TERMS)) + "|")

@@ -7,7 +7,6 @@ from this table (docs/results-chains.md, "Decorrelation").
     python experiments/decorrelation.py [--chains 10000] [--max-steps 4000]
 """
 import argparse
-import os
 
 import numpy as np
 
@@ -26,7 +25,6 @@ def main():
     ap.add_argument("--max-steps", type=int, default=4000)
     ap.add_argument("--variants", nargs="*", default=HASTINGS_VARIANTS)
     a = ap.parse_args()
-    os.environ.setdefault("LRT_CL_PROBE", "0")
     q = get_queue()
     print("| cell | variant | acceptance | " + " | ".join(f"K={k}" for k in LAGS) + " |")
     for g in GRID_G:

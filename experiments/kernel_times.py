@@ -81,8 +81,6 @@ def main(argv=None) -> None:
     ap.add_argument("--ra", type=float, default=0.25)
     ap.add_argument("--serve", action="store_true", help="time one batch per variant named on stdin (JSON out)")
     a = ap.parse_args(argv)
-    if a.width is not None:      # tuned_chains builds the ensemble; the width is fixed for this script
-        chains_mod.lane_width = lambda device, n: a.width
     q = get_queue()
     scene = Scene.cell(a.g, a.ra)
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
@@ -90,7 +88,7 @@ def main(argv=None) -> None:
     def ensemble(name):
         try:
             return tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split",
-                                groups=a.groups, local_size=a.local_size, walk_steps=a.walk_steps)[0]
+                                groups=a.groups, local_size=a.local_size, walk_steps=a.walk_steps, width=a.width)[0]
         except ChainsError as e:     # a start refused at this precision (docs/stability.md)
             print(f"# {name}: refused: {e}", file=sys.stderr if a.serve else sys.stdout, flush=True)
             return None

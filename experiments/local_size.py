@@ -1,5 +1,5 @@
 """Steps/s of the default layout against the work-group size the host asks of a CPU
-device (lrt_cl.device.CPU_GROUP_ITEMS; "driver": the driver's own choice, which
+device (lrt_cl.device.GROUP_ITEMS; "driver": the driver's own choice, which
 overflows PoCL 3.0's worker stack for the f64 divergence stencil, so those variants
 are left out of it).  Alternating rounds in one process; medians per setting.
 
@@ -25,7 +25,7 @@ def with_group_items(setting):
     def chooser(device, global_size):
         if setting == "driver":
             return None
-        device_mod.CPU_GROUP_ITEMS = setting
+        device_mod.GROUP_ITEMS = setting
         return original(device, global_size)
     chains_mod.local_size_for = chooser
 

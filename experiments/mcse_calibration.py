@@ -9,7 +9,6 @@ tests/test_convergence.py::test_mcse_is_calibrated.
         [--steps 2e7] [--seeds 12] [--per-set 6]
 """
 import argparse
-import os
 
 import numpy as np
 
@@ -31,7 +30,6 @@ def main():
     ap.add_argument("--per-set", type=int, default=6)
     ap.add_argument("--reference-samples", type=float, default=1e8)
     a = ap.parse_args()
-    os.environ.setdefault("LRT_CL_PROBE", "0")
     q = get_queue()
     ref = reference(a.g, a.ra, queue=q, progress=False)
     print(f"{a.variant} g={a.g:g} r_a={a.ra:g}, {a.steps:.3g} steps x {a.chains} chains; "

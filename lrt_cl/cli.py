@@ -477,7 +477,8 @@ def cmd_devices(a) -> int:
         for prec in ("f64", "f32") if info.fp64 else ("f32",):
             for name in VARIANT_NAMES:
                 r = check_case(info.spec, name, prec, chains)
-                rates = "  ".join(f"{row['layout']} {row['steps_per_s']:.3g}" for row in r["rows"])
+                rates = "  ".join(f"{row['layout']}" + (f" (width {row['width']})" if row.get("width", 1) > 1 else "")
+                                  + f" {row['steps_per_s']:.3g}" for row in r["rows"])
                 print(f"{info.spec:6s} {name:14s} {prec:4s} {'runs' if r['ok'] else 'FAILS':8s} "
                       f"{r.get('seconds', float('nan')):5.1f} s  {rates}"
                       + (f"  ({r['reason']})" if r["reason"] else ""), flush=True)

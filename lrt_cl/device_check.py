@@ -3,8 +3,9 @@ so that a driver crash is a failed case that names device, variant and precision
 
 `lrt-cl devices --check` and tests/test_devices.py run it.  A child places the
 default number of chains at exact start states, advances each layout the chooser
-may pick (the split step, or the walk kernel for variants without a stencil; the
-fused step, its fallback) a few steps, checks that they stay finite, valid and
+may pick (the split step, or the walk kernel for variants without a stencil, at the
+width the width probe chose on the device: lrt_cl/widths.py; the fused step, its
+fallback) a few steps, checks that they stay finite, valid and
 identical between layouts, and prints one JSON line per layout with its steps/s.
 """
 from __future__ import annotations
@@ -73,7 +74,7 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
         if not np.all(np.isfinite(s)) or st["nan_count"]:
             raise SystemExit(f"{name}: non-finite states or {st['nan_count']} NaN events")
         finals[name] = s
-        print(json.dumps(dict(layout=name, steps_per_s=rate, acceptance=st["acceptance"],
+        print(json.dumps(dict(layout=name, width=ens.width, steps_per_s=rate, acceptance=st["acceptance"],
                               invalid_rate=st["invalid_rate"])), flush=True)
     a, b = finals.values()
     # the layouts follow the same chains (tests/test_chains.py holds them to the last bit on
