@@ -48,6 +48,8 @@ CANDIDATES = (1, 16, 8)
 #: seconds one child may take for its widths (a failing 16-lane build of the pip PoCL takes
 #: 1.5-3 minutes to crash; a passing full f64 build about 10-30 s)
 PROBE_TIMEOUT_S = 300
+#: seconds each kept width's child may take to time its workload, after the builds
+TIMING_TIMEOUT_S = 60
 #: the signals of a crash in the driver or compiler (a verdict); others come from outside
 CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, signal.SIGABRT)
 #: the chains of the chains workload: a multiple of 16, not of 16 x PROBE_GROUPS, and of 64 x 16,
@@ -127,18 +129,23 @@ def _read_cache() -> dict:
 
 
 def _write_cache(key: str, entry: dict) -> None:
+    """Add one verdict; under a lock, since probes of several processes (lrt-cl devices
+    --check, the test suite's device cases) write the same file."""
+    import fcntl
     path = cache_file()
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    data = _read_cache()
-    data[key] = entry
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".widths.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1, sort_keys=True)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with open(path + ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        data = _read_cache()
+        data[key] = entry
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".widths.")
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump(data, f, indent=1, sort_keys=True)
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
 
 
 def device_spec(device) -> str:
@@ -170,14 +177,13 @@ def probe(device, program: Program) -> Verdict:
         for w, (seconds, reason, verdict) in _run_children(tmp, device, program, CANDIDATES).items():
             if reason is None:
                 tried[str(w)] = dict(ok=True, seconds=seconds)
-                with np.load(os.path.join(tmp, f"w{w}.npz")) as f:
-                    outputs[w] = {k: f[k] for k in f.files}
+                outputs[w] = _load_outputs(tmp, w)
             else:
                 tried[str(w)] = dict(ok=False, reason=reason)
                 cacheable &= verdict
     if 1 in outputs:
         for w in [w for w in outputs if w != 1]:
-            diff = [k for k in outputs[1] if not _same_bits(outputs[w][k], outputs[1][k])]
+            diff = _differs(outputs[w], outputs[1])
             if diff:
                 tried[str(w)] = dict(ok=False, reason=f"differs from width 1 in {', '.join(diff)}")
                 del outputs[w]
@@ -204,6 +210,20 @@ def _fastest(seconds: dict) -> int:
     """The widest width whose time is within TIME_MARGIN of the fastest."""
     best = min(seconds.values())
     return max(w for w, t in seconds.items() if t <= best * (1 + TIME_MARGIN))
+
+
+def _load_outputs(tmp: str, w: int) -> dict:
+    with np.load(os.path.join(tmp, f"w{w}.npz")) as f:
+        return {k: f[k] for k in f.files}
+
+
+def _differs(outputs: dict, reference: dict) -> list:
+    """The outputs that are not bit for bit the reference's."""
+    return [k for k in reference if k not in outputs or not _same_bits(outputs[k], reference[k])]
+
+
+def _same_outputs(tmp: str, w: int, reference: int) -> bool:
+    return not _differs(_load_outputs(tmp, w), _load_outputs(tmp, reference))
 
 
 def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
@@ -243,10 +263,14 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
                 start(w)
             for w in rest:
                 wait_for(w, "ready")
-        for w in procs:
-            if mark(w, "ready"):
-                open(os.path.join(tmp, f"w{w}.go"), "w").close()
-                wait_for(w, "done")
+        # timed only where there is a choice: the widths whose outputs equal width 1's
+        ready = [w for w in procs if mark(w, "ready")]
+        kept = [w for w in ready if w == first or _same_outputs(tmp, w, first)]
+        for w in ready:
+            timed = len(kept) > 1 and w in kept
+            open(os.path.join(tmp, f"w{w}.{'go' if timed else 'skip'}"), "w").close()
+            deadline = max(deadline, time.monotonic() + TIMING_TIMEOUT_S)
+            wait_for(w, "done")
     finally:
         for p in procs.values():
             if p.poll() is None:
@@ -264,7 +288,8 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
         last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")
         rc = p.returncode
         if rc == -signal.SIGKILL and time.monotonic() >= deadline:
-            out[w] = (None, f"no result within {PROBE_TIMEOUT_S} s", True)
+            out[w] = (None, f"its timing did not end within {TIMING_TIMEOUT_S} s" if mark(w, "ready")
+                      else f"no result within {PROBE_TIMEOUT_S} s", True)
         elif rc < 0:
             sig = signal.Signals(-rc)
             out[w] = (None, f"killed by {sig.name}" + (f" ({last[:160]})" if last else ""), sig in CRASH_SIGNALS)
@@ -275,7 +300,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
 
 # -- the workloads (in the child) ---------------------------------------------------------------
 def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
-    from .chains import Chains
+    from .chains import Chains, ChainsError
     from .scene import Scene
     from .start import exact_start
     from .variants import DELTA_MAX, FD_STEPS, get_variant
@@ -288,7 +313,10 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
               drop_det_m=program.drop_det_m, scalar_constraints=program.scalar_constraints,
               broken_term=program.broken_term, split=True, width=width, walk_steps=None if program.walk else 1)
     ens = Chains(queue, scene, v, PROBE_CHAINS, 5, program.precision, groups=PROBE_GROUPS, **kw)
-    ens.set_states(states)
+    try:
+        ens.set_states(states)
+    except ChainsError as e:       # a start this precision refuses: others in its place (the same at every width)
+        ens.set_states(np.resize(np.delete(states, e.chains, axis=0), states.shape))
     ens.advance(PROBE_STEPS)
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
@@ -304,7 +332,7 @@ def _reference_workload(queue, program: Program, width: int) -> tuple[dict, floa
     w, b = sampler.weights(7, 16 * 3, n)
     sums, valid = sampler.bin_sums(7, 0, n)
     out = dict(weights=w, bins=b, sums=sums, valid=np.int64(valid))
-    return out, lambda: sampler.bin_sums(7, 0, 1 << 18)
+    return out, lambda: sampler.bin_sums(7, 0, 1 << 16)
 
 
 def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, float]:
@@ -341,11 +369,12 @@ def _child(tmp: str, width: int) -> None:
     np.savez(os.path.join(tmp, f"w{width}.npz"), **out)
     open(os.path.join(tmp, f"w{width}.ready"), "w").close()
     parent, deadline = os.getppid(), time.monotonic() + PROBE_TIMEOUT_S
-    while not os.path.exists(os.path.join(tmp, f"w{width}.go")):
+    go, skip = (os.path.join(tmp, f"w{width}.{what}") for what in ("go", "skip"))
+    while not os.path.exists(go) and not os.path.exists(skip):
         if os.getppid() != parent or time.monotonic() > deadline:
             sys.exit("the probe's parent is gone")
         time.sleep(0.01)
-    seconds = _best_seconds(queue, timed)
+    seconds = _best_seconds(queue, timed) if os.path.exists(go) else 0.0
     with open(os.path.join(tmp, f"w{width}.done"), "w") as f:
         f.write(repr(seconds))
 

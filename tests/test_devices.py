@@ -145,3 +145,42 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
         assert set(verdict.tried) == {"1", "16", "8"} and verdict.tried["1"]["ok"]
         assert verdict.width in (1, 8, 16) and verdict.tried[str(verdict.width)]["ok"]
     assert len(json.load(open(widths.cache_file()))) == 2
+
+
+def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypatch, tmp_path):
+    """A quadrature that comes out NaN (the pip PoCL's 16-lane build on an AVX-512 EPYC did)
+    is the device's fault, not a result: refused before the cache, never the user's bad input."""
+    from lrt_cl import quadrature, reference
+    from lrt_cl.device import DeviceFault
+    from lrt_cl.scene import Scene
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    real = quadrature.quadrature_reference
+
+    def nan_quadrature(*a, **k):
+        res = real(*a, **k)
+        res["rho"] = np.full_like(res["rho"], np.nan)
+        return res
+    monkeypatch.setattr(quadrature, "quadrature_reference", nan_quadrature)
+    with pytest.raises(DeviceFault, match="non-finite rho"):
+        reference.reference(scene=Scene.cell(100.0, 0.25), queue=queue, eps=1e-4)
+    assert not os.path.exists(os.path.join(str(tmp_path), "reference")) or not os.listdir(
+        os.path.join(str(tmp_path), "reference"))
+
+
+def test_a_device_that_runs_nothing_is_a_device_failure_exit_3(monkeypatch, tmp_path, capsys):
+    from lrt_cl import cli, widths
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    broken = widths.Verdict(0, {"1": dict(ok=False, reason="killed by SIGABRT (LLVM ERROR: Do not know how "
+                                                             "to scalarize this operator's operand!)")})
+    monkeypatch.setattr(widths, "probe", lambda device, program: broken)
+    rc = cli.main(["reference", "--g", "100", "--ra", "0.25", "--device", DEVICES[0][0],
+                   "--out", str(tmp_path / "ref.npz")])
+    err = capsys.readouterr().err
+    assert rc == 3 and "device failure" in err and "SIGABRT" in err, err
+    assert not (tmp_path / "ref.npz").exists()
+    # and such a device is never the default
+    from lrt_cl.device import DeviceError, find_device
+    monkeypatch.delenv("LRT_CL_DEVICE", raising=False)
+    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
+    with pytest.raises(DeviceError, match="no OpenCL device runs the kernels.*SIGABRT"):
+        find_device(None)
