@@ -104,14 +104,13 @@ def walks(variant: Variant) -> bool:
     return not variant.needs_stencil
 
 
-def chosen_width(device, variant: Variant, precision: str, n: int, drop_det_m: bool = False,
-                 scalar_constraints: bool = False, broken_term: str | None = None, walk: bool = False) -> int:
+def chosen_width(device, variant: Variant, precision: str, n: int, scalar_constraints: bool = False,
+                 walk: bool = False) -> int:
     """Chains per work-item of the variant's split step (or walk kernel) on `device`: the
     fastest width that the width probe found to build, run and follow width 1 bit for bit
     there (lrt_cl/widths.py), among those that divide n."""
     from .widths import chains_program, width_for
-    return width_for(device, chains_program(variant.name, precision, drop_det_m, scalar_constraints, broken_term,
-                                            walk), divides=n)
+    return width_for(device, chains_program(variant.name, precision, scalar_constraints, walk), divides=n)
 
 
 #: work-items of the split step's compaction of the valid proposals where the chains are one
@@ -227,8 +226,8 @@ class Chains:
         self.split = split
         self.width = 1
         if self.split:
-            self.width = (chosen_width(queue.device, variant, precision, n, drop_det_m, scalar_constraints, broken_term,
-                                       self.walk_steps > 1) if width is None else int(width))
+            self.width = (chosen_width(queue.device, variant, precision, n, scalar_constraints, self.walk_steps > 1)
+                          if width is None else int(width))
             if self.width not in WIDTHS or n % self.width:
                 raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
         # the histogram count: by atomic increments where the split step's work-items are single

@@ -145,8 +145,7 @@ class RunSession:
                       record_per_decade=record_per_decade,
                       reference=reference_record(ref),
                       device=queue_info(queue).label, version=__version__)
-        config["layout"] = "split" if choose_split(queue.device, v.name, precision, drop_det_m,
-                                                   scalar_constraints) else "fused"
+        config["layout"] = "split" if choose_split(queue.device, v.name, precision, scalar_constraints) else "fused"
         ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()
@@ -264,7 +263,7 @@ class RunSession:
         if config.get("layout") is None or config.get("device") != queue_info(queue).label:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
             config["layout"] = "split" if choose_split(queue.device, config["variant"], config["precision"],
-                                                       config["drop_det_m"], config["scalar_constraints"]) else "fused"
+                                                       config["scalar_constraints"]) else "fused"
             config["device"] = queue_info(queue).label
         ens = cls._chains(config, queue)
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")

@@ -88,7 +88,7 @@ def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64
     kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
               scalar_constraints=scalar_constraints, broken_term=broken_term)
     if split is None:
-        split = choose_split(queue.device, v.name, precision, drop_det_m, scalar_constraints, broken_term)
+        split = choose_split(queue.device, v.name, precision, scalar_constraints)
     ens = Chains(queue, scene, v, len(states), seed, precision, split=split, **kw, **layout)
     ens.set_states(states)
     return ens, ts

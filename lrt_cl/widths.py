@@ -17,7 +17,7 @@ and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where 
 * A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceFault
   naming the reason).
 
-Verdicts are cached in $LRT_CL_CACHE/widths.json per device (platform, driver, name), package
+Verdicts are cached in $LRT_CL_CACHE/widths.json (or the file $LRT_CL_WIDTHS) per device (platform, driver, name), package
 version, kernel sources, the host code that launches them and program (family, precision, build switches); not the scene's
 constants, which change no code path.  A child killed from outside (SIGKILL of the OOM killer,
 SIGTERM) gives no verdict and is not cached: the run takes width 1 for now.
@@ -68,21 +68,19 @@ class ProgramFails(DeviceFault):
 @dataclasses.dataclass(frozen=True)
 class Program:
     """A wide program, as the width probe keys it: `family` is "chains" (the split step of
-    `variant` with its build switches, or with `walk` its walk kernel), "reference" or
-    "quadrature"."""
+    `variant`, with `walk` its walk kernel; `scalar_constraints` its other constraint layout),
+    "reference" or "quadrature".  The diagnostic builds of a variant (a broken control's term
+    left out, drop_det_m) take the verdict of the variant's own program: they remove one term
+    of the same code, and a probe of each would cost the test suite a dozen probes."""
     family: str
     precision: str = "f64"
     variant: str | None = None
-    drop_det_m: bool = False
     scalar_constraints: bool = False
-    broken_term: str | None = None
     walk: bool = False
 
     def label(self) -> str:
         what = self.family if self.variant is None else f"{self.variant} ({'walk' if self.walk else 'split step'})"
-        extra = [k for k in ("drop_det_m", "scalar_constraints") if getattr(self, k)]
-        extra += [f"broken {self.broken_term}"] if self.broken_term else []
-        return f"{what} {self.precision}" + (f" [{', '.join(extra)}]" if extra else "")
+        return f"{what} {self.precision}" + (" [scalar constraints]" if self.scalar_constraints else "")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,9 +95,13 @@ class Verdict:
         return self.width > 0
 
 
+#: the verdicts' file, where it is not $LRT_CL_CACHE/widths.json
+ENV_CACHE_FILE = "LRT_CL_WIDTHS"
+
+
 def cache_file() -> str:
     from .reference import cache_dir
-    return os.path.join(cache_dir(), "widths.json")
+    return os.environ.get(ENV_CACHE_FILE) or os.path.join(cache_dir(), "widths.json")
 
 
 def _device_key(device) -> dict:
@@ -310,8 +312,8 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     h, h2 = FD_STEPS[program.precision]
     dt = 0.05 if v.precond else 1e-3
     kw = dict(dt_fixed=dt, dt_max=dt, kappa=1.0, h=h, h2=h2, reg=1.0 / DELTA_MAX ** 2,
-              drop_det_m=program.drop_det_m, scalar_constraints=program.scalar_constraints,
-              broken_term=program.broken_term, split=True, width=width, walk_steps=None if program.walk else 1)
+              scalar_constraints=program.scalar_constraints, split=True, width=width,
+              walk_steps=None if program.walk else 1)
     ens = Chains(queue, scene, v, PROBE_CHAINS, 5, program.precision, groups=PROBE_GROUPS, **kw)
     try:
         ens.set_states(states)
@@ -402,25 +404,24 @@ def health(device) -> str | None:
     return "; ".join(f"width {w}: {t.get('reason')}" for w, t in verdict.tried.items() if not t["ok"])
 
 
-def chains_program(variant: str, precision: str, drop_det_m: bool = False, scalar_constraints: bool = False,
-                   broken_term: str | None = None, walk: bool | None = None) -> Program:
+def chains_program(variant: str, precision: str, scalar_constraints: bool = False,
+                   walk: bool | None = None) -> Program:
     """The program of a variant's split step; `walk` None: the walk kernel where the variant
     has no stencil (the split layout's default, chains.walks)."""
     if walk is None:
         from .chains import walks
         from .variants import get_variant
         walk = walks(get_variant(variant))
-    return Program("chains", precision, variant, bool(drop_det_m), bool(scalar_constraints), broken_term, bool(walk))
+    return Program("chains", precision, variant, bool(scalar_constraints), bool(walk))
 
 
-def choose_split(device, variant: str, precision: str, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 broken_term: str | None = None) -> bool:
+def choose_split(device, variant: str, precision: str, scalar_constraints: bool = False) -> bool:
     """The layout chooser: the split step (chains.DEFAULT_SPLIT) where the variant's split
     program runs on the device at some width, else the fused step (with a warning)."""
     from .chains import DEFAULT_SPLIT
     if not DEFAULT_SPLIT:
         return False
-    program = chains_program(variant, precision, drop_det_m, scalar_constraints, broken_term)
+    program = chains_program(variant, precision, scalar_constraints)
     verdict = probe(device, program)
     if not verdict.runs:
         warnings.warn(f"the split step of {program.label()} does not run on {device.name.strip()} "

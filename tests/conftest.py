@@ -46,9 +46,13 @@ def queue(request):
 
 
 def pytest_configure(config):
-    # references and width verdicts computed by the tests are cached for the session only
-    # unless the caller points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run);
-    # set before collection, which chooses the devices (widths.health)
+    # references computed by the tests are cached for the session only unless the caller
+    # points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run).  The width
+    # verdicts (lrt_cl/widths.py) stay in the user's cache: they are keyed by the device, its
+    # driver and every source they depend on, and probing each program anew costs a test run
+    # 15-60 s a program.  Set before collection, which chooses the devices (widths.health).
+    from lrt_cl.widths import ENV_CACHE_FILE, cache_file
+    os.environ.setdefault(ENV_CACHE_FILE, cache_file())
     if not os.environ.get("LRT_CL_CACHE"):
         import tempfile
         os.environ["LRT_CL_CACHE"] = tempfile.mkdtemp(prefix="lrt_cl_test_cache.")

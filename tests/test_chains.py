@@ -150,9 +150,9 @@ def test_merged_log_ratio_sees_each_term(queue, rng, term, name):
     # dt_max 10 and kappa 0.1, so that the adaptive rule kappa^2 / b^T M b binds and dt varies
     # between X and X' (nograd's drift is small: at kappa = 1 it binds on 2 % of the pairs)
     kw = dict(dt_max=10.0, kappa=0.1)
-    good = _ensemble(queue, sc, name, 64, **kw)
+    good = _ensemble(queue, sc, name, 64, split=False, **kw)       # the probe kernels only
     fwd, rev = good.proposal_log_q(a, b), good.proposal_log_q(b, a)
-    broken = _ensemble(queue, sc, name, 64, broken_term=term, **kw).proposal_log_ratio(a, b)
+    broken = _ensemble(queue, sc, name, 64, broken_term=term, split=False, **kw).proposal_log_ratio(a, b)
     seen = (np.abs(broken - (rev - fwd)) > _ratio_tolerance("f64", fwd, rev))[ok]
     assert seen.mean() > 0.05, f"{term} left out of {name}'s ratio differs on {seen.mean():.3f} of the pairs"
 

@@ -92,6 +92,7 @@ def _fake_children(monkeypatch, behaviour):
 @pytest.fixture
 def probe_env(monkeypatch, tmp_path):
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    monkeypatch.setenv("LRT_CL_WIDTHS", str(tmp_path / "widths.json"))
     monkeypatch.setenv("LRT_CL_PROBE", "1")
 
 
@@ -170,6 +171,7 @@ def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypa
 def test_a_device_that_runs_nothing_is_a_device_failure_exit_3(monkeypatch, tmp_path, capsys):
     from lrt_cl import cli, widths
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    monkeypatch.setenv("LRT_CL_WIDTHS", str(tmp_path / "widths.json"))
     broken = widths.Verdict(0, {"1": dict(ok=False, reason="killed by SIGABRT (LLVM ERROR: Do not know how "
                                                              "to scalarize this operator's operand!)")})
     monkeypatch.setattr(widths, "probe", lambda device, program: broken)
