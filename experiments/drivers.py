@@ -1,0 +1,103 @@
+"""The driver matrix of docs/stability.md ("Drivers"): for each OpenCL implementation and CPU
+target, the width the width probe chooses for each wide program (lrt_cl/widths.py), what each
+width gave, the probe's wall time, and the steps/s of the default layout at the chosen width.
+
+A target is an environment for a child process: ``OCL_ICD_VENDORS`` picks the implementation
+(Debian's PoCL, the pip PoCL alone, Oclgrind), and Debian's PoCL 3.1 builds for another CPU
+than the host's with ``POCL_LLVM_CPU_NAME`` and ``POCL_KERNELLIB_NAME`` (the pip PoCL 3.0 has
+no such switch).  Every target probes into a cache of its own (cold verdicts; the driver's
+own binary cache is left as it is).
+
+    python experiments/drivers.py [--targets debian,debian-sse2,pip] [--programs ...] [--out drivers.json]
+"""
+import argparse
+import glob
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import pyopencl
+
+PIP_ICD = (glob.glob(os.path.join(os.path.dirname(pyopencl.__file__), ".libs", "pocl.icd")) or [None])[0]
+
+
+def _vendors(*icds) -> str:
+    """A folder of .icd files naming these ICD libraries or files."""
+    folder = tempfile.mkdtemp(prefix="lrt_cl_icd.")
+    for i, icd in enumerate(icds):
+        lib = open(icd).read().strip() if icd.endswith(".icd") else icd
+        with open(os.path.join(folder, f"{i}.icd"), "w") as f:
+            f.write(lib + "\n")
+    return folder
+
+
+TARGETS = {
+    "debian": dict(icd="/etc/OpenCL/vendors/pocl.icd", env={}),
+    "debian-avx": dict(icd="/etc/OpenCL/vendors/pocl.icd",
+                       env={"POCL_LLVM_CPU_NAME": "sandybridge", "POCL_KERNELLIB_NAME": "avx"}),
+    "debian-sse2": dict(icd="/etc/OpenCL/vendors/pocl.icd",
+                        env={"POCL_LLVM_CPU_NAME": "x86-64", "POCL_KERNELLIB_NAME": "sse2"}),
+    "pip": dict(icd=PIP_ICD, env={}),
+    "oclgrind": dict(icd="/usr/lib/oclgrind/liboclgrind-rt-icd.so", env={}),
+}
+PROGRAMS = ("reference:f32", "reference:f64", "quadrature:f64", "metropolis:f64", "full:f64", "metropolis-T1:f64",
+            "metropolis:f32", "full:f32", "metropolis-T1:f32")
+
+CHILD = r"""
+import json, sys, time
+from lrt_cl import widths
+from lrt_cl.bench import run_bench
+from lrt_cl.device import list_devices
+info, dev = list_devices()[0]
+rows = []
+for spec in sys.argv[1].split(","):
+    name, precision = spec.split(":")
+    prog = (widths.Program(name, precision) if name in ("reference", "quadrature")
+            else widths.chains_program(name, precision))
+    t = time.perf_counter()
+    v = widths.probe(dev, prog)
+    row = dict(device=info.label, program=prog.label(), width=v.width, tried=v.tried,
+               probe_s=time.perf_counter() - t)
+    if prog.family == "chains" and v.runs and sys.argv[2] != "0":
+        b = run_bench(variants=[name], precisions=(precision,), chains=16384, steps=int(sys.argv[2]), repeats=3,
+                      layouts=("auto",), emit=lambda r: None, numpy_peer=False, jax_peer=False,
+                      devices=[info.spec])
+        row["steps_per_s"] = b[0]["steps_per_s"]
+    print(json.dumps(row), flush=True)
+"""
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--targets", default="debian,debian-avx,debian-sse2,pip")
+    ap.add_argument("--programs", default=",".join(PROGRAMS))
+    ap.add_argument("--bench-steps", type=int, default=20, help="steps per timed batch (0: no bench)")
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+    results = {}
+    for target in a.targets.split(","):
+        t = TARGETS[target]
+        cache = tempfile.mkdtemp(prefix=f"lrt_cl_drivers_{target}.")
+        env = dict(os.environ, OCL_ICD_VENDORS=_vendors(t["icd"]), LRT_CL_CACHE=cache,
+                   LRT_CL_WIDTHS=os.path.join(cache, "widths.json"), **t["env"])
+        proc = subprocess.run([sys.executable, "-c", CHILD, a.programs, str(a.bench_steps)], env=env,
+                              capture_output=True, text=True)
+        rows = [json.loads(x) for x in proc.stdout.splitlines() if x.startswith("{")]
+        results[target] = dict(rows=rows, rc=proc.returncode, tail=proc.stderr.strip().splitlines()[-3:])
+        for r in rows:
+            widths = "  ".join(f"{w}: " + (f"{x['seconds'] * 1e3:.2f} ms" if x["ok"] else x["reason"][:60])
+                               for w, x in r["tried"].items())
+            rate = f"  {r['steps_per_s']:.3g} steps/s" if "steps_per_s" in r else ""
+            print(f"{target:12s} {r['device'][:48]:48s} {r['program']:28s} width {r['width']:2d}  "
+                  f"probe {r['probe_s']:5.1f} s{rate}  [{widths}]", flush=True)
+        if proc.returncode:
+            print(f"{target}: exit {proc.returncode}: {' | '.join(results[target]['tail'])}", flush=True)
+    if a.out:
+        with open(a.out, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
