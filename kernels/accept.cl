@@ -4,13 +4,13 @@
  * move of its chain (decide.cl); for a variant without a stencil the decision
  * and the move of every chain.
  *
- * Width-generic (real.h): built with LRT_WIDTH = 16 on CPUs (8 where 16 does
- * not divide the chain count), each work-item carrying that many chains as
- * double16 / float16 vectors.  PoCL vectorises a scalar kernel across
+ * Width-generic (real.h): built with LRT_WIDTH = 16 or 8 where the device
+ * builds that right and it divides the chain count (lrt_cl/widths.py), each
+ * work-item carrying that many chains as vectors.  PoCL vectorises a scalar kernel across
  * work-items only when LLVM's SLP vectoriser has packed nothing into 2-vectors
  * first, and in this kernel it always packs something (the forward and reverse
  * densities, the metric sums, the logs); written for lanes, the kernel is vector
- * code by construction.  With LRT_WIDTH = 1 (GPUs) it is the scalar kernel;
+ * code by construction.  With LRT_WIDTH = 1 it is the scalar kernel;
  * every width gives the same bits (tests/test_chains.py).
  */
 #include "stencil.h"

@@ -27,7 +27,8 @@ typedef float scalar_t;
  * preconditioner, decide.cl): 1 -- real_t is a scalar and PoCL vectorises
  * across work-items where it can; 8 or 16 -- real_t is double8 / double16 /
  * float8 / float16 and the code is vector code by construction (stencil.cl,
- * accept.cl: the split step's kernels on CPUs; vectoriser rule V4 of
+ * accept.cl: the split step's kernels where the device builds them right,
+ * lrt_cl/widths.py; vectoriser rule V4 of
  * docs/performance.md).
  *
  *   real_t    one real per chain             scalar_t  one real

@@ -3,9 +3,9 @@
  * with the divergence term, most of the work of a step -- stored as the
  * differences of their pairs (stencil.h).
  *
- * Width-generic (real.h): built with LRT_WIDTH = 16 on CPUs (as accept.cl),
- * where a work-item evaluates 8 stencil points for 16 consecutive chains as
- * double16 / float16 vector code in 512-bit registers (vectoriser rule V4,
+ * Width-generic (real.h): built at the width of accept.cl, where a work-item
+ * evaluates 8 stencil points for W consecutive chains as vector code (W = 16:
+ * double16 / float16 in 512-bit registers) (vectoriser rule V4,
  * docs/performance.md).
  */
 #include "stencil.h"

@@ -19,7 +19,7 @@
  *
  * A variant without a stencil runs only propose_step and accept_step (block of
  * 16 chains: the decision and the move).  All are
- * width-generic vector code (real.h: LRT_WIDTH; 16 on CPUs, 1 on GPUs), one
+ * width-generic vector code (real.h: LRT_WIDTH, 16, 8 or 1 as lrt_cl/widths.py chose), one
  * program (vectoriser rule V4, docs/performance.md).
  *
  * Same random numbers, same stencil, same formulas as the fused step

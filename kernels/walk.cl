@@ -14,8 +14,8 @@
  * histograms afterwards.  Per step, the split step moves the state through
  * memory twice and launches three kernels; here only the bins go to memory.
  *
- * Width-generic (real.h): LRT_WIDTH = 16 on CPUs (work-item i carries chains
- * 16 i .. 16 i + 15), 1 on GPUs.  Same random numbers, same formulas as the
+ * Width-generic (real.h): LRT_WIDTH = W (16, 8 or 1, as lrt_cl/widths.py chose;
+ * work-item i carries chains W i .. W i + W - 1).  Same random numbers, same formulas as the
  * fused and split steps (draw_proposal, eval_path, decide are shared): the
  * same chains, bit for bit (tests/test_chains.py).
  */

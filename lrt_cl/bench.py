@@ -113,7 +113,11 @@ def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
     out = cla.empty(queue, n, dt)
     args = (out.data, dt(0.999999), dt(1e-7))
     best = (0.0, 1)
-    for w in widths:
+    # only the widths the device builds right (its reference sampler's verdict, lrt_cl/widths.py):
+    # a failing 16-lane build may take the process down
+    from .widths import Program, probe
+    kept = probe(queue.device, Program("reference", precision)).tried
+    for w in [w for w in widths if kept.get(str(w), {}).get("ok")]:
         src = f"#define LRT_DOUBLE {int(precision == 'f64')}\n#define PEAK_WIDTH {w}\n" + PEAK_SRC
         k = cl.Kernel(cl.Program(queue.context, src).build(), "peak")
         ls = local_size_for(queue.device, (n // w,))

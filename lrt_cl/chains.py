@@ -121,8 +121,9 @@ SCAN_COMPACT_ITEMS = 256
 
 def compact_items(device, width: int) -> int:
     """Work-items of the one work-group that compacts the valid proposals (kernels/compact.cl):
-    a serial pass where the work-items are vectors of chains (width > 1: CPUs, whose cores are
-    few), a work-group scan where they are single chains (the device's lanes are its work-items)."""
+    a serial pass where the work-items are vectors of chains (width > 1: the device's lanes are
+    inside each work-item, and its cores are few), a work-group scan where they are single
+    chains (the device's lanes are its work-items)."""
     if width > 1:
         return 1
     return min(SCAN_COMPACT_ITEMS, device.max_work_group_size)

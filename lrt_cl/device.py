@@ -157,7 +157,7 @@ def _best(devices) -> "cl.Device":
         if why is None:
             return dev
         reasons.append(f"{info.spec} ({info.label}): {why}")
-    raise DeviceError("no OpenCL device runs the kernels: " + "; ".join(reasons))
+    raise DeviceFault("no OpenCL device runs the kernels: " + "; ".join(reasons))
 
 
 #: work-items per work-group that the host asks of every device (at most its own limit).  PoCL

@@ -9,18 +9,21 @@ pip PoCL's generic CPU target builds 16-lane float64 kernels on one CPU and abor
 and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where it was tried:
 
 * A child process per width of CANDIDATES builds the program at that width, runs a fixed
-  workload on it (`WORKLOADS`) and saves every output buffer; the children build side by
-  side, then time the workload one at a time.
+  workload on it (`WORKLOADS`) and saves every output buffer; width 1's child first, then
+  the others side by side, then they time the workload one at a time.
 * A width is kept where its child finished and its outputs equal width 1's bit for bit; the
-  fastest kept width is taken.  A child that dies (a signal, LLVM's abort), raises or
-  exceeds PROBE_TIMEOUT_S fails that width alone.
+  widest kept width within TIME_MARGIN of the fastest is taken.  A child that dies (a
+  signal, LLVM's abort), fails an OpenCL call or exceeds PROBE_TIMEOUT_S fails that width
+  alone.
 * A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceFault
   naming the reason).
 
-Verdicts are cached in $LRT_CL_CACHE/widths.json (or the file $LRT_CL_WIDTHS) per device (platform, driver, name), package
-version, kernel sources, the host code that launches them and program (family, precision, build switches); not the scene's
-constants, which change no code path.  A child killed from outside (SIGKILL of the OOM killer,
-SIGTERM) gives no verdict and is not cached: the run takes width 1 for now.
+Verdicts are cached in $LRT_CL_CACHE/widths.json (or the file $LRT_CL_WIDTHS) per device
+(platform, driver, name), package version, kernel sources, the host code that launches them
+and program (family, precision, variant, walk, constraint layout); not the scene's constants,
+which change no branch of the code.  What is no verdict on the device is not cached: a child
+killed from outside (SIGKILL of the OOM killer, SIGTERM), one past its time budget (a loaded
+machine, a simulator), one whose error was not OpenCL's; that run does without the width.
 ``LRT_CL_PROBE=0`` skips the probes: every wide program takes width 1 (correct everywhere
 width 1 is, and slow on CPUs).
 """
@@ -50,6 +53,8 @@ CANDIDATES = (1, 16, 8)
 PROBE_TIMEOUT_S = 300
 #: seconds each kept width's child may take to time its workload, after the builds
 TIMING_TIMEOUT_S = 60
+#: the exit status of a probe child whose OpenCL calls failed (a verdict on the device)
+DEVICE_EXIT = 4
 #: the signals of a crash in the driver or compiler (a verdict); others come from outside
 CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, signal.SIGABRT)
 #: the chains of the chains workload: a multiple of 16, not of 16 x PROBE_GROUPS, and of 64 x 16,
@@ -110,13 +115,14 @@ def _device_key(device) -> dict:
 
 
 #: the host modules whose code launches each family's kernels (part of the key)
-FAMILY_MODULES = {"chains": "chains", "reference": "reference", "quadrature": "quadrature"}
+FAMILY_MODULES = {"chains": ("chains", "variants"), "reference": ("reference",), "quadrature": ("quadrature",)}
 
 
 def probe_key(device, program: Program) -> str:
     import importlib
     from .reference import rule_hash
-    host = rule_hash(sys.modules[__name__], importlib.import_module("." + FAMILY_MODULES[program.family], __package__))
+    host = rule_hash(sys.modules[__name__], *(importlib.import_module("." + m, __package__)
+                                              for m in FAMILY_MODULES[program.family]))
     return json.dumps(dict(_device_key(device), version=__version__, kernels=sources_hash(), host=host,
                            **dataclasses.asdict(program)), sort_keys=True)
 
@@ -135,7 +141,7 @@ def _write_cache(key: str, entry: dict) -> None:
     --check, the test suite's device cases) write the same file."""
     import fcntl
     path = cache_file()
-    os.makedirs(os.path.dirname(path), exist_ok=True)
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     with open(path + ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         data = _read_cache()
@@ -194,7 +200,11 @@ def probe(device, program: Program) -> Verdict:
         width = 0
     verdict = Verdict(width, tried)
     if cacheable:
-        _write_cache(probe_key(device, program), dict(width=width, tried=tried))
+        try:
+            _write_cache(probe_key(device, program), dict(width=width, tried=tried))
+        except OSError as e:         # a cache that cannot be written: probed again next time
+            warnings.warn(f"the width verdict of {program.label()} was not cached: {e}", RuntimeWarning,
+                          stacklevel=2)
     wrong = {w: t["reason"] for w, t in tried.items() if not t["ok"] and w != "1"}
     if wrong and width > 0:
         warnings.warn(f"{program.label()} on {device.name.strip()}: width {', '.join(wrong)} not used "
@@ -236,25 +246,32 @@ def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 def _run_children(tmp: str, device, program: Program, widths) -> dict:
     """One child per width: width 1's first, alone (it builds the programs that do not depend
     on the width, which the driver's cache then gives the others), then the others side by
-    side; once each is ready or gone, they time their workloads one at a time, so that no
-    timing shares the cores.  Returns per width tried (seconds, None, True) or (None, reason,
-    whether the reason is a verdict); where width 1 fails, the others are not tried."""
+    side, each with PROBE_TIMEOUT_S to build and run; then, where more than one width gave
+    width 1's outputs, those time their workloads one at a time (TIMING_TIMEOUT_S each), so
+    that no timing shares the cores.  Returns per width tried (seconds, None, True) -- inf
+    seconds where its timing did not end -- or (None, reason, whether the reason is a
+    verdict).  Where width 1 fails, the others are not tried."""
     with open(os.path.join(tmp, "args.json"), "w") as f:
         json.dump(dict(device=device_spec(device), program=dataclasses.asdict(program)), f)
     env = dict(os.environ, **{ENV_PROBE: "0"})
-    deadline = time.monotonic() + PROBE_TIMEOUT_S
-    procs = {}
+    procs, deadlines, timed_out = {}, {}, set()
 
     def start(w):
         with open(os.path.join(tmp, f"w{w}.err"), "w") as err:
             procs[w] = subprocess.Popen([sys.executable, "-m", "lrt_cl.widths", tmp, str(w)], env=env,
                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
+        deadlines[w] = time.monotonic() + PROBE_TIMEOUT_S
 
     def mark(w, what):
         return os.path.exists(os.path.join(tmp, f"w{w}.{what}"))
 
     def wait_for(w, what):
-        while not mark(w, what) and procs[w].poll() is None and time.monotonic() < deadline:
+        """Until the child marks `what` or exits; past its deadline it is killed."""
+        while not mark(w, what) and procs[w].poll() is None:
+            if time.monotonic() > deadlines[w]:
+                timed_out.add(w)
+                procs[w].kill()
+                break
             time.sleep(0.02)
     try:
         first, rest = widths[0], list(widths[1:])
@@ -266,12 +283,12 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
             for w in rest:
                 wait_for(w, "ready")
         # timed only where there is a choice: the widths whose outputs equal width 1's
-        ready = [w for w in procs if mark(w, "ready")]
+        ready = [w for w in procs if mark(w, "ready") and w not in timed_out]
         kept = [w for w in ready if w == first or _same_outputs(tmp, w, first)]
         for w in ready:
             timed = len(kept) > 1 and w in kept
+            deadlines[w] = time.monotonic() + TIMING_TIMEOUT_S
             open(os.path.join(tmp, f"w{w}.{'go' if timed else 'skip'}"), "w").close()
-            deadline = max(deadline, time.monotonic() + TIMING_TIMEOUT_S)
             wait_for(w, "done")
     finally:
         for p in procs.values():
@@ -280,23 +297,26 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
             p.wait()
     out = {}
     for w, p in procs.items():
-        if mark(w, "done"):
-            with open(os.path.join(tmp, f"w{w}.done")) as f:
-                out[w] = (float(f.read()), None, True)
+        if mark(w, "ready") and (mark(w, "done") or w in timed_out):
+            seconds = float("inf")
+            if mark(w, "done"):
+                with open(os.path.join(tmp, f"w{w}.done")) as f:
+                    seconds = float(f.read())
+            out[w] = (seconds, None, True)
             continue
         with open(os.path.join(tmp, f"w{w}.err"), errors="replace") as f:
             lines = [x.strip() for x in f.read().splitlines() if x.strip()]
         # the last line that says what went wrong (LLVM's and pyopencl's errors, a Python exception)
         last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")
         rc = p.returncode
-        if rc == -signal.SIGKILL and time.monotonic() >= deadline:
-            out[w] = (None, f"its timing did not end within {TIMING_TIMEOUT_S} s" if mark(w, "ready")
-                      else f"no result within {PROBE_TIMEOUT_S} s", True)
+        if w in timed_out:
+            # slow is not wrong: no verdict (a loaded machine, a simulator)
+            out[w] = (None, f"no result within {PROBE_TIMEOUT_S} s", False)
         elif rc < 0:
             sig = signal.Signals(-rc)
             out[w] = (None, f"killed by {sig.name}" + (f" ({last[:160]})" if last else ""), sig in CRASH_SIGNALS)
         else:
-            out[w] = (None, f"exit {rc}: {last[:200] or 'no output'}", True)
+            out[w] = (None, f"exit {rc}: {last[:200] or 'no output'}", rc == DEVICE_EXIT)
     return out
 
 
@@ -310,8 +330,10 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     scene = Scene.cell(100.0, 0.025)          # many invalid proposals (an invalid rate of about 0.6)
     states, _ = exact_start(queue, scene, PROBE_CHAINS, seed=11, precision=program.precision)
     h, h2 = FD_STEPS[program.precision]
+    # steps long enough that most valid proposals are rejected too; kappa 0.1, so that the
+    # adaptive rule kappa^2 / b^T M b binds and dt varies from chain to chain
     dt = 0.05 if v.precond else 1e-3
-    kw = dict(dt_fixed=dt, dt_max=dt, kappa=1.0, h=h, h2=h2, reg=1.0 / DELTA_MAX ** 2,
+    kw = dict(dt_fixed=dt, dt_max=dt, kappa=0.1, h=h, h2=h2, reg=1.0 / DELTA_MAX ** 2,
               scalar_constraints=program.scalar_constraints, split=True, width=width,
               walk_steps=None if program.walk else 1)
     ens = Chains(queue, scene, v, PROBE_CHAINS, 5, program.precision, groups=PROBE_GROUPS, **kw)
@@ -323,17 +345,23 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
                counts=ens.counts_by_group.copy())
+    if getattr(ens, "prop", None) is not None:
+        out["proposals"] = ens.prop.get()         # the last step's proposals, valid or not, of every chain
     return out, lambda: ens.advance(TIMED_STEPS)
 
 
 def _reference_workload(queue, program: Program, width: int) -> tuple[dict, float]:
-    from .reference import ReferenceSampler
+    from .reference import BIN_RUN, ReferenceSampler
     from .scene import Scene
-    sampler = ReferenceSampler(queue, Scene.cell(100.0, 0.025), program.precision, lanes=width)
-    n = 1 << 14
+    scene = Scene.cell(100.0, 0.025)
+    sampler = ReferenceSampler(queue, scene, program.precision, lanes=width)
+    n = 4 * BIN_RUN + 16 * 3                  # a last run of the binning shorter than the others
     w, b = sampler.weights(7, 16 * 3, n)
     sums, valid = sampler.bin_sums(7, 0, n)
-    out = dict(weights=w, bins=b, sums=sums, valid=np.int64(valid))
+    # the preprint's sampler (start.preprint_start): no hole or theta importance fractions
+    plain = ReferenceSampler(queue, scene, program.precision, hole_fraction=0.0, theta_fraction=0.0, lanes=width)
+    pw, pb = plain.weights(9, 0, 1 << 12)
+    out = dict(weights=w, bins=b, sums=sums, valid=np.int64(valid), plain_weights=pw, plain_bins=pb)
     return out, lambda: sampler.bin_sums(7, 0, 1 << 16)
 
 
@@ -360,25 +388,40 @@ def _best_seconds(queue, work, repeats: int = 3) -> float:
 
 def _child(tmp: str, width: int) -> None:
     """Build and run `width`'s workload, save its outputs, mark it ready; time it once the
-    parent says go."""
+    parent says go.  An OpenCL error (a build that fails, a kernel missing from a program)
+    exits with DEVICE_EXIT, a verdict on the device; any other error is the host's."""
+    import pyopencl as cl
     from .device import get_queue
     with open(os.path.join(tmp, "args.json")) as f:
         a = json.load(f)
     program = Program(**a["program"])
-    queue = get_queue(a["device"])
-    out, timed = WORKLOADS[program.family](queue, program, width)
-    queue.finish()
-    np.savez(os.path.join(tmp, f"w{width}.npz"), **out)
-    open(os.path.join(tmp, f"w{width}.ready"), "w").close()
-    parent, deadline = os.getppid(), time.monotonic() + PROBE_TIMEOUT_S
+    try:
+        queue = get_queue(a["device"])
+        out, timed = WORKLOADS[program.family](queue, program, width)
+        queue.finish()
+    except cl.Error as e:
+        if isinstance(e, cl.MemoryError):
+            raise                      # the machine's memory, not the compiler
+        print(f"OpenCL error: {type(e).__name__}: {e}", file=sys.stderr)
+        sys.exit(DEVICE_EXIT)
+    _put(tmp, f"w{width}.npz", lambda f: np.savez(f, **out))
+    _put(tmp, f"w{width}.ready", lambda f: None)
+    parent, deadline = os.getppid(), time.monotonic() + PROBE_TIMEOUT_S + TIMING_TIMEOUT_S
     go, skip = (os.path.join(tmp, f"w{width}.{what}") for what in ("go", "skip"))
     while not os.path.exists(go) and not os.path.exists(skip):
         if os.getppid() != parent or time.monotonic() > deadline:
             sys.exit("the probe's parent is gone")
         time.sleep(0.01)
     seconds = _best_seconds(queue, timed) if os.path.exists(go) else 0.0
-    with open(os.path.join(tmp, f"w{width}.done"), "w") as f:
-        f.write(repr(seconds))
+    _put(tmp, f"w{width}.done", lambda f: f.write(repr(seconds).encode()))
+
+
+def _put(tmp: str, name: str, write) -> None:
+    """Write a file whole before its name appears (the parent polls for the names)."""
+    part = os.path.join(tmp, "." + name + ".part")
+    with open(part, "wb") as f:
+        write(f)
+    os.replace(part, os.path.join(tmp, name))
 
 
 # -- what the rest of the package asks ----------------------------------------------------------
@@ -388,8 +431,9 @@ def width_for(device, program: Program, divides: int | None = None) -> int:
     verdict = probe(device, program)
     if not verdict.runs:
         reasons = "; ".join(f"width {w}: {t.get('reason')}" for w, t in verdict.tried.items() if not t["ok"])
-        raise ProgramFails(f"{program.label()} does not run on {device.name.strip()} ({reasons}); "
-                           f"the verdict is cached in {cache_file()}")
+        cached = _cached(device, program) is not None
+        raise ProgramFails(f"{program.label()} does not run on {device.name.strip()} ({reasons})"
+                           + (f"; the verdict is cached in {cache_file()}" if cached else ""))
     if divides is None or divides % verdict.width == 0:
         return verdict.width
     return _fastest({int(w): t["seconds"] for w, t in verdict.tried.items() if t.get("ok") and divides % int(w) == 0})

@@ -86,6 +86,12 @@ def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16)) -> tuple
     """Those of `widths` that the width probe keeps for the variant's split program on the
     queue's device (lrt_cl/widths.py): the tests that name a width run it only where the
     device builds it right (the probe warns of the others)."""
+    import warnings
     from lrt_cl.widths import chains_program, probe
     verdict = probe(queue.device, chains_program(variant, precision))
-    return tuple(w for w in widths if verdict.tried.get(str(w), {}).get("ok"))
+    assert verdict.runs, f"the split step of {variant} {precision} runs at no width here: {verdict.tried}"
+    kept = tuple(w for w in widths if verdict.tried.get(str(w), {}).get("ok"))
+    if len(kept) < len(widths):
+        warnings.warn(f"{variant} {precision}: widths {sorted(set(widths) - set(kept))} not tested on this device "
+                      "(the width probe does not keep them)")
+    return kept

@@ -22,9 +22,10 @@ def test_bench_rows_carry_the_documented_fields(queue):
     assert (fused["layout"], fused["width"]) == ("fused", 1)
     # the widths the probe chose on this device (lrt_cl/widths.py)
     from lrt_cl.widths import chains_program, width_for
-    chosen = width_for(queue.device, chains_program("metropolis-T1", "f64"), divides=1024)
-    assert (split["layout"], split["width"]) == ("split", chosen)
-    assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", chosen, "split")
+    def chosen(walk):
+        return width_for(queue.device, chains_program("metropolis-T1", "f64", walk=walk), divides=1024)
+    assert (split["layout"], split["width"]) == ("split", chosen(False))
+    assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", chosen(True), "split")
     # the same chains in every layout (tests/test_chains.py checks them bit for bit)
     assert fused["acceptance"] == split["acceptance"] == walk["acceptance"]
     assert fused_m["acceptance"] == split_m["acceptance"]

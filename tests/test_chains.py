@@ -392,12 +392,10 @@ def test_split_width_follows_the_chain_count(queue, n, width):
         ens.set_states(states)
         ens.advance(5)
         out.append((ens.width, ens.flush().copy(), ens.states()))
-    # the probe's choice, or the fastest kept width that divides n
-    from lrt_cl.widths import chains_program, probe
-    verdict = probe(queue.device, chains_program("metropolis", "f64"))
-    kept = [w for w in (1, 8, 16) if verdict.tried[str(w)]["ok"] and n % w == 0]
-    expected = verdict.width if n % verdict.width == 0 else min(kept, key=lambda w: verdict.tried[str(w)]["seconds"])
-    assert (out[0][0], out[1][0]) == (1, expected) and expected <= width
+    # the chooser's width among those that divide n (lrt_cl/widths.py; tests/test_devices.py tests the choice)
+    from lrt_cl.widths import chains_program, width_for
+    expected = width_for(queue.device, chains_program("metropolis", "f64"), divides=n)
+    assert (out[0][0], out[1][0]) == (1, expected) and expected <= width and n % expected == 0
     np.testing.assert_array_equal(out[1][1], out[0][1])
     np.testing.assert_array_equal(out[1][2], out[0][2])
     with pytest.raises(ValueError, match="width must be one of"):

@@ -129,14 +129,6 @@ def test_a_program_that_fails_at_width_1_is_refused_with_its_reason(queue, monke
     assert "INVALID_KERNEL_NAME" in widths.health(queue.device)
 
 
-def test_a_child_killed_from_outside_gives_no_verdict(queue, monkeypatch, probe_env):
-    from lrt_cl import widths
-    _fake_children(monkeypatch, {1: np.zeros(3), 16: ("killed by SIGKILL", False), 8: np.zeros(3)})
-    with pytest.warns(RuntimeWarning, match="SIGKILL"):
-        assert widths.width_for(queue.device, widths.chains_program("nodiv", "f32")) == 8
-    assert not os.path.exists(widths.cache_file())
-
-
 def test_the_probe_runs_children_on_the_device(queue, probe_env):
     """The real children on this device: the walk kernel of metropolis-T1 in float32 and the
     quadrature, at every candidate width; a verdict for each width, width 1 always kept."""
@@ -186,3 +178,61 @@ def test_a_device_that_runs_nothing_is_a_device_failure_exit_3(monkeypatch, tmp_
     monkeypatch.delenv("PYOPENCL_CTX", raising=False)
     with pytest.raises(DeviceError, match="no OpenCL device runs the kernels.*SIGABRT"):
         find_device(None)
+
+
+def _sabotage(monkeypatch, tmp_path, code: str) -> None:
+    """The probe's children (real processes) start with `code` run first (a sitecustomize on
+    their PYTHONPATH), as a miscompiling or crashing driver would act on them."""
+    import lrt_cl
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(code)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(lrt_cl.__file__)))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), root, os.environ.get("PYTHONPATH", "")]))
+
+
+#: wraps Chains.advance in the children: WIDTH_DOES(self) acts after each advance
+SABOTAGE = """
+import os, time
+import numpy as np
+import lrt_cl.chains as c
+_advance = c.Chains.advance
+def advance(self, steps):
+    _advance(self, steps)
+    WIDTH_DOES(self)
+c.Chains.advance = advance
+"""
+
+
+def test_the_children_catch_a_crash_and_a_one_ulp_difference(queue, probe_env, monkeypatch, tmp_path):
+    """The real child processes: width 16 aborts (as LLVM does), width 8 moves one chain's
+    state by one ulp (as a miscompiled vector compare or contraction would); both are caught,
+    cached as verdicts, and width 1 is taken."""
+    from lrt_cl import widths
+    _sabotage(monkeypatch, tmp_path, SABOTAGE.replace("WIDTH_DOES(self)", """
+    if self.width == 16:
+        os.abort()
+    if self.width == 8:
+        s = self.state.get()
+        s[5] = np.nextafter(s[5], np.inf)
+        self.state.set(s)"""))
+    prog = widths.chains_program("metropolis-T1", "f32")
+    with pytest.warns(RuntimeWarning, match="width 16, 8 not used"):
+        verdict = widths.probe(queue.device, prog)
+    assert verdict.width == 1
+    assert verdict.tried["16"]["reason"].startswith("killed by SIGABRT")
+    assert verdict.tried["8"]["reason"] == "differs from width 1 in state"
+    assert widths._cached(queue.device, prog) == verdict
+
+
+def test_a_child_past_its_budget_gives_no_verdict(queue, probe_env, monkeypatch, tmp_path):
+    from lrt_cl import widths
+    _sabotage(monkeypatch, tmp_path, SABOTAGE.replace("WIDTH_DOES(self)", """
+    if self.width == 8:
+        time.sleep(600)"""))
+    monkeypatch.setattr(widths, "PROBE_TIMEOUT_S", 40)
+    prog = widths.chains_program("metropolis-T1", "f32")
+    with pytest.warns(RuntimeWarning, match="width 8 not used.*no result within 40 s"):
+        verdict = widths.probe(queue.device, prog)
+    assert verdict.width == 16 or (verdict.width == 1 and verdict.tried["16"]["ok"])
+    assert widths._cached(queue.device, prog) is None         # slow is no verdict: probed again next time
