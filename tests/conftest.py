@@ -32,6 +32,16 @@ def _test_devices(all_devices: bool) -> list:
     return [(i.spec, i.label) for i, d in found if best is not None and d.int_ptr == best.int_ptr] or [(None, "default")]
 
 
+def pytest_collection_modifyitems(config, items):
+    # tests marked slow run at make test-full (LRT_CL_FULL=1) or when selected with -m slow
+    if FULL or "slow" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: make test-full (LRT_CL_FULL=1) or pytest -m slow")
+    for item in items:
+        if item.get_closest_marker("slow"):
+            item.add_marker(skip)
+
+
 def pytest_generate_tests(metafunc):
     if "queue" in metafunc.fixturenames:
         devices = _test_devices(all_devices=metafunc.definition.get_closest_marker("oracle") is not None)

@@ -468,7 +468,13 @@ def _stationarity_failures(r, name, cell, max_nan_rate: float = 0.0) -> list:
     return [k for k, bad in checks.items() if bad]
 
 
-@pytest.mark.parametrize("g, ra", CELLS)
+#: the small holes' cells run in make test-full only: their T = 1 chains need K = 16000-32000
+#: steps (3 minutes a cell here, a quarter of make test); the broken controls below still run
+#: six of their cases there
+STATIONARITY_CELLS = [pytest.param(g, ra, marks=pytest.mark.slow) if ra < 0.1 else (g, ra) for g, ra in CELLS]
+
+
+@pytest.mark.parametrize("g, ra", STATIONARITY_CELLS)
 def test_stationarity_hastings_variants(queue, cell_data, g, ra):
     """Exact start, K steps (validation.DECORRELATION_STEPS: the lag-K autocorrelation of ln I
     <= 0.5, asserted), chi-square of the final states; and the acceptance in its band and at least

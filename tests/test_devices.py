@@ -143,8 +143,9 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
 def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypatch, tmp_path):
     """A quadrature that comes out NaN (the pip PoCL's 16-lane build on an AVX-512 EPYC did)
     is the device's fault, not a result: refused before the cache, never the user's bad input."""
-    from lrt_cl import quadrature, reference
+    from lrt_cl import quadrature
     from lrt_cl.device import DeviceFault
+    from lrt_cl.reference import reference
     from lrt_cl.scene import Scene
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     real = quadrature.quadrature_reference
@@ -155,7 +156,7 @@ def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypa
         return res
     monkeypatch.setattr(quadrature, "quadrature_reference", nan_quadrature)
     with pytest.raises(DeviceFault, match="non-finite rho"):
-        reference.reference(scene=Scene.cell(100.0, 0.25), queue=queue, eps=1e-4)
+        reference(scene=Scene.cell(100.0, 0.25), queue=queue, eps=1e-4)
     assert not os.path.exists(os.path.join(str(tmp_path), "reference")) or not os.listdir(
         os.path.join(str(tmp_path), "reference"))
 
