@@ -18,13 +18,9 @@
  * (method.md 6), or with LRT_SCALAR_CONSTRAINTS the preprint's 4 scalar lobe angles
  * and hole offsets (a cone point at 0). */
 
-#define LOBE_TOL_1 RL(LRT_DTHETA1)   /* 6 / sqrt(g1) */
-#define LOBE_TOL_2 RL(LRT_DTHETA2)   /* 6 / sqrt(g2) */
-/* the constraints are scaled by multiplying with reciprocals: a division costs
- * ~16 multiplications here */
-#define INV_LOBE_TOL_1 RL(1.0 / LRT_DTHETA1)
-#define INV_LOBE_TOL_2 RL(1.0 / LRT_DTHETA2)
-#define INV_RA RL(1.0 / LRT_RA)
+/* The cell's tolerances (cell_t): lobe_tol1, lobe_tol2 = 6 / sqrt(g); the
+ * constraints are scaled by multiplying with their reciprocals (inv_*): a
+ * division costs ~16 multiplications here. */
 
 typedef struct {
     mask_t valid;             /* V(X) */
@@ -38,7 +34,7 @@ typedef struct {
  * normalise v1: square roots and divisions are the costly part of a path
  * here (its constraints take 2 square roots and 3 divisions given |v1|, ln I
  * 5 more divisions). */
-LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
+LRT_FN path_t eval_path_scaled(const cell_t *cell, vec3 v1, real_t len_v1, vec3 w)
 {
     path_t P;
     const vec3 S = source_point();
@@ -102,28 +98,28 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
     real_t geom = fmax(cos_gamma1 * cos_gamma2 * len_v1, RL(REAL_TINY))
                 / fmax(cos_sigma1 * cos_sigma2 * r3sq * r3sq, RL(REAL_TINY));
 
-    P.log_i = RL(LRT_G1) * log_cos_theta1 + RL(LRT_G2) * log_cos_theta2 + RL(0.5) * fast_log(geom);
+    P.log_i = cell->g1 * log_cos_theta1 + cell->g2 * log_cos_theta2 + RL(0.5) * fast_log(geom);
     P.cos_alpha = om3.x;
 
     real_t rho_a2 = xa.y * xa.y + xa.z * xa.z;
     P.valid = (x1s.x <= RL(0.0)) && (cos_gamma1 > RL(0.0)) && (om2.x > RL(0.0))
-           && (rho_a2 <= SCENE_RA * SCENE_RA) && (t2 > RL(0.0))
+           && (rho_a2 <= cell->ra * cell->ra) && (t2 > RL(0.0))
            && (cos_gamma2 > RL(0.0)) && (w.x > RL(0.0)) && (cos_theta2 > RL(0.0))
            && IS_FINITE(P.log_i);
 
 #if LRT_SCALAR_CONSTRAINTS
-    P.c[0] = atan2(sqrt(w.y * w.y + w.z * w.z), w.x) / LOBE_TOL_1;
-    P.c[1] = xa.y / SCENE_RA;
-    P.c[2] = xa.z / SCENE_RA;
-    P.c[3] = RL(2.0) * asin(fmin(RL(0.5) * v3_norm(lobe2), RL(1.0))) / LOBE_TOL_2;
+    P.c[0] = atan2(sqrt(w.y * w.y + w.z * w.z), w.x) / cell->lobe_tol1;
+    P.c[1] = xa.y / cell->ra;
+    P.c[2] = xa.z / cell->ra;
+    P.c[3] = RL(2.0) * asin(fmin(RL(0.5) * v3_norm(lobe2), RL(1.0))) / cell->lobe_tol2;
 #else
-    P.c[0] = w.y * INV_LOBE_TOL_1;
-    P.c[1] = w.z * INV_LOBE_TOL_1;
-    P.c[2] = xa.y * INV_RA;
-    P.c[3] = xa.z * INV_RA;
-    P.c[4] = lobe2.x * INV_LOBE_TOL_2;
-    P.c[5] = lobe2.y * INV_LOBE_TOL_2;
-    P.c[6] = lobe2.z * INV_LOBE_TOL_2;
+    P.c[0] = w.y * cell->inv_lobe_tol1;
+    P.c[1] = w.z * cell->inv_lobe_tol1;
+    P.c[2] = xa.y * cell->inv_ra;
+    P.c[3] = xa.z * cell->inv_ra;
+    P.c[4] = lobe2.x * cell->inv_lobe_tol2;
+    P.c[5] = lobe2.y * cell->inv_lobe_tol2;
+    P.c[6] = lobe2.z * cell->inv_lobe_tol2;
 #endif
     return P;
 }
@@ -132,6 +128,6 @@ LRT_FN path_t eval_path_scaled(vec3 v1, real_t len_v1, vec3 w)
  * the states it sets, chart_map the proposals), and every evaluation of a
  * state takes it as such -- so that the validity of a state at an edge is the
  * same wherever it is evaluated. */
-LRT_FN path_t eval_path(vec3 v1, vec3 w) { return eval_path_scaled(v1, RL(1.0), w); }
+LRT_FN path_t eval_path(const cell_t *cell, vec3 v1, vec3 w) { return eval_path_scaled(cell, v1, RL(1.0), w); }
 
 #endif

@@ -3,13 +3,14 @@
 #include "path.cl"
 
 /* states: n x 6 (v1, w); constraints: n x N_CONSTRAINTS. */
-kernel void eval_paths(global const real_t *states, global int *valid, global real_t *log_i,
+kernel void eval_paths(__constant cell_t *scene_cell, global const real_t *states, global int *valid, global real_t *log_i,
                        global real_t *cos_alpha, global int *bin, global real_t *constraints)
 {
     size_t i = get_global_id(0);
+    const cell_t cell = *scene_cell;
     vec3 v1, w;
     state_row(states, i, &v1, &w);
-    path_t P = eval_path(v1, w);
+    path_t P = eval_path(&cell, v1, w);
     valid[i] = P.valid;
     log_i[i] = P.log_i;
     cos_alpha[i] = P.cos_alpha;

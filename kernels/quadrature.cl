@@ -38,7 +38,7 @@ LRT_FN arrival_t arrival_at(global const scalar_t *geom, size_t k)
 
 /* F at the hole points (0, yy, yz) as exp(lobes) * rest: lobes = g1 ln cos th1 + g2 ln cos th2,
  * -inf where a lobe cosine is <= 0 (*outside true there), and rest the other factors. */
-LRT_FN real_t arrival_integrand(arrival_t ar, real_t yy, real_t yz, real_t *rest, mask_t *outside)
+LRT_FN real_t arrival_integrand(const cell_t *cell, arrival_t ar, real_t yy, real_t yz, real_t *rest, mask_t *outside)
 {
     const vec3 y = v3(RL(0.0), yy, yz);
     vec3 d2 = v3(RL(ar.x2x), ar.x2y - yy, -yz);
@@ -57,22 +57,26 @@ LRT_FN real_t arrival_integrand(arrival_t ar, real_t yy, real_t yz, real_t *rest
     *outside = (h1 >= RL(1.0)) | (h2 >= RL(1.0));
     h1 = *outside ? RL(0.0) : h1;
     h2 = *outside ? RL(0.0) : h2;
-    /* equal glossiness (a constant test, folded): one log, (1 - h1)(1 - h2) = 1 - (h1 + h2 - h1 h2) */
-    real_t lobes = (LRT_G1 == LRT_G2) ? RL(LRT_G1) * fast_log1p(h1 * h2 - (h1 + h2))
-                                      : RL(LRT_G1) * fast_log1p(-h1) + RL(LRT_G2) * fast_log1p(-h2);
+    /* equal glossiness (a build switch of the scene): one log, (1 - h1)(1 - h2) = 1 - (h1 + h2 - h1 h2) */
+#if LRT_SAME_GLOSS
+    real_t lobes = cell->g1 * fast_log1p(h1 * h2 - (h1 + h2));
+#else
+    real_t lobes = cell->g1 * fast_log1p(-h1) + cell->g2 * fast_log1p(-h2);
+#endif
     *rest = sqrt(cos_s1_over_g1 * -on2 / ar.cos_g2) * om2.x / (len1 * len1 * len2 * len2);
     return *outside ? RL(-INFINITY) : lobes;
 }
 
 /* ln F at points, LRT_WIDTH consecutive points of one alpha node per work-item
  * (the width probes of the host, and the tests): points_per_alpha is a multiple of LRT_WIDTH. */
-kernel void arrival_log_integrand_at(global const scalar_t *geom, int points_per_alpha, global const scalar_t *yy,
+kernel void arrival_log_integrand_at(__constant cell_t *scene_cell, global const scalar_t *geom, int points_per_alpha, global const scalar_t *yy,
                                      global const scalar_t *yz, global scalar_t *log_f)
 {
     size_t b = get_global_id(0);
+    const cell_t cell = *scene_cell;
     arrival_t ar = arrival_at(geom, b * LRT_WIDTH / points_per_alpha);
     mask_t outside;
-    real_t rest, lobes = arrival_integrand(ar, LANES_REAL(b, yy), LANES_REAL(b, yz), &rest, &outside);
+    real_t rest, lobes = arrival_integrand(&cell, ar, LANES_REAL(b, yy), LANES_REAL(b, yz), &rest, &outside);
     LANES_REAL(b, log_f) = lobes + fast_log(rest);
 }
 
@@ -82,19 +86,20 @@ kernel void arrival_log_integrand_at(global const scalar_t *geom, int points_per
  * (z_breaks) clipped to z_max = r_a cos theta (row_z_max; the upper half disc),
  * at the Gauss-Legendre nodes gl_x, gl_w of [0, 1].  value[(p n_z + j) n_rows + row]
  * for panel p and node j (the lanes are consecutive), and outside the same. */
-kernel void quadrature_nodes(global const scalar_t *geom, int n_theta, global const scalar_t *row_y,
+kernel void quadrature_nodes(__constant cell_t *scene_cell, global const scalar_t *geom, int n_theta, global const scalar_t *row_y,
                              global const scalar_t *row_z_max, global const scalar_t *z_breaks, int z_panels,
                              global const scalar_t *gl_x, global const scalar_t *gl_w, int n_z,
                              global scalar_t *value, global scalar_t *outside)
 {
     size_t b = get_global_id(0), n_blocks = get_global_size(0), pj = get_global_id(1);
     size_t p = pj / n_z, j = pj - p * n_z, k = b * LRT_WIDTH / n_theta;
+    const cell_t cell = *scene_cell;
     arrival_t ar = arrival_at(geom, k);
     global const scalar_t *zb = z_breaks + (z_panels + 1) * k;
     real_t z_max = LANES_REAL(b, row_z_max);
     real_t lo = fmin(RL(zb[p]), z_max), width = fmin(RL(zb[p + 1]), z_max) - lo;
     mask_t out;
-    real_t rest, lobes = arrival_integrand(ar, LANES_REAL(b, row_y), lo + width * gl_x[j], &rest, &out);
+    real_t rest, lobes = arrival_integrand(&cell, ar, LANES_REAL(b, row_y), lo + width * gl_x[j], &rest, &out);
     size_t at = pj * n_blocks + b;
     LANES_REAL(at, value) = width * gl_w[j] * fast_exp(lobes) * rest;     /* a panel clipped away (width 0) adds nothing */
     LANES_REAL(at, outside) = CONVERT_REAL(MASK01((width > RL(0.0)) & out));

@@ -15,8 +15,6 @@
 #include "path.cl"
 #include "rng.cl"
 
-#define LOBE_LOG_NORM RL(LRT_LOG_LOBE_NORM1)    /* ln((g1 + 1) / (2 pi)) */
-
 typedef struct {
     vec3 v1, w;
     real_t log_weight;   /* ln(I / p); -INFINITY where V = 0 */
@@ -24,7 +22,7 @@ typedef struct {
 } ref_sample_t;
 
 /* Sample i (block i of LRT_WIDTH samples). */
-LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, scalar_t hole_frac, scalar_t theta_frac)
+LRT_FN ref_sample_t draw_reference_sample(const cell_t *cell, uint seed, ulong i, scalar_t hole_frac, scalar_t theta_frac)
 {
     ref_sample_t r;
     real_t u_vstrat, u_vpol, u_vaz, u_wstrat, u_w1, u_w2;
@@ -51,25 +49,25 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, scalar_t hole_frac
     real_t cw, sw = sincos_turn(u_w2, &cw);
     /* both strategies are computed and one is selected (v3_select) */
     /* (a) aim at a uniform point of the hole */
-    real_t rad = SCENE_RA * sqrt(u_w1);
+    real_t rad = cell->ra * sqrt(u_w1);
     vec3 om2_hole = v3_unit(v3_sub(v3(RL(0.0), rad * cw, rad * sw), x1));
     vec3 w_hole = v3(v3_dot(om2_hole, s1), v3_dot(om2_hole, pp), v3_dot(om2_hole, qq));
     /* (b) the cos^g1 lobe about the specular direction */
-    real_t log_w0 = fast_log(u_w1) / (RL(LRT_G1) + RL(1.0));
+    real_t log_w0 = fast_log(u_w1) / (cell->g1 + RL(1.0));
     real_t sin_t = sqrt(-fast_expm1(RL(2.0) * log_w0));
     vec3 w_lobe = v3(fast_exp(log_w0), sin_t * cw, sin_t * sw);
     mask_t hole = u_wstrat < hole_frac;
     r.w = v3_select(hole, w_hole, w_lobe);
     vec3 om2 = v3_comb(r.w.x, s1, r.w.y, pp, r.w.z, qq);
 
-    path_t P = eval_path(r.v1, r.w);
+    path_t P = eval_path(cell, r.v1, r.w);
     r.bin = alpha_bin(P.cos_alpha);
 
     /* mixture density of omega2 (solid angle), evaluated for valid paths only */
     real_t wperp2 = (r.w.y * r.w.y + r.w.z * r.w.z) / v3_dot(r.w, r.w);
-    real_t p_lobe = fast_exp(LOBE_LOG_NORM + RL(0.5) * RL(LRT_G1) * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY))));
+    real_t p_lobe = fast_exp(cell->log_lobe_norm1 + RL(0.5) * cell->g1 * fast_log1p(-fmin(wperp2, RL(1.0) - RL(REAL_TINY))));
     /* hole: pdf = |x_a - x1|^2 / (pi r_a^2 cos) with |x_a - x1| = -x1_x / om2_x, cos = om2_x */
-    real_t p_hole = x1.x * x1.x / (PI_R * SCENE_RA * SCENE_RA * om2.x * om2.x * om2.x);
+    real_t p_hole = x1.x * x1.x / (PI_R * cell->ra * cell->ra * om2.x * om2.x * om2.x);
     real_t p_w = (RL(1.0) - hole_frac) * p_lobe + hole_frac * p_hole;
 
     real_t log_weight = P.log_i - fast_log(p_v1 * p_w);
@@ -78,11 +76,12 @@ LRT_FN ref_sample_t draw_reference_sample(uint seed, ulong i, scalar_t hole_frac
 }
 
 /* Weights and bins of samples offset .. offset + n - 1 (offset a multiple of LRT_WIDTH). */
-kernel void reference_weights(uint seed, ulong offset, scalar_t hole_frac, scalar_t theta_frac,
+kernel void reference_weights(__constant cell_t *scene_cell, uint seed, ulong offset, scalar_t hole_frac, scalar_t theta_frac,
                               global scalar_t *weight, global int *bin)
 {
     size_t g = get_global_id(0);
-    ref_sample_t r = draw_reference_sample(seed, offset / LRT_WIDTH + g, hole_frac, theta_frac);
+    const cell_t cell = *scene_cell;
+    ref_sample_t r = draw_reference_sample(&cell, seed, offset / LRT_WIDTH + g, hole_frac, theta_frac);
     LANES_REAL(g, weight) = fast_exp(r.log_weight);
     LANES_INDEX(g, bin) = r.bin;
 }
@@ -118,11 +117,12 @@ kernel void reference_bin_sums(global const scalar_t *weight, global const int *
 
 #if LRT_WIDTH == 1
 /* States and log-weights of chosen sample indices (the starts: ReferenceSampler.states_at). */
-kernel void reference_states_at(uint seed, global const ulong *index, scalar_t hole_frac, scalar_t theta_frac,
+kernel void reference_states_at(__constant cell_t *scene_cell, uint seed, global const ulong *index, scalar_t hole_frac, scalar_t theta_frac,
                                 global real_t *states, global real_t *log_weight)
 {
     size_t g = get_global_id(0);
-    ref_sample_t r = draw_reference_sample(seed, index[g], hole_frac, theta_frac);
+    const cell_t cell = *scene_cell;
+    ref_sample_t r = draw_reference_sample(&cell, seed, index[g], hole_frac, theta_frac);
     global real_t *s = states + 6 * g;
     s[0] = r.v1.x; s[1] = r.v1.y; s[2] = r.v1.z;
     s[3] = r.w.x;  s[4] = r.w.y;  s[5] = r.w.z;

@@ -5,8 +5,13 @@
  * the x axis; mirror E1 (foci S, A; only x <= 0) and mirror E2 (foci A, D;
  * only x >= 0); the diaphragm x = 0 with a hole of radius r_a.
  *
- * Constants come from the generated scene header (lrt_cl/kernel_build.py):
- *   LRT_F, LRT_A, LRT_B2 (b^2), LRT_RA, LRT_G1, LRT_G2, LRT_NBINS, COS_EDGES.
+ * The geometry comes from the generated scene header (lrt_cl/kernel_build.py):
+ *   LRT_F, LRT_A, LRT_B2 (b^2), LRT_NBINS, COS_EDGES.
+ * The cell -- glossiness g1, g2 and hole radius r_a, with the derived values a
+ * path needs -- is a kernel argument, `__constant cell_t *scene_cell`, that each
+ * kernel copies into `cell` and hands to the functions that read it: cell_t's
+ * fields are generated into the header from kernel_build.CELL_FIELDS, and one
+ * program serves every cell of the grid.
  */
 #ifndef LRT_SCENE_CL
 #define LRT_SCENE_CL
@@ -16,7 +21,6 @@
 #define SCENE_F RL(LRT_F)
 #define SCENE_A RL(LRT_A)
 #define SCENE_B2 RL(LRT_B2)
-#define SCENE_RA RL(LRT_RA)
 #define SCENE_IA2 RL(1.0 / (LRT_A * LRT_A))   /* 1 / a^2 and 1 / b^2: multiplied, not divided by */
 #define SCENE_IB2 RL(1.0 / LRT_B2)
 

@@ -42,7 +42,7 @@ __constant char STENCIL_H[4 * N_STENCIL] = {
 __constant char STENCIL_H2[4 * N_STENCIL] = {H2_ROW(0), H2_ROW(1), H2_ROW(2), H2_ROW(3)};
 
 /* The path at stencil point s in the chart ch. */
-LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
+LRT_FN path_t stencil_point(const cell_t *cell, const chart_t *ch, int s, scalar_t h, scalar_t h2)
 {
     /* the offset of point s, one dimension at a time from a strided table, not
      * four adjacent loads (vectoriser rule V2, in the width-1 build) */
@@ -53,7 +53,7 @@ LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
     /* the lengths, shared by the lanes: scalar operations */
     vec3 v1, w;
     chart_map_stencil(ch, RL(o[0]), RL(o[1]), RL(o[2]), RL(o[3]), RL(chart_inv_len_w(o[2], o[3])), &v1, &w);
-    return eval_path_scaled(v1, RL(chart_len_v1(o[0], o[1])), w);
+    return eval_path_scaled(cell, v1, RL(chart_len_v1(o[0], o[1])), w);
 }
 
 /* The differences buffer, structure of arrays over the n chains: field f of the
@@ -70,7 +70,7 @@ LRT_FN path_t stencil_point(const chart_t *ch, int s, scalar_t h, scalar_t h2)
  * of G when the drift has the gradient term, never at the 64 points of the
  * divergence term, which differentiates only the constraints -- the path's
  * logarithms are then dead code, and are not computed. */
-LRT_FN void stencil_pairs(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
+LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
                           int first, int store_log_i)
 {
     /* the pairs unrolled in scalar code; in vector code one pair's 16-lane paths
@@ -81,7 +81,7 @@ LRT_FN void stencil_pairs(uint n, uint i, const chart_t *ch, global scalar_t *st
 #pragma unroll 1
 #endif
     for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
-        path_t Pp = stencil_point(ch, s, h, h2), Pm = stencil_point(ch, s + 1, h, h2);
+        path_t Pp = stencil_point(cell, ch, s, h, h2), Pm = stencil_point(cell, ch, s + 1, h, h2);
         /* a walking pointer, not indices computed side by side (rule V2) */
         global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
@@ -158,13 +158,13 @@ LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint 
 /* Every point of chain i's stencil in the chart ch, in one work-item (the fused
  * step, init_chains), unrolled as scalar code is; ln I at the points of G where
  * store_log_i. */
-LRT_FN void stencil_all(uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
+LRT_FN void stencil_all(const cell_t *cell, uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
                         int store_log_i)
 {
-    stencil_pairs(n, i, ch, sten, h, h2, 0, store_log_i);
+    stencil_pairs(cell, n, i, ch, sten, h, h2, 0, store_log_i);
 #pragma unroll
     for (int first = STENCIL_BLOCK; first < N_STENCIL; first += STENCIL_BLOCK)
-        stencil_pairs(n, i, ch, sten, h, h2, first, 0);
+        stencil_pairs(cell, n, i, ch, sten, h, h2, first, 0);
 }
 #endif
 

@@ -42,19 +42,20 @@ LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t 
  * and its preconditioner finite, 0 if the path is not valid, 2 if its
  * preconditioner is not finite (precision too low for the finite-difference
  * steps, e.g. float32 divergence at a tiny hole). */
-kernel void init_chains(uint n, global real_t *state, global int *bin, global int *ok, global real_t *stats,
+kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global int *ok, global real_t *stats,
                         global real_t *sten, real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max,
                         real_t kappa2)
 {
     uint i = get_global_id(0);
     if (i >= n) return;
+    const cell_t cell = *scene_cell;
     const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
     /* the host normalised the states (chains.prepare_states) */
     vec3 v1 = FIELD_V3(state, F_V1), w = FIELD_V3(state, F_W);
-    path_t P = eval_path(v1, w);
+    path_t P = eval_path(&cell, v1, w);
     chart_t ch = chart_at(v1, w);
 #if LRT_NEEDS_STENCIL
-    stencil_all(n, i, &ch, sten, h, h2, 1);
+    stencil_all(&cell, n, i, &ch, sten, h, h2, 1);
 #endif
     precond_t pc = stencil_precondition(sten, n, i, &prm);
     FIELD(state, F_LOGI) = P.log_i;
@@ -67,27 +68,28 @@ kernel void init_chains(uint n, global real_t *state, global int *bin, global in
     FIELD(stats, S_MAX_DIV) = RL(0.0);
 }
 
-kernel void mcmc_step(uint n, global real_t *state, global int *bin, global uint *counts, global real_t *stats,
+kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global uint *counts, global real_t *stats,
                       global real_t *sten, uint seed, ulong step,
                       real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
 {
     /* launched with exactly n work-items: no bounds test (a branch around
      * the stores would stop the vectoriser) */
     uint i = get_global_id(0);
+    const cell_t cell = *scene_cell;
     const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
 
     current_t X = load_current(state, n, i);
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path(v1n, wn);
+    path_t Pn = eval_path(&cell, v1n, wn);
 #if LRT_NEEDS_STENCIL
     /* I(X') = 0 rejects before the stencil at X' is evaluated: the decision
      * refuses an invalid X' whatever its preconditioner (here zeros, ok = 0) */
     precond_t pn = {{RL(0.0)}};
     if (Pn.valid) {
         chart_t ch = chart_at(v1n, wn);
-        stencil_all(n, i, &ch, sten, h, h2, LRT_GRAD);
+        stencil_all(&cell, n, i, &ch, sten, h, h2, LRT_GRAD);
         pn = stencil_precondition(sten, n, i, &prm);
     }
 #else

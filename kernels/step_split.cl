@@ -37,14 +37,15 @@
 
 /* The first kernel: the proposal of chain (block) i and its path, into prop.
  * Launched with n / LRT_WIDTH work-items. */
-kernel void propose_step(uint n, global const scalar_t *state, global scalar_t *prop, uint seed, ulong step)
+kernel void propose_step(__constant cell_t *scene_cell, uint n, global const scalar_t *state, global scalar_t *prop, uint seed, ulong step)
 {
     uint i = get_global_id(0);
+    const cell_t cell = *scene_cell;
     current_t X = load_current(state, n, i);
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(&X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path(v1n, wn);
+    path_t Pn = eval_path(&cell, v1n, wn);
     STORE_FIELD_V3(prop, P_V1, v1n);
     STORE_FIELD_V3(prop, P_W, wn);
 #pragma unroll

@@ -29,12 +29,12 @@
 
 /* Step `step` of chain block i, in X, its bin and its tally: the proposal, its
  * path, the decision, the move. */
-LRT_FN void walk_step(current_t *X, index_t *bin, tally_t *t, uint i, uint seed, ulong step, const precond_t *pn)
+LRT_FN void walk_step(const cell_t *cell, current_t *X, index_t *bin, tally_t *t, uint i, uint seed, ulong step, const precond_t *pn)
 {
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
-    path_t Pn = eval_path(v1n, wn);
+    path_t Pn = eval_path(cell, v1n, wn);
     tally_start(t, Pn.valid, X->dt, RL(0.0), RL(0.0));   /* no drift */
     mask_t accept = decide_step(X, t, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc);
     *bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : *bin;
@@ -42,12 +42,13 @@ LRT_FN void walk_step(current_t *X, index_t *bin, tally_t *t, uint i, uint seed,
 
 /* Launched with n / LRT_WIDTH work-items: work-item i walks chains
  * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1. */
-kernel void walk_steps(uint n, global scalar_t *state, global int *bin, global int *bin_rows,
+kernel void walk_steps(__constant cell_t *scene_cell, uint n, global scalar_t *state, global int *bin, global int *bin_rows,
                        global uint *counts, global scalar_t *stats, uint seed, ulong step0, uint n_steps,
                        scalar_t h, scalar_t h2, scalar_t reg, scalar_t dt_fixed, scalar_t dt_max,
                        scalar_t kappa2)
 {
     const uint i = get_global_id(0);
+    const cell_t cell = *scene_cell;
     const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
     /* T = 1 and no drift: every proposal has the same preconditioner, which
      * reads no stencil */
@@ -57,7 +58,7 @@ kernel void walk_steps(uint n, global scalar_t *state, global int *bin, global i
     index_t b = LANES_INDEX(i, bin);
     tally_t t = load_tally(n, i, counts, stats);
     for (uint k = 0; k < n_steps; ++k) {
-        walk_step(&X, &b, &t, i, seed, step0 + k, &pn);
+        walk_step(&cell, &X, &b, &t, i, seed, step0 + k, &pn);
         LANES_INDEX(i, bin_rows + (size_t)k * n) = b;
     }
     store_current(state, n, i, &X);

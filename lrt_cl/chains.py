@@ -14,7 +14,7 @@ import pyopencl.array as cla
 from .buffers import (COUNTERS, N_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count, device_bytes,
                       ensemble_buffers, pair_fields, stencil_fields)
 from .device import local_size_for
-from .kernel_build import build_program, real_dtype, typed_kernel
+from .kernel_build import build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
 from .variants import Variant
 
@@ -208,6 +208,7 @@ class Chains:
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         opts = variant.build_options(drop_det_m, broken_term)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
+        self._cell = cell_buffer(queue.context, scene, precision)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = typed_kernel(prg, "init_chains", precision)
         self._step = typed_kernel(prg, "mcmc_step", precision)
@@ -280,7 +281,7 @@ class Chains:
         state.set(host.ravel())
         ok = cla.zeros(self.queue, m, np.int32)
         local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,))
-        self._init(self.queue, (m,), local, np.uint32(m), state.data, bins.data, ok.data, stats.data, sten.data,
+        self._init(self.queue, (m,), local, self._cell, np.uint32(m), state.data, bins.data, ok.data, stats.data, sten.data,
                    *self.params)
         return ok.get()
 
@@ -320,16 +321,16 @@ class Chains:
         """Enqueue `steps` steps from step_index (more than one only for the walk kernel)."""
         n, seed, step = np.uint32(self.n), np.uint32(self.seed), np.uint64(self.step_index)
         if self.walk_steps > 1:
-            self._walk(self.queue, (self.n // self.width,), self._wide_local, n, state.data, bins.data,
+            self._walk(self.queue, (self.n // self.width,), self._wide_local, self._cell, n, state.data, bins.data,
                        self.bin_rows.data, counters.data, stats.data, seed, step, np.uint32(steps), *self.params)
             return
         assert steps == 1
         if not self.split:
-            self._step(self.queue, (self.n,), self.local_size, n, state.data, bins.data, counters.data, stats.data,
+            self._step(self.queue, (self.n,), self.local_size, self._cell, n, state.data, bins.data, counters.data, stats.data,
                        self.sten.data, seed, step, *self.params)
             return
         items = (self.n // self.width,)
-        self._propose(self.queue, items, self._wide_local, n, state.data, self.prop.data, seed, step)
+        self._propose(self.queue, items, self._wide_local, self._cell, n, state.data, self.prop.data, seed, step)
         if self._stencil is None:
             # no stencil, no compaction: accept_step decides every chain
             self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
@@ -340,7 +341,7 @@ class Chains:
         self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)
         size, ls = self._compact_launch
         self._stencil(self.queue, size + (self.stencil_points // STENCIL_BLOCK,), None if ls is None else ls + (1,),
-                      n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data, self.params[0],
+                      self._cell, n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data, self.params[0],
                       self.params[1])
         self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, self.prop.data, self.sten.data,
                      self.order.data, self.valid_count.data, *self.params)

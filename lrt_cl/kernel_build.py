@@ -1,9 +1,15 @@
 """The one place that loads kernel sources, sets build options and caches programs.
 
 A program is the kernel sources of ``kernels/`` behind a generated header that
-holds the scene constants (``-D``-style defines and the cos-edge table of the
-alpha histogram) and the compile-time options of a build (precision, variant
-switches).  Built programs are cached per (context, header, entry file).
+holds the scene's geometry (``-D``-style defines and the cos-edge table of the
+alpha histogram), the layout of its cell (``cell_t``) and the compile-time options
+of a build (precision, variant switches).  Built programs are cached per (context,
+header, entry file).
+
+The cell -- glossiness and hole radius, the values a study varies -- is not compiled
+in: the kernels that evaluate paths take it as a ``__constant cell_t *`` argument
+(``cell_buffer``), so that one program serves every cell of the grid and the
+drivers compile each kernel once, not once per cell.
 """
 from __future__ import annotations
 
@@ -58,21 +64,53 @@ def _literal(x: float) -> str:
     return repr(float(x))
 
 
-def scene_header(scene: Scene, precision: str, options: dict | None = None) -> str:
-    """The generated header: every constant a kernel may read."""
-    check_precision(precision)
+#: the fields of the cell (kernels/scene.cl's cell_t, in the build's real type, in this
+#: order): the scene values that change between the cells of a study
+CELL_FIELDS = ("g1", "g2", "ra", "inv_ra", "lobe_tol1", "lobe_tol2", "inv_lobe_tol1", "inv_lobe_tol2",
+               "log_lobe_norm1")
+
+
+def cell_values(scene: Scene, precision: str) -> np.ndarray:
+    """The cell of `scene` as the kernels read it (CELL_FIELDS, in the build's real type).
+    Reciprocals are formed from the values already rounded to that type, in that type:
+    what the compiler made of the same expressions of literals (float32 builds take
+    -cl-single-precision-constant), so that a cell passed at run time has the bits a
+    compiled-in one had."""
+    r = real_dtype(precision)
     d1, d2 = scene.lobe_tolerances
+    g1, g2, ra, d1, d2 = (r(x) for x in (scene.g1, scene.g2, scene.ra, d1, d2))
+    one = r(1.0)
+    values = (g1, g2, ra, one / ra, d1, d2, one / d1, one / d2,
+              r(math.log((scene.g1 + 1.0) / (2.0 * math.pi))))
+    return np.array(values, dtype=r)
+
+
+_CELLS: dict = {}
+
+
+def cell_buffer(context: "cl.Context", scene: Scene, precision: str) -> "cl.Buffer":
+    """The cell of `scene` in a device buffer, the first argument of every kernel that
+    evaluates a path (cached per context)."""
+    key = (context.int_ptr, scene, precision)
+    buf = _CELLS.get(key)
+    if buf is None:
+        host = cell_values(scene, precision)
+        buf = cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
+        _CELLS[key] = buf
+    return buf
+
+
+def scene_header(scene: Scene, precision: str, options: dict | None = None) -> str:
+    """The generated header: every constant a kernel may read, and the cell's layout.
+    Of the scene only the geometry (f, a, the bins) and whether both mirrors have the
+    same glossiness are compiled in; the cell itself is a kernel argument (cell_buffer)."""
+    check_precision(precision)
     defines = {
         "LRT_DOUBLE": 1 if precision == "f64" else 0,
         "LRT_F": _literal(scene.f),
         "LRT_A": _literal(scene.a),
         "LRT_B2": _literal(scene.a ** 2 - scene.f ** 2),
-        "LRT_RA": _literal(scene.ra),
-        "LRT_G1": _literal(scene.g1),
-        "LRT_G2": _literal(scene.g2),
-        "LRT_DTHETA1": _literal(d1),
-        "LRT_DTHETA2": _literal(d2),
-        "LRT_LOG_LOBE_NORM1": _literal(math.log((scene.g1 + 1.0) / (2.0 * math.pi))),
+        "LRT_SAME_GLOSS": int(scene.g1 == scene.g2),
         "LRT_NBINS": scene.bins,
         "LRT_BIN_SEARCH_TOP": 1 << max(0, (scene.bins - 1).bit_length() - 1) if scene.bins > 1 else 0,
         "LRT_SCALAR_CONSTRAINTS": 0,
@@ -81,6 +119,7 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
     defines.update(header_defines(defines))
     lines = [f"#define {k} {v}" for k, v in defines.items()]
     lines.append("#include \"real.h\"")
+    lines.append("typedef struct { " + " ".join(f"scalar_t {f};" for f in CELL_FIELDS) + " } cell_t;")
     edges = ", ".join(_literal(c) for c in scene.cos_edges)
     lines.append(f"__constant scalar_t COS_EDGES[{scene.bins + 1}] = {{{edges}}};")
     return "\n".join(lines) + "\n"

@@ -7,7 +7,7 @@ import pyopencl.array as cla
 
 from .buffers import constraint_count
 from .device import local_size_for
-from .kernel_build import build_program, real_dtype
+from .kernel_build import build_program, cell_buffer, real_dtype
 from .scene import Scene
 
 
@@ -34,7 +34,8 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
         "constraints": cla.empty(queue, n * nc, dt),
     }
     if n:
-        cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,)), d_states.data, out["valid"].data, out["log_i"].data,
+        cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,)),
+                                     cell_buffer(queue.context, scene, precision), d_states.data, out["valid"].data, out["log_i"].data,
                        out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
     res = {k: v.get() for k, v in out.items()}
     res["valid"] = res["valid"].astype(bool)

@@ -43,7 +43,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from .device import local_size_for
-from .kernel_build import build_program
+from .kernel_build import build_program, cell_buffer
 from .progress import Progress
 from .scene import Scene
 
@@ -154,6 +154,7 @@ class ArrivalIntegrand:
             from .widths import Program, width_for
             lanes = width_for(queue.device, Program("quadrature", "f64"))
         self.lanes = lanes
+        self._cell = cell_buffer(queue.context, scene, "f64")
         program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
         self._points = cl.Kernel(program, "arrival_log_integrand_at")
         self._nodes = cl.Kernel(program, "quadrature_nodes")
@@ -176,7 +177,7 @@ class ArrivalIntegrand:
         d_geom, d_y, d_z = (cla.to_device(q, np.ascontiguousarray(v, dtype=np.float64)) for v in (geometry, yy, yz))
         out = cla.empty(q, yy.size, np.float64)
         blocks = yy.size // self.lanes
-        self._points(q, (blocks,), local_size_for(q.device, (blocks,)), d_geom.data, np.int32(yy.shape[1]),
+        self._points(q, (blocks,), local_size_for(q.device, (blocks,)), self._cell, d_geom.data, np.int32(yy.shape[1]),
                      d_y.data, d_z.data, out.data)
         return out.get().reshape(yy.shape)[:, :m]
 
@@ -199,7 +200,7 @@ class ArrivalIntegrand:
         blocks, per_row = n_alpha * n_theta // self.lanes, z_panels * n_z
         value = cla.empty(q, blocks * self.lanes * per_row, np.float64)
         outside = cla.empty(q, value.size, np.float64)
-        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row)), d_geom.data,
+        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row)), self._cell, d_geom.data,
                     np.int32(n_theta), d_y.data, d_z_max.data, d_z.data, np.int32(z_panels), d_x.data, d_w.data,
                     np.int32(n_z), value.data, outside.data)
         sums = cla.empty(q, blocks * self.lanes, np.float64)

@@ -28,7 +28,7 @@ import pyopencl.array as cla
 
 from . import __version__
 from .device import get_queue, local_size_for, queue_info
-from .kernel_build import build_program, check_precision, real_dtype, sources_hash
+from .kernel_build import build_program, cell_buffer, check_precision, real_dtype, sources_hash
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
 from .scene import Scene
@@ -105,6 +105,7 @@ class ReferenceSampler:
         # right: lrt_cl/widths.py), chosen and built on the first draw
         self._lanes = lanes
         self._weights = self._bin_sums = None
+        self._cell = cell_buffer(queue.context, scene, precision)
         scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
         self._states_at = cl.Kernel(scalar, "reference_states_at")
 
@@ -136,7 +137,7 @@ class ReferenceSampler:
         w = cla.empty(self.queue, n, self.dtype)
         b = cla.empty(self.queue, n, np.int32)
         blocks = n // self.lanes
-        self._wide()[0](self.queue, (blocks,), self._local(blocks), *self._args(seed, offset), w.data, b.data)
+        self._wide()[0](self.queue, (blocks,), self._local(blocks), self._cell, *self._args(seed, offset), w.data, b.data)
         return w, b
 
     def weights(self, seed: int, offset: int, n: int):
@@ -170,7 +171,7 @@ class ReferenceSampler:
         d_index = cla.to_device(self.queue, index)
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
-        self._states_at(self.queue, (n,), self._local(n), np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
+        self._states_at(self.queue, (n,), self._local(n), self._cell, np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
                         self.dtype(self.theta_fraction), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 

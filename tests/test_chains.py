@@ -568,7 +568,7 @@ def test_kernel_arg_dtypes_come_from_the_kernel(queue):
         kernel_arg_dtypes(cl.Kernel(prg, "bad"), "f32")
     step = cl.Kernel(build_program(queue.context, Scene.cell(100, 0.25), "f64", "step.cl",
                                    get_variant("full").build_options()), "mcmc_step")
-    assert kernel_arg_dtypes(step, "f64") == [np.uint32] + [None] * 5 + [np.uint32, np.uint64] + [np.float64] * 6
+    assert kernel_arg_dtypes(step, "f64") == [None, np.uint32] + [None] * 5 + [np.uint32, np.uint64] + [np.float64] * 6
 
 
 def test_chart_derivatives_need_a_stencil(queue):
