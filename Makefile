@@ -48,10 +48,10 @@ demo: system-pocl $(STAMP)
 	$(VENV)/bin/lrt-cl demo --out results/demo
 
 test: system-pocl $(STAMP)
-	$(PY) -m pytest -q -ra
+	$(PY) -m pytest -q -ra -n auto --maxprocesses 4
 
 test-full: system-pocl $(STAMP)
-	LRT_CL_FULL=1 $(PY) -m pytest -q -ra
+	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4
 
 bench: $(STAMP)
 	$(PY) experiments/bench_reference.py

@@ -29,7 +29,9 @@ width 1 is, and slow on CPUs).
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
 import json
 import os
 import signal
@@ -180,6 +182,31 @@ def probe(device, program: Program) -> Verdict:
     hit = _cached(device, program)
     if hit is not None:
         return hit
+    with _probing(device, program):
+        # another process (a test worker, a second run) may have probed it while this one waited
+        hit = _cached(device, program)
+        return hit if hit is not None else _probe_now(device, program)
+
+
+@contextlib.contextmanager
+def _probing(device, program: Program):
+    """Held while `program` is probed on `device`: one process probes it, the others wait
+    for its verdict (each probe is 3 builds of the program, minutes on a cold cache)."""
+    import fcntl
+    key = hashlib.sha256(probe_key(device, program).encode()).hexdigest()[:16]
+    path = os.path.join(f"{cache_file()}.locks", key)
+    try:
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        lock = open(path, "w")
+    except OSError:              # no lock where the cache cannot be written: probe unguarded
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def _probe_now(device, program: Program) -> Verdict:
     tried, outputs, cacheable = {}, {}, True
     with tempfile.TemporaryDirectory(prefix="lrt_cl_widths.") as tmp:
         for w, (seconds, reason, verdict) in _run_children(tmp, device, program, CANDIDATES).items():
@@ -204,12 +231,12 @@ def probe(device, program: Program) -> Verdict:
             _write_cache(probe_key(device, program), dict(width=width, tried=tried))
         except OSError as e:         # a cache that cannot be written: probed again next time
             warnings.warn(f"the width verdict of {program.label()} was not cached: {e}", RuntimeWarning,
-                          stacklevel=2)
+                          stacklevel=3)
     wrong = {w: t["reason"] for w, t in tried.items() if not t["ok"] and w != "1"}
     if wrong and width > 0:
         warnings.warn(f"{program.label()} on {device.name.strip()}: width {', '.join(wrong)} not used "
                       f"({'; '.join(f'{w}: {r}' for w, r in wrong.items())}); width {width} taken",
-                      RuntimeWarning, stacklevel=3)
+                      RuntimeWarning, stacklevel=4)
     return verdict
 
 
