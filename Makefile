@@ -6,13 +6,15 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SOURCES := pyproject.toml $(wildcard lrt_cl/*.py kernels/*.cl kernels/*.h)
 # Debian's PoCL (pocl-opencl-icd, 3.1) beside the pip build (3.0): measured faster
-# and the default device where present (docs/performance.md, "PoCL builds").
-# make installs it where it can (root, apt-get); SYSTEM_POCL=0 turns that off.  A failed
-# install is tried once: its log stays in $(APT_FAILED) until removed.
+# and the default device where present (docs/performance.md, "PoCL builds"); and Oclgrind,
+# the OpenCL simulator under which make test checks the GPU path (tests/test_oclgrind.py;
+# never a default device).  make installs both where it can (root, apt-get); SYSTEM_POCL=0
+# turns that off.  A failed install is tried once: its log stays in $(APT_FAILED) until removed.
 SYSTEM_POCL ?= 1
+SYSTEM_PACKAGES := pocl-opencl-icd oclgrind
 APT_FAILED := .system-pocl-failed.log
 
-.PHONY: demo test test-full bench clean system-pocl
+.PHONY: demo test test-full bench clean system-pocl gpu-kit
 
 $(STAMP): $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -23,24 +25,27 @@ $(STAMP): $(SOURCES)
 # Says what it did; never fails the build (the pip PoCL is always there).
 system-pocl:
 	@case "$(SYSTEM_POCL)" in 0|no|false|off) skip=1;; *) skip=0;; esac; \
+	missing=""; for p in $(SYSTEM_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "ok installed" || missing="$$missing $$p"; \
+	done; \
 	if [ $$skip = 1 ]; then \
-	  echo "make: SYSTEM_POCL=$(SYSTEM_POCL): not installing Debian's PoCL; using what is installed"; \
-	elif dpkg-query -W -f='$${Status}' pocl-opencl-icd 2>/dev/null | grep -q "ok installed"; then \
-	  echo "make: Debian's PoCL (pocl-opencl-icd) is installed"; \
+	  echo "make: SYSTEM_POCL=$(SYSTEM_POCL): not installing$$missing; using what is installed"; \
+	elif [ -z "$$missing" ]; then \
+	  echo "make: Debian's PoCL and Oclgrind ($(SYSTEM_PACKAGES)) are installed"; \
 	elif [ -f $(APT_FAILED) ]; then \
-	  echo "make: an earlier apt-get install pocl-opencl-icd failed ($(APT_FAILED)); using the pip PoCL only (remove the file to retry)"; \
+	  echo "make: an earlier apt-get install of$$missing failed ($(APT_FAILED)); using what is installed (remove the file to retry)"; \
 	elif [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1; then \
-	  echo "make: not root or no apt-get: using the pip PoCL only (Debian's pocl-opencl-icd is faster; SYSTEM_POCL=0 silences this)"; \
+	  echo "make: not root or no apt-get: not installing$$missing (Debian's PoCL is faster, Oclgrind checks the GPU path; SYSTEM_POCL=0 silences this)"; \
 	else \
-	  echo "make: installing Debian's PoCL (apt-get install pocl-opencl-icd; SYSTEM_POCL=0 turns this off)"; \
+	  echo "make: installing$$missing (apt-get; SYSTEM_POCL=0 turns this off)"; \
 	  log=$$(mktemp); \
-	  if DEBIAN_FRONTEND=noninteractive apt-get install -y -q pocl-opencl-icd >$$log 2>&1 || \
+	  if DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing >$$log 2>&1 || \
 	     { DEBIAN_FRONTEND=noninteractive apt-get update -q >>$$log 2>&1 && \
-	       DEBIAN_FRONTEND=noninteractive apt-get install -y -q pocl-opencl-icd >>$$log 2>&1; }; then \
-	    echo "make: installed pocl-opencl-icd"; rm -f $$log; \
+	       DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing >>$$log 2>&1; }; then \
+	    echo "make: installed$$missing"; rm -f $$log; \
 	  else \
 	    mv $$log $(APT_FAILED); \
-	    echo "make: apt-get failed (log: $(APT_FAILED)); using the pip PoCL only"; \
+	    echo "make: apt-get failed (log: $(APT_FAILED)); using what is installed"; \
 	  fi; \
 	fi
 
@@ -55,6 +60,17 @@ test-full: system-pocl $(STAMP)
 
 bench: $(STAMP)
 	$(PY) experiments/bench_reference.py
+
+# The wheels experiments/gpu_check.sh adds on a GPU machine without network (docs/usage.md, "A real
+# GPU"): pyopencl and what it needs beyond numpy, for that machine's Python (GPU_PYTHON).
+GPU_PYTHON ?= 3.12
+gpu-kit:
+	rm -rf gpu-kit && mkdir -p gpu-kit
+	$(PYTHON) -m pip download --quiet --no-deps --only-binary=:all: --python-version $(GPU_PYTHON) \
+	  --implementation cp --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 \
+	  --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 -d gpu-kit \
+	  pyopencl pytools platformdirs siphash24 typing_extensions
+	ls gpu-kit
 
 clean:
 	rm -rf $(VENV) build *.egg-info

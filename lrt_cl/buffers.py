@@ -90,6 +90,11 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
     return b
 
 
+#: the buffers of ensemble_buffers that the kernels write before they read them, left
+#: unwritten by the host (so that a kernel reading one first is a bug Oclgrind reports)
+SCRATCH_BUFFERS = ("sten", "prop", "order", "valid_count", "bin_rows")
+
+
 def device_bytes(buffers: dict) -> tuple[int, int]:
     """(largest single buffer, total) bytes of ensemble_buffers."""
     sizes = [count * np.dtype(dtype).itemsize for count, dtype in buffers.values()]

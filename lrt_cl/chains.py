@@ -11,8 +11,8 @@ import dataclasses
 import numpy as np
 import pyopencl.array as cla
 
-from .buffers import (COUNTERS, N_FIELDS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count, device_bytes,
-                      ensemble_buffers, pair_fields, stencil_fields)
+from .buffers import (COUNTERS, N_FIELDS, SCRATCH_BUFFERS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count,
+                      device_bytes, ensemble_buffers, pair_fields, stencil_fields)
 from .device import local_size_for
 from .kernel_build import build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
@@ -72,23 +72,36 @@ class Layout:
     width: chains per work-item of the split step's vector kernels (None: ``chosen_width``);
     atomic_count: the histogram count by atomic increments (None: where the split step runs
         one chain per work-item);
-    local_size: the work-group size (None: device.local_size_for)."""
+    local_size: the work-group size of every launch over the chains (None: device.local_size_for;
+        a launch whose size it does not divide takes local_size_for's);
+    scan_items: the work-items of compact_valid's one work-group (1: a serial pass; more: a
+        work-group scan; None: ``compact_items``, by the width);
+    compact_work_items: the work-items of the kernels on compact positions (stencil, accept),
+        each a contiguous run of the blocks of valid proposals (None: one per block where the
+        width is 1, else a few per compute unit: ``compact_launch``).
+
+    The GPU path (``Layout.named("gpu")``) is one chain per work-item everywhere: width 1, a
+    work-group scan, one work-item per block, atomic counts; any device can run it."""
     split: bool | None = None
     walk_steps: int | None = None
     width: int | None = None
     atomic_count: bool | None = None
     local_size: int | None = None
+    scan_items: int | None = None
+    compact_work_items: int | None = None
 
     #: the names `lrt-cl bench --layouts` takes
-    NAMES = ("auto", "fused", "split", "walk")
+    NAMES = ("auto", "fused", "split", "walk", "gpu")
 
     @classmethod
     def named(cls, name: str) -> "Layout":
         """auto (the default), fused (one kernel), split (propose/tally/compact/stencil/accept, also for the
-        variants without a stencil) or walk (many steps per launch where the variant has no
-        stencil; the split step elsewhere)."""
+        variants without a stencil), walk (many steps per launch where the variant has no
+        stencil; the split step elsewhere) or gpu (the walk layout at one chain per work-item,
+        as on a GPU)."""
         layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
-                   "walk": cls(split=True)}
+                   "walk": cls(split=True),
+                   "gpu": cls(split=True, width=1, atomic_count=True, scan_items=SCAN_COMPACT_ITEMS)}
         if name not in layouts:
             raise ValueError(f"layout must be one of {cls.NAMES}, got {name!r}")
         return layouts[name]
@@ -96,6 +109,13 @@ class Layout:
     def keywords(self) -> dict:
         """The Chains keywords of this layout."""
         return dataclasses.asdict(self)
+
+
+def device_zeros(queue, count: int, dtype) -> "cla.Array":
+    """A device array of zeros, written from the host (clEnqueueWriteBuffer): Oclgrind's check
+    of uninitialised values does not see clEnqueueFillBuffer's zeros (pyopencl's zeros) as
+    written, and the counters' and histograms' zeros are read."""
+    return cla.to_device(queue, np.zeros(count, dtype))
 
 
 def walks(variant: Variant) -> bool:
@@ -135,14 +155,18 @@ def compact_items(device, width: int) -> int:
 VECTOR_COMPACT_ITEMS_PER_UNIT = 8
 
 
-def compact_launch(device, items: int, width: int) -> tuple:
-    """(global, local) size of the split step's kernels on compact positions: where a work-item
-    is a vector of chains, a few work-items per compute unit, each a work-group of its own;
-    else one work-item per block, in groups of local_size_for."""
-    if width == 1:
-        return (items,), local_size_for(device, (items,))
-    k = min(items, VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units)
-    return (k,), (1,)
+def compact_launch(device, items: int, width: int, work_items: int | None = None,
+                   local_size: int | None = None) -> tuple:
+    """(global, local) size of the split step's kernels on compact positions: `work_items`
+    work-items, each a contiguous run of the blocks (kernels/compact.cl).  By default, where a
+    work-item is a vector of chains, a few per compute unit, each a work-group of its own; else
+    one per block, in groups of `local_size` (or local_size_for)."""
+    if work_items is None:
+        if width > 1:
+            return (min(items, VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units),), (1,)
+        work_items = items
+    k = max(1, min(int(work_items), items))
+    return (k,), local_size_for(device, (k,), local_size)
 
 
 def split_stencil_points(variant: Variant) -> int:
@@ -187,6 +211,7 @@ class Chains:
                  groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
                  local_size: int | None = None, split: bool | None = None,
                  width: int | None = None, atomic_count: bool | None = None, walk_steps: int | None = None,
+                 scan_items: int | None = None, compact_work_items: int | None = None,
                  broken_term: str | None = None):
         if n < 1:
             raise ValueError(f"chains must be >= 1, got {n}")
@@ -222,7 +247,8 @@ class Chains:
         self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
         # state, bins, counters, stats, hist, sten; prop (split) or bin_rows (walk)
         for name, (count, dtype) in buffers.items():
-            setattr(self, name, cla.zeros(queue, count, dtype))
+            setattr(self, name, cla.empty(queue, count, dtype) if name in SCRATCH_BUFFERS
+                    else device_zeros(queue, count, dtype))
         # the split step (kernels/step_split.cl): five launches per step (two for a variant without a
         # stencil), vector code of `width` chains per work-item
         self.split = split
@@ -240,8 +266,7 @@ class Chains:
         hist = build_program(queue.context, scene, precision, "hist.cl")
         self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
         items = n // self.width
-        self._wide_local = (self.local_size if local_size and items % self.local_size[0] == 0
-                            else local_size_for(queue.device, (items,)))
+        self._wide_local = local_size_for(queue.device, (items,), local_size)
         if self.walk_steps > 1:
             # the walk kernel (kernels/walk.cl): walk_steps steps per launch, vector code of `width` chains
             # per work-item; the bins of every step into rows that the count reads after the launch
@@ -250,8 +275,13 @@ class Chains:
         elif self.split:
             # propose, tally, compact, stencil and accept: one width-generic program (kernels/step_split.cl);
             # only the valid proposals pay for the stencil, the preconditioner and the decision (compact.cl)
-            self._compact_items = compact_items(queue.device, self.width)
-            self._compact_launch = compact_launch(queue.device, items, self.width)
+            self._compact_items = compact_items(queue.device, self.width) if scan_items is None else int(scan_items)
+            if not 1 <= self._compact_items <= queue.device.max_work_group_size:
+                raise ValueError(f"scan_items must lie in [1, {queue.device.max_work_group_size}] (the device's "
+                                 f"max work-group size), got {scan_items}")
+            if compact_work_items is not None and int(compact_work_items) < 1:
+                raise ValueError(f"compact_work_items must be >= 1, got {compact_work_items}")
+            self._compact_launch = compact_launch(queue.device, items, self.width, compact_work_items, local_size)
             wide = build_program(queue.context, scene, precision, "step_split.cl",
                                  {**opts, "LRT_WIDTH": self.width, "LRT_COMPACT_ITEMS": self._compact_items})
             self._propose = typed_kernel(wide, "propose_step", precision)
@@ -279,8 +309,8 @@ class Chains:
         host = np.zeros((N_FIELDS, m), self.dtype)
         host[STATE["V1"]:STATE["W"] + 3] = prepare_states(states, self.dtype).T
         state.set(host.ravel())
-        ok = cla.zeros(self.queue, m, np.int32)
-        local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,))
+        ok = cla.empty(self.queue, m, np.int32)
+        local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,), self.local_size[0])
         self._init(self.queue, (m,), local, self._cell, np.uint32(m), state.data, bins.data, ok.data, stats.data, sten.data,
                    *self.params)
         return ok.get()
@@ -378,7 +408,7 @@ class Chains:
         driver's lazy compilation is not counted as device time of the run
         (the ensemble itself does not move)."""
         scratch = [b.copy() for b in (self.state, self.bins, self.counters, self.stats)]
-        hist = cla.zeros_like(self.hist)
+        hist = device_zeros(self.queue, self.hist.size, self.hist.dtype)
         self._launch_step(*scratch)
         self._launch_count(scratch[1], hist)
         self.queue.finish()
@@ -387,7 +417,7 @@ class Chains:
         """Move the device histograms into the 64-bit host totals; returns the totals."""
         h = self.hist.get().reshape(self.groups, self.scene.bins)
         self.counts_by_group += h.astype(np.uint64)
-        self.hist.fill(0)
+        self.hist.set(np.zeros(self.hist.size, self.hist.dtype))
         self._unflushed = 0
         return self.counts_by_group
 
@@ -438,7 +468,8 @@ class Chains:
     def _probe(self, name, *buffers) -> np.ndarray:
         m = buffers[0].shape[0] // N_FIELDS
         out = cla.empty(self.queue, m, self.dtype)
-        self._probe_kernels()[name](self.queue, (m,), local_size_for(self.queue.device, (m,)), np.uint32(m),
+        self._probe_kernels()[name](self.queue, (m,), local_size_for(self.queue.device, (m,), self.local_size[0]),
+                                   np.uint32(m),
                                    *(b.data for b in buffers), out.data)
         return out.get().astype(np.float64)
 
@@ -489,6 +520,6 @@ class Chains:
         if cbg.shape != self.counts_by_group.shape:
             raise ChainsError("checkpoint histogram has the wrong shape")
         self.counts_by_group = cbg.copy()
-        self.hist.fill(0)
+        self.hist.set(np.zeros(self.hist.size, self.hist.dtype))
         self.step_index = int(snap["step_index"])
         self._unflushed = 0

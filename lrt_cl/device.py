@@ -170,15 +170,18 @@ def _best(devices) -> "cl.Device":
 GROUP_ITEMS = 64
 
 
-def local_size_for(device, global_size) -> tuple:
-    """The local size of a launch of `global_size` work-items (a tuple) on `device`: the
-    largest group of at most GROUP_ITEMS (and the device's maximum) work-items along the first
-    dimension that divides it, 1 along the others.  Results never depend on the work-group
-    size (tests/test_chains.py)."""
+def local_size_for(device, global_size, preferred: int | None = None) -> tuple:
+    """The local size of a launch of `global_size` work-items (a tuple) on `device`: `preferred`
+    work-items along the first dimension where given and it divides the size, else the largest
+    group of at most GROUP_ITEMS (and the device's maximum) that divides it; 1 along the others.
+    Results never depend on the work-group size (tests/test_chains.py)."""
     first = int(global_size[0])
+    rest = (1,) * (len(global_size) - 1)
+    if preferred and first % int(preferred) == 0 and int(preferred) <= device.max_work_group_size:
+        return (int(preferred),) + rest
     top = max(1, min(GROUP_ITEMS, int(device.max_work_group_size), first))
     items = next(k for k in range(top, 0, -1) if first % k == 0) if first else 1
-    return (items,) + (1,) * (len(global_size) - 1)
+    return (items,) + rest
 
 
 _CONTEXTS: dict = {}

@@ -95,7 +95,12 @@ def cell_buffer(context: "cl.Context", scene: Scene, precision: str) -> "cl.Buff
     buf = _CELLS.get(key)
     if buf is None:
         host = cell_values(scene, precision)
-        buf = cl.Buffer(context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
+        buf = cl.Buffer(context, cl.mem_flags.READ_ONLY, host.nbytes)
+        # written by clEnqueueWriteBuffer, not COPY_HOST_PTR: Oclgrind's check of uninitialised
+        # values takes only the former's bytes as written
+        queue = cl.CommandQueue(context)
+        cl.enqueue_copy(queue, buf, host)
+        queue.finish()
         _CELLS[key] = buf
     return buf
 

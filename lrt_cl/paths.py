@@ -12,7 +12,7 @@ from .scene import Scene
 
 
 def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
-                   scalar_constraints: bool = False) -> dict:
+                   scalar_constraints: bool = False, local_size: int | None = None) -> dict:
     """Evaluate states (n x 6 array of v1, w) with the OpenCL path kernel.
 
     Returns numpy arrays: ``valid`` (bool), ``log_i``, ``cos_alpha``, ``bin``,
@@ -34,7 +34,7 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
         "constraints": cla.empty(queue, n * nc, dt),
     }
     if n:
-        cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,)),
+        cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,), local_size),
                                      cell_buffer(queue.context, scene, precision), d_states.data, out["valid"].data, out["log_i"].data,
                        out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
     res = {k: v.get() for k, v in out.items()}

@@ -148,8 +148,9 @@ class ArrivalIntegrand:
     the z nodes of (alpha node, theta node) rows.  Their work-items hold `lanes`
     points of one alpha node (the width probe's choice: lrt_cl/widths.py)."""
 
-    def __init__(self, queue, scene: Scene, lanes: int | None = None):
+    def __init__(self, queue, scene: Scene, lanes: int | None = None, local_size: int | None = None):
         self.queue, self.scene = queue, scene
+        self.local_size = local_size    # of every launch where it divides it (None: local_size_for)
         if lanes is None:
             from .widths import Program, width_for
             lanes = width_for(queue.device, Program("quadrature", "f64"))
@@ -177,7 +178,7 @@ class ArrivalIntegrand:
         d_geom, d_y, d_z = (cla.to_device(q, np.ascontiguousarray(v, dtype=np.float64)) for v in (geometry, yy, yz))
         out = cla.empty(q, yy.size, np.float64)
         blocks = yy.size // self.lanes
-        self._points(q, (blocks,), local_size_for(q.device, (blocks,)), self._cell, d_geom.data, np.int32(yy.shape[1]),
+        self._points(q, (blocks,), local_size_for(q.device, (blocks,), self.local_size), self._cell, d_geom.data, np.int32(yy.shape[1]),
                      d_y.data, d_z.data, out.data)
         return out.get().reshape(yy.shape)[:, :m]
 
@@ -200,12 +201,12 @@ class ArrivalIntegrand:
         blocks, per_row = n_alpha * n_theta // self.lanes, z_panels * n_z
         value = cla.empty(q, blocks * self.lanes * per_row, np.float64)
         outside = cla.empty(q, value.size, np.float64)
-        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row)), self._cell, d_geom.data,
+        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row), self.local_size), self._cell, d_geom.data,
                     np.int32(n_theta), d_y.data, d_z_max.data, d_z.data, np.int32(z_panels), d_x.data, d_w.data,
                     np.int32(n_z), value.data, outside.data)
         sums = cla.empty(q, blocks * self.lanes, np.float64)
         row_outside = cla.empty(q, sums.size, np.float64)
-        self._row_sums(q, (blocks,), local_size_for(q.device, (blocks,)), value.data, outside.data,
+        self._row_sums(q, (blocks,), local_size_for(q.device, (blocks,), self.local_size), value.data, outside.data,
                        np.int32(per_row), sums.data, row_outside.data)
         # both halves of the disc; the padding cut off before the sums (numpy's pairwise sums round
         # by the length, so the sums are the same at every width)

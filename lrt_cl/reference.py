@@ -93,7 +93,7 @@ class ReferenceSampler:
 
     def __init__(self, queue, scene: Scene, precision: str = "f64",
                  hole_fraction: float = DEFAULT_HOLE_FRACTION, theta_fraction: float = DEFAULT_THETA_FRACTION,
-                 lanes: int | None = None):
+                 lanes: int | None = None, local_size: int | None = None):
         check_precision(precision)
         self.queue, self.scene, self.precision = queue, scene, precision
         self.dtype = real_dtype(precision)
@@ -104,6 +104,7 @@ class ReferenceSampler:
         # the sampler's work-items hold `lanes` samples (vector code where the device builds it
         # right: lrt_cl/widths.py), chosen and built on the first draw
         self._lanes = lanes
+        self.local_size = local_size    # of every launch where it divides it (None: local_size_for)
         self._weights = self._bin_sums = None
         self._cell = cell_buffer(queue.context, scene, precision)
         scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
@@ -129,7 +130,7 @@ class ReferenceSampler:
         return (np.uint32(seed), np.uint64(offset), self.dtype(self.hole_fraction), self.dtype(self.theta_fraction))
 
     def _local(self, n: int):
-        return local_size_for(self.queue.device, (n,))
+        return local_size_for(self.queue.device, (n,), self.local_size)
 
     def _draw(self, seed: int, offset: int, n: int):
         if offset % self.lanes or n % self.lanes:

@@ -326,18 +326,16 @@ def test_compaction_lists_the_valid_proposals(queue, items, width):
         assert (got[end:] == -5).all()
 
 
-def test_split_step_compaction_launches(queue, monkeypatch):
+def test_split_step_compaction_launches(queue):
     """The split step with the compaction and launch of a GPU (a work-group scan, one
-    work-item per block) and with runs of several blocks per work-item, against the
-    fused step: identical chains."""
+    work-item per block: Layout's scan_items and compact_work_items) and with runs of
+    several blocks per work-item, against the fused step: identical chains."""
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9)
     out = []
-    for items, launch in ((None, None), (5, lambda dev, k, w: ((k,), None)), (64, lambda dev, k, w: ((3,), (1,)))):
-        if items is not None:
-            monkeypatch.setattr(chains_mod, "compact_items", lambda dev, width, _k=items: _k)
-            monkeypatch.setattr(chains_mod, "compact_launch", launch)
-        ens = _ensemble(queue, sc, "nodiv", 1024, seed=5, split=items is not None, local_size=64)
+    for layout in (dict(split=False), dict(split=True, scan_items=5, compact_work_items=1024),
+                   dict(split=True, scan_items=64, compact_work_items=3)):
+        ens = _ensemble(queue, sc, "nodiv", 1024, seed=5, local_size=64, **layout)
         ens.set_states(states)
         ens.advance(12)
         out.append((ens.flush().copy(), ens.states(), ens.statistics(), ens.state.get(), ens.counters.get(),

@@ -1,0 +1,75 @@
+"""The GPU path under Oclgrind, the OpenCL simulator that checks data races, out-of-bounds
+accesses, uses of uninitialised values and barrier divergence.
+
+tests/gpu_path.py's workload runs in a child process whose only OpenCL device is Oclgrind
+(its .icd in a folder of this test's own, named by OCL_ICD_VENDORS: it never becomes anyone's
+default device), with every check on.  The test fails on any report, and unless every output
+is the same bits as the same workload on PoCL in this process (width 1 there too).
+
+Oclgrind is Debian's package `oclgrind`; make installs it where it installs Debian's PoCL
+(root, apt-get).  Elsewhere the test is skipped.
+"""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import gpu_path
+
+pytestmark = pytest.mark.oclgrind
+
+#: where Debian and a source build put Oclgrind's ICD library
+ICD_LIBRARIES = ("/usr/lib/oclgrind/liboclgrind-rt-icd.so", "/usr/lib/x86_64-linux-gnu/liboclgrind-rt-icd.so",
+                 "/usr/local/lib/liboclgrind-rt-icd.so")
+#: the workload takes about two minutes under Oclgrind on this 2-core machine
+TIMEOUT_S = 900
+
+
+def oclgrind_library():
+    return next((p for p in ICD_LIBRARIES if os.path.isfile(p)), None)
+
+
+@pytest.fixture(scope="module")
+def oclgrind_outputs(tmp_path_factory):
+    """(outputs, log text) of the workload on Oclgrind."""
+    lib = oclgrind_library()
+    if lib is None:
+        pytest.skip("Oclgrind is not installed (Debian's oclgrind; make installs it as root with apt-get): "
+                    f"none of {', '.join(ICD_LIBRARIES)}")
+    tmp = tmp_path_factory.mktemp("oclgrind")
+    vendors = tmp / "vendors"
+    vendors.mkdir()
+    (vendors / "oclgrind.icd").write_text(lib + "\n")
+    log = tmp / "oclgrind.log"
+    out = tmp / "outputs.npz"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    # not OCLGRIND_CHECK_API: pyopencl asks for OpenCL 2+ device parameters, which Oclgrind (1.2)
+    # answers with CL_INVALID_VALUE and pyopencl handles
+    env = dict(os.environ, OCL_ICD_VENDORS=str(vendors), OCLGRIND_DATA_RACES="1", OCLGRIND_UNINITIALIZED="1",
+               OCLGRIND_LOG=str(log), OCLGRIND_MAX_ERRORS="20",
+               PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+    env.pop("PYOPENCL_CTX", None)
+    proc = subprocess.run([sys.executable, gpu_path.__file__, str(out)], env=env, capture_output=True, text=True,
+                          timeout=TIMEOUT_S)
+    # the reports: the log, and any the simulator wrote to the child's output instead
+    text = (log.read_text() if log.exists() else "") + "".join(
+        line + "\n" for line in (proc.stdout + proc.stderr).splitlines() if line.startswith("Oclgrind"))
+    assert proc.returncode == 0, f"the workload failed on Oclgrind (exit {proc.returncode}):\n{proc.stderr[-3000:]}\n{text[:3000]}"
+    with np.load(out) as f:
+        return {k: f[k] for k in f.files}, text
+
+
+def test_the_gpu_path_has_no_race_bad_access_or_uninitialised_read(oclgrind_outputs):
+    _, text = oclgrind_outputs
+    assert text.strip() == "", f"Oclgrind reported:\n{text[:4000]}"
+
+
+def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(queue, oclgrind_outputs):
+    simulated, _ = oclgrind_outputs
+    here = gpu_path.run_cases(queue)
+    assert sorted(here) == sorted(simulated)
+    differ = [k for k in here if here[k].shape != simulated[k].shape
+              or not np.array_equal(here[k], simulated[k], equal_nan=here[k].dtype.kind == "f")]
+    assert not differ, f"{len(differ)} of {len(here)} outputs differ between Oclgrind and PoCL: {differ[:12]}"
