@@ -4,8 +4,8 @@ counts), the fused and walk layouts, init, the probe kernels, the reference samp
 the quadrature, at two work-group sizes, at chain counts where the scan's work-items take
 one chain and several.
 
-tests/test_oclgrind.py runs it on Oclgrind (a child process: `python tests/gpu_path.py OUT`,
-with the simulator's checks on) and on PoCL in its own process, and compares the two.
+tests/test_oclgrind.py runs it in child processes (`python tests/gpu_path.py OUT [DEVICE]`) on
+Oclgrind, with the simulator's checks on, and on PoCL, and compares the two.
 Sizes are small: Oclgrind interprets every instruction.
 """
 import os
@@ -122,13 +122,13 @@ def _keep_every_array() -> None:
     cla.Array.__init__ = keeping
 
 
-def main(path: str) -> None:
+def main(path: str, spec: str) -> None:
     from lrt_cl.device import get_queue
     _keep_every_array()
-    np.savez(path, **run_cases(get_queue("0:0")))
+    np.savez(path, **run_cases(get_queue(spec)))
 
 
 if __name__ == "__main__":
     # the checkout's lrt_cl, as the tests import it
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    main(sys.argv[1])
+    main(sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else "0:0")

@@ -4,7 +4,8 @@ accesses, uses of uninitialised values and barrier divergence.
 tests/gpu_path.py's workload runs in a child process whose only OpenCL device is Oclgrind
 (its .icd in a folder of this test's own, named by OCL_ICD_VENDORS: it never becomes anyone's
 default device), with every check on.  The test fails on any report, and unless every output
-is the same bits as the same workload on PoCL in this process (width 1 there too).
+is the same bits as the same workload on PoCL (width 1 there too), in a child of its own:
+a kernel bug that crashes PoCL fails that case and leaves the test process standing.
 
 Oclgrind is Debian's package `oclgrind`; make installs it where it installs Debian's PoCL
 (root, apt-get).  Elsewhere the test is skipped.
@@ -31,6 +32,16 @@ def oclgrind_library():
     return next((p for p in ICD_LIBRARIES if os.path.isfile(p)), None)
 
 
+def _child_env(**extra):
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]), **extra)
+
+
+def _outputs(path) -> dict:
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
 @pytest.fixture(scope="module")
 def oclgrind_outputs(tmp_path_factory):
     """(outputs, log text) of the workload on Oclgrind."""
@@ -44,21 +55,19 @@ def oclgrind_outputs(tmp_path_factory):
     (vendors / "oclgrind.icd").write_text(lib + "\n")
     log = tmp / "oclgrind.log"
     out = tmp / "outputs.npz"
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     # not OCLGRIND_CHECK_API: pyopencl asks for OpenCL 2+ device parameters, which Oclgrind (1.2)
     # answers with CL_INVALID_VALUE and pyopencl handles
-    env = dict(os.environ, OCL_ICD_VENDORS=str(vendors), OCLGRIND_DATA_RACES="1", OCLGRIND_UNINITIALIZED="1",
-               OCLGRIND_LOG=str(log), OCLGRIND_MAX_ERRORS="20",
-               PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
-    env.pop("PYOPENCL_CTX", None)
+    env = _child_env(OCL_ICD_VENDORS=str(vendors), OCLGRIND_DATA_RACES="1", OCLGRIND_UNINITIALIZED="1",
+                     OCLGRIND_LOG=str(log), OCLGRIND_MAX_ERRORS="20")
+    for name in ("PYOPENCL_CTX", "LRT_CL_DEVICE"):
+        env.pop(name, None)
     proc = subprocess.run([sys.executable, gpu_path.__file__, str(out)], env=env, capture_output=True, text=True,
                           timeout=TIMEOUT_S)
     # the reports: the log, and any the simulator wrote to the child's output instead
     text = (log.read_text() if log.exists() else "") + "".join(
         line + "\n" for line in (proc.stdout + proc.stderr).splitlines() if line.startswith("Oclgrind"))
     assert proc.returncode == 0, f"the workload failed on Oclgrind (exit {proc.returncode}):\n{proc.stderr[-3000:]}\n{text[:3000]}"
-    with np.load(out) as f:
-        return {k: f[k] for k in f.files}, text
+    return _outputs(out), text
 
 
 def test_the_gpu_path_has_no_race_bad_access_or_uninitialised_read(oclgrind_outputs):
@@ -66,9 +75,14 @@ def test_the_gpu_path_has_no_race_bad_access_or_uninitialised_read(oclgrind_outp
     assert text.strip() == "", f"Oclgrind reported:\n{text[:4000]}"
 
 
-def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(queue, oclgrind_outputs):
+def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(queue, oclgrind_outputs, tmp_path):
+    from lrt_cl.widths import device_spec
     simulated, _ = oclgrind_outputs
-    here = gpu_path.run_cases(queue)
+    out = tmp_path / "pocl.npz"
+    proc = subprocess.run([sys.executable, gpu_path.__file__, str(out), device_spec(queue.device)], env=_child_env(),
+                          capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert proc.returncode == 0, f"the workload failed on {queue.device.name} (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
+    here = _outputs(out)
     assert sorted(here) == sorted(simulated)
     differ = [k for k in here if here[k].shape != simulated[k].shape
               or not np.array_equal(here[k], simulated[k], equal_nan=here[k].dtype.kind == "f")]
