@@ -39,12 +39,18 @@ def _peer_stationarity(queue, g, ra, name, drop_det_m=False):
     return res
 
 
-@pytest.mark.parametrize("name", PEER_VARIANTS)
+#: the full variant's stationarity and its broken control take 2 minutes each here: make test-full
+SLOW_PEER_VARIANTS = ("full",)
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_PEER_VARIANTS else n
+                                  for n in PEER_VARIANTS])
 def test_jax_peer_is_stationary(queue, name):
     res = _peer_stationarity(queue, 100.0, 0.025, name)
     assert res["passed"] and res["valid"] and res["moved"] > 0.8 and res["acceptance"] > 0.1
 
 
+@pytest.mark.slow
 def test_jax_peer_without_the_metric_determinant_fails(queue):
     """The control: ln q without 1/2 ln det M (the kernels' broken term det_m)."""
     res = _peer_stationarity(queue, 100.0, 0.25, "full", drop_det_m=True)
