@@ -58,7 +58,7 @@ fi
 
 # 3. the devices, each case checked in children; the GPU is the default device where there is one
 step "lrt-cl devices --check"
-timeout 180 $PY -m lrt_cl.cli devices --check 2>&1 | tee "$OUT/devices.txt"
+timeout 150 $PY -m lrt_cl.cli devices --check 2>&1 | tee "$OUT/devices.txt"
 spec=$($PY - <<'EOF' 2>/dev/null
 from lrt_cl.device import list_devices
 import pyopencl as cl
