@@ -202,6 +202,16 @@ class Chains:
     none of them changes the chains or the counts, only the speed."""
 
     @property
+    def layout(self) -> Layout:
+        """The layout this ensemble runs, every choice resolved for its device (the run
+        record's "schedule")."""
+        compacts = getattr(self, "_compact", None) is not None
+        return Layout(split=self.split, walk_steps=self.walk_steps, width=self.width,
+                      atomic_count=not self._count_by_group, local_size=int(self.local_size[0]),
+                      scan_items=self._compact_items if compacts else None,
+                      compact_work_items=self._compact_launch[0][0] if compacts else None)
+
+    @property
     def layout_name(self) -> str:
         """The layout this ensemble runs: "walk", "split" or "fused"."""
         return "walk" if self.walk_steps > 1 else ("split" if self.split else "fused")

@@ -147,6 +147,8 @@ class RunSession:
                       device=queue_info(queue).label, version=__version__)
         config["layout"] = "split" if choose_split(queue.device, v.name, precision, scalar_constraints) else "fused"
         ens = cls._chains(config, queue)
+        # every scheduling choice, as made on this device (none of them changes the chains)
+        config["schedule"] = ens.layout.keywords()
         ens.set_states(states)
         ens.warm_up()
         return cls(config, ref, queue, ens)
@@ -266,6 +268,7 @@ class RunSession:
                                                        config["scalar_constraints"]) else "fused"
             config["device"] = queue_info(queue).label
         ens = cls._chains(config, queue)
+        config["schedule"] = ens.layout.keywords()
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")
                      and k not in ("ckpt_seconds", "ckpt_done")})
         ens.warm_up()

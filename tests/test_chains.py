@@ -8,7 +8,7 @@ import pytest
 from conftest import FULL, kept_widths
 import lrt_cl.chains as chains_mod
 from lrt_cl.buffers import N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
-from lrt_cl.chains import Chains, ChainsError
+from lrt_cl.chains import Chains, ChainsError, Layout
 from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.reference import reference
@@ -594,3 +594,25 @@ def test_chart_derivatives_are_the_variants_stencil(queue):
     for k in ("G", "grad"):
         np.testing.assert_array_equal(nograd[k], full[k])
     assert np.abs(full["grad"]).max() > 0
+
+
+@pytest.mark.parametrize("layout", ["fused", "split", "walk", "gpu"])
+def test_an_ensemble_gives_its_layout_resolved_and_that_layout_gives_the_same_chains(queue, layout):
+    """Chains.layout: every choice made for the device, as one value (the run record's
+    "schedule"); an ensemble built from it runs the same schedule and the same chains."""
+    sc = Scene.cell(100.0, 0.025)
+    states, _ = exact_start(queue, sc, 256, seed=4)
+    name = "metropolis-T1" if layout == "walk" else "nodiv"
+    first = _ensemble(queue, sc, name, 256, groups=3, **Layout.named(layout).keywords())
+    resolved = first.layout
+    assert None not in (resolved.split, resolved.walk_steps, resolved.width, resolved.atomic_count,
+                        resolved.local_size)
+    again = _ensemble(queue, sc, name, 256, groups=3, **resolved.keywords())
+    assert again.layout == resolved
+    for ens in (first, again):
+        ens.set_states(states)
+        ens.advance(5)
+    np.testing.assert_array_equal(first.state.get(), again.state.get())
+    np.testing.assert_array_equal(first.flush(), again.flush())
+    if layout == "gpu":
+        assert resolved.width == 1 and resolved.atomic_count and resolved.scan_items == chains_mod.SCAN_COMPACT_ITEMS
