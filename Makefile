@@ -37,26 +37,28 @@ system-pocl:
 	elif [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1; then \
 	  echo "make: not root or no apt-get: not installing$$missing (Debian's PoCL is faster, Oclgrind checks the GPU path; SYSTEM_POCL=0 silences this)"; \
 	else \
-	  echo "make: installing$$missing (apt-get; SYSTEM_POCL=0 turns this off)"; \
-	  log=$$(mktemp); \
-	  if DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing >$$log 2>&1 || \
-	     { DEBIAN_FRONTEND=noninteractive apt-get update -q >>$$log 2>&1 && \
-	       DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing >>$$log 2>&1; }; then \
-	    echo "make: installed$$missing"; rm -f $$log; \
-	  else \
-	    mv $$log $(APT_FAILED); \
-	    echo "make: apt-get failed (log: $(APT_FAILED)); using what is installed"; \
-	  fi; \
+	  echo "make: installing$$missing (apt-get, one package at a time; SYSTEM_POCL=0 turns this off)"; \
+	  for p in $$missing; do \
+	    log=$$(mktemp); \
+	    if DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$p >$$log 2>&1 || \
+	       { DEBIAN_FRONTEND=noninteractive apt-get update -q >>$$log 2>&1 && \
+	         DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$p >>$$log 2>&1; }; then \
+	      echo "make: installed $$p"; rm -f $$log; \
+	    else \
+	      cat $$log >> $(APT_FAILED); rm -f $$log; \
+	      echo "make: apt-get install $$p failed (log: $(APT_FAILED)); going on without it"; \
+	    fi; \
+	  done; \
 	fi
 
 demo: system-pocl $(STAMP)
 	$(VENV)/bin/lrt-cl demo --out results/demo
 
 test: system-pocl $(STAMP)
-	$(PY) -m pytest -q -ra -n auto --maxprocesses 4
+	$(PY) -m pytest -q -ra -n auto --maxprocesses 4 --dist loadgroup
 
 test-full: system-pocl $(STAMP)
-	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4
+	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4 --dist loadgroup
 
 bench: $(STAMP)
 	$(PY) experiments/bench_reference.py

@@ -9,8 +9,9 @@
 # variant, both precisions), environment.txt.  It uses the machine's Python with its numpy,
 # matplotlib and pytest, and adds only the kit's wheels (pyopencl and what it needs), installed
 # into OUT/site.  Where no OpenCL driver is registered it writes an ICD file of its own for the
-# driver's libnvidia-opencl.so (OUT/vendors).  Budget: 8 minutes.  With no NVIDIA driver it
-# runs the same steps on whatever OpenCL device there is (the dry run of docs/usage.md).
+# driver's libnvidia-opencl.so (OUT/vendors).  Each step has a time limit (120 + 200 + 120 s:
+# under 8 minutes with the install).  With no NVIDIA driver it runs the same steps on whatever
+# OpenCL device there is (the dry run of docs/usage.md).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -37,6 +38,12 @@ if ! $PY -c "import pyopencl" 2>/dev/null; then
   export PYTHONPATH="$OUT/site${PYTHONPATH:+:$PYTHONPATH}"
 fi
 export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"
+export PYTHONUNBUFFERED=1
+if ! $PY -c "import pyopencl, numpy, matplotlib, pytest" 2>"$OUT/import.txt"; then
+  echo "gpu_check: the Python packages do not import:"; cat "$OUT/import.txt"; exit 2
+fi
+$PY -c "import numpy, pyopencl; print('numpy', numpy.__version__, 'pyopencl', pyopencl.VERSION_TEXT)" \
+  | tee -a "$OUT/environment.txt"
 
 # 2. the driver: an ICD file for libnvidia-opencl.so where the loader finds no platform
 if ! $PY -c "import pyopencl as cl; cl.get_platforms()" >/dev/null 2>&1; then
@@ -58,7 +65,7 @@ fi
 
 # 3. the devices, each case checked in children; the GPU is the default device where there is one
 step "lrt-cl devices --check"
-timeout 150 $PY -m lrt_cl.cli devices --check 2>&1 | tee "$OUT/devices.txt"
+timeout 120 $PY -m lrt_cl.cli devices --check 2>&1 | tee "$OUT/devices.txt"
 spec=$($PY - <<'EOF' 2>/dev/null
 from lrt_cl.device import list_devices
 import pyopencl as cl
@@ -70,17 +77,20 @@ if [ -z "$spec" ]; then
   step "no NVIDIA GPU among the OpenCL devices: the dry run goes on with the default device"
   spec=$($PY -c "from lrt_cl.device import find_device, list_devices; d = find_device(None); print(next(i.spec for i, x in list_devices() if x.int_ptr == d.int_ptr))")
 fi
+if [ -z "$spec" ]; then
+  step "no OpenCL device at all: nothing to check"; exit 3
+fi
 echo "device: $spec" | tee -a "$OUT/environment.txt"
 
 # 4. the oracle tests on that device
 step "oracle tests on $spec"
-LRT_CL_TEST_DEVICES="$spec" timeout 240 $PY -m pytest -q -ra -m oracle -p no:cacheprovider tests 2>&1 \
+LRT_CL_TEST_DEVICES="$spec" timeout 200 $PY -m pytest -q -ra -m oracle -p no:cacheprovider tests 2>&1 \
   | tee "$OUT/oracle.txt" | tail -15
 
 # 5. every variant in both precisions
 step "lrt-cl bench --json on $spec"
-timeout 180 $PY -m lrt_cl.cli bench --json --device "$spec" --no-numpy --no-jax --chains 65536 --steps 10 \
-  --repeats 3 > "$OUT/bench.jsonl" 2> "$OUT/bench.stderr"
+timeout 120 $PY -m lrt_cl.cli bench --json --device "$spec" --no-numpy --no-jax --chains 65536 --steps 10 \
+  --repeats 3 --layouts auto,gpu > "$OUT/bench.jsonl" 2> "$OUT/bench.stderr"
 $PY - "$OUT/bench.jsonl" <<'EOF'
 import json, sys
 for line in open(sys.argv[1]):

@@ -80,8 +80,9 @@ class Layout:
         each a contiguous run of the blocks of valid proposals (None: one per block where the
         width is 1, else a few per compute unit: ``compact_launch``).
 
-    The GPU path (``Layout.named("gpu")``) is one chain per work-item everywhere: width 1, a
-    work-group scan, one work-item per block, atomic counts; any device can run it."""
+    The GPU path (``Layout.named("gpu")``) is one chain per work-item everywhere: width 1 (and
+    so, by default, a work-group scan of up to SCAN_COMPACT_ITEMS work-items and one work-item
+    per block), atomic counts; any device can run it."""
     split: bool | None = None
     walk_steps: int | None = None
     width: int | None = None
@@ -101,7 +102,7 @@ class Layout:
         as on a GPU)."""
         layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
                    "walk": cls(split=True),
-                   "gpu": cls(split=True, width=1, atomic_count=True, scan_items=SCAN_COMPACT_ITEMS)}
+                   "gpu": cls(split=True, width=1, atomic_count=True)}
         if name not in layouts:
             raise ValueError(f"layout must be one of {cls.NAMES}, got {name!r}")
         return layouts[name]
@@ -162,10 +163,10 @@ def compact_launch(device, items: int, width: int, work_items: int | None = None
     work-item is a vector of chains, a few per compute unit, each a work-group of its own; else
     one per block, in groups of `local_size` (or local_size_for)."""
     if work_items is None:
-        if width > 1:
-            return (min(items, VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units),), (1,)
-        work_items = items
+        work_items = items if width == 1 else VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units
     k = max(1, min(int(work_items), items))
+    if width > 1:
+        return (k,), (1,)
     return (k,), local_size_for(device, (k,), local_size)
 
 

@@ -4,7 +4,8 @@ counts), the fused and walk layouts, init, the probe kernels, the reference samp
 the quadrature, at two work-group sizes, at chain counts where the scan's work-items take
 one chain and several.
 
-tests/test_oclgrind.py runs it in child processes (`python tests/gpu_path.py OUT [DEVICE]`) on
+tests/test_oclgrind.py runs it in child processes (`python tests/gpu_path.py OUT DEVICE PLATFORM`,
+which refuses a device of another platform) on
 Oclgrind, with the simulator's checks on, and on PoCL, and compares the two.
 Sizes are small: Oclgrind interprets every instruction.
 """
@@ -122,13 +123,16 @@ def _keep_every_array() -> None:
     cla.Array.__init__ = keeping
 
 
-def main(path: str, spec: str) -> None:
+def main(path: str, spec: str, platform: str) -> None:
     from lrt_cl.device import get_queue
+    queue = get_queue(spec)
+    if platform not in queue.device.platform.name:
+        raise SystemExit(f"device {spec} is {queue.device.platform.name} / {queue.device.name}, not {platform}")
     _keep_every_array()
-    np.savez(path, **run_cases(get_queue(spec)))
+    np.savez(path, **run_cases(queue))
 
 
 if __name__ == "__main__":
     # the checkout's lrt_cl, as the tests import it
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    main(sys.argv[1], sys.argv[2] if len(sys.argv) > 2 else "0:0")
+    main(sys.argv[1], sys.argv[2], sys.argv[3])

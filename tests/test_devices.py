@@ -33,6 +33,8 @@ def results():
         return {case: f.result() for case, f in futures.items()}
 
 
+#: one worker runs the matrix (pytest-xdist --dist loadgroup): its fixture is minutes of children
+@pytest.mark.xdist_group("device_matrix")
 @pytest.mark.parametrize("spec,variant,precision", CASES, ids=[f"{s}-{v}-{p}" for s, v, p in CASES])
 def test_every_layout_runs(results, spec, variant, precision):
     label = dict((s, lab) for s, lab, _ in DEVICES)[spec]

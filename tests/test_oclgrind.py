@@ -19,13 +19,16 @@ import pytest
 
 import gpu_path
 
-pytestmark = pytest.mark.oclgrind
+#: one worker runs the module (pytest-xdist --dist loadgroup): its fixture is a minute of Oclgrind
+pytestmark = [pytest.mark.oclgrind, pytest.mark.xdist_group("oclgrind")]
 
 #: where Debian and a source build put Oclgrind's ICD library
 ICD_LIBRARIES = ("/usr/lib/oclgrind/liboclgrind-rt-icd.so", "/usr/lib/x86_64-linux-gnu/liboclgrind-rt-icd.so",
                  "/usr/local/lib/liboclgrind-rt-icd.so")
-#: the workload takes about two minutes under Oclgrind on this 2-core machine
+#: the workload takes about a minute under Oclgrind on this 2-core machine
 TIMEOUT_S = 900
+#: the platform of the comparison: PoCL, whose CPU code rounds as Oclgrind's interpreter does
+POCL = "Portable Computing Language"
 
 
 def oclgrind_library():
@@ -59,10 +62,11 @@ def oclgrind_outputs(tmp_path_factory):
     # answers with CL_INVALID_VALUE and pyopencl handles
     env = _child_env(OCL_ICD_VENDORS=str(vendors), OCLGRIND_DATA_RACES="1", OCLGRIND_UNINITIALIZED="1",
                      OCLGRIND_LOG=str(log), OCLGRIND_MAX_ERRORS="20")
-    for name in ("PYOPENCL_CTX", "LRT_CL_DEVICE"):
+    for name in ("PYOPENCL_CTX", "LRT_CL_DEVICE", "OCL_ICD_FILENAMES", "OCL_ICD_DEFAULT_PLATFORM",
+                 "OCL_ICD_PLATFORM_SORT"):
         env.pop(name, None)
-    proc = subprocess.run([sys.executable, gpu_path.__file__, str(out)], env=env, capture_output=True, text=True,
-                          timeout=TIMEOUT_S)
+    proc = subprocess.run([sys.executable, gpu_path.__file__, str(out), "0:0", "Oclgrind"], env=env,
+                          capture_output=True, text=True, timeout=TIMEOUT_S)
     # the reports: the log, and any the simulator wrote to the child's output instead
     text = (log.read_text() if log.exists() else "") + "".join(
         line + "\n" for line in (proc.stdout + proc.stderr).splitlines() if line.startswith("Oclgrind"))
@@ -75,15 +79,25 @@ def test_the_gpu_path_has_no_race_bad_access_or_uninitialised_read(oclgrind_outp
     assert text.strip() == "", f"Oclgrind reported:\n{text[:4000]}"
 
 
-def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(queue, oclgrind_outputs, tmp_path):
-    from lrt_cl.widths import device_spec
+def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(oclgrind_outputs, tmp_path):
+    from lrt_cl.device import find_device, list_devices
     simulated, _ = oclgrind_outputs
+    pocl = [info for info, _ in list_devices() if POCL in info.platform]
+    if not pocl:
+        pytest.skip("no PoCL device to compare with")
+    best = find_device(None)
+    spec = next((i.spec for i, d in list_devices() if d.int_ptr == best.int_ptr and POCL in i.platform), pocl[0].spec)
     out = tmp_path / "pocl.npz"
-    proc = subprocess.run([sys.executable, gpu_path.__file__, str(out), device_spec(queue.device)], env=_child_env(),
+    proc = subprocess.run([sys.executable, gpu_path.__file__, str(out), spec, POCL], env=_child_env(),
                           capture_output=True, text=True, timeout=TIMEOUT_S)
-    assert proc.returncode == 0, f"the workload failed on {queue.device.name} (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, f"the workload failed on PoCL {spec} (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
     here = _outputs(out)
     assert sorted(here) == sorted(simulated)
-    differ = [k for k in here if here[k].shape != simulated[k].shape
-              or not np.array_equal(here[k], simulated[k], equal_nan=here[k].dtype.kind == "f")]
+    # bit for bit: dtype, shape and bytes (NaN payloads and the sign of zero included)
+    differ = [k for k in here if here[k].dtype != simulated[k].dtype or here[k].shape != simulated[k].shape
+              or here[k].tobytes() != simulated[k].tobytes()]
     assert not differ, f"{len(differ)} of {len(here)} outputs differ between Oclgrind and PoCL: {differ[:12]}"
+    # and the workload did work: chains moved, proposals were accepted and refused
+    assert not np.array_equal(here["ref-f64-states"][:64], here["full-split-states"])
+    accepted, invalid = here["full-split-counters"].reshape(3, -1).sum(axis=1)[:2]
+    assert accepted > 0 and invalid > 0

@@ -158,3 +158,39 @@ def test_validity_at_cut_and_grazing(queue, rng):
         assert np.all(np.sign(t["cg1"]) == sgn)
         if sgn < 0:
             assert not k["valid"].any()
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_the_cell_argument_has_the_bits_the_compiler_gave_the_same_constants(queue, precision):
+    """kernel_build.cell_values forms each field of the cell as the compiler folded the same
+    expression of literals when the cell was compiled in (float32 builds take
+    -cl-single-precision-constant): a kernel computes those expressions, and every field
+    matches bit for bit, at cells where the reciprocals round differently."""
+    import math
+
+    import pyopencl as cl
+    import pyopencl.array as cla
+
+    from lrt_cl.kernel_build import CELL_FIELDS, cell_values, real_dtype
+    scenes = [Scene.cell(100.0, 0.25), Scene.cell(1e4, 0.025), Scene.cell(1.0, 1e-3), Scene.cell(1e6, 0.25),
+              Scene(g1=30.0, g2=3e3, ra=0.3), Scene.cell(7.0, 0.123456789)]
+    real = "double" if precision == "f64" else "float"
+    lines = []
+    for k, sc in enumerate(scenes):
+        d1, d2 = (repr(x) for x in sc.lobe_tolerances)
+        g1, g2, ra = (repr(float(x)) for x in (sc.g1, sc.g2, sc.ra))
+        norm = repr(math.log((sc.g1 + 1.0) / (2.0 * math.pi)))
+        exprs = dict(g1=g1, g2=g2, ra=ra, inv_ra=f"1.0 / {ra}", lobe_tol1=d1, lobe_tol2=d2,
+                     inv_lobe_tol1=f"1.0 / {d1}", inv_lobe_tol2=f"1.0 / {d2}", log_lobe_norm1=norm)
+        assert set(exprs) == set(CELL_FIELDS)
+        lines += [f"out[{k * len(CELL_FIELDS) + j}] = ({real})({exprs[f]});" for j, f in enumerate(CELL_FIELDS)]
+    src = ("#pragma OPENCL EXTENSION cl_khr_fp64 : enable\n" if precision == "f64" else "") + \
+        f"kernel void k(global {real} *out) {{\n" + "\n".join(lines) + "\n}\n"
+    options = ["-cl-single-precision-constant"] if precision == "f32" else []
+    prg = cl.Program(queue.context, src).build(options=options)
+    out = cla.empty(queue, len(scenes) * len(CELL_FIELDS), real_dtype(precision))
+    cl.Kernel(prg, "k")(queue, (1,), (1,), out.data)
+    compiled = out.get().reshape(len(scenes), len(CELL_FIELDS))
+    for k, sc in enumerate(scenes):
+        host = cell_values(sc, precision)
+        assert host.tobytes() == compiled[k].tobytes(), (sc, host, compiled[k])
