@@ -55,10 +55,10 @@ demo: system-pocl $(STAMP)
 	$(VENV)/bin/lrt-cl demo --out results/demo
 
 test: system-pocl $(STAMP)
-	$(PY) -m pytest -q -ra -n auto --maxprocesses 4 --dist loadgroup
+	$(PY) -m pytest -q -ra -n auto --maxprocesses 4
 
 test-full: system-pocl $(STAMP)
-	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4 --dist loadgroup
+	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4
 
 bench: $(STAMP)
 	$(PY) experiments/bench_reference.py

@@ -63,9 +63,36 @@ def pytest_configure(config):
     # 15-60 s a program.  Set before collection, which chooses the devices (widths.health).
     from lrt_cl.widths import ENV_CACHE_FILE, cache_file
     os.environ.setdefault(ENV_CACHE_FILE, cache_file())
+    import tempfile
     if not os.environ.get("LRT_CL_CACHE"):
-        import tempfile
         os.environ["LRT_CL_CACHE"] = tempfile.mkdtemp(prefix="lrt_cl_test_cache.")
+    # the folder of once_per_session: made by the first process (the xdist controller), whose
+    # environment the workers inherit
+    if not os.environ.get(ENV_SESSION):
+        os.environ[ENV_SESSION] = tempfile.mkdtemp(prefix="lrt_cl_test_session.")
+
+
+ENV_SESSION = "LRT_CL_TEST_SESSION"
+
+
+def once_per_session(name: str, compute):
+    """compute() once per test run, whichever worker process asks first; the others wait
+    for its result (pickled in the run's own folder).  For the costly module fixtures (the
+    device matrix, the Oclgrind run), which pytest-xdist would otherwise run in each worker
+    that takes one of their tests."""
+    import fcntl
+    import pickle
+    path = os.path.join(os.environ[ENV_SESSION], name + ".pickle")
+    with open(path + ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if os.path.exists(path):
+            with open(path, "rb") as f:
+                return pickle.load(f)
+        result = compute()
+        with open(path + ".tmp", "wb") as f:
+            pickle.dump(result, f)
+        os.replace(path + ".tmp", path)
+        return result
 
 
 @pytest.fixture

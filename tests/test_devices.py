@@ -16,7 +16,7 @@ from lrt_cl.device_check import check_case
 from lrt_cl.run import DEFAULT_CHAINS
 from lrt_cl.variants import VARIANT_NAMES
 
-from conftest import _test_devices
+from conftest import _test_devices, once_per_session
 
 #: every device found but simulators, or those LRT_CL_TEST_DEVICES names
 DEVICES = [(info.spec, info.label, info.fp64) for info, _ in list_devices()
@@ -27,14 +27,14 @@ CASES = [(spec, name, prec) for spec, _, fp64 in DEVICES for prec in (("f64", "f
 
 @pytest.fixture(scope="module")
 def results():
-    # two children at a time: most of a case is the single-threaded kernel build
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        futures = {case: pool.submit(check_case, *case, DEFAULT_CHAINS) for case in CASES}
-        return {case: f.result() for case, f in futures.items()}
+    def compute():
+        # two children at a time: most of a case is the single-threaded kernel build
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            futures = {case: pool.submit(check_case, *case, DEFAULT_CHAINS) for case in CASES}
+            return {case: f.result() for case, f in futures.items()}
+    return once_per_session("device_matrix", compute)
 
 
-#: one worker runs the matrix (pytest-xdist --dist loadgroup): its fixture is minutes of children
-@pytest.mark.xdist_group("device_matrix")
 @pytest.mark.parametrize("spec,variant,precision", CASES, ids=[f"{s}-{v}-{p}" for s, v, p in CASES])
 def test_every_layout_runs(results, spec, variant, precision):
     label = dict((s, lab) for s, lab, _ in DEVICES)[spec]

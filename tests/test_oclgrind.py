@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 import gpu_path
+from conftest import once_per_session
 
-#: one worker runs the module (pytest-xdist --dist loadgroup): its fixture is a minute of Oclgrind
-pytestmark = [pytest.mark.oclgrind, pytest.mark.xdist_group("oclgrind")]
+pytestmark = pytest.mark.oclgrind
 
 #: where Debian and a source build put Oclgrind's ICD library
 ICD_LIBRARIES = ("/usr/lib/oclgrind/liboclgrind-rt-icd.so", "/usr/lib/x86_64-linux-gnu/liboclgrind-rt-icd.so",
@@ -47,11 +47,15 @@ def _outputs(path) -> dict:
 
 @pytest.fixture(scope="module")
 def oclgrind_outputs(tmp_path_factory):
-    """(outputs, log text) of the workload on Oclgrind."""
-    lib = oclgrind_library()
-    if lib is None:
+    """(outputs, log text) of the workload on Oclgrind, once per test run."""
+    if oclgrind_library() is None:
         pytest.skip("Oclgrind is not installed (Debian's oclgrind; make installs it as root with apt-get): "
                     f"none of {', '.join(ICD_LIBRARIES)}")
+    return once_per_session("oclgrind", lambda: _run_on_oclgrind(tmp_path_factory))
+
+
+def _run_on_oclgrind(tmp_path_factory):
+    lib = oclgrind_library()
     tmp = tmp_path_factory.mktemp("oclgrind")
     vendors = tmp / "vendors"
     vendors.mkdir()
