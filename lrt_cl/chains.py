@@ -244,7 +244,7 @@ class Chains:
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         opts = variant.build_options(drop_det_m, broken_term)
         opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
-        self._cell = cell_buffer(queue.context, scene, precision)
+        self._cell = cell_buffer(queue, scene, precision)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = typed_kernel(prg, "init_chains", precision)
         self._step = typed_kernel(prg, "mcmc_step", precision)
@@ -424,11 +424,15 @@ class Chains:
         self._launch_count(scratch[1], hist)
         self.queue.finish()
 
+    def _clear_hist(self) -> None:
+        # written from the host, as device_zeros (Oclgrind sees these zeros as written)
+        self.hist.set(np.zeros(self.hist.size, self.hist.dtype))
+
     def flush(self) -> np.ndarray:
         """Move the device histograms into the 64-bit host totals; returns the totals."""
         h = self.hist.get().reshape(self.groups, self.scene.bins)
         self.counts_by_group += h.astype(np.uint64)
-        self.hist.set(np.zeros(self.hist.size, self.hist.dtype))
+        self._clear_hist()
         self._unflushed = 0
         return self.counts_by_group
 
@@ -531,6 +535,6 @@ class Chains:
         if cbg.shape != self.counts_by_group.shape:
             raise ChainsError("checkpoint histogram has the wrong shape")
         self.counts_by_group = cbg.copy()
-        self.hist.set(np.zeros(self.hist.size, self.hist.dtype))
+        self._clear_hist()
         self.step_index = int(snap["step_index"])
         self._unflushed = 0

@@ -88,9 +88,10 @@ def cell_values(scene: Scene, precision: str) -> np.ndarray:
 _CELLS: dict = {}
 
 
-def cell_buffer(context: "cl.Context", scene: Scene, precision: str) -> "cl.Buffer":
+def cell_buffer(queue: "cl.CommandQueue", scene: Scene, precision: str) -> "cl.Buffer":
     """The cell of `scene` in a device buffer, the first argument of every kernel that
     evaluates a path (cached per context)."""
+    context = queue.context
     key = (context.int_ptr, scene, precision)
     buf = _CELLS.get(key)
     if buf is None:
@@ -98,9 +99,7 @@ def cell_buffer(context: "cl.Context", scene: Scene, precision: str) -> "cl.Buff
         buf = cl.Buffer(context, cl.mem_flags.READ_ONLY, host.nbytes)
         # written by clEnqueueWriteBuffer, not COPY_HOST_PTR: Oclgrind's check of uninitialised
         # values takes only the former's bytes as written
-        queue = cl.CommandQueue(context)
-        cl.enqueue_copy(queue, buf, host)
-        queue.finish()
+        cl.enqueue_copy(queue, buf, host, is_blocking=True)
         _CELLS[key] = buf
     return buf
 

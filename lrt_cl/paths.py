@@ -35,7 +35,7 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
     }
     if n:
         cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,), local_size),
-                                     cell_buffer(queue.context, scene, precision), d_states.data, out["valid"].data, out["log_i"].data,
+                                     cell_buffer(queue, scene, precision), d_states.data, out["valid"].data, out["log_i"].data,
                        out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
     res = {k: v.get() for k, v in out.items()}
     res["valid"] = res["valid"].astype(bool)

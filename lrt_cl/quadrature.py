@@ -155,7 +155,7 @@ class ArrivalIntegrand:
             from .widths import Program, width_for
             lanes = width_for(queue.device, Program("quadrature", "f64"))
         self.lanes = lanes
-        self._cell = cell_buffer(queue.context, scene, "f64")
+        self._cell = cell_buffer(queue, scene, "f64")
         program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
         self._points = cl.Kernel(program, "arrival_log_integrand_at")
         self._nodes = cl.Kernel(program, "quadrature_nodes")

@@ -106,7 +106,7 @@ class ReferenceSampler:
         self._lanes = lanes
         self.local_size = local_size    # of every launch where it divides it (None: local_size_for)
         self._weights = self._bin_sums = None
-        self._cell = cell_buffer(queue.context, scene, precision)
+        self._cell = cell_buffer(queue, scene, precision)
         scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
         self._states_at = cl.Kernel(scalar, "reference_states_at")
 
