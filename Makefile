@@ -55,10 +55,10 @@ demo: system-pocl $(STAMP)
 	$(VENV)/bin/lrt-cl demo --out results/demo
 
 test: system-pocl $(STAMP)
-	$(PY) -m pytest -q -ra -n auto --maxprocesses 4
+	$(PY) -m pytest -q -ra -n auto --maxprocesses 4 --durations=25
 
 test-full: system-pocl $(STAMP)
-	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4
+	LRT_CL_FULL=1 $(PY) -m pytest -q -ra -n auto --maxprocesses 4 --durations=25
 
 bench: $(STAMP)
 	$(PY) experiments/bench_reference.py
