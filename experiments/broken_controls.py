@@ -14,7 +14,7 @@ from lrt_cl.reference import reference
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.start import exact_start
 from lrt_cl.validation import stationarity_size, stationarity_test
-from lrt_cl.variants import BROKEN_TERMS, get_variant
+from lrt_cl.variants import BROKEN_TERMS, StepBuild, get_variant
 
 VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1")
 
@@ -32,16 +32,18 @@ def main():
             sc = Scene.cell(g, ra)
             ref = reference(scene=sc, queue=q, progress=False)
             states, _ = exact_start(q, sc, a.chains, seed=3)
-            for v in a.variants:
+            for name in a.variants:
+                v = get_variant(name)
                 chains, steps = stationarity_size(v, sc, a.chains)
                 cells = []
                 for term in (None, *BROKEN_TERMS):
-                    if term is not None and not get_variant(v).has_ratio_term(term):
+                    if term is not None and not v.has_ratio_term(term):
                         cells.append("-")
                         continue
-                    r = stationarity_test(q, sc, v, ref, states[:chains], steps=steps, seed=101, broken_term=term)
+                    r = stationarity_test(q, sc, StepBuild(v, broken_term=term), ref, states[:chains], steps=steps,
+                                          seed=101)
                     cells.append(f"{r['chi2_per_dof']:.2f}{'' if r['passed'] else '*'} ({r['acceptance']:.3f})")
-                print(f"| g={g:g}, r_a={ra:g} | {v} | {chains} x {steps} | " + " | ".join(cells) + " |", flush=True)
+                print(f"| g={g:g}, r_a={ra:g} | {name} | {chains} x {steps} | " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

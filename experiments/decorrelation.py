@@ -14,7 +14,7 @@ from lrt_cl.device import get_queue
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import HASTINGS_VARIANTS
+from lrt_cl.variants import HASTINGS_VARIANTS, StepBuild, get_variant
 
 LAGS = (10, 20, 50, 100, 200, 500, 1000, 2000, 4000)
 
@@ -32,7 +32,7 @@ def main():
             sc = Scene.cell(g, ra)
             states, _ = exact_start(q, sc, a.chains, seed=3)
             for v in a.variants:
-                ens, _ = tuned_chains(q, sc, v, states, seed=101)
+                ens, _ = tuned_chains(q, sc, StepBuild(get_variant(v)), states, seed=101)
                 start, done, row = ens.log_intensity(), 0, []
                 for k in LAGS:
                     if k > a.max_steps:

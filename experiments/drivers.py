@@ -50,12 +50,13 @@ import json, sys, time
 from lrt_cl import widths
 from lrt_cl.bench import run_bench
 from lrt_cl.device import list_devices
+from lrt_cl.variants import StepBuild, get_variant
 info, dev = list_devices()[0]
 rows = []
 for spec in sys.argv[1].split(","):
     name, precision = spec.split(":")
     prog = (widths.Program(name, precision) if name in ("reference", "quadrature")
-            else widths.chains_program(name, precision))
+            else widths.chains_program(StepBuild(get_variant(name), precision)))
     t = time.perf_counter()
     v = widths.probe(dev, prog)
     row = dict(device=info.label, program=prog.label(), width=v.width, tried=v.tried,

@@ -34,12 +34,13 @@ def worker(g, ra, precision, variants, steps, repeats) -> None:
     from lrt_cl.device import get_queue
     from lrt_cl.scene import Scene
     from lrt_cl.start import exact_start
+    from lrt_cl.variants import StepBuild, get_variant
     q = get_queue(None)
     sc = Scene.cell(g, ra)
     states, _ = exact_start(q, sc, 16384, seed=2, precision=precision)
     for name in variants:
         try:
-            r = bench_variant(q, sc, name, precision, states, steps=steps, repeats=repeats)
+            r = bench_variant(q, sc, StepBuild(get_variant(name), precision), states, steps=steps, repeats=repeats)
         except ChainsError as e:     # a start refused at this precision (docs/stability.md): no row
             print(json.dumps(dict(variant=name, refused=str(e))), flush=True)
             continue

@@ -20,6 +20,7 @@ from lrt_cl.device import get_queue, queue_info  # noqa: E402
 from lrt_cl.paths import evaluate_paths  # noqa: E402
 from lrt_cl.scene import Scene  # noqa: E402
 from lrt_cl.tuning import tuned_chains  # noqa: E402
+from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
 
 CELLS = [(1.0, 0.25), (100.0, 0.25), (1e4, 0.025), (1e6, 1e-3)]
 VARIANTS = ("full", "nodiv", "metropolis", "metropolis-T1", "nomala")
@@ -62,13 +63,14 @@ def main():
             for name in VARIANTS:
                 refused = 0
                 try:
-                    ens, _ = tuned_chains(q, sc, name, held, seed=5, precision=prec)
+                    build = StepBuild(get_variant(name), prec)
+                    ens, _ = tuned_chains(q, sc, build, held, seed=5)
                 except ChainsError as e:
                     refused = len(e.chains)
                     if refused > 0.01 * len(held):
                         print(f"| {prec} | {g:g} | {ra:g} | {name} | {refused} of {len(held)} | - | - | - |")
                         continue
-                    ens, _ = tuned_chains(q, sc, name, np.delete(held, e.chains, axis=0), seed=5, precision=prec)
+                    ens, _ = tuned_chains(q, sc, build, np.delete(held, e.chains, axis=0), seed=5)
                 ens.advance(a.steps)
                 s = ens.states()
                 ok = bool(np.all(np.isfinite(s))) and bool(evaluate_paths(q, sc, s, prec)["valid"].all())

@@ -16,7 +16,7 @@ from lrt_cl.reference import reference
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.validation import stationarity_test
-from lrt_cl.variants import VARIANT_NAMES
+from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 
 SECTION = Scene().section_radius
 EXTREME_CELLS = [(1.0, 0.25), (1e6, 0.25), (100.0, 1e-3), (1e4, 0.95 * SECTION), (1e6, 1e-3)]
@@ -24,7 +24,7 @@ EXTREME_CELLS = [(1.0, 0.25), (1e6, 0.25), (100.0, 1e-3), (1e4, 0.95 * SECTION),
 
 def check(queue, scene, ref, states, name, precision, steps, seed=101):
     """The stationarity test of lrt_cl.validation, read for this table."""
-    r = stationarity_test(queue, scene, name, ref, states, steps=steps, seed=seed, precision=precision)
+    r = stationarity_test(queue, scene, StepBuild(get_variant(name), precision), ref, states, steps=steps, seed=seed)
     return dict(chi2=r["chi2_per_dof"], band=r["band"], passed=r["passed"] or not r["hastings"],
                 nan=r["nan_count"], invalid=r["invalid_rate"], acceptance=r["acceptance"],
                 finite=r["states_finite"], hastings=r["hastings"])

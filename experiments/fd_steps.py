@@ -21,11 +21,12 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from twin import twin_eval  # noqa: E402
 
-from lrt_cl.chains import Chains  # noqa: E402
+from lrt_cl.chains import Chains, Layout  # noqa: E402
 from lrt_cl.device import get_queue, queue_info  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
 from lrt_cl.start import exact_start  # noqa: E402
-from lrt_cl.variants import get_variant  # noqa: E402
+from lrt_cl.step_params import StepParams  # noqa: E402
+from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
 
 LD = np.longdouble
 
@@ -72,8 +73,9 @@ def reference_derivatives(states, scene):
 def probe(queue, scene, states, precision, h, h2, variant="nograd"):
     """G, grad ln I and the drift b at the states, as the kernels' stencil gives them
     (Chains.chart_derivatives, Chains.preconditioners)."""
-    ens = Chains(queue, scene, get_variant(variant), len(states), 0, precision, groups=1, split=False, dt_fixed=0.01, dt_max=0.3,
-                 kappa=1.0, h=h, h2=h2, reg=4.0)
+    params = StepParams.defaults(scene, precision, 0.5, h=h, h2=h2)
+    ens = Chains(queue, scene, StepBuild(get_variant(variant), precision), len(states), 0, params, groups=1,
+                 layout=Layout(split=False))
     d = ens.chart_derivatives(states)
     return d["G"], d["grad"], ens.preconditioners(states)["b"]
 
@@ -107,7 +109,7 @@ def main():
                     row += [f"{rel_err(G, Gr):.2g}", f"{rel_err(gg, gr):.2g}"]
                 print("| " + " | ".join([row[0], row[1], row[2], row[3], row[4]]) + " |", flush=True)
             _, _, b_ref = probe(q, sc, states, "f64", 1e-5, 2e-4)
-            print(f"\n| h2 | div f64 (h=1e-5) | div f32 (h=1e-3) | div f32 (h=3e-3) |")
+            print("\n| h2 | div f64 (h=1e-5) | div f32 (h=1e-3) | div f32 (h=3e-3) |")
             print("|---|---|---|---|")
             for h2 in h2s:
                 r64 = rel_err(probe(q, sc, states, "f64", 1e-5, h2)[2], b_ref)

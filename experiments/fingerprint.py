@@ -16,11 +16,15 @@ CHAINS, STEPS = 128, 12
 
 
 def fingerprint(path):
+    import dataclasses
+
     import pyopencl as cl
+
     from lrt_cl.chains import Chains, Layout
     from lrt_cl.scene import Scene
     from lrt_cl.start import exact_start
-    from lrt_cl.variants import FD_STEPS, VARIANT_NAMES, get_variant
+    from lrt_cl.step_params import StepParams
+    from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
     queue = cl.CommandQueue(cl.create_some_context(interactive=False))
     out = {}
     for cell in CELLS:
@@ -29,13 +33,14 @@ def fingerprint(path):
         for name in VARIANT_NAMES:
             v = get_variant(name)
             for prec in ("f64", "f32"):
-                h, h2 = FD_STEPS[prec]
-                kw = dict(dt_fixed=0.01 if v.precond else 1e-4, dt_max=0.3 if v.precond else 1e-4, kappa=1.0,
-                          h=h, h2=h2, reg=4.0)
+                params = StepParams.defaults(sc, prec, 0.5, dt_fixed=0.01 if v.precond else 1e-4,
+                                             dt_max=0.3 if v.precond else 1e-4, kappa=1.0)
                 key = f"{cell}-{name}-{prec}"
                 for lay, width in (("fused", None), ("split", 16), ("split", 8), ("walk", None)):
-                    layout = {**Layout.named(lay).keywords(), **({"width": width} if width else {})}
-                    ens = Chains(queue, sc, v, CHAINS, 5, prec, **kw, **layout)
+                    layout = Layout.named(lay)
+                    if width:
+                        layout = dataclasses.replace(layout, width=width)
+                    ens = Chains(queue, sc, StepBuild(v, prec), CHAINS, 5, params, layout=layout)
                     ens.set_states(states)
                     k = f"{key}-{lay}{width or ''}"
                     out[k + "-init"] = ens.state.get()

@@ -23,12 +23,12 @@ import sys
 import time
 
 import lrt_cl.chains as chains_mod
-from lrt_cl.chains import ChainsError
+from lrt_cl.chains import ChainsError, Layout
 from lrt_cl.device import get_queue
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import VARIANT_NAMES, get_variant
+from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 
 KERNELS = ("_propose", "_tally", "_compact", "_stencil", "_precondition", "_accept", "_walk", "_step", "_count")
 
@@ -87,8 +87,9 @@ def main(argv=None) -> None:
 
     def ensemble(name):
         try:
-            return tuned_chains(q, scene, name, states, 1, a.precision, split=a.layout == "split",
-                                groups=a.groups, local_size=a.local_size, walk_steps=a.walk_steps, width=a.width)[0]
+            layout = Layout(split=a.layout == "split", local_size=a.local_size, walk_steps=a.walk_steps, width=a.width)
+            return tuned_chains(q, scene, StepBuild(get_variant(name), a.precision), states, 1, groups=a.groups,
+                                layout=layout)[0]
         except ChainsError as e:     # a start refused at this precision (docs/stability.md)
             print(f"# {name}: refused: {e}", file=sys.stderr if a.serve else sys.stdout, flush=True)
             return None

@@ -14,6 +14,7 @@ from lrt_cl.bench import bench_variant
 from lrt_cl.device import get_queue, queue_info
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
+from lrt_cl.variants import StepBuild, get_variant
 
 SETTINGS = ("driver", 16, 64, 256)
 CRASHES_WITH_DRIVER_CHOICE = {"full", "full-fixdt", "nomala"}   # f64, PoCL 3.0
@@ -49,7 +50,8 @@ def main():
                     if s == "driver" and prec == "f64" and name in CRASHES_WITH_DRIVER_CHOICE:
                         continue
                     with_group_items(s)
-                    rates[s].append(bench_variant(q, scene, name, prec, states, steps=10, repeats=3)["steps_per_s"])
+                    build = StepBuild(get_variant(name), prec)
+                    rates[s].append(bench_variant(q, scene, build, states, steps=10, repeats=3)["steps_per_s"])
             line = "  ".join(f"{s}: {statistics.median(r):.3e}" if r else f"{s}: -" for s, r in rates.items())
             print(f"{name:14s} {prec}  {line}", flush=True)
 

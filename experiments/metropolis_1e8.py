@@ -22,8 +22,8 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     q = get_queue()
     print(f"device: {queue_info(q).label}")
-    print(f"| cell | reference samples | ref eps_est | ref s | steps | eps | eps_Omega | MCSE estimate | "
-          f"MCSE/eps | acceptance | steps/s |")
+    print("| cell | reference samples | ref eps_est | ref s | steps | eps | eps_Omega | MCSE estimate | "
+          "MCSE/eps | acceptance | steps/s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for g in GRID_G:
         for ra in GRID_RA:

@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 
 import kernel_times  # experiments/, the script's own directory
-import lrt_cl.variants as variants_mod
 from lrt_cl.device import get_queue
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
+from lrt_cl.variants import StepBuild, get_variant
 
 
 def main(argv=None) -> None:
@@ -33,19 +33,14 @@ def main(argv=None) -> None:
     values = [int(v) for v in a.values.split(",")]
     q = get_queue()
     scene = Scene.cell(a.g, a.ra)
-    plain = variants_mod.Variant.build_options
     print(f"# {q.device.name}, {a.chains} chains, {scene.label()}, {a.option} in {values}")
     for precision in a.precisions.split(","):
         states, _ = exact_start(q, scene, a.chains, seed=2, precision=precision)
         for name in a.variants.split(","):
             ensembles = {}
             for v in values:
-                variants_mod.Variant.build_options = (lambda self, *args, _v=v, **kw:
-                                                      {**plain(self, *args, **kw), a.option: _v})
-                try:
-                    ensembles[v] = tuned_chains(q, scene, name, states, 1, precision)[0]
-                finally:
-                    variants_mod.Variant.build_options = plain
+                build = StepBuild(get_variant(name), precision, extra_options=((a.option, v),))
+                ensembles[v] = tuned_chains(q, scene, build, states, 1)[0]
             best = {v: {} for v in values}
             for _ in range(a.rounds):
                 for v in values:

@@ -13,7 +13,7 @@ from lrt_cl.reference import reference
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.start import exact_start
 from lrt_cl.validation import stationarity_test
-from lrt_cl.variants import VARIANT_NAMES
+from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 
 
 def main():
@@ -34,7 +34,8 @@ def main():
             runs = [(v, False) for v in a.variants.split(",")] + [("full", True)]
             for name, drop in runs:
                 t = time.perf_counter()
-                r = stationarity_test(q, sc, name, ref, states, steps=a.steps, seed=101, drop_det_m=drop)
+                build = StepBuild(get_variant(name), broken_term="det_m" if drop else None)
+                r = stationarity_test(q, sc, build, ref, states, steps=a.steps, seed=101)
                 label = name + (" (det M dropped)" if drop else "")
                 print(f"{sc.label():<18} {label:<22} {r['chi2_per_dof']:9.3f} {r['band']:6.3f} "
                       f"{str(r['passed']):>5} {r['acceptance']:7.3f} {time.perf_counter() - t:8.1f}", flush=True)

@@ -16,23 +16,24 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lrt_cl.chains import Chains  # noqa: E402
+from lrt_cl.chains import Chains, Layout  # noqa: E402
 from lrt_cl.device import get_queue, queue_info  # noqa: E402
 from lrt_cl.reference import reference_to_eps  # noqa: E402
 from lrt_cl.run import run, save_run  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
 from lrt_cl.start import exact_start  # noqa: E402
 from lrt_cl.stats import region_deviation  # noqa: E402
-from lrt_cl.variants import DELTA_MAX, DT_MAX, FD_STEPS, KAPPA, get_variant  # noqa: E402
+from lrt_cl.step_params import StepParams  # noqa: E402
+from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
 
 PCTS = (50, 90, 99, 99.9, 100)
 
 
 def drift_parts(queue, scene, states, scalar, precision="f64"):
     """(grad_w, div_w, dt, ok) per state for the 'full' variant's preconditioner."""
-    h, h2 = FD_STEPS[precision]
-    ens = Chains(queue, scene, get_variant("full"), len(states), 0, precision, groups=1, split=False, dt_fixed=0.01, dt_max=DT_MAX,
-                 kappa=KAPPA, h=h, h2=h2, reg=1 / DELTA_MAX ** 2, scalar_constraints=scalar)
+    params = StepParams.defaults(scene, precision)
+    ens = Chains(queue, scene, StepBuild(get_variant("full"), precision, scalar), len(states), 0, params, groups=1,
+                 layout=Layout(split=False))
     p = ens.preconditioners(states)
     return p["grad_w"], p["div_w"], p["dt"], p["ok"].astype(np.float64)
 

@@ -26,7 +26,7 @@ from lrt_cl.device import get_queue, queue_info  # noqa: E402
 from lrt_cl.reference import reference  # noqa: E402
 from lrt_cl.run import run  # noqa: E402
 from lrt_cl.scene import Scene  # noqa: E402
-from lrt_cl.variants import DT_MAX, FD_STEPS, KAPPA  # noqa: E402
+from lrt_cl.step_params import DT_MAX, FD_STEPS, KAPPA
 
 COLUMNS = ("eps", "eps_mcse", "acceptance", "steps_per_s", "ess_per_s", "nan_count", "mean_dt")
 

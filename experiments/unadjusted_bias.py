@@ -23,7 +23,7 @@ from lrt_cl.device import get_queue, queue_info
 from lrt_cl.reference import reference
 from lrt_cl.run import load_run, run, save_run
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.variants import DT_MAX
+from lrt_cl.step_params import DT_MAX
 
 NOMALA_DT_MAX = (0.01, 0.03, 0.1, DT_MAX)
 T1_SCALES = (0.1, 0.3, 3.0)           # times the pilot's dt_max (1x: the default run)

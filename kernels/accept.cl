@@ -25,10 +25,9 @@
  * proposal is invalid stays as it is. */
 kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, global uint *counts,
                              global const scalar_t *prop, global const scalar_t *sten,
-                             global const int *order, global const uint *count, scalar_t h, scalar_t h2,
-                             scalar_t reg, scalar_t dt_fixed, scalar_t dt_max, scalar_t kappa2)
+                             global const int *order, global const uint *count, STEP_PARAM_ARGS)
 {
-    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
+    const step_params_t prm = STEP_PARAMS;
     uint first, end;
     compact_blocks(count, &first, &end);
     for (uint k = first; k < end; ++k) {
@@ -52,11 +51,10 @@ kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, gl
  * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1 (T = 1 and no drift: every
  * proposal has the same preconditioner, from the step parameters). */
 kernel void accept_step(uint n, global scalar_t *state, global int *bin, global uint *counts,
-                        global scalar_t *stats, global const scalar_t *prop, scalar_t h, scalar_t h2, scalar_t reg,
-                        scalar_t dt_fixed, scalar_t dt_max, scalar_t kappa2)
+                        global scalar_t *stats, global const scalar_t *prop, STEP_PARAM_ARGS)
 {
     uint i = get_global_id(0);
-    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
+    const step_params_t prm = STEP_PARAMS;
     const precond_t pn = stencil_precondition(0, n, i, &prm);
     current_t X = load_current(state, n, i);
     real_t u[4];

@@ -31,17 +31,10 @@
 #error "the divergence term needs the preconditioner (LRT_DIV without LRT_PRECOND)"
 #endif
 
-/* The kernels' step parameters, in the order of their arguments: a kernel
- * takes them as h, h2, reg, dt_fixed, dt_max, kappa2 and sets
- * step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2}. */
-typedef struct {
-    scalar_t h;       /* first-derivative step */
-    scalar_t h2;      /* divergence step */
-    scalar_t reg;     /* eps = 1 / Delta_max^2 */
-    scalar_t dt_fixed;
-    scalar_t dt_max;
-    scalar_t kappa2;
-} step_params_t;
+/* The step parameters (h: first-derivative step, h2: divergence step, reg:
+ * eps = 1 / Delta_max^2, dt_fixed, dt_max, kappa2) are generated into the build
+ * header from lrt_cl/step_params.py STEP_PARAM_FIELDS: step_params_t, the
+ * kernels' arguments STEP_PARAM_ARGS and their value STEP_PARAMS. */
 
 typedef struct {
     real_t L[10];     /* Cholesky factor of M */

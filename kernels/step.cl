@@ -43,13 +43,12 @@ LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t 
  * preconditioner is not finite (precision too low for the finite-difference
  * steps, e.g. float32 divergence at a tiny hole). */
 kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global int *ok, global real_t *stats,
-                        global real_t *sten, real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max,
-                        real_t kappa2)
+                        global real_t *sten, STEP_PARAM_ARGS)
 {
     uint i = get_global_id(0);
     if (i >= n) return;
     const cell_t cell = *scene_cell;
-    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
+    const step_params_t prm = STEP_PARAMS;
     /* the host normalised the states (chains.prepare_states) */
     vec3 v1 = FIELD_V3(state, F_V1), w = FIELD_V3(state, F_W);
     path_t P = eval_path(&cell, v1, w);
@@ -70,13 +69,13 @@ kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *st
 
 kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global uint *counts, global real_t *stats,
                       global real_t *sten, uint seed, ulong step,
-                      real_t h, real_t h2, real_t reg, real_t dt_fixed, real_t dt_max, real_t kappa2)
+                      STEP_PARAM_ARGS)
 {
     /* launched with exactly n work-items: no bounds test (a branch around
      * the stores would stop the vectoriser) */
     uint i = get_global_id(0);
     const cell_t cell = *scene_cell;
-    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
+    const step_params_t prm = STEP_PARAMS;
 
     current_t X = load_current(state, n, i);
     real_t u[4], u_acc;

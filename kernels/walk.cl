@@ -44,12 +44,11 @@ LRT_FN void walk_step(const cell_t *cell, current_t *X, index_t *bin, tally_t *t
  * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1. */
 kernel void walk_steps(__constant cell_t *scene_cell, uint n, global scalar_t *state, global int *bin, global int *bin_rows,
                        global uint *counts, global scalar_t *stats, uint seed, ulong step0, uint n_steps,
-                       scalar_t h, scalar_t h2, scalar_t reg, scalar_t dt_fixed, scalar_t dt_max,
-                       scalar_t kappa2)
+                       STEP_PARAM_ARGS)
 {
     const uint i = get_global_id(0);
     const cell_t cell = *scene_cell;
-    const step_params_t prm = {h, h2, reg, dt_fixed, dt_max, kappa2};
+    const step_params_t prm = STEP_PARAMS;
     /* T = 1 and no drift: every proposal has the same preconditioner, which
      * reads no stencil */
     const precond_t pn = stencil_precondition(0, n, i, &prm);

@@ -9,6 +9,7 @@ Python API (mirrors the CLI):
     lrt_cl.resume(out), lrt_cl.load_results(out), lrt_cl.plot_results(out)
     lrt_cl.Scene, lrt_cl.VARIANTS, lrt_cl.list_devices()
 """
+#: the package's version, written only here (pyproject.toml reads it)
 __version__ = "0.1.0"
 
 from .device import list_devices  # noqa: E402
@@ -17,8 +18,16 @@ from .run import RunSession, load_run, run  # noqa: E402
 from .scene import Scene  # noqa: E402
 from .start import load_states, save_states  # noqa: E402
 from .sweeper import load_results, resume, sweep  # noqa: E402
-from .plotting import plot_results  # noqa: E402
 from .variants import VARIANTS, get_variant  # noqa: E402
+
+
+def __getattr__(name: str):
+    # plot_results loads matplotlib on first use: importing lrt_cl leaves it (and a notebook's backend) alone
+    if name == "plot_results":
+        from .plotting import plot_results
+        return plot_results
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["RunSession", "Scene", "VARIANTS", "get_variant", "list_devices", "load_reference", "load_results",
            "load_run", "load_states", "plot_results", "reference", "resume", "run", "save_states", "sweep"]

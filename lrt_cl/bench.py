@@ -14,13 +14,13 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
+from .chains import Layout, walks
 from .device import get_queue, list_devices, local_size_for, queue_info
 from .progress import Progress
 from .scene import Scene
 from .start import exact_start
-from .chains import Layout, walks
 from .tuning import tuned_chains
-from .variants import VARIANT_NAMES, get_variant
+from .variants import VARIANT_NAMES, StepBuild, Variant, get_variant
 
 #: Floating-point operations per chain, counted in the kernels as PoCL compiles
 #: them (float64, width 16: the 512-bit vector arithmetic instructions of each
@@ -90,9 +90,8 @@ PEAK_FLOPS_PER_LANE = 16 * 16 * 2
 PEAK_WIDTHS = (1, 8, 16)
 
 
-def flops_per_step(variant, acceptance_valid_fraction: float = 1.0) -> float:
+def flops_per_step(v: Variant) -> float:
     """Operations of one step when the proposal is valid (the cost model)."""
-    v = get_variant(variant)
     with_log_i = 1 + (8 if v.grad else 0)           # X' itself, and G's 8 points for grad ln I
     f = (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH * with_log_i
          + (FLOPS_PER_PATH - FLOPS_PER_PATH_LOG_I) * (v.paths_per_step - with_log_i))
@@ -162,11 +161,11 @@ LAYOUTS = Layout.NAMES
 MIN_BATCH_S = 0.05
 
 
-def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats: int, seed: int = 1,
-                  layout: str = "auto", min_batch_s: float = MIN_BATCH_S) -> dict:
+def bench_variant(queue, scene, build: StepBuild, states, *, steps: int, repeats: int, seed: int = 1,
+                  layout: Layout | None = None, min_batch_s: float = MIN_BATCH_S) -> dict:
     """One row: `repeats` timed batches of at least `steps` steps (more where a batch would
     last less than min_batch_s), after a warm-up batch."""
-    ens, _ = tuned_chains(queue, scene, name, states, seed, precision, groups=64, **Layout.named(layout).keywords())
+    ens, _ = tuned_chains(queue, scene, build, states, seed, groups=64, layout=layout)
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     t = time.perf_counter()
@@ -186,8 +185,8 @@ def bench_variant(queue, scene, name, precision, states, *, steps: int, repeats:
     # valid proposals cost the full step, invalid ones one path and the overhead (every layout
     # rejects them before the stencil: kernels/compact.cl, step.cl)
     valid = 1.0 - st["invalid_rate"]
-    fl = valid * flops_per_step(name) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
-    return dict(variant=name, precision=precision, width=ens.width, steps_per_batch=steps,
+    fl = valid * flops_per_step(build.variant) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
+    return dict(variant=build.variant.name, precision=build.precision, width=ens.width, steps_per_batch=steps,
                 layout=ens.layout_name,
                 steps_per_s=med, min=min(rates), max=max(rates),
                 flops_per_step=fl, gflops=med * fl / 1e9,
@@ -244,10 +243,11 @@ def bench_jax_rows(queue, scene, variants, precisions, chains, steps, repeats, r
         if prec == "f64" and not info.fp64:
             continue
         states, _ = exact_start(queue, scene, chains, seed=2, precision=prec)
-        for name in variants:
-            if name not in PEER_VARIANTS:
+        for v in variants:
+            if v.name not in PEER_VARIANTS:
                 continue
-            _, ts = tuned_chains(queue, scene, name, states, 1, prec)
+            name = v.name
+            _, ts = tuned_chains(queue, scene, StepBuild(v, prec), states, 1)
             cpu0 = cpu_times()
             r = run_in_child(scene, name, states, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], precision=prec,
                              steps=steps, repeats=repeats)["row"]
@@ -276,8 +276,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
     host CPU with the same chains, start and time steps, with ``ratio``: lrt_cl's default
     layout on the first device over the peer."""
     scene = Scene.cell(g, ra)
-    for lay in layouts:          # refused before any device work
-        Layout.named(lay)
+    variants = [get_variant(v) for v in variants]          # names resolved here, and refused before any device work
+    named = {lay: Layout.named(lay) for lay in layouts}
     if devices in (None, []):
         queues = [get_queue(None)]
     elif devices == "all":
@@ -285,8 +285,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
     else:
         queues = [get_queue(d) for d in devices]
     rows = []
-    cases = [(q, prec, name, lay) for q in queues for prec in precisions if prec == "f32" or queue_info(q).fp64
-             for name in variants for lay in layouts if lay != "walk" or walks(get_variant(name))]
+    cases = [(q, prec, v, lay) for q in queues for prec in precisions if prec == "f32" or queue_info(q).fp64
+             for v in variants for lay in layouts if lay != "walk" or walks(v)]
     # plain lines (no bar redrawn in place) between the rows printed on stdout
     bar = Progress(len(cases), "bench", "cases", enabled=progress, lines=True)
     for q in queues:
@@ -296,13 +296,13 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
                 continue
             peak, peak_width = measure_peak(q, prec)
             states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
-            for name in variants:
+            for v in variants:
                 for lay in layouts:
-                    if lay == "walk" and not walks(get_variant(name)):
+                    if lay == "walk" and not walks(v):
                         continue
-                    bar.update(len(rows), f"next: {name} {prec} {lay}")
-                    r = bench_variant(q, scene, name, prec, states, steps=steps, repeats=repeats, layout=lay,
-                                      min_batch_s=min_batch_s)
+                    bar.update(len(rows), f"next: {v.name} {prec} {lay}")
+                    r = bench_variant(q, scene, StepBuild(v, prec), states, steps=steps, repeats=repeats,
+                                      layout=named[lay], min_batch_s=min_batch_s)
                     r.update(device=info.label, peak_gflops=peak, peak_width=peak_width, cell=scene.label())
                     rows.append(r)
                     emit(r)
@@ -330,7 +330,7 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
         for q in queues:
             info = queue_info(q)
             ref = reference(scene=scene, queue=q, progress=False)
-            hastings = [v for v in variants if get_variant(v).hastings]
+            hastings = [v for v in variants if v.hastings]
             precs = [p for p in precisions if p == "f32" or info.fp64]
             for name, prec in planned_cases(scene, hastings, precs):
                 r = pilot(name, scene, prec, seconds=pilot_seconds or DEFAULT_PILOT_SECONDS, chains=chains,
@@ -346,7 +346,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
         from .numpy_peer import bench_numpy_metropolis
         cpu0 = cpu_times()
         r = bench_numpy_metropolis(scene, chains=min(chains, 16384), steps=max(2, steps // 2), repeats=repeats)
-        r.update(steal=steal_fraction(cpu0, cpu_times()), peer="numpy", variant="metropolis", precision="f64", device="numpy (host CPU)")
+        r.update(steal=steal_fraction(cpu0, cpu_times()), peer="numpy", variant="metropolis", precision="f64",
+                 device="numpy (host CPU)")
         rows.append(r)
         emit(r)
     return rows

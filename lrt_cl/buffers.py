@@ -75,9 +75,9 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
     the current bins, the counters, the statistics, the group histograms, the stencil
     scratch (`stencil` reals per chain, stencil_fields; one element where there is none),
     the split step's proposal (with a stencil also its compaction, kernels/compact.cl: the
-    chains of the valid proposals in order, their count, and their preconditioners) and the walk kernel's `bin_rows` rows
-    of bins.  Chains
-    allocates them and chains.check_resources sizes them from this one table."""
+    chains of the valid proposals in order, their count, and their preconditioners) and the walk
+    kernel's `bin_rows` rows of bins.  Chains allocates them and chains.check_resources sizes
+    them from this one table."""
     b = dict(state=(N_FIELDS * n, real), bins=(n, np.int32), counters=(len(COUNTERS) * n, np.uint32),
              stats=(len(STATISTICS) * n, real), hist=(groups * bins, np.uint32),
              sten=(max(1, stencil * n), real))

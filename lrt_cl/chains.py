@@ -11,23 +11,27 @@ import dataclasses
 import numpy as np
 import pyopencl.array as cla
 
-from .buffers import (COUNTERS, N_FIELDS, SCRATCH_BUFFERS, STATE, STATISTICS, STENCIL_BLOCK, constraint_count,
-                      device_bytes, ensemble_buffers, pair_fields, stencil_fields)
+from .buffers import (
+    COUNTERS,
+    N_FIELDS,
+    SCRATCH_BUFFERS,
+    STATE,
+    STATISTICS,
+    STENCIL_BLOCK,
+    constraint_count,
+    device_bytes,
+    ensemble_buffers,
+    pair_fields,
+    stencil_fields,
+)
 from .device import local_size_for
+from .errors import ChainsError, ResourceError, UsageError  # noqa: F401  (raised here; importable from here)
 from .kernel_build import build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
-from .variants import Variant
+from .step_params import StepParams
+from .variants import StepBuild, Variant
 
 DEFAULT_GROUPS = 64
-
-
-class ChainsError(RuntimeError):
-    """Chains that cannot be placed or advanced; ``chains`` holds the indices
-    of the offending chains where there are such."""
-
-    def __init__(self, message: str, chains=()):
-        super().__init__(message)
-        self.chains = np.asarray(chains, dtype=np.int64)
 
 
 def prepare_states(states, dtype) -> np.ndarray:
@@ -38,10 +42,6 @@ def prepare_states(states, dtype) -> np.ndarray:
     s[:, :3] /= np.linalg.norm(s[:, :3], axis=1, keepdims=True)
     s[:, 3:] /= np.linalg.norm(s[:, 3:], axis=1, keepdims=True)
     return s.astype(dtype)
-
-
-class ResourceError(ValueError):
-    """An ensemble that the device cannot hold or launch; names the limit."""
 
 
 #: the default step layout of every variant: the split step (kernels/step_split.cl; the walk kernel
@@ -95,7 +95,7 @@ class Layout:
     NAMES = ("auto", "fused", "split", "walk", "gpu")
 
     @classmethod
-    def named(cls, name: str) -> "Layout":
+    def named(cls, name: str) -> Layout:
         """auto (the default), fused (one kernel), split (propose/tally/compact/stencil/accept, also for the
         variants without a stencil), walk (many steps per launch where the variant has no
         stencil; the split step elsewhere) or gpu (the walk layout at one chain per work-item,
@@ -104,15 +104,19 @@ class Layout:
                    "walk": cls(split=True),
                    "gpu": cls(split=True, width=1, atomic_count=True)}
         if name not in layouts:
-            raise ValueError(f"layout must be one of {cls.NAMES}, got {name!r}")
+            raise UsageError(f"layout must be one of {cls.NAMES}, got {name!r}")
         return layouts[name]
 
-    def keywords(self) -> dict:
-        """The Chains keywords of this layout."""
+    def to_json(self) -> dict:
+        """The layout as a run record keeps it ("schedule")."""
         return dataclasses.asdict(self)
 
+    @classmethod
+    def from_json(cls, d: dict) -> Layout:
+        return cls(**{f.name: d.get(f.name) for f in dataclasses.fields(cls)})
 
-def device_zeros(queue, count: int, dtype) -> "cla.Array":
+
+def device_zeros(queue, count: int, dtype) -> cla.Array:
     """A device array of zeros, written from the host (clEnqueueWriteBuffer): Oclgrind's check
     of uninitialised values does not see clEnqueueFillBuffer's zeros (pyopencl's zeros) as
     written, and the counters' and histograms' zeros are read."""
@@ -125,13 +129,12 @@ def walks(variant: Variant) -> bool:
     return not variant.needs_stencil
 
 
-def chosen_width(device, variant: Variant, precision: str, n: int, scalar_constraints: bool = False,
-                 walk: bool = False) -> int:
+def chosen_width(device, build: StepBuild, n: int, walk: bool = False) -> int:
     """Chains per work-item of the variant's split step (or walk kernel) on `device`: the
     fastest width that the width probe found to build, run and follow width 1 bit for bit
     there (lrt_cl/widths.py), among those that divide n."""
     from .widths import chains_program, width_for
-    return width_for(device, chains_program(variant.name, precision, scalar_constraints, walk), divides=n)
+    return width_for(device, chains_program(build, walk), divides=n)
 
 
 #: work-items of the split step's compaction of the valid proposals where the chains are one
@@ -181,8 +184,8 @@ def check_resources(device, buffers: dict, local_size=None) -> None:
     n = buffers["bins"][0]
     biggest, total = device_bytes(buffers)
     if biggest > device.max_mem_alloc_size:
-        raise ResourceError(f"{n} chains need a {biggest / 2**20:.0f} MiB buffer, above the device's "
-                            f"max allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE = {device.max_mem_alloc_size / 2**20:.0f} MiB)")
+        raise ResourceError(f"{n} chains need a {biggest / 2**20:.0f} MiB buffer, above the device's max allocation "
+                            f"(CL_DEVICE_MAX_MEM_ALLOC_SIZE = {device.max_mem_alloc_size / 2**20:.0f} MiB)")
     if total > device.global_mem_size:
         raise ResourceError(f"{n} chains need {total / 2**20:.0f} MiB of device memory, above "
                             f"CL_DEVICE_GLOBAL_MEM_SIZE = {device.global_mem_size / 2**20:.0f} MiB")
@@ -194,19 +197,18 @@ def check_resources(device, buffers: dict, local_size=None) -> None:
 
 
 class Chains:
-    """An ensemble of n chains of one variant in one scene.
-
-    Parameters are those of method.md 6-11; ``dt_fixed`` is used by fixed-dt
-    variants, ``dt_max`` and ``kappa`` by adaptive ones.  ``split``,
-    ``walk_steps``, ``width``, ``atomic_count`` and ``local_size`` are the step
-    layout's (``Layout``; ``Chains(..., **Layout.named("fused").keywords())``):
-    none of them changes the chains or the counts, only the speed."""
+    """An ensemble of n chains of one step program (``build``: the variant, precision and
+    build switches) in one scene, with the step parameters ``params`` (method.md 6-11;
+    ``dt_fixed`` is used by fixed-dt variants, ``dt_max`` and ``kappa`` by adaptive ones).
+    ``groups`` is the number of per-group histograms (the MCSE's groups); ``layout`` how the
+    steps are scheduled (``Layout``): none of it changes the chains or the counts, only the
+    speed."""
 
     @property
     def layout(self) -> Layout:
         """The layout this ensemble runs, every choice resolved for its device (the run
         record's "schedule")."""
-        compacts = getattr(self, "_compact", None) is not None
+        compacts = self._compact is not None
         return Layout(split=self.split, walk_steps=self.walk_steps, width=self.width,
                       atomic_count=not self._count_by_group, local_size=int(self.local_size[0]),
                       scan_items=self._compact_items if compacts else None,
@@ -217,45 +219,42 @@ class Chains:
         """The layout this ensemble runs: "walk", "split" or "fused"."""
         return "walk" if self.walk_steps > 1 else ("split" if self.split else "fused")
 
-    def __init__(self, queue, scene: Scene, variant: Variant, n: int, seed: int, precision: str = "f64",
-                 *, dt_fixed: float, dt_max: float, kappa: float, h: float, h2: float, reg: float,
-                 groups: int = DEFAULT_GROUPS, drop_det_m: bool = False, scalar_constraints: bool = False,
-                 local_size: int | None = None, split: bool | None = None,
-                 width: int | None = None, atomic_count: bool | None = None, walk_steps: int | None = None,
-                 scan_items: int | None = None, compact_work_items: int | None = None,
-                 broken_term: str | None = None):
+    def __init__(self, queue, scene: Scene, build: StepBuild, n: int, seed: int, params: StepParams, *,
+                 groups: int = DEFAULT_GROUPS, layout: Layout | None = None):
+        layout = Layout() if layout is None else layout
+        variant, precision = build.variant, build.precision
         if n < 1:
-            raise ValueError(f"chains must be >= 1, got {n}")
+            raise UsageError(f"chains must be >= 1, got {n}")
         if not 1 <= groups <= n:
-            raise ValueError(f"groups must lie in [1, chains={n}], got {groups}")
-        split = DEFAULT_SPLIT if split is None else bool(split)
-        walk_steps = WALK_STEPS if walk_steps is None else walk_steps
+            raise UsageError(f"groups must lie in [1, chains={n}], got {groups}")
+        split = DEFAULT_SPLIT if layout.split is None else bool(layout.split)
+        walk_steps = WALK_STEPS if layout.walk_steps is None else layout.walk_steps
         if isinstance(walk_steps, bool) or int(walk_steps) != walk_steps or walk_steps < 1:
-            raise ValueError(f"walk_steps must be an integer >= 1, got {walk_steps!r}")
+            raise UsageError(f"walk_steps must be an integer >= 1, got {walk_steps!r}")
+        local_size = layout.local_size
         self.walk_steps = int(walk_steps) if split and walks(variant) and walk_steps > 1 else 1
         self.dtype = real_dtype(precision)
-        self._stencil_fields = stencil_fields(variant.div, scalar_constraints) if variant.needs_stencil else 0
-        self._scalar_constraints = bool(scalar_constraints)
+        self._stencil_fields = stencil_fields(variant.div, build.scalar_constraints) if variant.needs_stencil else 0
+        self._scalar_constraints = build.scalar_constraints
         buffers = ensemble_buffers(n, groups, scene.bins, self.dtype, proposal=split and self.walk_steps == 1,
                                    stencil=self._stencil_fields,
                                    bin_rows=self.walk_steps if self.walk_steps > 1 else 0)
         check_resources(queue.device, buffers, local_size)
-        self.queue, self.scene, self.variant = queue, scene, variant
+        self.queue, self.scene, self.build, self.variant = queue, scene, build, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
-        opts = variant.build_options(drop_det_m, broken_term)
-        opts["LRT_SCALAR_CONSTRAINTS"] = int(scalar_constraints)
+        self.step_params = params
+        opts = build.options()
         self._cell = cell_buffer(queue, scene, precision)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = typed_kernel(prg, "init_chains", precision)
         self._step = typed_kernel(prg, "mcmc_step", precision)
         self._opts = opts
-        self._probes = {}
+        self._probes: dict = {}
         # results never depend on the work-group size (tests check it); None: local_size_for
         if local_size is not None and n % int(local_size):
-            raise ValueError(f"chains ({n}) must be a multiple of local_size ({local_size})")
+            raise UsageError(f"chains ({n}) must be a multiple of local_size ({local_size})")
         self.local_size = (int(local_size),) if local_size else local_size_for(queue.device, (n,))
-        r = self.dtype
-        self.params = tuple(r(x) for x in (h, h2, reg, dt_fixed, dt_max, kappa ** 2))
+        self._params = params.kernel_args(self.dtype)
         # state, bins, counters, stats, hist, sten; prop (split) or bin_rows (walk)
         for name, (count, dtype) in buffers.items():
             setattr(self, name, cla.empty(queue, count, dtype) if name in SCRATCH_BUFFERS
@@ -265,19 +264,19 @@ class Chains:
         self.split = split
         self.width = 1
         if self.split:
-            self.width = (chosen_width(queue.device, variant, precision, n, scalar_constraints, self.walk_steps > 1)
-                          if width is None else int(width))
+            self.width = (chosen_width(queue.device, build, n, self.walk_steps > 1)
+                          if layout.width is None else int(layout.width))
             if self.width not in WIDTHS or n % self.width:
-                raise ValueError(f"width must be one of {WIDTHS} and divide chains={n}, got {width}")
+                raise UsageError(f"width must be one of {WIDTHS} and divide chains={n}, got {layout.width}")
         # the histogram count: by atomic increments where the split step's work-items are single
         # chains (the device's lanes are its work-items), else one work-item per group
-        if atomic_count is None:
-            atomic_count = self.split and self.width == 1
+        atomic_count = self.split and self.width == 1 if layout.atomic_count is None else layout.atomic_count
         self._count_by_group = not atomic_count
         hist = build_program(queue.context, scene, precision, "hist.cl")
         self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
         items = n // self.width
         self._wide_local = local_size_for(queue.device, (items,), local_size)
+        self._compact = self._stencil = None
         if self.walk_steps > 1:
             # the walk kernel (kernels/walk.cl): walk_steps steps per launch, vector code of `width` chains
             # per work-item; the bins of every step into rows that the count reads after the launch
@@ -286,17 +285,18 @@ class Chains:
         elif self.split:
             # propose, tally, compact, stencil and accept: one width-generic program (kernels/step_split.cl);
             # only the valid proposals pay for the stencil, the preconditioner and the decision (compact.cl)
+            scan_items = layout.scan_items
             self._compact_items = compact_items(queue.device, self.width) if scan_items is None else int(scan_items)
             if not 1 <= self._compact_items <= queue.device.max_work_group_size:
-                raise ValueError(f"scan_items must lie in [1, {queue.device.max_work_group_size}] (the device's "
+                raise UsageError(f"scan_items must lie in [1, {queue.device.max_work_group_size}] (the device's "
                                  f"max work-group size), got {scan_items}")
-            if compact_work_items is not None and int(compact_work_items) < 1:
-                raise ValueError(f"compact_work_items must be >= 1, got {compact_work_items}")
-            self._compact_launch = compact_launch(queue.device, items, self.width, compact_work_items, local_size)
+            work_items = layout.compact_work_items
+            if work_items is not None and int(work_items) < 1:
+                raise UsageError(f"compact_work_items must be >= 1, got {work_items}")
+            self._compact_launch = compact_launch(queue.device, items, self.width, work_items, local_size)
             wide = build_program(queue.context, scene, precision, "step_split.cl",
                                  {**opts, "LRT_WIDTH": self.width, "LRT_COMPACT_ITEMS": self._compact_items})
             self._propose = typed_kernel(wide, "propose_step", precision)
-            self._compact = self._stencil = None
             if self._stencil_fields:
                 self._tally = typed_kernel(wide, "tally_starts", precision)
                 self._compact = typed_kernel(wide, "compact_valid", precision)
@@ -322,15 +322,15 @@ class Chains:
         state.set(host.ravel())
         ok = cla.empty(self.queue, m, np.int32)
         local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,), self.local_size[0])
-        self._init(self.queue, (m,), local, self._cell, np.uint32(m), state.data, bins.data, ok.data, stats.data, sten.data,
-                   *self.params)
+        self._init(self.queue, (m,), local, self._cell, np.uint32(m), state.data, bins.data, ok.data, stats.data,
+                   sten.data, *self._params)
         return ok.get()
 
     def set_states(self, states: np.ndarray) -> None:
         """Place the chains at states (n x 6: v1, w) and fill their caches."""
         states = np.asarray(states, dtype=np.float64)
         if states.shape != (self.n, 6):
-            raise ValueError(f"states must have shape ({self.n}, 6), got {states.shape}")
+            raise UsageError(f"states must have shape ({self.n}, 6), got {states.shape}")
         flags = self._fill_caches(states, self.state, self.bins, self.stats, self.sten)
         bad = np.flatnonzero(flags == 0)
         if len(bad):
@@ -338,7 +338,7 @@ class Chains:
         bad = np.flatnonzero(flags == 2)
         if len(bad):
             msg = (f"the preconditioner is not finite at {len(bad)} starting states (first: chain {bad[0]}): "
-                   f"{self.precision} with h={self.params[0]:g}, h2={self.params[1]:g} ")
+                   f"{self.precision} with h={self.step_params.h:g}, h2={self.step_params.h2:g} ")
             if self.precision == "f32":
                 msg += "is not accurate enough for this scene; use --precision f64"
             else:
@@ -363,29 +363,29 @@ class Chains:
         n, seed, step = np.uint32(self.n), np.uint32(self.seed), np.uint64(self.step_index)
         if self.walk_steps > 1:
             self._walk(self.queue, (self.n // self.width,), self._wide_local, self._cell, n, state.data, bins.data,
-                       self.bin_rows.data, counters.data, stats.data, seed, step, np.uint32(steps), *self.params)
+                       self.bin_rows.data, counters.data, stats.data, seed, step, np.uint32(steps), *self._params)
             return
         assert steps == 1
         if not self.split:
-            self._step(self.queue, (self.n,), self.local_size, self._cell, n, state.data, bins.data, counters.data, stats.data,
-                       self.sten.data, seed, step, *self.params)
+            self._step(self.queue, (self.n,), self.local_size, self._cell, n, state.data, bins.data, counters.data,
+                       stats.data, self.sten.data, seed, step, *self._params)
             return
         items = (self.n // self.width,)
         self._propose(self.queue, items, self._wide_local, self._cell, n, state.data, self.prop.data, seed, step)
         if self._stencil is None:
             # no stencil, no compaction: accept_step decides every chain
             self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
-                         self.prop.data, *self.params)
+                         self.prop.data, *self._params)
             return
         self._tally(self.queue, items, self._wide_local, n, state.data, self.prop.data, counters.data, stats.data)
         k = (self._compact_items,)
         self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)
         size, ls = self._compact_launch
         self._stencil(self.queue, size + (self.stencil_points // STENCIL_BLOCK,), None if ls is None else ls + (1,),
-                      self._cell, n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data, self.params[0],
-                      self.params[1])
+                      self._cell, n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data,
+                      self._params[0], self._params[1])
         self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, self.prop.data, self.sten.data,
-                     self.order.data, self.valid_count.data, *self.params)
+                     self.order.data, self.valid_count.data, *self._params)
 
     def _launch_count(self, bins, hist, rows: int = 1) -> None:
         """Add every chain's bin after each of the last `rows` steps to its group's histogram
@@ -465,11 +465,11 @@ class Chains:
         constraint Jacobian, and grad (m x 4), of ln I_sm -- each difference divided by 2h in the
         working precision, as the kernels divide it."""
         if not self._stencil_fields:
-            raise ValueError(f"variant {self.variant.name} has no chart stencil")
+            raise UsageError(f"variant {self.variant.name} has no chart stencil")
         _, sten, ok = self.cached_states(states)
         m, nc = len(ok), constraint_count(self._scalar_constraints)
         d = sten.get().reshape(-1, pair_fields(self._scalar_constraints), m)[:4]   # pairs +-h e_j, j = 0..3
-        d = d * (self.dtype(0.5) / self.params[0])
+        d = d * (self.dtype(0.5) / self._params[0])
         return dict(G=d[:, :nc].transpose(2, 1, 0).astype(np.float64), grad=d[:, nc].T.astype(np.float64))
 
     def _probe_kernels(self) -> dict:
@@ -491,7 +491,8 @@ class Chains:
     def proposal_log_q(self, from_states, to_states) -> np.ndarray:
         """ln q(X -> X') of this variant for pairs of states (m x 6 each)."""
         state, _, _ = self.cached_states(from_states)
-        return self._probe("proposal_log_q", state, cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype)))
+        to = cla.to_device(self.queue, np.ascontiguousarray(to_states, self.dtype))
+        return self._probe("proposal_log_q", state, to)
 
     def proposal_log_ratio(self, from_states, to_states) -> np.ndarray:
         """ln q(X' -> X) - ln q(X -> X') of this variant for pairs X -> X' (m x 6 each),
@@ -501,8 +502,8 @@ class Chains:
 
     # -- statistics ----------------------------------------------------------
     def statistics(self) -> dict:
-        c = dict(zip(COUNTERS, self.counters.get().reshape(len(COUNTERS), self.n).astype(np.int64)))
-        s = dict(zip(STATISTICS, self.stats.get().reshape(len(STATISTICS), self.n).astype(np.float64)))
+        c = dict(zip(COUNTERS, self.counters.get().reshape(len(COUNTERS), self.n).astype(np.int64), strict=True))
+        s = dict(zip(STATISTICS, self.stats.get().reshape(len(STATISTICS), self.n).astype(np.float64), strict=True))
         steps = self.step_index * self.n
         with np.errstate(invalid="ignore", divide="ignore"):
             return dict(

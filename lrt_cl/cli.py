@@ -12,6 +12,8 @@ import math
 import os
 import sys
 
+from .errors import UsageError
+
 
 def _number(text: str) -> float:
     try:
@@ -84,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
 
     p = sub.add_parser("run", help="run the chains of one variant in one scene")
-    p.add_argument("--variant", required=True, choices=VARIANT_NAMES, metavar="NAME",
+    p.add_argument("--variant", required=True, type=_variant, metavar="NAME",
                    help="one of: " + ", ".join(VARIANT_NAMES))
     p.add_argument("--g", type=_number, required=True)
     p.add_argument("--ra", type=_number, required=True)
@@ -112,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="grid cells x variants into a resumable results directory")
     p.add_argument("--g", default=None, help="comma-separated glossiness values (default: 100,1e4)")
     p.add_argument("--ra", default=None, help="comma-separated hole radii (default: 0.25,0.025)")
-    p.add_argument("--variants", default=None, help="comma-separated (default: all nine)")
+    p.add_argument("--variants", type=_variants, default=None, help="comma-separated (default: all nine)")
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run")
     p.add_argument("--seconds", type=_positive_number, default=None,
                    help="device seconds per run (instead of, or as well as, --steps: whichever ends first)")
@@ -131,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir")
 
     p = sub.add_parser("bench", help="chain-steps per second of every variant, with the device's peak")
-    p.add_argument("--variants", default=",".join(VARIANT_NAMES))
+    p.add_argument("--variants", type=_variants, default=",".join(VARIANT_NAMES))
     p.add_argument("--precisions", default="f64,f32")
     p.add_argument("--device", action="append", default=None,
                    help="device spec (repeatable), or 'all' for every device; default: the default device")
@@ -164,7 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eps", type=_positive_number, required=True, help="the error to reach (the MCSE estimate)")
     p.add_argument("--budget", type=_positive_number, default=None, metavar="SECONDS",
                    help="device seconds available: rows that do not fit are marked, --run stops there")
-    p.add_argument("--variants", default=None, help="comma-separated (default: the seven Hastings variants)")
+    p.add_argument("--variants", type=_variants, default=None,
+                   help="comma-separated (default: the seven Hastings variants)")
     p.add_argument("--precisions", default="f64,f32",
                    help="f32 is piloted only where its divergence term is known to be right")
     p.add_argument("--pilot-seconds", type=_positive_number, default=None, help="device seconds per pilot (default 5)")
@@ -209,7 +212,7 @@ def cmd_reference(a) -> None:
         if a.precision != "f64":
             given.append("--precision")
         if given:
-            raise ValueError(f"{', '.join(given)} apply to --method mc only (the quadrature is float64)")
+            raise UsageError(f"{', '.join(given)} apply to --method mc only (the quadrature is float64)")
     else:
         mc = dict(precision=a.precision, seed=a.seed)
         if a.batches is not None:
@@ -227,10 +230,10 @@ def cmd_run(a) -> None:
     from .run import DEFAULT_CHAINS, RunSession, check_time_step_options, save_run
     from .scene import Scene
     from .start import resolve_start, save_states
-    from .variants import KAPPA
+    from .step_params import KAPPA
     check_time_step_options(a.variant, dt=a.dt, dt_max=a.dt_max, kappa=a.kappa)
     if a.steps is None and a.seconds is None and a.target_mcse is None:
-        raise ValueError("give --steps N, --seconds S or --target-mcse E (any of them: whichever ends first)")
+        raise UsageError("give --steps N, --seconds S or --target-mcse E (any of them: whichever ends first)")
     check_writable(a.out)
     if a.save_states:
         check_writable(a.save_states)
@@ -256,28 +259,45 @@ def cmd_run(a) -> None:
     save_run(a.out, rec)
     if a.save_states:
         save_states(a.save_states, session.ens.states(), session.state_source())
-    print(f"{a.variant} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
+    print(f"{a.variant.name} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
           f"({float(rec['steps_per_s']):.3g} steps/s), acceptance {float(rec['acceptance']):.3f}, "
           f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g}, stopped by "
           f"{rec['stopped']} -> {a.out}" + (f", states -> {a.save_states}" if a.save_states else ""))
+
+
+def _variant(text: str):
+    """--variant: a variant's name or number, resolved here once."""
+    from .variants import get_variant
+    try:
+        return get_variant(text.strip())
+    except UsageError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _variants(text: str) -> list:
+    """--variants: comma-separated names or numbers ('' is none)."""
+    return [_variant(v) for v in text.split(",") if v.strip()]
+
+
+def _log(message: str) -> None:
+    print(message, flush=True)
 
 
 def _floats(name, text):
     try:
         vals = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise ValueError(f"--{name} must be comma-separated numbers, got {text!r}") from None
+        raise UsageError(f"--{name} must be comma-separated numbers, got {text!r}") from None
     if not vals or not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"--{name} must be comma-separated finite numbers, got {text!r}")
+        raise UsageError(f"--{name} must be comma-separated finite numbers, got {text!r}")
     return vals
 
 
 def cmd_sweep(a) -> None:
     from .sweeper import resume, sweep
-    from .variants import get_variant
     quiet = a.quiet
-    log = (lambda m: print(m, flush=True))
-    variants = None if a.variants is None else [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
+    log = _log
+    variants = None if a.variants is None else [v.name for v in a.variants]     # the manifest's names
     g = None if a.g is None else _floats("g", a.g)
     ra = None if a.ra is None else _floats("ra", a.ra)
     # what was given on the command line, under the manifest's names (None: not given)
@@ -287,13 +307,13 @@ def cmd_sweep(a) -> None:
                  reference_eps=a.reference_eps, precision=a.precision, seed=a.seed)
     if a.resume:
         if a.out:
-            raise ValueError("--resume DIR writes into DIR; do not combine it with --out")
+            raise UsageError("--resume DIR writes into DIR; do not combine it with --out")
         resume(a.resume, device=a.device, dask=a.dask, quiet=quiet, checkpoint_interval=a.checkpoint_interval,
                log=log, expect=given)
         out = a.resume
     else:
         if not a.out or not (a.steps or a.seconds or a.target_mcse):
-            raise ValueError("a new sweep needs --steps N, --seconds S or --target-mcse E, and --out DIR "
+            raise UsageError("a new sweep needs --steps N, --seconds S or --target-mcse E, and --out DIR "
                              "(or --resume DIR)")
         # what was not given takes sweep()'s defaults; steps stays None with --seconds alone
         chosen = {k: v for k, v in given.items() if v is not None and k != "steps"}
@@ -311,12 +331,11 @@ def cmd_plot(a) -> None:
 
 def cmd_bench(a) -> None:
     from .bench import run_bench
-    from .variants import get_variant
-    variants = [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()]
+    variants = a.variants
     precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
     for p in precisions:
         if p not in ("f64", "f32"):
-            raise ValueError(f"unknown precision {p!r}; use f64 and/or f32")
+            raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
     devices = "all" if a.device and "all" in a.device else a.device
 
     def emit(r):
@@ -351,7 +370,7 @@ def cmd_bench(a) -> None:
                   f"  acc {r['acceptance']:.3f}  invalid {r['invalid_rate']:.3f}"
                   + (f"  steal {100 * r['steal']:.0f}%" if r.get("steal") is not None else ""), flush=True)
     if a.pilot_seconds is not None and a.time_to_eps is None:
-        raise ValueError("--pilot-seconds applies to --time-to-eps only")
+        raise UsageError("--pilot-seconds applies to --time-to-eps only")
     run_bench(variants, precisions, devices, chains=a.chains, steps=a.steps, repeats=a.repeats, g=a.g, ra=a.ra,
               numpy_peer=not a.no_numpy, layouts=[x.strip() for x in a.layouts.split(",") if x.strip()], emit=emit,
               references=a.reference, time_to_eps=a.time_to_eps, pilot_seconds=a.pilot_seconds,
@@ -374,19 +393,18 @@ def cmd_plan(a) -> None:
     from .scene import Scene
     from .variants import HASTINGS_VARIANTS, get_variant
     if not a.eps < 1:
-        raise ValueError(f"--eps must be below 1, got {a.eps:g}")
+        raise UsageError(f"--eps must be below 1, got {a.eps:g}")
     if a.run and not a.out:
-        raise ValueError("--run needs --out FILE for the run record")
+        raise UsageError("--run needs --out FILE for the run record")
     if a.out and not a.run:
-        raise ValueError("--out applies to --run only")
+        raise UsageError("--out applies to --run only")
     if a.out:
         check_writable(a.out)
-    variants = (HASTINGS_VARIANTS if a.variants is None
-                else [get_variant(v.strip()).name for v in a.variants.split(",") if v.strip()])
+    variants = [get_variant(v) for v in HASTINGS_VARIANTS] if a.variants is None else a.variants
     precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
     for p in precisions:
         if p not in ("f64", "f32"):
-            raise ValueError(f"unknown precision {p!r}; use f64 and/or f32")
+            raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
     scene = Scene.cell(a.g, a.ra)
     queue = get_queue(a.device)
     chains = a.chains or DEFAULT_CHAINS
@@ -409,11 +427,11 @@ def cmd_plan(a) -> None:
     if not a.run:
         return
     if choice is None:
-        raise ValueError("no settled pilot fits the budget: nothing to run (try longer --pilot-seconds "
+        raise UsageError("no settled pilot fits the budget: nothing to run (try longer --pilot-seconds "
                          "or a larger --budget)")
-    rec = run(choice["variant"], steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains,
-              seed=a.seed + 1, precision=choice["precision"], reference=ref, queue=queue,
-              progress=None if not a.quiet else False)
+    chosen = {v.name: v for v in variants}[choice["variant"]]
+    rec = run(chosen, steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains, seed=a.seed + 1,
+              precision=choice["precision"], reference=ref, queue=queue, progress=None if not a.quiet else False)
     save_run(a.out, rec)
     measured = float(rec["seconds"])
     line = dict(variant=choice["variant"], precision=choice["precision"], eps=a.eps,
@@ -434,7 +452,7 @@ def cmd_demo(a) -> None:
     about ten minutes on a 2-core CPU, then the figures."""
     from .plotting import plot_references, plot_results
     from .sweeper import cell_name, load_results, resume, sweep
-    log = (lambda m: print(m, flush=True))
+    log = _log
     budget = dict(steps=None, seconds=a.seconds) if a.steps is None else dict(steps=a.steps, seconds=None)
     if os.path.isfile(os.path.join(a.out, "manifest.json")):
         log(f"{a.out} holds a demo sweep: resuming it (finished runs are kept)")
@@ -463,7 +481,7 @@ def cmd_devices(a) -> int:
     print(device_table())
     if not a.check:
         if a.device or a.chains:
-            raise ValueError("--device and --chains go with --check")
+            raise UsageError("--device and --chains go with --check")
         return 0
     from .device_check import check_case
     from .run import DEFAULT_CHAINS
@@ -496,16 +514,16 @@ COMMANDS = {"devices": cmd_devices, "reference": cmd_reference, "run": cmd_run, 
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    from .chains import ChainsError
-    from .device import DeviceError, DeviceFault
-    from .results_io import ResultFileError
-    from .scene import SceneError
+    from .errors import DeviceError, UsageError
     try:
         rc = COMMANDS[a.command](a)
-    except DeviceFault as e:     # a driver or compiler failure: not the user's input
+    except UsageError as e:      # the user's input (a device choice included)
+        print(f"lrt-cl: error: {e}", file=sys.stderr)
+        return 2
+    except DeviceError as e:     # no device, a driver or compiler failure: not the user's input
         print(f"lrt-cl: device failure: {e}", file=sys.stderr)
         return 3
-    except (ValueError, SceneError, DeviceError, ResultFileError, ChainsError, OSError) as e:
+    except OSError as e:         # a path of the user's that cannot be read or written
         print(f"lrt-cl: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -20,17 +20,11 @@ import re
 
 import pyopencl as cl
 
+from .errors import DeviceChoiceError, DeviceError, DeviceFault  # noqa: F401  (importable from here)
+
 ENV_DEVICE = "LRT_CL_DEVICE"
 
 
-class DeviceError(RuntimeError):
-    """No usable OpenCL device, or a device that cannot do what was asked."""
-
-
-class DeviceFault(DeviceError):
-    """A device that fails at what it should do: a program its compiler does not build or
-    builds wrong, results that are not finite.  A driver failure, not the user's input
-    (`lrt-cl` exits with code 3); nothing computed from it is cached."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +77,7 @@ def _info(pi: int, di: int, plat, dev) -> DeviceInfo:
         local_mem_bytes=int(dev.local_mem_size), extensions=tuple(dev.extensions.split()))
 
 
-def list_devices() -> list[tuple[DeviceInfo, "cl.Device"]]:
+def list_devices() -> list[tuple[DeviceInfo, cl.Device]]:
     """Every OpenCL device on every platform, with its capabilities."""
     out = []
     try:
@@ -119,7 +113,7 @@ def _rank(info: DeviceInfo):
     return (not is_simulator(info), kind_rank, _pocl_version(info.platform_version), info.compute_units)
 
 
-def find_device(spec: str | None = None) -> "cl.Device | None":
+def find_device(spec: str | None = None) -> cl.Device | None:
     """The device named by spec (or by the environment), or the best one.
 
     Returns None when PYOPENCL_CTX should decide (no spec, variable set)."""
@@ -141,10 +135,10 @@ def find_device(spec: str | None = None) -> "cl.Device | None":
         if hits:
             return hits[0]
     known = ", ".join(f"{i.spec} ({i.label})" for i, _ in devices)
-    raise DeviceError(f"unknown device {spec!r}; available: {known}")
+    raise DeviceChoiceError(f"unknown device {spec!r}; available: {known}")
 
 
-def _best(devices) -> "cl.Device":
+def _best(devices) -> cl.Device:
     """The best device that runs the kernels: by _rank, skipping simulators and the devices
     where the reference sampler runs at no width (widths.health: probed once, cached)."""
     from .widths import health
@@ -187,7 +181,7 @@ def local_size_for(device, global_size, preferred: int | None = None) -> tuple:
 _CONTEXTS: dict = {}
 
 
-def get_queue(spec: str | None = None) -> "cl.CommandQueue":
+def get_queue(spec: str | None = None) -> cl.CommandQueue:
     """A command queue (with profiling) on the chosen device; contexts are reused."""
     dev = find_device(spec)
     key = dev.int_ptr if dev is not None else "PYOPENCL_CTX"

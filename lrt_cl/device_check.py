@@ -47,21 +47,20 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     from .device import get_queue
     from .scene import Scene
     from .start import exact_start
+    from .step_params import StepParams
     from .tuning import resolve_time_steps
-    from .variants import DELTA_MAX, FD_STEPS, KAPPA, get_variant
+    from .variants import StepBuild, get_variant
 
     queue = get_queue(spec)
     scene = Scene.cell(100.0, 0.25)
-    v = get_variant(variant)
+    v = get_variant(variant)                  # a child's argument: resolved here
+    build = StepBuild(v, precision)
     states, _ = exact_start(queue, scene, chains, seed=5, precision=precision)
-    h, h2 = FD_STEPS[precision]
-    reg = 1.0 / DELTA_MAX ** 2
-    ts = resolve_time_steps(v, scene, queue, states[:1024], 5, precision, KAPPA, h, h2, reg, None, None)
-    kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=KAPPA, h=h, h2=h2, reg=reg)
+    params, _ = resolve_time_steps(build, StepParams.defaults(scene, precision), scene, queue, states[:1024], 5)
     layouts = {"walk" if walks(v) else "split": Layout(split=True), "fused": Layout(split=False)}
     finals = {}
     for name, layout in layouts.items():
-        ens = Chains(queue, scene, v, chains, 5, precision, **kw, **layout.keywords())
+        ens = Chains(queue, scene, build, chains, 5, params, layout=layout)
         ens.set_states(states)
         ens.advance(2)
         ens.finish()

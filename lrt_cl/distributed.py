@@ -7,6 +7,8 @@ checkpoints into the shared results directory, and only the client updates
 the manifest.  Runs are deterministic, so results equal a local sweep's."""
 from __future__ import annotations
 
+from .errors import UsageError
+
 
 def _task(out, entry, params, checkpoint_interval):
     from lrt_cl.sweeper import execute_run
@@ -18,7 +20,7 @@ def run_on_dask(address, out, tasks, params, checkpoint_interval):
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise ValueError("--dask needs the optional extra: pip install 'lrt_cl[distributed]'") from None
+        raise UsageError("--dask needs the optional extra: pip install 'lrt_cl[distributed]'") from None
     client = address if hasattr(address, "submit") else Client(address)
     try:
         futures = {client.submit(_task, out, t, params, checkpoint_interval, key=f"lrt-run-{t['id']}",

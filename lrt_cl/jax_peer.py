@@ -29,6 +29,7 @@ try:
 except ImportError as e:                # pragma: no cover - the optional extra
     raise ImportError("the JAX peer needs jax: pip install 'lrt_cl[peers]'") from e
 
+from .errors import UsageError
 from .variants import get_variant
 
 #: the variants the peer implements: T (the preconditioner) with no drift, the gradient
@@ -108,7 +109,7 @@ class JaxChains:
                  drop_det_m=False):
         v = get_variant(variant)
         if v.name not in PEER_VARIANTS:
-            raise ValueError(f"the JAX peer implements {PEER_VARIANTS}, not {v.name}")
+            raise UsageError(f"the JAX peer implements {PEER_VARIANTS}, not {v.name}")
         if precision == "f64":
             jax.config.update("jax_enable_x64", True)
         self.dtype = jnp.float64 if precision == "f64" else jnp.float32

@@ -14,14 +14,16 @@ drivers compile each kernel once, not once per cell.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 import pyopencl as cl
 
 from .buffers import header_defines
-from .device import DeviceError
+from .errors import DeviceChoiceError, KernelBuildError, UsageError
 from .scene import Scene
+from .step_params import STEP_PARAM_FIELDS
 
 PRECISIONS = ("f64", "f32")
 
@@ -45,7 +47,7 @@ def sources_hash() -> str:
     # the kernels, and the modules that generate their header (the layouts, the scene defines)
     here = Path(__file__).resolve().parent
     files = [f for f in sorted(root.iterdir()) if f.suffix in (".cl", ".h")]
-    for f in files + [here / "buffers.py", here / "kernel_build.py"]:
+    for f in files + [here / "buffers.py", here / "kernel_build.py", here / "step_params.py"]:
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
@@ -57,7 +59,7 @@ def real_dtype(precision: str):
 
 def check_precision(precision: str) -> None:
     if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+        raise UsageError(f"precision must be one of {PRECISIONS}, got {precision!r}")
 
 
 def _literal(x: float) -> str:
@@ -88,7 +90,7 @@ def cell_values(scene: Scene, precision: str) -> np.ndarray:
 _CELLS: dict = {}
 
 
-def cell_buffer(queue: "cl.CommandQueue", scene: Scene, precision: str) -> "cl.Buffer":
+def cell_buffer(queue: cl.CommandQueue, scene: Scene, precision: str) -> cl.Buffer:
     """The cell of `scene` in a device buffer, the first argument of every kernel that
     evaluates a path (cached per context)."""
     context = queue.context
@@ -124,6 +126,10 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
     lines = [f"#define {k} {v}" for k, v in defines.items()]
     lines.append("#include \"real.h\"")
     lines.append("typedef struct { " + " ".join(f"scalar_t {f};" for f in CELL_FIELDS) + " } cell_t;")
+    # the step parameters: the struct, the kernels' arguments and the struct's value from them
+    lines.append("typedef struct { " + " ".join(f"scalar_t {f};" for f in STEP_PARAM_FIELDS) + " } step_params_t;")
+    lines.append("#define STEP_PARAM_ARGS " + ", ".join(f"scalar_t {f}" for f in STEP_PARAM_FIELDS))
+    lines.append("#define STEP_PARAMS {" + ", ".join(STEP_PARAM_FIELDS) + "}")
     edges = ", ".join(_literal(c) for c in scene.cos_edges)
     lines.append(f"__constant scalar_t COS_EDGES[{scene.bins + 1}] = {{{edges}}};")
     return "\n".join(lines) + "\n"
@@ -132,12 +138,12 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
 _PROGRAMS: dict = {}
 
 
-def build_program(context: "cl.Context", scene: Scene, precision: str, entry: str,
-                  options: dict | None = None) -> "cl.Program":
+def build_program(context: cl.Context, scene: Scene, precision: str, entry: str,
+                  options: dict | None = None) -> cl.Program:
     """Build kernels/<entry> for the scene and options (cached per context)."""
     if precision == "f64" and not all(d.double_fp_config for d in context.devices):
         names = ", ".join(d.name for d in context.devices)
-        raise DeviceError(f"float64 requested but device {names} has no fp64 support; use --precision f32")
+        raise DeviceChoiceError(f"float64 requested but device {names} has no fp64 support; use --precision f32")
     header = scene_header(scene, precision, options)
     key = (context.int_ptr, header, entry)
     prg = _PROGRAMS.get(key)
@@ -149,9 +155,24 @@ def build_program(context: "cl.Context", scene: Scene, precision: str, entry: st
             build_opts.append("-cl-single-precision-constant")
         # from source every time (cache_dir=False: pyopencl's binary cache, used on some
         # platforms, would give programs without argument info); the drivers cache binaries
-        prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)
+        try:
+            prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)
+        except cl.RuntimeError as e:
+            raise _build_error(entry, build_opts, src, e) from None
         _PROGRAMS[key] = prg
     return prg
+
+
+def _build_error(entry: str, build_opts: list, src: str, error: Exception) -> KernelBuildError:
+    """The compiler's refusal of kernels/<entry>, with the generated source saved (it includes
+    the entry from the -I folder, so the saved file and the options rebuild it)."""
+    import tempfile
+    fd, path = tempfile.mkstemp(prefix=f"lrt-cl-build-{Path(entry).stem}-", suffix=".cl")
+    with os.fdopen(fd, "w") as f:
+        f.write(src)
+    log = str(error).strip().splitlines()
+    return KernelBuildError(f"kernels/{entry} does not build (options {' '.join(build_opts)}; generated source "
+                            f"saved in {path}): " + " | ".join(log[-6:]), entry, build_opts, path)
 
 
 #: the dtypes of the scalar kernel arguments, by the type name the program reports (typedefs
@@ -161,7 +182,7 @@ _ARG_TYPES = {"uint": np.uint32, "ulong": np.uint64, "int": np.int32, "float": n
               "double": np.float64}
 
 
-def kernel_arg_dtypes(kernel: "cl.Kernel", precision: str) -> list:
+def kernel_arg_dtypes(kernel: cl.Kernel, precision: str) -> list:
     """The host dtype of each argument of a kernel, from the types its own argument list
     gives (the programs are built with -cl-kernel-arg-info): None for a buffer."""
     types = {**_ARG_TYPES, "real_t": real_dtype(precision), "scalar_t": real_dtype(precision)}
@@ -178,7 +199,7 @@ def kernel_arg_dtypes(kernel: "cl.Kernel", precision: str) -> list:
     return dtypes
 
 
-def typed_kernel(program: "cl.Program", name: str, precision: str) -> "cl.Kernel":
+def typed_kernel(program: cl.Program, name: str, precision: str) -> cl.Kernel:
     """Kernel `name` of a program, its scalar arguments declared for pyopencl to pack
     (kernel_arg_dtypes).  Declared, pyopencl packs the arguments without inspecting
     them: a launch's host time is ~15x shorter, and on a 2-core machine that time is

@@ -7,6 +7,7 @@ import pyopencl.array as cla
 
 from .buffers import constraint_count
 from .device import local_size_for
+from .errors import UsageError
 from .kernel_build import build_program, cell_buffer, real_dtype
 from .scene import Scene
 
@@ -19,7 +20,7 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
     ``constraints`` (n x 7, or n x 4 for the scalar form)."""
     states = np.asarray(states, dtype=np.float64)
     if states.ndim != 2 or states.shape[1] != 6:
-        raise ValueError(f"states must have shape (n, 6), got {states.shape}")
+        raise UsageError(f"states must have shape (n, 6), got {states.shape}")
     n = states.shape[0]
     dt = real_dtype(precision)
     nc = constraint_count(scalar_constraints)
@@ -35,8 +36,8 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
     }
     if n:
         cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,), local_size),
-                                     cell_buffer(queue, scene, precision), d_states.data, out["valid"].data, out["log_i"].data,
-                       out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
+                                     cell_buffer(queue, scene, precision), d_states.data, out["valid"].data,
+                                     out["log_i"].data, out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
     res = {k: v.get() for k, v in out.items()}
     res["valid"] = res["valid"].astype(bool)
     res["constraints"] = res["constraints"].reshape(n, nc)

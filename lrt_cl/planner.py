@@ -19,8 +19,9 @@ import math
 
 import numpy as np
 
+from .errors import UsageError
 from .run import DEFAULT_CHAINS, RunSession
-from .variants import HASTINGS_VARIANTS, f32_divergence_warning, get_variant
+from .variants import HASTINGS_VARIANTS, Variant, f32_divergence_warning, get_variant
 
 #: device seconds of a pilot run
 DEFAULT_PILOT_SECONDS = 5.0
@@ -30,10 +31,10 @@ DEFAULT_PILOT_SECONDS = 5.0
 SETTLED_RATIO = 1.2
 
 
-def planned_cases(scene, variants=HASTINGS_VARIANTS, precisions=("f64", "f32")) -> list[tuple[str, str]]:
+def planned_cases(scene, variants: list[Variant], precisions=("f64", "f32")) -> list[tuple[Variant, str]]:
     """(variant, precision) pairs worth a pilot: float32 only where its divergence term is
     known to be right (variants.f32_divergence_warning)."""
-    return [(get_variant(v).name, p) for v in variants for p in precisions
+    return [(v, p) for v in variants for p in precisions
             if not (p == "f32" and f32_divergence_warning(v, scene, p))]
 
 
@@ -55,16 +56,16 @@ def predict(cost: dict, eps: float) -> dict:
     return dict(seconds=cost["eps2_seconds"] / eps ** 2, steps=cost["eps2_steps"] / eps ** 2)
 
 
-def pilot(variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
+def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
           reference=None, queue=None, progress=False) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
     cost_from_series.  ``reference`` only feeds the run record (the prediction does not use it)."""
     session = RunSession.new(variant, steps=None, seconds=seconds, scene=scene, chains=chains, seed=seed,
                              precision=precision, reference=reference, queue=queue)
-    session.advance(progress=progress, label=f"pilot {variant} {precision}")
+    session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
     rec = session.record()
     cost = cost_from_series(rec["err_steps"], rec["err_seconds"], rec["err_mcse"])
-    return dict(variant=get_variant(variant).name, precision=precision, cell=scene.label(), chains=chains,
+    return dict(variant=variant.name, precision=precision, cell=scene.label(), chains=chains,
                 pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
                 steps_per_s=float(rec["steps_per_s"]), acceptance=float(rec["acceptance"]),
                 invalid_rate=float(rec["invalid_rate"]), mcse=float(rec["eps_mcse"]), **cost)
@@ -78,12 +79,12 @@ def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VA
     ``fits`` (within `budget` seconds, where one is given).  on_pilot(row) after each."""
     eps = float(eps)
     if not (math.isfinite(eps) and 0 < eps < 1):
-        raise ValueError(f"eps must lie in (0, 1), got {eps!r}")
+        raise UsageError(f"eps must lie in (0, 1), got {eps!r}")
     if budget is not None and not (math.isfinite(budget) and budget > 0):
-        raise ValueError(f"budget must be a positive number of seconds, got {budget!r}")
-    cases = planned_cases(scene, variants, precisions)
+        raise UsageError(f"budget must be a positive number of seconds, got {budget!r}")
+    cases = planned_cases(scene, [get_variant(v) for v in variants], precisions)    # names resolved here
     if not cases:
-        raise ValueError("nothing to plan: no variant and precision left (float32 is planned only where "
+        raise UsageError("nothing to plan: no variant and precision left (float32 is planned only where "
                          "its divergence term is known to be right)")
     rows = []
     for variant, precision in cases:

@@ -1,14 +1,18 @@
-"""Figures (matplotlib, Agg backend: no display needed)."""
+"""Figures (matplotlib), drawn on their own Agg canvases: no display needed, and
+pyplot's backend and figure list (a notebook's) are left alone."""
 from __future__ import annotations
 
-import matplotlib
 import matplotlib.ticker
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .reference import describe_reference
 
-from .reference import describe_reference  # noqa: E402
+
+def _subplots(rows: int, cols: int, **kw):
+    """pyplot.subplots without pyplot: a Figure that savefig writes through the Agg canvas."""
+    fig = Figure(figsize=kw.pop("figsize"))
+    return fig, fig.subplots(rows, cols, **kw)
 
 
 def _centres(edges):
@@ -19,8 +23,8 @@ def _centres(edges):
 def plot_references(refs: dict, path: str) -> None:
     """One figure, one log-y panel per grid cell: rho_ref(alpha) with its 1-sigma band."""
     keys = sorted(refs, key=lambda k: (k[0], -k[1]))
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
-    for ax, key in zip(axes.ravel(), keys):
+    fig, axes = _subplots(2, 2, figsize=(10, 7), sharex=True)
+    for ax, key in zip(axes.ravel(), keys, strict=False):       # four axes, up to four cells
         ref = refs[key]
         a = _centres(ref["edges_deg"])
         rho, err = np.asarray(ref["rho"]), np.asarray(ref["rho_err"])
@@ -37,7 +41,6 @@ def plot_references(refs: dict, path: str) -> None:
     fig.suptitle("Reference densities of the arrival angle (independent importance sampling)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # -- the preprint's figures 2-6 from a results directory -----------------------
@@ -54,7 +57,7 @@ def _cells(results):
 def _grid(n):
     cols = 2 if n > 1 else 1
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4.2 * rows), squeeze=False)
+    fig, axes = _subplots(rows, cols, figsize=(6 * cols, 4.2 * rows), squeeze=False)
     return fig, axes.ravel()
 
 
@@ -71,7 +74,7 @@ def _ref(results, g, ra):
 def _density_figure(results, variants, path, title, magnify=None):
     cells = _cells(results)
     fig, axes = _grid(len(cells))
-    for ax, (g, ra) in zip(axes, cells):
+    for ax, (g, ra) in zip(axes, cells, strict=False):        # the grid may have a spare axis
         ref = _ref(results, g, ra)
         a = _centres(ref["edges_deg"])
         rho_ref = np.asarray(ref["rho"])
@@ -95,7 +98,6 @@ def _density_figure(results, variants, path, title, magnify=None):
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 #: the band drawn around each run's MCSE in the convergence figures: an exact chain's eps lay
@@ -112,7 +114,7 @@ def _convergence_figure(results, variants, path, title, seconds=True):
     error named in the title where it is off the axis)."""
     cells = _cells(results)
     rows = 2 if seconds else 1
-    fig, axes = plt.subplots(rows, len(cells), figsize=(4.5 * len(cells), 4 * rows), squeeze=False)
+    fig, axes = _subplots(rows, len(cells), figsize=(4.5 * len(cells), 4 * rows), squeeze=False)
     for j, (g, ra) in enumerate(cells):
         floor = _ref(results, g, ra)["eps_est"]
         present = [v for v in variants if _run(results, g, ra, v) is not None]
@@ -142,7 +144,7 @@ def _convergence_figure(results, variants, path, title, seconds=True):
                 panel += f" (reference error {floor:.1g})"
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xlabel("chain-steps" if xkey == "err_steps" else "device seconds")
-            ax.set_ylabel(r"$\epsilon$, " + (r"band: MCSE $\div$/$\times$ %g" % MCSE_BAND
+            ax.set_ylabel(r"$\epsilon$, " + (rf"band: MCSE $\div$/$\times$ {MCSE_BAND:g}"
                                               if bands else "dashed: MCSE"))
             ax.set_title(panel, fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
@@ -150,7 +152,6 @@ def _convergence_figure(results, variants, path, title, seconds=True):
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def time_to_reach(rec, threshold):
@@ -206,7 +207,8 @@ def plot_results(out: str) -> list[str]:
     _density_figure(results, HASTINGS_ORDER, paths[1], "Fig. 3: deviation from the reference magnified x10",
                     magnify=10)
     _density_figure(results, UNADJUSTED_ORDER, paths[2], "Fig. 4: unadjusted variants 8-9 and the reference")
-    _convergence_figure(results, HASTINGS_ORDER, paths[3], "Fig. 5: error against steps and device seconds, variants 1-7")
+    _convergence_figure(results, HASTINGS_ORDER, paths[3],
+                        "Fig. 5: error against steps and device seconds, variants 1-7")
     _convergence_figure(results, UNADJUSTED_ORDER + ("metropolis",), paths[4],
                         "Fig. 6: error against steps, unadjusted variants (metropolis for comparison)", seconds=False)
     summary = os.path.join(out, "summary.md")

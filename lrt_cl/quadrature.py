@@ -43,6 +43,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from .device import local_size_for
+from .errors import UsageError
 from .kernel_build import build_program, cell_buffer
 from .progress import Progress
 from .scene import Scene
@@ -178,8 +179,8 @@ class ArrivalIntegrand:
         d_geom, d_y, d_z = (cla.to_device(q, np.ascontiguousarray(v, dtype=np.float64)) for v in (geometry, yy, yz))
         out = cla.empty(q, yy.size, np.float64)
         blocks = yy.size // self.lanes
-        self._points(q, (blocks,), local_size_for(q.device, (blocks,), self.local_size), self._cell, d_geom.data, np.int32(yy.shape[1]),
-                     d_y.data, d_z.data, out.data)
+        self._points(q, (blocks,), local_size_for(q.device, (blocks,), self.local_size), self._cell, d_geom.data,
+                     np.int32(yy.shape[1]), d_y.data, d_z.data, out.data)
         return out.get().reshape(yy.shape)[:, :m]
 
     def rows(self, geometry, theta, w_theta, z_breaks, n_z: int):
@@ -201,9 +202,9 @@ class ArrivalIntegrand:
         blocks, per_row = n_alpha * n_theta // self.lanes, z_panels * n_z
         value = cla.empty(q, blocks * self.lanes * per_row, np.float64)
         outside = cla.empty(q, value.size, np.float64)
-        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row), self.local_size), self._cell, d_geom.data,
-                    np.int32(n_theta), d_y.data, d_z_max.data, d_z.data, np.int32(z_panels), d_x.data, d_w.data,
-                    np.int32(n_z), value.data, outside.data)
+        self._nodes(q, (blocks, per_row), local_size_for(q.device, (blocks, per_row), self.local_size), self._cell,
+                    d_geom.data, np.int32(n_theta), d_y.data, d_z_max.data, d_z.data, np.int32(z_panels), d_x.data,
+                    d_w.data, np.int32(n_z), value.data, outside.data)
         sums = cla.empty(q, blocks * self.lanes, np.float64)
         row_outside = cla.empty(q, sums.size, np.float64)
         self._row_sums(q, (blocks,), local_size_for(q.device, (blocks,), self.local_size), value.data, outside.data,
@@ -252,7 +253,7 @@ def disc_integrals(integrand: ArrivalIntegrand, alpha: np.ndarray, n_disc: int, 
               for width, reach in ((wyp, ryp), (wym, rym))]
     gap = [th[:, -1:] - th[:, -2:-1] for th in centre]
     small = [np.minimum(gp, 0.5 * wz[:, None] / ra) for gp in gap]
-    ratio = [np.where(gp > 0, sm / np.where(gp > 0, gp, 1.0), 1.0) for gp, sm in zip(gap, small)]
+    ratio = [np.where(gp > 0, sm / np.where(gp > 0, gp, 1.0), 1.0) for gp, sm in zip(gap, small, strict=True)]
     rim_panels = _panels_for(1.0 / np.maximum(np.concatenate(ratio), 1e-300))
 
     def side(th, gp, rt):
@@ -301,9 +302,9 @@ def quadrature_reference(scene: Scene, queue, tol: float = DEFAULT_TOL, n_alpha:
     ``nodes`` (integrand evaluations), ``levels`` and ``seconds``."""
     for name, v in (("n_alpha", n_alpha), ("n_disc", n_disc)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= 64:
-            raise ValueError(f"{name} must be an integer in [1, 64], got {v!r}")
+            raise UsageError(f"{name} must be an integer in [1, 64], got {v!r}")
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol < 1):
-        raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
+        raise UsageError(f"tol must lie in (0, 1), got {tol!r}")
     t0 = time.perf_counter()
     dom = scene.bin_solid_angles
     # the bar counts alpha nodes weighted by the cost of their level (about k^3 at level k)

@@ -28,10 +28,12 @@ import pyopencl.array as cla
 
 from . import __version__
 from .device import get_queue, local_size_for, queue_info
+from .errors import UsageError
 from .kernel_build import build_program, cell_buffer, check_precision, real_dtype, sources_hash
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
 from .scene import Scene
+from .stats import density_from_sums, relative_rms_error  # noqa: F401  (importable from here)
 
 #: Bump whenever the estimator changes what it computes (cache key).
 ESTIMATOR_VERSION = 1
@@ -55,36 +57,20 @@ METHODS = ("quadrature", "mc")
 BINNINGS = ("device", "host")
 
 
-def relative_rms_error(rho, rho_ref, weights=None) -> float:
-    """The preprint's relative mean-square deviation (method.md 3):
-    sqrt(sum (rho - rho_ref)^2 / sum rho_ref^2), optionally weighted per bin."""
-    rho, rho_ref = np.asarray(rho, float), np.asarray(rho_ref, float)
-    w = np.ones_like(rho_ref) if weights is None else np.asarray(weights, float)
-    return float(np.sqrt(np.sum(w * (rho - rho_ref) ** 2) / np.sum(w * rho_ref ** 2)))
-
-
-def density_from_sums(sums, solid_angles):
-    """Normalised density per steradian from per-bin sums: sum rho dOmega = 1."""
-    sums = np.asarray(sums, dtype=np.float64)
-    total = sums.sum(axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(total > 0, sums / (total * solid_angles), 0.0)
-
-
 def _as_count(name, value, minimum=1) -> int:
     try:
         f = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+        raise UsageError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(f) or f != int(f) or f < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise UsageError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(f)
 
 
 def _check_fraction(name, x) -> float:
     x = float(x)
     if not 0.0 <= x < 1.0 or not math.isfinite(x):
-        raise ValueError(f"{name} must lie in [0, 1), got {x}")
+        raise UsageError(f"{name} must lie in [0, 1), got {x}")
     return x
 
 
@@ -134,11 +120,12 @@ class ReferenceSampler:
 
     def _draw(self, seed: int, offset: int, n: int):
         if offset % self.lanes or n % self.lanes:
-            raise ValueError(f"offset and n must be multiples of {self.lanes}, got {offset}, {n}")
+            raise UsageError(f"offset and n must be multiples of {self.lanes}, got {offset}, {n}")
         w = cla.empty(self.queue, n, self.dtype)
         b = cla.empty(self.queue, n, np.int32)
         blocks = n // self.lanes
-        self._wide()[0](self.queue, (blocks,), self._local(blocks), self._cell, *self._args(seed, offset), w.data, b.data)
+        self._wide()[0](self.queue, (blocks,), self._local(blocks), self._cell, *self._args(seed, offset), w.data,
+                        b.data)
         return w, b
 
     def weights(self, seed: int, offset: int, n: int):
@@ -154,8 +141,8 @@ class ReferenceSampler:
         items = -(-n // BIN_RUN)
         partial = cla.empty(self.queue, items * self.scene.bins, self.acc_dtype)
         valid = cla.empty(self.queue, items, np.uint32)
-        self._wide()[1](self.queue, (items,), self._local(items), w.data, b.data, np.int32(n), np.int32(BIN_RUN), partial.data,
-                       valid.data)
+        self._wide()[1](self.queue, (items,), self._local(items), w.data, b.data, np.int32(n), np.int32(BIN_RUN),
+                        partial.data, valid.data)
         sums = partial.get().reshape(items, self.scene.bins).astype(np.float64).sum(axis=0)
         return sums, int(valid.get().astype(np.int64).sum())
 
@@ -172,8 +159,8 @@ class ReferenceSampler:
         d_index = cla.to_device(self.queue, index)
         s = cla.empty(self.queue, 6 * n, self.dtype)
         lw = cla.empty(self.queue, n, self.dtype)
-        self._states_at(self.queue, (n,), self._local(n), self._cell, np.uint32(seed), d_index.data, self.dtype(self.hole_fraction),
-                        self.dtype(self.theta_fraction), s.data, lw.data)
+        self._states_at(self.queue, (n,), self._local(n), self._cell, np.uint32(seed), d_index.data,
+                        self.dtype(self.hole_fraction), self.dtype(self.theta_fraction), s.data, lw.data)
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 
 
@@ -199,10 +186,10 @@ def _cache_key(config: dict) -> str:
 def _scene_of(g, ra, scene) -> Scene:
     if scene is None:
         if g is None or ra is None:
-            raise ValueError("give g and ra, or a Scene")
+            raise UsageError("give g and ra, or a Scene")
         return Scene.cell(g, ra)
     if g is not None or ra is not None:
-        raise ValueError("give g and ra, or a Scene, not both")
+        raise UsageError("give g and ra, or a Scene, not both")
     return scene
 
 
@@ -243,17 +230,17 @@ def reference(g: float | None = None, ra: float | None = None, *, scene: Scene |
     """
     scene = _scene_of(g, ra, scene)
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise UsageError(f"method must be one of {METHODS}, got {method!r}")
     if method == "mc":
         if eps is not None:
             if samples is not None:
-                raise ValueError("give samples or eps for method 'mc', not both")
+                raise UsageError("give samples or eps for method 'mc', not both")
             return reference_to_eps(eps, scene=scene, queue=queue, device=device, cache=cache, progress=progress,
                                     **mc_options)
         return mc_reference(scene=scene, samples=1e8 if samples is None else samples, queue=queue, device=device,
                             cache=cache, progress=progress, **mc_options)
     if samples is not None or mc_options:
-        raise ValueError(f"samples and {sorted(mc_options) or 'the Monte Carlo options'} apply to method 'mc' only")
+        raise UsageError(f"samples and {sorted(mc_options) or 'the Monte Carlo options'} apply to method 'mc' only")
     from . import quadrature
     tol = quadrature.DEFAULT_TOL if eps is None else check_target_eps(eps, "eps")
     config = dict(scene=scene.as_dict(), method="quadrature", tol=tol,
@@ -289,12 +276,12 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
     scene = _scene_of(g, ra, scene)
     check_precision(precision)
     if binning not in BINNINGS:
-        raise ValueError(f"binning must be one of {BINNINGS}, got {binning!r}")
+        raise UsageError(f"binning must be one of {BINNINGS}, got {binning!r}")
     samples = _as_count("samples", samples)
     batches = _as_count("batches", batches, minimum=2)
     seed = _as_count("seed", seed, minimum=0)
     if seed >= 2 ** 32:
-        raise ValueError(f"seed must be < 2**32, got {seed}")
+        raise UsageError(f"seed must be < 2**32, got {seed}")
     # whole blocks of SAMPLE_BLOCK samples per batch (the sampler's lanes on any device)
     per_batch = -(-samples // (batches * SAMPLE_BLOCK)) * SAMPLE_BLOCK
     config = dict(scene=scene.as_dict(), precision=precision, seed=seed, samples=per_batch * batches,
@@ -352,7 +339,7 @@ def check_finite_result(res: dict, queue, what: str) -> None:
 def check_target_eps(target, name: str = "target eps") -> float:
     """A reference error target: a finite number in (0, 1)."""
     if not (isinstance(target, (int, float)) and math.isfinite(target) and 0 < target < 1):
-        raise ValueError(f"{name} must lie in (0, 1), got {target!r}")
+        raise UsageError(f"{name} must lie in (0, 1), got {target!r}")
     return float(target)
 
 
@@ -368,7 +355,7 @@ def reference_to_eps(target: float, *, scene: Scene, pilot: float = 2e7, seed: i
     while ref["eps_est"] > target:
         n = math.ceil(n * (ref["eps_est"] / target) ** 2 * 1.15 / 1e6) * 1e6
         if n > max_samples:
-            raise ValueError(f"{scene.label()}: eps_est {target:g} needs about {n:.3g} reference samples "
+            raise UsageError(f"{scene.label()}: eps_est {target:g} needs about {n:.3g} reference samples "
                              f"(pilot eps_est {ref['eps_est']:.3g}), above max_samples {max_samples:.3g}")
         ref = mc_reference(scene=scene, samples=n, seed=seed, **kw)
     return ref

@@ -10,9 +10,7 @@ import zipfile
 
 import numpy as np
 
-
-class ResultFileError(ValueError):
-    """A results file that is missing, truncated, foreign or corrupted."""
+from .errors import ResultFileError  # noqa: F401  (raised here; importable from here)
 
 
 def check_writable(path: str) -> None:

@@ -10,18 +10,21 @@ import warnings
 import numpy as np
 
 from . import __version__
-from .chains import DEFAULT_GROUPS, Chains
+from .chains import DEFAULT_GROUPS, Chains, Layout
 from .device import get_queue, queue_info
+from .errors import UsageError
 from .kernel_build import check_precision
-from .widths import choose_split
 from .progress import Progress
-from .reference import check_reference, load_reference, reference as compute_reference, reference_record
+from .reference import check_reference, load_reference, reference_record
+from .reference import reference as compute_reference
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
 from .scene import Scene
 from .start import given_start, resolve_start, start_states
 from .stats import errors_against, group_error
+from .step_params import DELTA_MAX, KAPPA, StepParams
 from .tuning import resolve_time_steps
-from .variants import DELTA_MAX, FD_STEPS, KAPPA, f32_divergence_warning, get_variant
+from .variants import StepBuild, Variant, f32_divergence_warning, get_variant, resolve_broken_term
+from .widths import choose_split
 
 DEFAULT_CHAINS = 16384
 #: error-series points per decade of steps
@@ -44,16 +47,15 @@ def record_points(n_iter: int, per_decade: int = RECORD_PER_DECADE) -> np.ndarra
     return pts[(pts >= 1) & (pts <= n_iter)]
 
 
-def check_time_step_options(variant, dt=None, dt_max=None, kappa=None) -> None:
+def check_time_step_options(v: Variant, dt=None, dt_max=None, kappa=None) -> None:
     """Refuse a time-step option that the variant would ignore (method.md 8, 10): dt is the
     step of fixed-dt variants, dt_max and kappa bound the step of adaptive ones."""
-    v = get_variant(variant)
     kind = "adaptive-dt" if v.adaptive else "fixed-dt"
     ignored = [name for name, val, used in (("dt", dt, not v.adaptive), ("dt_max", dt_max, v.adaptive),
                                             ("kappa", kappa, v.adaptive)) if val is not None and not used]
     if ignored:
         use = "dt_max and kappa" if v.adaptive else "dt"
-        raise ValueError(f"{v.name} is a {kind} variant and would ignore {' and '.join(ignored)}; "
+        raise UsageError(f"{v.name} is a {kind} variant and would ignore {' and '.join(ignored)}; "
                          f"it takes {use}")
 
 
@@ -61,9 +63,9 @@ def _positive(name, x, integer=False):
     try:
         v = float(x)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {x!r}") from None
+        raise UsageError(f"{name} must be a number, got {x!r}") from None
     if not math.isfinite(v) or v <= 0 or (integer and v != int(v)):
-        raise ValueError(f"{name} must be a positive {'integer' if integer else 'number'}, got {x!r}")
+        raise UsageError(f"{name} must be a positive {'integer' if integer else 'number'}, got {x!r}")
     return int(v) if integer else v
 
 
@@ -89,32 +91,30 @@ class RunSession:
             precision="f64", reference=None,
             scene=None, start="exact", groups=DEFAULT_GROUPS, dt=None, dt_max=None, kappa=KAPPA, h=None, h2=None,
             delta_max=DELTA_MAX, drop_det_m=False, scalar_constraints=False, record_per_decade=RECORD_PER_DECADE,
-            queue=None, device=None) -> "RunSession":
+            queue=None, device=None) -> RunSession:
         v = get_variant(variant)
         check_precision(precision)
         if scene is None:
             if g is None or ra is None:
-                raise ValueError("give g and ra, or a Scene")
+                raise UsageError("give g and ra, or a Scene")
             scene = Scene.cell(g, ra)
         start_mode, given, start_source = resolve_start(start)
         if chains is None:
             chains = DEFAULT_CHAINS if given is None else len(given)
         chains = _positive("chains", chains, integer=True)
         if given is not None and len(given) != chains:
-            raise ValueError(f"{len(given)} start states given for {chains} chains")
+            raise UsageError(f"{len(given)} start states given for {chains} chains")
         if steps is None and seconds is None and target_mcse is None:
-            raise ValueError("give steps, seconds or target_mcse (any of them: whichever ends first)")
+            raise UsageError("give steps, seconds or target_mcse (any of them: whichever ends first)")
         seconds = None if seconds is None else _positive("seconds", seconds)
         target_mcse = None if target_mcse is None else _positive("target_mcse", target_mcse)
         budget_only = steps is None
         steps = MAX_BUDGET_STEPS if budget_only else _positive("steps", steps)
         seed = int(seed)
         if not 0 <= seed < 2 ** 32:
-            raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
-        kappa = _positive("kappa", kappa)
-        h = FD_STEPS[precision][0] if h is None else _positive("h", h)
-        h2 = FD_STEPS[precision][1] if h2 is None else _positive("h2", h2)
-        delta_max = _positive("delta_max", delta_max)
+            raise UsageError(f"seed must lie in [0, 2**32), got {seed}")
+        params = StepParams.defaults(scene, precision, delta_max, h=h, h2=h2, kappa=kappa)
+        build = StepBuild(v, precision, bool(scalar_constraints), resolve_broken_term(bool(drop_det_m)))
         dt = None if dt is None else _positive("dt", dt)
         dt_max = None if dt_max is None else _positive("dt_max", dt_max)
         check_time_step_options(v, dt=dt, dt_max=dt_max)
@@ -123,7 +123,6 @@ class RunSession:
             warnings.warn(inaccurate, stacklevel=3)
         groups = _positive("groups", groups, integer=True)
         record_per_decade = _positive("record_per_decade", record_per_decade, integer=True)
-        reg = 1.0 / delta_max ** 2
         n_iter = max(1, int(math.ceil(steps / chains)))
         ref = _resolve_reference(reference, scene, queue, device)
         queue = queue or get_queue(device)
@@ -131,7 +130,7 @@ class RunSession:
             states, start_info = start_states(queue, scene, chains, seed, precision, start_mode)
         else:
             states, start_info = given_start(queue, scene, given, precision, start_source)
-        ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max)
+        params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
         # a run with a time budget alone has no step count; `iterations` is then the cap that
         # places its record points
         config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(),
@@ -139,30 +138,30 @@ class RunSession:
                       steps_requested=None if budget_only else steps, seconds_budget=seconds,
                       target_mcse=target_mcse, chains=chains,
                       iterations=n_iter, seed=seed, precision=precision,
-                      start=start_info, groups=groups, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
-                      kappa=kappa, h=h, h2=h2, delta_max=delta_max, reg=reg, drop_det_m=bool(drop_det_m),
-                      scalar_constraints=bool(scalar_constraints), pilot=ts["pilot"],
+                      start=start_info, groups=groups, **params.to_json(), delta_max=float(delta_max),
+                      drop_det_m=bool(drop_det_m), scalar_constraints=bool(scalar_constraints), pilot=pilot,
                       record_per_decade=record_per_decade,
                       reference=reference_record(ref),
                       device=queue_info(queue).label, version=__version__)
-        config["layout"] = "split" if choose_split(queue.device, v.name, precision, scalar_constraints) else "fused"
-        ens = cls._chains(config, queue)
+        config["layout"] = "split" if choose_split(queue.device, build) else "fused"
+        ens = cls._chains(config, queue, build)
         # every scheduling choice, as made on this device (none of them changes the chains)
-        config["schedule"] = ens.layout.keywords()
+        config["schedule"] = ens.layout.to_json()
         ens.set_states(states)
         ens.warm_up()
         return cls(config, ref, queue, ens)
 
     @staticmethod
-    def _chain_keywords(config) -> dict:
-        return {k: config[k] for k in ("dt_fixed", "dt_max", "kappa", "h", "h2", "reg", "groups", "drop_det_m",
-                                       "scalar_constraints")}
+    def _build(config) -> StepBuild:
+        # a run's config (new, or loaded from a checkpoint): the variant's name is resolved here
+        return StepBuild(get_variant(config["variant"]), config["precision"], config["scalar_constraints"],
+                         resolve_broken_term(config["drop_det_m"]))
 
-    @classmethod
-    def _chains(cls, config, queue) -> Chains:
-        split = config["layout"] == "split"
-        return Chains(queue, Scene(**config["scene"]), get_variant(config["variant"]), config["chains"],
-                      config["seed"], config["precision"], split=split, **cls._chain_keywords(config))
+    @staticmethod
+    def _chains(config, queue, build: StepBuild) -> Chains:
+        layout = Layout(split=config["layout"] == "split")
+        return Chains(queue, Scene(**config["scene"]), build, config["chains"], config["seed"],
+                      StepParams.from_json(config), groups=config["groups"], layout=layout)
 
     @property
     def budget(self) -> float | None:
@@ -260,15 +259,15 @@ class RunSession:
         return snap
 
     @classmethod
-    def restore(cls, snap: dict, ref: dict, queue) -> "RunSession":
+    def restore(cls, snap: dict, ref: dict, queue) -> RunSession:
         config = json.loads(str(snap["config"]))
+        build = cls._build(config)
         if config.get("layout") is None or config.get("device") != queue_info(queue).label:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
-            config["layout"] = "split" if choose_split(queue.device, config["variant"], config["precision"],
-                                                       config["scalar_constraints"]) else "fused"
+            config["layout"] = "split" if choose_split(queue.device, build) else "fused"
             config["device"] = queue_info(queue).label
-        ens = cls._chains(config, queue)
-        config["schedule"] = ens.layout.keywords()
+        ens = cls._chains(config, queue, build)
+        config["schedule"] = ens.layout.to_json()
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")
                      and k not in ("ckpt_seconds", "ckpt_done")})
         ens.warm_up()
@@ -317,7 +316,7 @@ def _resolve_reference(reference, scene, queue, device) -> dict:
         check_reference(reference, "the reference given")
         ref = reference
     if np.asarray(ref["rho"]).shape != (scene.bins,):
-        raise ValueError(f"reference has {np.asarray(ref['rho']).shape[0]} bins, the scene {scene.bins}")
+        raise UsageError(f"reference has {np.asarray(ref['rho']).shape[0]} bins, the scene {scene.bins}")
     return ref
 
 

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from .errors import SceneError  # noqa: F401  (raised here; importable from here)
+
 #: [decision] semi-major axis of both mirrors; the preprint gives no dimensions.
 DEFAULT_A = 1.5
 #: The study grid of the preprint (its table has a typo in the last cell).
@@ -22,8 +24,6 @@ DEFAULT_BINS = 180
 LOBE_TOLERANCE_SIGMAS = 6.0
 
 
-class SceneError(ValueError):
-    """A scene parameter outside its allowed range."""
 
 
 def _finite_number(name: str, value) -> float:
@@ -80,7 +80,7 @@ class Scene:
             raise SceneError(f"ra must lie in (0, {limit:.6g}) (the radius of E1's section by x = 0), got {ra}")
 
     @classmethod
-    def cell(cls, g: float, ra: float, **kw) -> "Scene":
+    def cell(cls, g: float, ra: float, **kw) -> Scene:
         """The scene of one grid cell: the same glossiness g on both mirrors."""
         return cls(g1=g, g2=g, ra=ra, **kw)
 

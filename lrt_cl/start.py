@@ -17,6 +17,7 @@ import json
 
 import numpy as np
 
+from .errors import UsageError
 from .reference import LAUNCH_SIZE, ReferenceSampler
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
 
@@ -99,7 +100,7 @@ def save_states(path: str, states, source: dict) -> None:
     """Write chain states (n x 6: v1, w) with a description of the run that left them there."""
     states = np.asarray(states, np.float64)
     if states.ndim != 2 or states.shape[1] != 6:
-        raise ValueError(f"states must have shape (n, 6), got {states.shape}")
+        raise UsageError(f"states must have shape (n, 6), got {states.shape}")
     save_npz_atomic(path, states=states, format=np.str_(STATES_FORMAT),
                     source=np.str_(json.dumps(source, sort_keys=True)))
 
@@ -122,19 +123,19 @@ def resolve_start(start):
         return start, None, None
     if isinstance(start, str):
         if not start.endswith(".npz"):
-            raise ValueError(f"start must be one of {START_MODES} or a states file (.npz), got {start!r}")
+            raise UsageError(f"start must be one of {START_MODES} or a states file (.npz), got {start!r}")
         states, source = load_states(start)
         return "states", states, dict(source, file=start)
     states = np.asarray(start, dtype=np.float64)
     if states.ndim != 2 or states.shape[1] != 6 or not np.all(np.isfinite(states)):
-        raise ValueError(f"start states must be a finite (n, 6) array of v1, w, got shape {states.shape}")
+        raise UsageError(f"start states must be a finite (n, 6) array of v1, w, got shape {states.shape}")
     return "states", states, {"file": None}
 
 
 def given_start(queue, scene, states, precision, source) -> tuple[np.ndarray, dict]:
     bad = np.flatnonzero(~_valid_as_held(queue, scene, states, precision))
     if len(bad):
-        raise ValueError(f"{len(bad)} of the {len(states)} given start states are not valid paths of "
+        raise UsageError(f"{len(bad)} of the {len(states)} given start states are not valid paths of "
                          f"{scene.label()} in {precision} (first: chain {bad[0]})")
     digest = hashlib.sha256(np.ascontiguousarray(states).tobytes()).hexdigest()
     return states.copy(), dict(mode="states", sha256=digest, source=source)
@@ -145,4 +146,4 @@ def start_states(queue, scene, n, seed, precision="f64", mode="exact"):
         return exact_start(queue, scene, n, seed, precision)
     if mode == "preprint":
         return preprint_start(queue, scene, n, seed, precision)
-    raise ValueError(f"start must be one of {START_MODES}, got {mode!r}")
+    raise UsageError(f"start must be one of {START_MODES}, got {mode!r}")

@@ -7,7 +7,21 @@ import math
 
 import numpy as np
 
-from .reference import density_from_sums, relative_rms_error
+
+def relative_rms_error(rho, rho_ref, weights=None) -> float:
+    """The preprint's relative mean-square deviation (method.md 3):
+    sqrt(sum (rho - rho_ref)^2 / sum rho_ref^2), optionally weighted per bin."""
+    rho, rho_ref = np.asarray(rho, float), np.asarray(rho_ref, float)
+    w = np.ones_like(rho_ref) if weights is None else np.asarray(weights, float)
+    return float(np.sqrt(np.sum(w * (rho - rho_ref) ** 2) / np.sum(w * rho_ref ** 2)))
+
+
+def density_from_sums(sums, solid_angles):
+    """Normalised density per steradian from per-bin sums: sum rho dOmega = 1."""
+    sums = np.asarray(sums, dtype=np.float64)
+    total = sums.sum(axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, sums / (total * solid_angles), 0.0)
 
 
 def density(counts, solid_angles) -> np.ndarray:

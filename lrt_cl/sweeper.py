@@ -27,10 +27,14 @@ import numpy as np
 
 from . import __version__
 from .device import get_queue, queue_info
+from .errors import (
+    SweepError,  # noqa: F401  (raised here; importable from here)
+    UsageError,
+)
 from .progress import Progress
-from .reference import (METHODS, check_target_eps, describe_reference, load_reference,
-                        reference as compute_reference, reference_record, save_reference)
-from .results_io import LOCK_FILE, DirectoryLock, ResultFileError, load_npz, save_npz_atomic, write_text_atomic
+from .reference import METHODS, check_target_eps, describe_reference, load_reference, reference_record, save_reference
+from .reference import reference as compute_reference
+from .results_io import LOCK_FILE, DirectoryLock, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
 from .scene import GRID_G, GRID_RA, Scene
 from .variants import VARIANT_NAMES, get_variant
@@ -41,8 +45,6 @@ DEFAULT_CHECKPOINT_INTERVAL = 30.0
 DEFAULT_REFERENCE_SAMPLES = 2e7
 
 
-class SweepError(ResultFileError):
-    """A results directory that cannot be used as asked."""
 
 
 def sha256_file(path: str) -> str:
@@ -63,7 +65,7 @@ def _run_id(g, ra, variant) -> str:
 
 def _check_list(name, values, check):
     if not values:
-        raise ValueError(f"{name} must not be empty")
+        raise UsageError(f"{name} must not be empty")
     return [check(v) for v in values]
 
 
@@ -73,7 +75,7 @@ def _number_entry(name):
         try:
             return float(v)
         except (TypeError, ValueError) as e:
-            raise ValueError(f"{name}: {v!r} is not a number ({e})") from None
+            raise UsageError(f"{name}: {v!r} is not a number ({e})") from None
     return conv
 
 
@@ -92,7 +94,8 @@ def read_manifest(out: str) -> dict:
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise SweepError(f"{path} is corrupted: {e}") from None
     if not isinstance(m, dict) or m.get("format") != FORMAT:
-        raise SweepError(f"{path} is not an lrt_cl sweep manifest (format {m.get('format') if isinstance(m, dict) else None!r})")
+        found = m.get("format") if isinstance(m, dict) else None
+        raise SweepError(f"{path} is not an lrt_cl sweep manifest (format {found!r})")
     for key in ("params", "runs", "references"):
         if key not in m:
             raise SweepError(f"{path} is corrupted: field {key!r} missing")
@@ -199,7 +202,8 @@ def _summary(rec) -> dict:
 def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float | None = 1e6, *,
           seconds: float | None = None, target_mcse: float | None = None, chains: int = 16384,
           seed: int = 0, precision: str = "f64", reference_method: str | None = None,
-          reference_samples: float | None = None, reference_eps: float | None = None, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+          reference_samples: float | None = None, reference_eps: float | None = None,
+          checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
           device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
           log=None) -> dict:
     """Run every (cell, variant) into a new results directory `out`; returns the manifest.
@@ -219,31 +223,31 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
         for ri in ra:
             Scene.cell(gi, ri)                      # validate every cell before anything is written
     if precision not in ("f64", "f32"):
-        raise ValueError(f"precision must be f64 or f32, got {precision!r}")
+        raise UsageError(f"precision must be f64 or f32, got {precision!r}")
     if steps is None and seconds is None and target_mcse is None:
-        raise ValueError("give steps per run, seconds per run or target_mcse (any of them)")
+        raise UsageError("give steps per run, seconds per run or target_mcse (any of them)")
     if target_mcse is not None and not (isinstance(target_mcse, (int, float)) and np.isfinite(target_mcse)
                                         and target_mcse > 0):
-        raise ValueError(f"target_mcse must be a positive number, got {target_mcse!r}")
+        raise UsageError(f"target_mcse must be a positive number, got {target_mcse!r}")
     if reference_method is None:                # given samples ask for Monte Carlo
         reference_method = "quadrature" if reference_samples is None else "mc"
     if reference_method not in METHODS:
-        raise ValueError(f"reference_method must be one of {METHODS}, got {reference_method!r}")
+        raise UsageError(f"reference_method must be one of {METHODS}, got {reference_method!r}")
     if reference_method == "quadrature" and reference_samples is not None:
-        raise ValueError("reference_samples applies to reference_method 'mc' only")
+        raise UsageError("reference_samples applies to reference_method 'mc' only")
     if reference_method == "mc" and reference_samples is not None and reference_eps is not None:
-        raise ValueError("give reference_samples or reference_eps for reference_method 'mc', not both")
+        raise UsageError("give reference_samples or reference_eps for reference_method 'mc', not both")
     if reference_method == "mc" and reference_samples is None:
         reference_samples = DEFAULT_REFERENCE_SAMPLES
     for name, val in (("steps", steps), ("chains", chains), ("reference_samples", reference_samples)):
         if val is None and name in ("steps", "reference_samples"):
             continue
         if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 1):
-            raise ValueError(f"{name} must be a number >= 1, got {val!r}")
+            raise UsageError(f"{name} must be a number >= 1, got {val!r}")
     if seconds is not None and not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"seconds must be a positive number, got {seconds!r}")
+        raise UsageError(f"seconds must be a positive number, got {seconds!r}")
     if not 0 <= int(seed) < 2 ** 32:
-        raise ValueError(f"seed must lie in [0, 2**32), got {seed}")
+        raise UsageError(f"seed must lie in [0, 2**32), got {seed}")
     if reference_eps is not None:
         reference_eps = check_target_eps(reference_eps, "reference_eps")
     # a lock file alone is what a sweep that failed before its manifest leaves behind

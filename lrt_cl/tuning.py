@@ -6,12 +6,14 @@ result is frozen before counting starts: adapting during counting would break
 the Markov property (method.md 10).  Deterministic for a given seed."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
-from .chains import Chains
+from .chains import Chains, Layout
+from .errors import UsageError
+from .step_params import StepParams
+from .variants import PILOT_TARGET_MALA, PILOT_TARGET_RW, DtRule, StepBuild
 from .widths import choose_split
-from .variants import (DELTA_MAX, DT_FIXED_PREPRINT, DT_MAX, FD_STEPS, KAPPA, PILOT_TARGET_MALA,
-                       PILOT_TARGET_RW, Variant, get_variant, resolve_broken_term)
 
 PILOT_CHAINS = 1024
 PILOT_STEPS = 20
@@ -19,25 +21,25 @@ PILOT_ITERATIONS = 12
 DT_BRACKET = (1e-9, 10.0)
 
 
-def tune_time_step(queue, scene, variant: Variant, start_states, seed: int, precision: str, *, kappa: float,
-                   h: float, h2: float, reg: float, target: float | None = None,
-                   steps: int = PILOT_STEPS, iterations: int = PILOT_ITERATIONS,
-                   broken_term: str | None = None) -> dict:
-    """Returns dict(dt, acceptance, target, trace) for the variant's tuned step
-    (dt_fixed for fixed-dt variants, dt_max for adaptive ones).  ``broken_term``: the
-    pilot runs the broken control's kernel (variants.BROKEN_TERMS), as a bug would."""
+def tune_time_step(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int, *,
+                   target: float | None = None, steps: int = PILOT_STEPS,
+                   iterations: int = PILOT_ITERATIONS) -> dict:
+    """Returns dict(dt, acceptance, target, trace) for the build's tuned step (dt_fixed for
+    fixed-dt variants, dt_max for adaptive ones), the other step parameters as `params`
+    give them.  A broken control's build (StepBuild.broken_term) pilots its own kernel, as
+    a bug would."""
+    variant = build.variant
     if not variant.hastings:
-        raise ValueError("the pilot needs an acceptance rate: tune the Hastings twin instead")
+        raise UsageError("the pilot needs an acceptance rate: tune the Hastings twin instead")
     if target is None:
         target = PILOT_TARGET_MALA if variant.grad else PILOT_TARGET_RW
     n = len(start_states)
     lo, hi = (math.log(x) for x in DT_BRACKET)
     trace = []
-    best = None
+    best: tuple[float, float] | None = None
     for it in range(iterations):
         dt = math.exp(0.5 * (lo + hi))
-        ch = Chains(queue, scene, variant, n, seed + 7919 * (it + 1), precision, dt_fixed=dt, dt_max=dt,
-                    kappa=kappa, h=h, h2=h2, reg=reg, groups=1, broken_term=broken_term)
+        ch = Chains(queue, scene, build, n, seed + 7919 * (it + 1), params.with_time_steps(dt, dt), groups=1)
         ch.set_states(start_states)
         ch.advance(steps)
         acc = ch.statistics()["acceptance"]
@@ -48,47 +50,41 @@ def tune_time_step(queue, scene, variant: Variant, start_states, seed: int, prec
             lo = math.log(dt)
         else:
             hi = math.log(dt)
+    assert best is not None
     return dict(dt=best[0], acceptance=best[1], target=target, trace=trace, chains=n, steps=steps)
 
 
-def resolve_time_steps(variant, scene, queue, states, seed, precision, kappa, h, h2, reg,
-                       dt=None, dt_max=None, broken_term: str | None = None) -> dict:
-    """dt_fixed, dt_max and the pilot record for a variant (method.md 8, 10)."""
+def resolve_time_steps(build: StepBuild, params: StepParams, scene, queue, states, seed: int,
+                       dt: float | None = None, dt_max: float | None = None) -> tuple[StepParams, dict | None]:
+    """The step parameters with the variant's time steps set (method.md 8, 10): `dt` and
+    `dt_max` where given, else a pilot's where the variant's rule asks for one, else those of
+    `params`; returns (parameters, the pilot's record or None)."""
     pilot = None
-    rule = variant.dt_rule
-    dt_fixed = dt if dt is not None else DT_FIXED_PREPRINT
-    dmax = dt_max if dt_max is not None else DT_MAX
-    if rule == "pilot" and dt is None:
-        pilot = tune_time_step(queue, scene, variant, states[:PILOT_CHAINS], seed, precision,
-                               kappa=kappa, h=h, h2=h2, reg=reg, broken_term=broken_term)
-        dt_fixed = pilot["dt"]
-    elif rule.startswith("pilot-max") and dt_max is None:
-        twin = get_variant(rule.split(":", 1)[1]) if ":" in rule else variant
-        pilot = tune_time_step(queue, scene, twin, states[:PILOT_CHAINS], seed, precision,
-                               kappa=kappa, h=h, h2=h2, reg=reg, broken_term=broken_term)
+    rule = build.variant.dt_rule
+    params = params.with_time_steps(dt, dt_max)
+    if rule is DtRule.PILOT and dt is None:
+        pilot = tune_time_step(queue, scene, build, params, states[:PILOT_CHAINS], seed)
+        params = params.with_time_steps(dt_fixed=pilot["dt"])
+    elif rule is DtRule.PILOT_MAX and dt_max is None:
+        twin = build.variant.tuned_variant
+        pilot = tune_time_step(queue, scene, build.with_variant(twin), params, states[:PILOT_CHAINS], seed)
         pilot["tuned_variant"] = twin.name
-        dmax = pilot["dt"]
-    return dict(dt_fixed=dt_fixed, dt_max=dmax, pilot=pilot)
+        params = params.with_time_steps(dt_max=pilot["dt"])
+    return params, pilot
 
 
-def tuned_chains(queue, scene, variant, states, seed: int, precision: str = "f64", *, groups: int = 1,
-                 dt=None, dt_max=None, kappa: float = KAPPA, delta_max: float = DELTA_MAX,
-                 drop_det_m: bool = False, scalar_constraints: bool = False, broken_term: str | None = None,
-                 split: bool | None = None, **layout) -> tuple[Chains, dict]:
-    """An ensemble of a variant placed at `states`, its time steps tuned as a
-    run tunes them (default FD steps of the precision); returns (chains, time steps).
-    ``split=None``: the layout chooser's choice (widths.choose_split).
-    `layout`: Chains' keywords that change only the speed (local_size, width, atomic_count)."""
-    v = get_variant(variant)
-    h, h2 = FD_STEPS[precision]
-    reg = 1.0 / delta_max ** 2
-    broken_term = resolve_broken_term(drop_det_m, broken_term)
-    ts = resolve_time_steps(v, scene, queue, states, seed, precision, kappa, h, h2, reg, dt, dt_max,
-                            broken_term=broken_term)
-    kw = dict(dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], kappa=kappa, h=h, h2=h2, reg=reg, groups=groups,
-              scalar_constraints=scalar_constraints, broken_term=broken_term)
-    if split is None:
-        split = choose_split(queue.device, v.name, precision, scalar_constraints)
-    ens = Chains(queue, scene, v, len(states), seed, precision, split=split, **kw, **layout)
+def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
+                 params: StepParams | None = None, dt: float | None = None, dt_max: float | None = None,
+                 layout: Layout | None = None) -> tuple[Chains, dict]:
+    """An ensemble placed at `states`, its time steps tuned as a run tunes them (`params`:
+    the step parameters before tuning, by default StepParams.defaults); returns (chains,
+    dict(params, pilot)).  A layout whose ``split`` is None takes the layout chooser's
+    choice (widths.choose_split)."""
+    params = StepParams.defaults(scene, build.precision) if params is None else params
+    params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
+    layout = Layout() if layout is None else layout
+    if layout.split is None:
+        layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
+    ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout)
     ens.set_states(states)
-    return ens, ts
+    return ens, dict(params=params, pilot=pilot, dt_fixed=params.dt_fixed, dt_max=params.dt_max)

@@ -16,7 +16,7 @@ import numpy as np
 from .paths import evaluate_paths
 from .stats import chi_square_vs_reference, group_error
 from .tuning import tuned_chains
-from .variants import get_variant
+from .variants import StepBuild, Variant
 
 #: K of the stationarity test per Hastings variant and grid cell (g, r_a), from the ladder
 #: 10, 20, 50, 100, ..., 32000: a K at which the lag-K autocorrelation of ln I is at most
@@ -41,31 +41,29 @@ CHAIN_STEP_BUDGET = 3.2e8
 MIN_CHAINS = 10_000
 
 
-def decorrelation_steps(variant, scene) -> int:
+def decorrelation_steps(variant: Variant, scene) -> int:
     """K of the stationarity test for a Hastings variant on a grid cell (KeyError elsewhere)."""
     if scene.g1 != scene.g2:
         raise KeyError("decorrelation steps are measured for the grid cells (g1 = g2) only")
-    return DECORRELATION_STEPS[get_variant(variant).name][(float(scene.g1), float(scene.ra))]
+    return DECORRELATION_STEPS[variant.name][(float(scene.g1), float(scene.ra))]
 
 
-def stationarity_size(variant, scene, max_chains: int) -> tuple[int, int]:
+def stationarity_size(variant: Variant, scene, max_chains: int) -> tuple[int, int]:
     """(chains, K) of the stationarity test of a Hastings variant on a grid cell."""
     steps = decorrelation_steps(variant, scene)
     return min(max_chains, max(MIN_CHAINS, int(CHAIN_STEP_BUDGET // steps))), steps
 
 
-def stationarity_test(queue, scene, variant, ref, states, *, steps: int = 20, seed: int = 1,
-                      precision: str = "f64", drop_det_m: bool = False, dt=None, dt_max=None,
-                      scalar_constraints: bool = False, broken_term: str | None = None) -> dict:
-    """``broken_term``: leave that term out of the Hastings ratio (a broken control); the
-    pilot tunes the time steps with the broken kernel, as it would tune a buggy one.
+def stationarity_test(queue, scene, build: StepBuild, ref, states, *, steps: int = 20, seed: int = 1,
+                      dt: float | None = None, dt_max: float | None = None) -> dict:
+    """A build with a ``broken_term`` leaves that term out of the Hastings ratio (a broken
+    control); the pilot tunes the time steps with the broken kernel, as it would a buggy one.
     The histogram is that of the final states as the path kernel bins them (not the
     chains' cached bins, which ``bins_consistent`` compares).  Besides the chi-square
     result: ``moved_fraction`` (chains whose state changed), ``lag_autocorrelation`` (of
     ln I between the start and step K, across chains) and ``states_finite``."""
-    v = get_variant(variant)
-    ens, ts = tuned_chains(queue, scene, v, states, seed, precision, dt=dt, dt_max=dt_max, drop_det_m=drop_det_m,
-                           scalar_constraints=scalar_constraints, broken_term=broken_term)
+    v, precision = build.variant, build.precision
+    ens, ts = tuned_chains(queue, scene, build, states, seed, dt=dt, dt_max=dt_max)
     start, start_log_i = ens.states(), ens.log_intensity()
     ens.advance(steps)
     final = ens.states()

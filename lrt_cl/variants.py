@@ -5,8 +5,18 @@ A variant is a set of compile-time switches of the one step kernel
 from __future__ import annotations
 
 import dataclasses
+import enum
 
 from .buffers import stencil_points
+from .errors import UsageError
+
+
+class DtRule(enum.Enum):
+    """How a variant's time step is set (method.md 8, 10)."""
+    DEFAULT = "default"               # the method.md 8 defaults (dt_max, kappa)
+    FIXED_PREPRINT = "fixed-0.01"     # the preprint's fixed dt = 0.01 (variant 2)
+    PILOT = "pilot"                   # a fixed dt tuned by a pilot run
+    PILOT_MAX = "pilot-max"           # dt_max tuned by a pilot run (of `pilot_twin` where given)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -18,12 +28,16 @@ class Variant:
     precond: bool       # T from the constraints (else T = 1)
     adaptive: bool      # dt = min(dt_max, kappa^2 / b^T M b) (else fixed)
     hastings: bool      # Metropolis-Hastings correction (else the unadjusted rule)
-    #: how the time step is set: "default" (method.md 8 defaults), "fixed-0.01"
-    #: (the preprint's variant 2), "pilot" (fixed dt tuned by a pilot run),
-    #: "pilot-max" (dt_max tuned by a pilot run), "pilot-max-of:NAME" (dt_max of
-    #: the tuned Hastings twin, for an unadjusted variant that has no acceptance)
-    dt_rule: str
+    dt_rule: DtRule
     description: str
+    #: the Hastings variant whose pilot tunes this one's dt_max (an unadjusted variant has no
+    #: acceptance rate of its own); None: its own pilot
+    pilot_twin: str | None = None
+
+    @property
+    def tuned_variant(self) -> Variant:
+        """The variant whose pilot run sets this one's time step."""
+        return self if self.pilot_twin is None else _BY_NAME[self.pilot_twin]
 
     def build_options(self, drop_det_m: bool = False, broken_term: str | None = None) -> dict:
         """The build switches of the variant; `broken_term` leaves one term out of the
@@ -51,7 +65,7 @@ class Variant:
         no det M, a fixed dt no dt term, a variant without drift no reverse drift.  (The
         charts' Jacobians cancel exactly in every variant's ratio: kernels/decide.cl.)"""
         if term not in BROKEN_TERMS:
-            raise ValueError(f"term must be one of {tuple(BROKEN_TERMS)}, got {term!r}")
+            raise UsageError(f"term must be one of {tuple(BROKEN_TERMS)}, got {term!r}")
         return self.hastings and {"det_m": self.precond, "dt": self.adaptive,
                                   "reverse_drift": self.grad or self.div}[term]
 
@@ -70,25 +84,35 @@ BROKEN_TERMS = {"det_m": 1, "dt": 2, "reverse_drift": 3}
 def resolve_broken_term(drop_det_m: bool = False, broken_term: str | None = None) -> str | None:
     """The one broken term asked for: `broken_term` checked, or "det_m" for drop_det_m."""
     if broken_term is not None and broken_term not in BROKEN_TERMS:
-        raise ValueError(f"broken_term must be one of {tuple(BROKEN_TERMS)}, got {broken_term!r}")
+        raise UsageError(f"broken_term must be one of {tuple(BROKEN_TERMS)}, got {broken_term!r}")
     if drop_det_m:
         if broken_term not in (None, "det_m"):
-            raise ValueError("drop_det_m and another broken_term: one broken term at a time")
+            raise UsageError("drop_det_m and another broken_term: one broken term at a time")
         return "det_m"
     return broken_term
 
 
 VARIANTS = (
-    Variant(1, "full", True, True, True, True, True, "default", "gradient + divergence, T from constraints, adaptive dt"),
-    Variant(2, "full-fixdt", True, True, True, False, True, "fixed-0.01", "as full, with the preprint's fixed dt = 0.01"),
-    Variant(3, "nodiv", True, False, True, True, True, "default", "gradient drift only"),
-    Variant(4, "nograd", False, True, True, True, True, "default", "divergence drift only"),
-    Variant(5, "metropolis", False, False, True, False, True, "pilot", "preconditioned random-walk Metropolis"),
-    Variant(6, "vardt-T1", True, False, False, True, True, "pilot-max", "MALA with T = 1, adaptive dt"),
-    Variant(7, "metropolis-T1", False, False, False, False, True, "pilot", "random-walk Metropolis, T = 1"),
-    Variant(8, "nomala-T1", True, False, False, True, False, "pilot-max-of:vardt-T1", "unadjusted Langevin, T = 1"),
-    Variant(9, "nomala", True, True, True, True, False, "default", "unadjusted Langevin, full drift"),
+    Variant(number=1, name="full", grad=True, div=True, precond=True, adaptive=True, hastings=True,
+            dt_rule=DtRule.DEFAULT, description="gradient + divergence, T from constraints, adaptive dt"),
+    Variant(number=2, name="full-fixdt", grad=True, div=True, precond=True, adaptive=False, hastings=True,
+            dt_rule=DtRule.FIXED_PREPRINT, description="as full, with the preprint's fixed dt = 0.01"),
+    Variant(number=3, name="nodiv", grad=True, div=False, precond=True, adaptive=True, hastings=True,
+            dt_rule=DtRule.DEFAULT, description="gradient drift only"),
+    Variant(number=4, name="nograd", grad=False, div=True, precond=True, adaptive=True, hastings=True,
+            dt_rule=DtRule.DEFAULT, description="divergence drift only"),
+    Variant(number=5, name="metropolis", grad=False, div=False, precond=True, adaptive=False, hastings=True,
+            dt_rule=DtRule.PILOT, description="preconditioned random-walk Metropolis"),
+    Variant(number=6, name="vardt-T1", grad=True, div=False, precond=False, adaptive=True, hastings=True,
+            dt_rule=DtRule.PILOT_MAX, description="MALA with T = 1, adaptive dt"),
+    Variant(number=7, name="metropolis-T1", grad=False, div=False, precond=False, adaptive=False, hastings=True,
+            dt_rule=DtRule.PILOT, description="random-walk Metropolis, T = 1"),
+    Variant(number=8, name="nomala-T1", grad=True, div=False, precond=False, adaptive=True, hastings=False,
+            dt_rule=DtRule.PILOT_MAX, pilot_twin="vardt-T1", description="unadjusted Langevin, T = 1"),
+    Variant(number=9, name="nomala", grad=True, div=True, precond=True, adaptive=True, hastings=False,
+            dt_rule=DtRule.DEFAULT, description="unadjusted Langevin, full drift"),
 )
+_BY_NAME = {v.name: v for v in VARIANTS}
 VARIANT_NAMES = tuple(v.name for v in VARIANTS)
 HASTINGS_VARIANTS = tuple(v.name for v in VARIANTS if v.hastings)
 
@@ -100,20 +124,37 @@ def get_variant(name) -> Variant:
     for v in VARIANTS:
         if str(name) == v.name or str(name) == str(v.number):
             return v
-    raise ValueError(f"unknown variant {name!r}; choose one of {', '.join(VARIANT_NAMES)}")
+    raise UsageError(f"unknown variant {name!r}; choose one of {', '.join(VARIANT_NAMES)}")
 
 
-#: [decision] method.md 6, 8, 11 defaults.
-DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_MAX^2
-KAPPA = 1.0                # drift moves at most KAPPA noise sigmas (whitened)
-DT_MAX = 0.3               # dt_max of preconditioned variants
-DT_FIXED_PREPRINT = 0.01   # variant 2
-#: finite-difference steps per precision: (h, h2).  float64 from method.md 11
-#: (G and grad ln I good to <= 7e-9 relative on every cell); float32 measured
-#: by experiments/fd_steps.py (docs/stability.md): h = 3e-3 keeps G and grad
-#: within 6.6e-4 and, with h2 = 1e-2, gives the most accurate float32
-#: divergence term (0.18-4 % against float64; h2 = 3e-2 gives 0.08-21 %).
-FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
+@dataclasses.dataclass(frozen=True)
+class StepBuild:
+    """The build switches of a step program, as one value: the variant, the precision, the
+    constraint layout and, for the tests' broken controls, the one Hastings term left out
+    (BROKEN_TERMS; "det_m" is drop_det_m).  ``extra_options``: (name, value) pairs of
+    kernel #defines that a study sets beside the variant's (experiments/option_ab.py
+    measures one).  ``options()`` are the program's #defines."""
+    variant: Variant
+    precision: str = "f64"
+    scalar_constraints: bool = False
+    broken_term: str | None = None
+    extra_options: tuple = ()
+
+    def __post_init__(self):
+        from .kernel_build import check_precision
+        check_precision(self.precision)
+        resolve_broken_term(False, self.broken_term)
+        object.__setattr__(self, "scalar_constraints", bool(self.scalar_constraints))
+
+    def options(self) -> dict:
+        return {**self.variant.build_options(broken_term=self.broken_term),
+                "LRT_SCALAR_CONSTRAINTS": int(self.scalar_constraints), **dict(self.extra_options)}
+
+    def with_variant(self, variant: Variant) -> StepBuild:
+        """The same switches for another variant (a pilot of the Hastings twin)."""
+        return dataclasses.replace(self, variant=variant)
+
+
 #: where the float32 divergence term matches the float64 oracle at the default FD steps: the
 #: grid cells and g = 1, r_a = 0.25; at g = 1e6, or r_a = 1e-3, it is biased by +110..+450 %
 #: (tests/test_oracle.py F32_DIV_BROKEN, docs/stability.md "Float32 divergence term at the extremes")
@@ -121,9 +162,8 @@ F32_DIVERGENCE_MAX_G = 1e4
 F32_DIVERGENCE_MIN_RA = 0.025
 
 
-def f32_divergence_warning(variant, scene, precision: str) -> str | None:
+def f32_divergence_warning(v: Variant, scene, precision: str) -> str | None:
     """A warning where a float32 run's divergence term is outside the range it was checked in."""
-    v = get_variant(variant)
     if precision != "f32" or not v.div:
         return None
     if max(scene.g1, scene.g2) <= F32_DIVERGENCE_MAX_G and scene.ra >= F32_DIVERGENCE_MIN_RA:

@@ -44,8 +44,9 @@ import warnings
 import numpy as np
 
 from . import __version__
-from .device import DeviceFault
+from .errors import DeviceFault, ProgramFails  # noqa: F401  (ProgramFails: importable from here)
 from .kernel_build import sources_hash
+from .variants import StepBuild
 
 ENV_PROBE = "LRT_CL_PROBE"
 #: the widths a wide program is tried at (1 is the reference)
@@ -66,10 +67,6 @@ PROBE_CHAINS = 1024
 PROBE_GROUPS = 5
 #: steps of the workload compared, then of each of the three timed repeats
 PROBE_STEPS, TIMED_STEPS = 6, 2
-
-
-class ProgramFails(DeviceFault):
-    """A wide program that does not run on a device at any width (its width 1 fails)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,6 +119,7 @@ FAMILY_MODULES = {"chains": ("chains", "variants"), "reference": ("reference",),
 
 def probe_key(device, program: Program) -> str:
     import importlib
+
     from .reference import rule_hash
     host = rule_hash(sys.modules[__name__], *(importlib.import_module("." + m, __package__)
                                               for m in FAMILY_MODULES[program.family]))
@@ -349,21 +347,21 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
 
 # -- the workloads (in the child) ---------------------------------------------------------------
 def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
-    from .chains import Chains, ChainsError
+    from .chains import Chains, ChainsError, Layout
     from .scene import Scene
     from .start import exact_start
-    from .variants import DELTA_MAX, FD_STEPS, get_variant
-    v = get_variant(program.variant)
+    from .step_params import StepParams
+    from .variants import StepBuild, get_variant
+    v = get_variant(program.variant)            # a child's argument: resolved here
     scene = Scene.cell(100.0, 0.025)          # many invalid proposals (an invalid rate of about 0.6)
     states, _ = exact_start(queue, scene, PROBE_CHAINS, seed=11, precision=program.precision)
-    h, h2 = FD_STEPS[program.precision]
     # steps long enough that most valid proposals are rejected too; kappa 0.1, so that the
     # adaptive rule kappa^2 / b^T M b binds and dt varies from chain to chain
     dt = 0.05 if v.precond else 1e-3
-    kw = dict(dt_fixed=dt, dt_max=dt, kappa=0.1, h=h, h2=h2, reg=1.0 / DELTA_MAX ** 2,
-              scalar_constraints=program.scalar_constraints, split=True, width=width,
-              walk_steps=None if program.walk else 1)
-    ens = Chains(queue, scene, v, PROBE_CHAINS, 5, program.precision, groups=PROBE_GROUPS, **kw)
+    params = StepParams.defaults(scene, program.precision, dt_fixed=dt, dt_max=dt, kappa=0.1)
+    build = StepBuild(v, program.precision, program.scalar_constraints)
+    layout = Layout(split=True, width=width, walk_steps=None if program.walk else 1)
+    ens = Chains(queue, scene, build, PROBE_CHAINS, 5, params, groups=PROBE_GROUPS, layout=layout)
     try:
         ens.set_states(states)
     except ChainsError as e:       # a start this precision refuses: others in its place (the same at every width)
@@ -372,7 +370,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
                counts=ens.counts_by_group.copy())
-    if getattr(ens, "prop", None) is not None:
+    if hasattr(ens, "prop"):
         out["proposals"] = ens.prop.get()         # the last step's proposals, valid or not, of every chain
     return out, lambda: ens.advance(TIMED_STEPS)
 
@@ -418,7 +416,9 @@ def _child(tmp: str, width: int) -> None:
     parent says go.  An OpenCL error (a build that fails, a kernel missing from a program)
     exits with DEVICE_EXIT, a verdict on the device; any other error is the host's."""
     import pyopencl as cl
+
     from .device import get_queue
+    from .errors import KernelBuildError
     with open(os.path.join(tmp, "args.json")) as f:
         a = json.load(f)
     program = Program(**a["program"])
@@ -426,7 +426,7 @@ def _child(tmp: str, width: int) -> None:
         queue = get_queue(a["device"])
         out, timed = WORKLOADS[program.family](queue, program, width)
         queue.finish()
-    except cl.Error as e:
+    except (cl.Error, KernelBuildError) as e:
         if isinstance(e, cl.MemoryError):
             raise                      # the machine's memory, not the compiler
         print(f"OpenCL error: {type(e).__name__}: {e}", file=sys.stderr)
@@ -475,24 +475,23 @@ def health(device) -> str | None:
     return "; ".join(f"width {w}: {t.get('reason')}" for w, t in verdict.tried.items() if not t["ok"])
 
 
-def chains_program(variant: str, precision: str, scalar_constraints: bool = False,
-                   walk: bool | None = None) -> Program:
-    """The program of a variant's split step; `walk` None: the walk kernel where the variant
-    has no stencil (the split layout's default, chains.walks)."""
+def chains_program(build: StepBuild, walk: bool | None = None) -> Program:
+    """The program of a step build's split step; `walk` None: the walk kernel where the
+    variant has no stencil (the split layout's default, chains.walks).  A broken control's
+    build takes its variant's program (Program)."""
+    from .chains import walks
     if walk is None:
-        from .chains import walks
-        from .variants import get_variant
-        walk = walks(get_variant(variant))
-    return Program("chains", precision, variant, bool(scalar_constraints), bool(walk))
+        walk = walks(build.variant)
+    return Program("chains", build.precision, build.variant.name, build.scalar_constraints, bool(walk))
 
 
-def choose_split(device, variant: str, precision: str, scalar_constraints: bool = False) -> bool:
+def choose_split(device, build: StepBuild) -> bool:
     """The layout chooser: the split step (chains.DEFAULT_SPLIT) where the variant's split
     program runs on the device at some width, else the fused step (with a warning)."""
     from .chains import DEFAULT_SPLIT
     if not DEFAULT_SPLIT:
         return False
-    program = chains_program(variant, precision, scalar_constraints)
+    program = chains_program(build)
     verdict = probe(device, program)
     if not verdict.runs:
         warnings.warn(f"the split step of {program.label()} does not run on {device.name.strip()} "

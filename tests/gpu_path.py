@@ -44,13 +44,15 @@ SEED = 11
 
 
 def _chains(queue, scene, name, precision, n, groups, layout):
+    import dataclasses
+
     from lrt_cl.chains import Chains, Layout
-    from lrt_cl.variants import FD_STEPS, get_variant
+    from lrt_cl.step_params import StepParams
+    from lrt_cl.variants import StepBuild, get_variant
     v = get_variant(name)
-    h, h2 = FD_STEPS[precision]
-    keywords = {**Layout.named("gpu").keywords(), **layout}
-    return Chains(queue, scene, v, n, SEED, precision, dt_fixed=0.05 if v.precond else 1e-3, dt_max=0.3,
-                  kappa=0.5, h=h, h2=h2, reg=4.0, groups=groups, **keywords)
+    params = StepParams.defaults(scene, precision, 0.5, dt_fixed=0.05 if v.precond else 1e-3, dt_max=0.3, kappa=0.5)
+    return Chains(queue, scene, StepBuild(v, precision), n, SEED, params, groups=groups,
+                  layout=dataclasses.replace(Layout.named("gpu"), **layout))
 
 
 def run_cases(queue) -> dict:

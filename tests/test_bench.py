@@ -21,9 +21,11 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert r["steps_per_batch"] == 2
     assert (fused["layout"], fused["width"]) == ("fused", 1)
     # the widths the probe chose on this device (lrt_cl/widths.py)
+    from lrt_cl.variants import StepBuild, get_variant
     from lrt_cl.widths import chains_program, width_for
+
     def chosen(walk):
-        return width_for(queue.device, chains_program("metropolis-T1", "f64", walk=walk), divides=1024)
+        return width_for(queue.device, chains_program(StepBuild(get_variant("metropolis-T1")), walk=walk), divides=1024)
     assert (split["layout"], split["width"]) == ("split", chosen(False))
     assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", chosen(True), "split")
     # the same chains in every layout (tests/test_chains.py checks them bit for bit)

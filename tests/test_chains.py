@@ -16,7 +16,8 @@ from lrt_cl.run import run
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
-from lrt_cl.variants import BROKEN_TERMS, FD_STEPS, HASTINGS_VARIANTS, VARIANT_NAMES, get_variant
+from lrt_cl.step_params import StepParams
+from lrt_cl.variants import BROKEN_TERMS, HASTINGS_VARIANTS, VARIANT_NAMES, StepBuild, get_variant
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: chains of the stationarity test: 1e5 is the spec's size (make test-full); 4e4 in the
@@ -39,13 +40,16 @@ def cell_data(queue):
     return get
 
 
-def _ensemble(queue, scene, name, n, seed=5, precision="f64", **kw):
+def _ensemble(queue, scene, name, n, seed=5, precision="f64", *, groups=chains_mod.DEFAULT_GROUPS, broken_term=None,
+              scalar_constraints=False, dt=None, dt_fixed=None, dt_max=None, kappa=1.0, **layout):
+    """An ensemble of the named variant at fixed time steps (the tests' defaults), `layout`
+    the keywords of chains.Layout."""
     v = get_variant(name)
-    h, h2 = FD_STEPS[precision]
-    args = dict(dt_fixed=kw.pop("dt", 0.01 if v.precond else 1e-4), dt_max=kw.pop("dt_max", 0.3 if v.precond else 1e-4),
-                kappa=1.0, h=h, h2=h2, reg=4.0)
-    args.update(kw)
-    return Chains(queue, scene, v, n, seed, precision, **args)
+    dt_fixed = dt_fixed if dt_fixed is not None else dt if dt is not None else (0.01 if v.precond else 1e-4)
+    params = StepParams.defaults(scene, precision, dt_fixed=dt_fixed, kappa=kappa,
+                                 dt_max=dt_max if dt_max is not None else (0.3 if v.precond else 1e-4))
+    build = StepBuild(v, precision, scalar_constraints, broken_term)
+    return Chains(queue, scene, build, n, seed, params, groups=groups, layout=Layout(**layout))
 
 
 def _chart_roundtrip(queue, sc, states, u, precision="f64"):
@@ -392,7 +396,7 @@ def test_split_width_follows_the_chain_count(queue, n, width):
         out.append((ens.width, ens.flush().copy(), ens.states()))
     # the chooser's width among those that divide n (lrt_cl/widths.py; tests/test_devices.py tests the choice)
     from lrt_cl.widths import chains_program, width_for
-    expected = width_for(queue.device, chains_program("metropolis", "f64"), divides=n)
+    expected = width_for(queue.device, chains_program(StepBuild(get_variant("metropolis"))), divides=n)
     assert (out[0][0], out[1][0]) == (1, expected) and expected <= width and n % expected == 0
     np.testing.assert_array_equal(out[1][1], out[0][1])
     np.testing.assert_array_equal(out[1][2], out[0][2])
@@ -435,8 +439,10 @@ def _stationarity(queue, cell_data, name, cell, states=None, **kw):
     """The stationarity test at the cell's K and chains, from the cell's exact start (or `states`)."""
     sc, ref, cell_states, _ = cell_data(*cell)
     states = cell_states if states is None else states
-    chains, steps = stationarity_size(name, sc, len(states))
-    return stationarity_test(queue, sc, name, ref, states[:chains], steps=steps, seed=101, **kw)
+    v = get_variant(name)
+    chains, steps = stationarity_size(v, sc, len(states))
+    build = StepBuild(v, kw.pop("precision", "f64"), kw.pop("scalar_constraints", False), kw.pop("broken_term", None))
+    return stationarity_test(queue, sc, build, ref, states[:chains], steps=steps, seed=101, **kw)
 
 
 #: float32 only: NaN proposals per proposal allowed (each is rejected and counted, method.md 9).
@@ -537,7 +543,7 @@ def test_unadjusted_bias_is_detected(queue, cell_data):
     chi2/dof 3.95 there, 2.76 / 1.76 / 2.19 on the other cells; run error
     0.078 against an MCSE of 0.012 after 4e6 steps)."""
     sc, ref, states, _ = cell_data(100.0, 0.25)
-    r = stationarity_test(queue, sc, "nomala", ref, states, steps=20, seed=101)
+    r = stationarity_test(queue, sc, StepBuild(get_variant("nomala")), ref, states, steps=20, seed=101)
     assert r["chi2_per_dof"] > 1 + r["band"], r
 
 
@@ -603,11 +609,11 @@ def test_an_ensemble_gives_its_layout_resolved_and_that_layout_gives_the_same_ch
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 256, seed=4)
     name = "metropolis-T1" if layout == "walk" else "nodiv"
-    first = _ensemble(queue, sc, name, 256, groups=3, **Layout.named(layout).keywords())
+    first = _ensemble(queue, sc, name, 256, groups=3, **Layout.named(layout).to_json())
     resolved = first.layout
     assert None not in (resolved.split, resolved.walk_steps, resolved.width, resolved.atomic_count,
                         resolved.local_size)
-    again = _ensemble(queue, sc, name, 256, groups=3, **resolved.keywords())
+    again = _ensemble(queue, sc, name, 256, groups=3, **resolved.to_json())
     assert again.layout == resolved
     for ens in (first, again):
         ens.set_states(states)

@@ -14,7 +14,7 @@ import pytest
 from lrt_cl.device import list_devices
 from lrt_cl.device_check import check_case
 from lrt_cl.run import DEFAULT_CHAINS
-from lrt_cl.variants import VARIANT_NAMES
+from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 
 from conftest import _test_devices, once_per_session
 
@@ -103,7 +103,7 @@ def test_a_width_that_differs_from_width_1_is_not_used(queue, monkeypatch, probe
     ok, wrong = np.arange(6.0), np.arange(6.0)
     wrong[3] = np.nextafter(wrong[3], 9.0)                 # one ulp in one chain
     asked = _fake_children(monkeypatch, {1: ok, 16: wrong, 8: ok})
-    prog = widths.chains_program("metropolis", "f64")
+    prog = widths.chains_program(StepBuild(get_variant("metropolis"), "f64"))
     with pytest.warns(RuntimeWarning, match="width 16 not used.*differs from width 1 in state"):
         assert widths.width_for(queue.device, prog) == 8
     assert asked == [[1, 16, 8]]
@@ -135,7 +135,7 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
     """The real children on this device: the walk kernel of metropolis-T1 in float32 and the
     quadrature, at every candidate width; a verdict for each width, width 1 always kept."""
     from lrt_cl import widths
-    for prog in (widths.chains_program("metropolis-T1", "f32"), widths.Program("quadrature", "f64")):
+    for prog in (widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32")), widths.Program("quadrature", "f64")):
         verdict = widths.probe(queue.device, prog)
         assert set(verdict.tried) == {"1", "16", "8"} and verdict.tried["1"]["ok"]
         assert verdict.width in (1, 8, 16) and verdict.tried[str(verdict.width)]["ok"]
@@ -219,7 +219,7 @@ def test_the_children_catch_a_crash_and_a_one_ulp_difference(queue, probe_env, m
         s = self.state.get()
         s[5] = np.nextafter(s[5], np.inf)
         self.state.set(s)"""))
-    prog = widths.chains_program("metropolis-T1", "f32")
+    prog = widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32"))
     with pytest.warns(RuntimeWarning, match="width 16, 8 not used"):
         verdict = widths.probe(queue.device, prog)
     assert verdict.width == 1
@@ -234,7 +234,7 @@ def test_a_child_past_its_budget_gives_no_verdict(queue, probe_env, monkeypatch,
     if self.width == 8:
         time.sleep(600)"""))
     monkeypatch.setattr(widths, "PROBE_TIMEOUT_S", 40)
-    prog = widths.chains_program("metropolis-T1", "f32")
+    prog = widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32"))
     with pytest.warns(RuntimeWarning, match="width 8 not used.*no result within 40 s"):
         verdict = widths.probe(queue.device, prog)
     assert verdict.width == 16 or (verdict.width == 1 and verdict.tried["16"]["ok"])

@@ -12,7 +12,7 @@ from lrt_cl.chains import ChainsError, prepare_states
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.scene import Scene
 from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import get_variant
+from lrt_cl.variants import StepBuild, get_variant
 from twin import EDGE_DELTAS, EDGE_KINDS, all_edge_states, edge_states, twin_eval
 
 CELLS = [(100.0, 0.25), (1e6, 1e-3)]
@@ -60,7 +60,7 @@ def test_chains_started_at_edges_stay_valid_and_finite(queue, g, ra, precision):
     held = held[keep]
     for name in ("full", "nodiv", "metropolis", "metropolis-T1", "nomala"):
         try:
-            ens, _ = tuned_chains(queue, sc, name, held, seed=5, precision=precision)
+            ens, _ = tuned_chains(queue, sc, StepBuild(get_variant(name), precision), held, seed=5)
         except ChainsError as e:
             assert "preconditioner is not finite" in str(e) and len(e.chains), e
             if precision == "f32":
@@ -70,7 +70,8 @@ def test_chains_started_at_edges_stay_valid_and_finite(queue, g, ra, precision):
             # float64 refuses up front, naming the chains, the few states within ~h2 of the E1 cut whose
             # divergence stencil tilts omega2 across the diaphragm plane (measured 3 of 3000 at g = 1e6)
             assert "start them elsewhere" in str(e) and len(e.chains) < 0.01 * len(held), e
-            ens, _ = tuned_chains(queue, sc, name, np.delete(held, e.chains, axis=0), seed=5, precision=precision)
+            ens, _ = tuned_chains(queue, sc, StepBuild(get_variant(name), precision), np.delete(held, e.chains, axis=0),
+                                  seed=5)
         for _ in range(4):
             ens.advance(5)
             s = ens.states()

@@ -15,6 +15,7 @@ from lrt_cl.start import exact_start  # noqa: E402
 from lrt_cl.stats import chi_square_vs_reference  # noqa: E402
 from lrt_cl.tuning import tuned_chains  # noqa: E402
 from lrt_cl.validation import decorrelation_steps  # noqa: E402
+from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
 
 #: chains of the peer's stationarity test (the kernels' default suite runs 4e4)
 CHAINS = 20_000
@@ -24,8 +25,9 @@ def _peer_stationarity(queue, g, ra, name, drop_det_m=False):
     sc = Scene.cell(g, ra)
     ref = reference(scene=sc, queue=queue)
     states, _ = exact_start(queue, sc, CHAINS, seed=3)
-    _, ts = tuned_chains(queue, sc, name, states[:1024], 1)          # the kernels' time steps
-    steps = decorrelation_steps(name, sc)
+    v = get_variant(name)
+    _, ts = tuned_chains(queue, sc, StepBuild(v), states[:1024], 1)          # the kernels' time steps
+    steps = decorrelation_steps(v, sc)
     out = run_in_child(sc, name, states, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], steps=steps, seed=101,
                        drop_det_m=drop_det_m)
     final = out["states"]

@@ -29,10 +29,11 @@ import pytest
 
 import oracle
 from lrt_cl.buffers import N_FIELDS, STATE
-from lrt_cl.chains import Chains
+from lrt_cl.chains import Chains, Layout
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.variants import DELTA_MAX, FD_STEPS, f32_divergence_warning, get_variant
+from lrt_cl.step_params import DELTA_MAX, FD_STEPS, StepParams
+from lrt_cl.variants import StepBuild, f32_divergence_warning, get_variant
 
 pytestmark = pytest.mark.oracle
 
@@ -146,11 +147,15 @@ def compare(fields, pre, variant, precision, where, scene):
     return ratios
 
 
-def _ensemble(queue, variant, cell, precision, split=True, **params):
+def _step_params(precision, **params) -> StepParams:
     h, h2 = FD_STEPS[precision]
+    return StepParams(h=h, h2=h2, **dict(PARAMS, **params))
+
+
+def _ensemble(queue, variant, cell, precision, split=True, **params):
     states = _states(queue, cell, precision)
-    ens = Chains(queue, Scene.cell(*cell), variant, len(states), 5, precision, split=split, h=h, h2=h2,
-                 **dict(PARAMS, **params))
+    ens = Chains(queue, Scene.cell(*cell), StepBuild(variant, precision), len(states), 5,
+                 _step_params(precision, **params), layout=Layout(split=split))
     ens.set_states(states)
     return ens
 
@@ -173,9 +178,10 @@ def test_runs_warn_where_the_f32_divergence_term_is_broken():
     finds the float32 divergence term wrong, for the variants that have it."""
     for cell in CELLS:
         for name in ("full", "nograd", "nomala", "nodiv"):
-            warned = f32_divergence_warning(name, Scene.cell(*cell), "f32") is not None
-            assert warned == (cell in F32_DIV_BROKEN and get_variant(name).div), (name, cell)
-            assert f32_divergence_warning(name, Scene.cell(*cell), "f64") is None
+            v = get_variant(name)
+            warned = f32_divergence_warning(v, Scene.cell(*cell), "f32") is not None
+            assert warned == (cell in F32_DIV_BROKEN and v.div), (name, cell)
+            assert f32_divergence_warning(v, Scene.cell(*cell), "f64") is None
 
 
 CASES = ([("full", c) for c in CELLS]
@@ -264,7 +270,7 @@ def test_walk_kernel_caches_ln_i_of_the_oracle(queue, cell, precision):
     assert err.max() <= FACTOR["log_i"], f"ln I of the walk's states: {err.max():.3g} x eps (|ln I| + g1 + g2)"
     # metropolis-T1 has M = I, no drift and the fixed dt
     np.testing.assert_array_equal(after["M"][moved], np.broadcast_to(np.eye(4), (int(moved.sum()), 4, 4)))
-    assert not np.any(after["b"]) and np.all(after["dt"] == ens.params[3])
+    assert not np.any(after["b"]) and np.all(after["dt"] == ens.dtype(ens.step_params.dt_fixed))
 
 
 def _ratio_table():
@@ -309,12 +315,12 @@ def test_the_proposal_is_the_gaussian_of_its_density(queue, name, precision):
     mean along the whitened drift, a wrong noise scale or L^-1 for L^-T changes the
     covariance.  16384 draws; every check at 5 sigma (false alarm ~1e-5 for the 15 checks)."""
     v = get_variant(name)
-    h, h2 = FD_STEPS[precision]
     cell = (100.0, 0.25)
     n = 16384
     states, _ = exact_start(queue, Scene.cell(*cell), n, seed=13, precision=precision)
-    params = dict(PARAMS, dt_fixed=0.01 if v.precond else 1e-4)
-    ens = Chains(queue, Scene.cell(*cell), v, n, 21, precision, split=True, walk_steps=1, h=h, h2=h2, **params)
+    params = _step_params(precision, dt_fixed=0.01 if v.precond else 1e-4)
+    ens = Chains(queue, Scene.cell(*cell), StepBuild(v, precision), n, 21, params,
+                 layout=Layout(split=True, walk_steps=1))
     ens.set_states(states)
     X = kernel_fields(ens)
     ens.advance(1)

@@ -8,6 +8,7 @@ import pytest
 from lrt_cl import cli
 from lrt_cl.planner import SETTLED_RATIO, best, cost_from_series, plan, planned_cases, predict
 from lrt_cl.scene import Scene
+from lrt_cl.variants import HASTINGS_VARIANTS, get_variant
 
 
 def test_cost_of_a_series_falling_like_steps_to_the_minus_half():
@@ -39,10 +40,12 @@ def test_empty_or_zero_series_cost_infinity():
 
 def test_float32_is_planned_only_where_its_divergence_is_checked():
     wide, narrow = Scene.cell(100.0, 0.25), Scene.cell(1e6, 0.025)
-    assert ("full", "f32") in planned_cases(wide)
-    assert ("full", "f32") not in planned_cases(narrow) and ("full", "f64") in planned_cases(narrow)
-    assert ("metropolis", "f32") in planned_cases(narrow)
-    assert all(v != "nomala" for v, _ in planned_cases(wide))       # unadjusted: not planned
+
+    def planned(scene):
+        return [(v.name, p) for v, p in planned_cases(scene, [get_variant(v) for v in HASTINGS_VARIANTS])]
+    assert ("full", "f32") in planned(wide)
+    assert ("full", "f32") not in planned(narrow) and ("full", "f64") in planned(narrow)
+    assert ("metropolis", "f32") in planned(narrow)
 
 
 def test_plan_ranks_pilots_and_the_best_fits_the_budget(queue):

@@ -1,0 +1,91 @@
+"""The parameters of a step (method.md 6-11) as one frozen value, and their defaults.
+
+`StepParams` is what every step kernel takes: the finite-difference steps h and h2, the
+regularisation eps = 1 / Delta_max^2, the fixed dt (fixed-dt variants), dt_max and kappa
+(adaptive ones).  `STEP_PARAM_FIELDS` is the kernels' argument order: the build header's
+STEP_PARAM_ARGS and step_params_t are generated from it (kernel_build.scene_header)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .errors import UsageError
+
+#: [decision] method.md 6, 8, 11 defaults.
+DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_MAX^2
+KAPPA = 1.0                # drift moves at most KAPPA noise sigmas (whitened)
+DT_MAX = 0.3               # dt_max of preconditioned variants
+DT_FIXED_PREPRINT = 0.01   # variant 2
+#: finite-difference steps per precision: (h, h2).  float64 from method.md 11
+#: (G and grad ln I good to <= 7e-9 relative on every cell); float32 measured
+#: by experiments/fd_steps.py (docs/stability.md): h = 3e-3 keeps G and grad
+#: within 6.6e-4 and, with h2 = 1e-2, gives the most accurate float32
+#: divergence term (0.18-4 % against float64; h2 = 3e-2 gives 0.08-21 %).
+FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
+
+#: the step parameters of the kernels, in their argument order (kappa2 = kappa^2)
+STEP_PARAM_FIELDS = ("h", "h2", "reg", "dt_fixed", "dt_max", "kappa2")
+
+
+def _positive(name: str, x) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} must be a number, got {x!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise UsageError(f"{name} must be a positive number, got {x!r}")
+    return v
+
+
+@dataclasses.dataclass(frozen=True)
+class StepParams:
+    """h, h2: the finite-difference steps of the chart derivatives and of the divergence term;
+    reg: the metric's regularisation eps = 1 / Delta_max^2; dt_fixed: the time step of the
+    fixed-dt variants; dt_max, kappa: the bound and scale of the adaptive step (method.md 8)."""
+    h: float
+    h2: float
+    reg: float
+    dt_fixed: float
+    dt_max: float
+    kappa: float
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _positive(f.name, getattr(self, f.name)))
+
+    @classmethod
+    def defaults(cls, scene, precision: str, delta_max: float = DELTA_MAX, *, h: float | None = None,
+                 h2: float | None = None, dt_fixed: float = DT_FIXED_PREPRINT, dt_max: float = DT_MAX,
+                 kappa: float = KAPPA) -> StepParams:
+        """The method's defaults for `scene` in `precision` (the FD steps of the precision unless
+        given; the scene decides nothing yet), dt_fixed and dt_max before any pilot."""
+        from .kernel_build import check_precision
+        check_precision(precision)
+        fd_h, fd_h2 = FD_STEPS[precision]
+        return cls(h=fd_h if h is None else h, h2=fd_h2 if h2 is None else h2,
+                   reg=1.0 / _positive("delta_max", delta_max) ** 2, dt_fixed=dt_fixed, dt_max=dt_max, kappa=kappa)
+
+    def with_time_steps(self, dt_fixed: float | None = None, dt_max: float | None = None) -> StepParams:
+        """These parameters with the time steps a pilot (or the user) set."""
+        return dataclasses.replace(self, dt_fixed=self.dt_fixed if dt_fixed is None else dt_fixed,
+                                   dt_max=self.dt_max if dt_max is None else dt_max)
+
+    @property
+    def delta_max(self) -> float:
+        return 1.0 / math.sqrt(self.reg)
+
+    def kernel_args(self, dtype) -> tuple:
+        """The kernels' arguments (STEP_PARAM_FIELDS) in the build's real type: kappa^2 is
+        formed in float64 and then rounded, once."""
+        values = dict(h=self.h, h2=self.h2, reg=self.reg, dt_fixed=self.dt_fixed, dt_max=self.dt_max,
+                      kappa2=self.kappa ** 2)
+        return tuple(np.dtype(dtype).type(values[f]) for f in STEP_PARAM_FIELDS)
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict) -> StepParams:
+        return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls)})
