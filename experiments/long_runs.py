@@ -10,11 +10,11 @@ import argparse
 import json
 
 import numpy as np
+from start_hypothesis import REGIONS  # experiments/, the script's own directory
 
 from lrt_cl.scene import Scene
 from lrt_cl.stats import region_deviation
 from lrt_cl.sweeper import cell_name, load_results
-from start_hypothesis import REGIONS  # experiments/, the script's own directory
 
 
 def at_decades(rec) -> list[dict]:

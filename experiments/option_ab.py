@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 import kernel_times  # experiments/, the script's own directory
+
 from lrt_cl.device import get_queue
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start

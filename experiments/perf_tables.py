@@ -56,7 +56,7 @@ def peers(rows):
 
 
 def plan(rows):
-    from lrt_cl.planner import SETTLED_RATIO      # the rows' own flags may come from another ratio
+    from lrt_cl.planner import SETTLED_RATIO  # the rows' own flags may come from another ratio
     for r in rows:
         r["settled"] = 1 / SETTLED_RATIO <= r["drift"] <= SETTLED_RATIO
     cells = list(dict.fromkeys(r["cell"] for r in rows))

@@ -17,14 +17,15 @@ import argparse
 import os
 
 import matplotlib
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lrt_cl import load_results  # noqa: E402
+from lrt_cl.plotting import HASTINGS_ORDER, UNADJUSTED_ORDER, _cells, _ref, _run, time_to_reach  # noqa: E402
 from lrt_cl.scene import Scene  # noqa: E402
 from lrt_cl.stats import region_deviation  # noqa: E402
-from lrt_cl.plotting import HASTINGS_ORDER, UNADJUSTED_ORDER, _cells, _ref, _run, time_to_reach  # noqa: E402
 
 VARIANTS = HASTINGS_ORDER + UNADJUSTED_ORDER
 #: the late part of each run, where eps ~ t^-1/2 (the first decade carries the start)

@@ -16,6 +16,7 @@ import pyopencl.array as cla
 
 from .chains import Layout, walks
 from .device import get_queue, list_devices, local_size_for, queue_info
+from .kernel_build import kernel
 from .progress import Progress
 from .scene import Scene
 from .start import exact_start
@@ -118,7 +119,7 @@ def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
     kept = probe(queue.device, Program("reference", precision)).tried
     for w in [w for w in widths if kept.get(str(w), {}).get("ok")]:
         src = f"#define LRT_DOUBLE {int(precision == 'f64')}\n#define PEAK_WIDTH {w}\n" + PEAK_SRC
-        k = cl.Kernel(cl.Program(queue.context, src).build(), "peak")
+        k = kernel(cl.Program(queue.context, src).build(), "peak")
         ls = local_size_for(queue.device, (n // w,))
         k(queue, (n // w,), ls, *args)
         queue.finish()
@@ -284,7 +285,7 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
         queues = [get_queue(i.spec) for i, _ in list_devices()]
     else:
         queues = [get_queue(d) for d in devices]
-    rows = []
+    rows: list[dict] = []
     cases = [(q, prec, v, lay) for q in queues for prec in precisions if prec == "f32" or queue_info(q).fp64
              for v in variants for lay in layouts if lay != "walk" or walks(v)]
     # plain lines (no bar redrawn in place) between the rows printed on stdout

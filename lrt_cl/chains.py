@@ -26,7 +26,7 @@ from .buffers import (
 )
 from .device import local_size_for
 from .errors import ChainsError, ResourceError, UsageError  # noqa: F401  (raised here; importable from here)
-from .kernel_build import build_program, cell_buffer, real_dtype, typed_kernel
+from .kernel_build import Launch, build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
 from .step_params import StepParams
 from .variants import StepBuild, Variant
@@ -204,6 +204,18 @@ class Chains:
     steps are scheduled (``Layout``): none of it changes the chains or the counts, only the
     speed."""
 
+    # the device buffers (buffers.ensemble_buffers names them and sizes them; set in __init__)
+    state: cla.Array
+    bins: cla.Array
+    counters: cla.Array
+    stats: cla.Array
+    hist: cla.Array
+    sten: cla.Array
+    prop: cla.Array            # the split step's proposals (and, with a stencil, order and valid_count)
+    order: cla.Array
+    valid_count: cla.Array
+    bin_rows: cla.Array        # the walk kernel's rows of bins
+
     @property
     def layout(self) -> Layout:
         """The layout this ensemble runs, every choice resolved for its device (the run
@@ -276,7 +288,8 @@ class Chains:
         self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
         items = n // self.width
         self._wide_local = local_size_for(queue.device, (items,), local_size)
-        self._compact = self._stencil = None
+        self._compact: Launch | None = None
+        self._stencil: Launch | None = None
         if self.walk_steps > 1:
             # the walk kernel (kernels/walk.cl): walk_steps steps per launch, vector code of `width` chains
             # per work-item; the bins of every step into rows that the count reads after the launch
@@ -377,6 +390,7 @@ class Chains:
             self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
                          self.prop.data, *self._params)
             return
+        assert self._compact is not None
         self._tally(self.queue, items, self._wide_local, n, state.data, self.prop.data, counters.data, stats.data)
         k = (self._compact_items,)
         self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)

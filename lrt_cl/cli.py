@@ -11,6 +11,7 @@ import json
 import math
 import os
 import sys
+from typing import Any
 
 from .errors import UsageError
 
@@ -453,7 +454,8 @@ def cmd_demo(a) -> None:
     from .plotting import plot_references, plot_results
     from .sweeper import cell_name, load_results, resume, sweep
     log = _log
-    budget = dict(steps=None, seconds=a.seconds) if a.steps is None else dict(steps=a.steps, seconds=None)
+    budget: dict[str, Any] = dict(steps=None, seconds=a.seconds) if a.steps is None else dict(steps=a.steps,
+                                                                                             seconds=None)
     if os.path.isfile(os.path.join(a.out, "manifest.json")):
         log(f"{a.out} holds a demo sweep: resuming it (finished runs are kept)")
         resume(a.out, device=a.device, quiet=a.quiet, log=log,
@@ -487,7 +489,8 @@ def cmd_devices(a) -> int:
     from .run import DEFAULT_CHAINS
     from .variants import VARIANT_NAMES
     chains = a.chains or DEFAULT_CHAINS
-    devices = [i for i, d in list_devices() if a.device is None or d.int_ptr == find_device(a.device).int_ptr]
+    named = None if a.device is None else find_device(a.device)
+    devices = [i for i, d in list_devices() if named is None or d.int_ptr == named.int_ptr]
     print(f"\n{'device':6s} {'variant':14s} {'prec':4s} {'result':8s} {'case':>7s}  steps/s by layout "
           f"({chains} chains; case: the child's wall time, kernel builds included)")
     failed = 0

@@ -79,7 +79,7 @@ def _info(pi: int, di: int, plat, dev) -> DeviceInfo:
 
 def list_devices() -> list[tuple[DeviceInfo, cl.Device]]:
     """Every OpenCL device on every platform, with its capabilities."""
-    out = []
+    out: list[tuple[DeviceInfo, cl.Device]] = []
     try:
         platforms = cl.get_platforms()
     except cl.Error:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import Any, Protocol, cast
 
 import numpy as np
 import pyopencl as cl
@@ -156,7 +157,7 @@ def build_program(context: cl.Context, scene: Scene, precision: str, entry: str,
         # from source every time (cache_dir=False: pyopencl's binary cache, used on some
         # platforms, would give programs without argument info); the drivers cache binaries
         try:
-            prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)
+            prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)  # type: ignore[arg-type]
         except cl.RuntimeError as e:
             raise _build_error(entry, build_opts, src, e) from None
         _PROGRAMS[key] = prg
@@ -172,7 +173,7 @@ def _build_error(entry: str, build_opts: list, src: str, error: Exception) -> Ke
         f.write(src)
     log = str(error).strip().splitlines()
     return KernelBuildError(f"kernels/{entry} does not build (options {' '.join(build_opts)}; generated source "
-                            f"saved in {path}): " + " | ".join(log[-6:]), entry, build_opts, path)
+                            f"saved in {path}): " + " | ".join(log[-6:]), entry, tuple(build_opts), path)
 
 
 #: the dtypes of the scalar kernel arguments, by the type name the program reports (typedefs
@@ -186,9 +187,10 @@ def kernel_arg_dtypes(kernel: cl.Kernel, precision: str) -> list:
     """The host dtype of each argument of a kernel, from the types its own argument list
     gives (the programs are built with -cl-kernel-arg-info): None for a buffer."""
     types = {**_ARG_TYPES, "real_t": real_dtype(precision), "scalar_t": real_dtype(precision)}
-    dtypes = []
-    for a in range(kernel.get_info(cl.kernel_info.NUM_ARGS)):
-        type_name = kernel.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME).strip()
+    dtypes: list = []
+    n_args: Any = kernel.get_info(cl.kernel_info.NUM_ARGS)
+    for a in range(n_args):
+        type_name = str(kernel.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME)).strip()
         if type_name.endswith("*"):
             dtypes.append(None)
         elif type_name in types:
@@ -199,11 +201,25 @@ def kernel_arg_dtypes(kernel: cl.Kernel, precision: str) -> list:
     return dtypes
 
 
-def typed_kernel(program: cl.Program, name: str, precision: str) -> cl.Kernel:
+class Launch(Protocol):
+    """A kernel as the host launches it: (queue, global size, local size or None, arguments:
+    device buffers (an array's .data) and numpy scalars)."""
+
+    def __call__(self, queue: cl.CommandQueue, global_size: tuple, local_size: tuple | None,
+                 *args: Any) -> cl.Event: ...
+
+
+def kernel(program: cl.Program, name: str) -> Launch:
+    """Kernel `name` of a program; its scalar arguments are passed as numpy scalars of the
+    kernel's types."""
+    return cast(Launch, cl.Kernel(program, name))
+
+
+def typed_kernel(program: cl.Program, name: str, precision: str) -> Launch:
     """Kernel `name` of a program, its scalar arguments declared for pyopencl to pack
     (kernel_arg_dtypes).  Declared, pyopencl packs the arguments without inspecting
     them: a launch's host time is ~15x shorter, and on a 2-core machine that time is
     taken from the kernels."""
     k = cl.Kernel(program, name)
     k.set_scalar_arg_dtypes(kernel_arg_dtypes(k, precision))
-    return k
+    return cast(Launch, k)

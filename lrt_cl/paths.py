@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import numpy as np
-import pyopencl as cl
 import pyopencl.array as cla
 
 from .buffers import constraint_count
 from .device import local_size_for
 from .errors import UsageError
-from .kernel_build import build_program, cell_buffer, real_dtype
+from .kernel_build import build_program, cell_buffer, kernel, real_dtype
 from .scene import Scene
 
 
@@ -35,7 +34,7 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
         "constraints": cla.empty(queue, n * nc, dt),
     }
     if n:
-        cl.Kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,), local_size),
+        kernel(prg, "eval_paths")(queue, (n,), local_size_for(queue.device, (n,), local_size),
                                      cell_buffer(queue, scene, precision), d_states.data, out["valid"].data,
                                      out["log_i"].data, out["cos_alpha"].data, out["bin"].data, out["constraints"].data)
     res = {k: v.get() for k, v in out.items()}

@@ -39,12 +39,11 @@ import math
 import time
 
 import numpy as np
-import pyopencl as cl
 import pyopencl.array as cla
 
 from .device import local_size_for
 from .errors import UsageError
-from .kernel_build import build_program, cell_buffer
+from .kernel_build import build_program, cell_buffer, kernel
 from .progress import Progress
 from .scene import Scene
 
@@ -158,9 +157,9 @@ class ArrivalIntegrand:
         self.lanes = lanes
         self._cell = cell_buffer(queue, scene, "f64")
         program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
-        self._points = cl.Kernel(program, "arrival_log_integrand_at")
-        self._nodes = cl.Kernel(program, "quadrature_nodes")
-        self._row_sums = cl.Kernel(program, "quadrature_row_sums")
+        self._points = kernel(program, "arrival_log_integrand_at")
+        self._nodes = kernel(program, "quadrature_nodes")
+        self._row_sums = kernel(program, "quadrature_row_sums")
 
     def _padded(self, a: np.ndarray) -> np.ndarray:
         """The last axis padded to whole lanes with copies of its last element."""

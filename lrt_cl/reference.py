@@ -23,13 +23,12 @@ import time
 import warnings
 
 import numpy as np
-import pyopencl as cl
 import pyopencl.array as cla
 
 from . import __version__
 from .device import get_queue, local_size_for, queue_info
 from .errors import UsageError
-from .kernel_build import build_program, cell_buffer, check_precision, real_dtype, sources_hash
+from .kernel_build import build_program, cell_buffer, check_precision, kernel, real_dtype, sources_hash
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
 from .scene import Scene
@@ -94,7 +93,7 @@ class ReferenceSampler:
         self._weights = self._bin_sums = None
         self._cell = cell_buffer(queue, scene, precision)
         scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
-        self._states_at = cl.Kernel(scalar, "reference_states_at")
+        self._states_at = kernel(scalar, "reference_states_at")
 
     @property
     def lanes(self) -> int:
@@ -108,8 +107,8 @@ class ReferenceSampler:
         if self._weights is None:
             program = build_program(self.queue.context, self.scene, self.precision, "reference.cl",
                                     {**self._acc, "LRT_WIDTH": self.lanes})
-            self._weights = cl.Kernel(program, "reference_weights")
-            self._bin_sums = cl.Kernel(program, "reference_bin_sums")
+            self._weights = kernel(program, "reference_weights")
+            self._bin_sums = kernel(program, "reference_bin_sums")
         return self._weights, self._bin_sums
 
     def _args(self, seed, offset):

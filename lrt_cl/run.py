@@ -199,12 +199,14 @@ class RunSession:
         the run, at its last step."""
         chains = self.config["chains"]
         label = label or f"{self.config['variant']} {self.scene.label()}"
-        if self.budget is None:
-            shown = lambda: self.done * chains      # noqa: E731
+        budget = self.budget
+
+        def shown() -> float:
+            return self.done * chains if budget is None else min(self.seconds, budget)
+        if budget is None:
             bar = Progress(self.config["iterations"] * chains, label, "steps", enabled=progress, initial=shown())
         else:
-            shown = lambda: min(self.seconds, self.budget)      # noqa: E731
-            bar = Progress(self.budget, label, "device s", enabled=progress, initial=shown())
+            bar = Progress(budget, label, "device s", enabled=progress, initial=shown())
         last_ckpt = time.perf_counter()
         # a chunk takes about a second, so checkpoints and the bar stay timely
         rate = None

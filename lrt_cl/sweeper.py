@@ -22,6 +22,7 @@ import json
 import os
 import platform
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -193,7 +194,8 @@ def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
 
 
 def _summary(rec) -> dict:
-    out = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance", "steps_per_s", "seconds")}
+    out: dict[str, float | str] = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance",
+                                                              "steps_per_s", "seconds")}
     out["stopped"] = str(rec["stopped"]) if "stopped" in rec else "steps"
     return out
 
@@ -280,9 +282,10 @@ def _new_sweep(out, g, ra, variants, steps, seconds, target_mcse, chains, seed, 
                   precision=precision, reference_method=reference_method,
                   reference_samples=None if reference_samples is None else float(reference_samples),
                   reference_eps=reference_eps)
-    manifest = dict(format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
-                    python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
-                    params=params, references={}, runs=[])
+    manifest: dict[str, Any] = dict(
+        format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
+        python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
+        params=params, references={}, runs=[])
     for gi in g:
         for ri in ra:
             for v in variants:

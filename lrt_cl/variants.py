@@ -46,7 +46,7 @@ class Variant:
         return {"LRT_GRAD": int(self.grad), "LRT_DIV": int(self.div), "LRT_PRECOND": int(self.precond),
                 "LRT_ADAPTIVE": int(self.adaptive), "LRT_HASTINGS": int(self.hastings),
                 "LRT_NEEDS_STENCIL": int(self.needs_stencil), "LRT_SYMMETRIC_PROPOSAL": int(self.symmetric_proposal),
-                "LRT_BROKEN_TERM": BROKEN_TERMS.get(broken_term, 0)}
+                "LRT_BROKEN_TERM": 0 if broken_term is None else BROKEN_TERMS[broken_term]}
 
     @property
     def symmetric_proposal(self) -> bool:

@@ -40,6 +40,8 @@ import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -320,7 +322,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
             if p.poll() is None:
                 p.kill()
             p.wait()
-    out = {}
+    out: dict[int, tuple] = {}
     for w, p in procs.items():
         if mark(w, "ready") and (mark(w, "done") or w in timed_out):
             seconds = float("inf")
@@ -346,7 +348,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
 
 
 # -- the workloads (in the child) ---------------------------------------------------------------
-def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
+def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
     from .chains import Chains, ChainsError, Layout
     from .scene import Scene
     from .start import exact_start
@@ -375,7 +377,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, float]:
     return out, lambda: ens.advance(TIMED_STEPS)
 
 
-def _reference_workload(queue, program: Program, width: int) -> tuple[dict, float]:
+def _reference_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
     from .reference import BIN_RUN, ReferenceSampler
     from .scene import Scene
     scene = Scene.cell(100.0, 0.025)
@@ -390,7 +392,7 @@ def _reference_workload(queue, program: Program, width: int) -> tuple[dict, floa
     return out, lambda: sampler.bin_sums(7, 0, 1 << 16)
 
 
-def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, float]:
+def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
     from . import quadrature
     from .scene import Scene
     integrand = quadrature.ArrivalIntegrand(queue, Scene.cell(100.0, 0.025), lanes=width)

@@ -124,6 +124,7 @@ def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16)) -> tuple
     queue's device (lrt_cl/widths.py): the tests that name a width run it only where the
     device builds it right (the probe warns of the others)."""
     import warnings
+
     from lrt_cl.variants import StepBuild, get_variant
     from lrt_cl.widths import chains_program, probe
     verdict = probe(queue.device, chains_program(StepBuild(get_variant(variant), precision)))

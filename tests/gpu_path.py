@@ -59,6 +59,7 @@ def run_cases(queue) -> dict:
     """Every case's outputs on `queue`, name -> array."""
     import pyopencl as cl
     import pyopencl.array as cla
+
     from lrt_cl.kernel_build import build_program, real_dtype
     from lrt_cl.paths import evaluate_paths
     from lrt_cl.quadrature import ArrivalIntegrand, _level

@@ -11,7 +11,6 @@ rounding alone: both difference at the same points, so the truncation errors of 
 central differences are the same and cancel.
 """
 import numpy as np
-
 from twin import rodrigues_frame, twin_eval
 
 LD = np.longdouble

@@ -4,8 +4,8 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 import pytest
-
 from conftest import FULL, kept_widths
+
 import lrt_cl.chains as chains_mod
 from lrt_cl.buffers import N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
 from lrt_cl.chains import Chains, ChainsError, Layout
@@ -15,8 +15,8 @@ from lrt_cl.reference import reference
 from lrt_cl.run import run
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
 from lrt_cl.step_params import StepParams
+from lrt_cl.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
 from lrt_cl.variants import BROKEN_TERMS, HASTINGS_VARIANTS, VARIANT_NAMES, StepBuild, get_variant
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]

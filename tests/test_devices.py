@@ -10,13 +10,12 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from conftest import _test_devices, once_per_session
 
 from lrt_cl.device import list_devices
 from lrt_cl.device_check import check_case
 from lrt_cl.run import DEFAULT_CHAINS
 from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
-
-from conftest import _test_devices, once_per_session
 
 #: every device found but simulators, or those LRT_CL_TEST_DEVICES names
 DEVICES = [(info.spec, info.label, info.fp64) for info, _ in list_devices()

@@ -7,13 +7,13 @@ log-domain lobes), and chains started there must never take a NaN, inf or
 invalid state.  Deterministic (seeded); no statistical tolerance involved."""
 import numpy as np
 import pytest
+from twin import EDGE_DELTAS, EDGE_KINDS, all_edge_states, edge_states, twin_eval
 
 from lrt_cl.chains import ChainsError, prepare_states
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.scene import Scene
 from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import StepBuild, get_variant
-from twin import EDGE_DELTAS, EDGE_KINDS, all_edge_states, edge_states, twin_eval
 
 CELLS = [(100.0, 0.25), (1e6, 1e-3)]
 

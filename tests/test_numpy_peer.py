@@ -7,13 +7,13 @@ the mirror reflection for s1, Rodrigues' frame), while numpy_peer is what a
 researcher would write instead of the kernels, installed with the package for
 `lrt-cl bench`.  Here each checks the other."""
 import numpy as np
+from twin import random_states, twin_eval
 
 from lrt_cl.numpy_peer import NumpyPath, metropolis_steps
 from lrt_cl.reference import reference
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
 from lrt_cl.stats import chi_square_vs_reference
-from twin import random_states, twin_eval
 
 
 def test_numpy_peer_paths_are_the_twins(rng):

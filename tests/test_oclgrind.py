@@ -14,10 +14,9 @@ import os
 import subprocess
 import sys
 
+import gpu_path
 import numpy as np
 import pytest
-
-import gpu_path
 from conftest import once_per_session
 
 pytestmark = pytest.mark.oclgrind

@@ -25,9 +25,9 @@ the rounding errors average out over ~1000 states, a wrong factor or sign in a
 formula does not.
 """
 import numpy as np
+import oracle
 import pytest
 
-import oracle
 from lrt_cl.buffers import N_FIELDS, STATE
 from lrt_cl.chains import Chains, Layout
 from lrt_cl.scene import Scene

@@ -1,10 +1,10 @@
 """The path kernel (kernels/path.cl) against the independent numpy twin (tests/twin.py)."""
 import numpy as np
 import pytest
+from twin import random_states, twin_eval
 
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.scene import Scene
-from twin import random_states, twin_eval
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: float32 agreement, measured on 1e5 states (max over the grid): |d ln I| / max(1, |ln I|)

@@ -18,11 +18,11 @@ import math
 
 import numpy as np
 import pytest
+from twin import exit_distance, normal_in, rodrigues_frame, twin_eval
 
 from lrt_cl import quadrature as Q
 from lrt_cl.reference import ReferenceSampler, mc_reference, reference
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from twin import exit_distance, normal_in, rodrigues_frame, twin_eval
 
 SECTION = Scene().section_radius
 EXTREMES = [(1.0, 1e-3), (1.0, 0.95 * SECTION), (1e6, 1e-3), (1e6, 0.95 * SECTION)]

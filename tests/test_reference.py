@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from lrt_cl.reference import load_reference, mc_reference as reference, relative_rms_error, save_reference
+from lrt_cl.reference import load_reference, relative_rms_error, save_reference
+from lrt_cl.reference import mc_reference as reference
 from lrt_cl.results_io import ResultFileError
 
 
