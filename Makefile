@@ -14,12 +14,12 @@ SYSTEM_POCL ?= 1
 SYSTEM_PACKAGES := pocl-opencl-icd oclgrind
 APT_FAILED := .system-pocl-failed.log
 
-.PHONY: demo test test-full bench clean system-pocl gpu-kit
+.PHONY: demo test test-full lint bench clean system-pocl gpu-kit
 
 $(STAMP): $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet ".[pocl,test,distributed,peers]"
+	$(PY) -m pip install --quiet ".[pocl,test,distributed,peers,lint]"
 	touch $(STAMP)
 
 # Says what it did; never fails the build (the pip PoCL is always there).
@@ -53,6 +53,13 @@ system-pocl:
 
 demo: system-pocl $(STAMP)
 	$(VENV)/bin/lrt-cl demo --out results/demo
+
+# ruff (pyflakes, pycodestyle, isort, bugbear, numpy, pyupgrade) on the package, pyflakes on the
+# tests and experiments, mypy on the package; the per-line suppressions are listed in docs/usage.md
+lint: $(STAMP)
+	$(VENV)/bin/ruff check lrt_cl
+	$(VENV)/bin/ruff check --select F tests experiments
+	$(VENV)/bin/mypy
 
 test: system-pocl $(STAMP)
 	$(PY) -m pytest -q -ra -n auto --maxprocesses 4 --durations=25

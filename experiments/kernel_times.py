@@ -30,7 +30,6 @@ from lrt_cl.start import exact_start
 from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 
-KERNELS = ("_propose", "_tally", "_compact", "_stencil", "_precondition", "_accept", "_walk", "_step", "_count")
 
 
 def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
@@ -39,16 +38,7 @@ def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
     if ens.walk_steps > 1:
         steps = 2 * ens.walk_steps
     events = collections.defaultdict(list)
-    for name in KERNELS:
-        k = getattr(ens, name, None)
-        if k is None:
-            continue
-
-        def recording(*args, _k=k, _name=name, **kw):
-            ev = _k(*args, **kw)
-            events[_name].append(ev)
-            return ev
-        setattr(ens, name, recording)
+    ens.profile_launches(lambda name, event: events[name].append(event))
     ens.warm_up()
     ens.advance(2)
     ens.finish()
@@ -100,7 +90,7 @@ def main(argv=None) -> None:
         for line in sys.stdin:
             name = line.strip()
             best, wall = kernel_times(ensembles[name], rounds=1)
-            print(json.dumps({"variant": name, "wall": wall, "kernels": {k[1:]: v for k, v in best.items()}}),
+            print(json.dumps({"variant": name, "wall": wall, "kernels": {k: v for k, v in best.items()}}),
                   flush=True)
         return
     print(f"# {q.device.name}, {a.precision}, {a.chains} chains, {scene.label()}, layout {a.layout}")
@@ -109,12 +99,12 @@ def main(argv=None) -> None:
         if ens is None:
             continue
         best, wall = kernel_times(ens, rounds=a.rounds)
-        parts = ", ".join(f"{k[1:]} {v:.2f}" for k, v in best.items())
+        parts = ", ".join(f"{k} {v:.2f}" for k, v in best.items())
         line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"
                 f"  kernels [ms]: {parts}")
-        if "_stencil" in best:
+        if "stencil" in best:
             paths = chains_mod.split_stencil_points(get_variant(name)) * a.chains
-            line += f"  stencil {paths / best['_stencil'] * 1e3:.3g} paths/s"
+            line += f"  stencil {paths / best['stencil'] * 1e3:.3g} paths/s"
         print(line, flush=True)
 
 

@@ -46,10 +46,10 @@ def main(argv=None) -> None:
             for _ in range(a.rounds):
                 for v in values:
                     kernels, wall = kernel_times.kernel_times(ensembles[v], rounds=1)
-                    for k, ms in {**kernels, "_wall": wall}.items():
+                    for k, ms in {**kernels, "wall": wall}.items():
                         best[v][k] = min(best[v].get(k, float("inf")), ms)
             for v in values:
-                parts = ", ".join(f"{k[1:]} {ms:.3f}" for k, ms in best[v].items())
+                parts = ", ".join(f"{k} {ms:.3f}" for k, ms in best[v].items())
                 print(f"{precision} {name:12s} {a.option}={v}: [ms/step] {parts}", flush=True)
 
 

@@ -25,6 +25,7 @@ import numpy as np
 from lrt_cl.device import get_queue, queue_info
 from lrt_cl.reference import reference
 from lrt_cl.run import RunSession, load_run, save_run
+from lrt_cl.run_config import RunSpec
 from lrt_cl.scene import Scene
 from lrt_cl.start import save_states
 from lrt_cl.stats import region_deviation
@@ -45,8 +46,8 @@ def metropolis_states(q, scene, ref, a, seed):
     """Final states of a metropolis run of a.burn steps (16384 chains, SIR start), cached."""
     path = os.path.join(a.out, f"metropolis_states_seed{seed}.npz")
     if not os.path.exists(path):
-        s = RunSession.new("metropolis", scene=scene, steps=a.burn, chains=16384, seed=seed + 1000,
-                           reference=ref, queue=q)
+        s = RunSession.new(RunSpec("metropolis", scene, a.burn, chains=16384, seed=seed + 1000), reference=ref,
+                           queue=q)
         s.advance(progress=None)
         save_states(path, s.ens.states(), s.state_source())
     return path
@@ -79,8 +80,8 @@ def main():
         path = os.path.join(a.out, f"{arm}_c{chains}_seed{seed}_{a.steps:.0e}.npz")
         if not os.path.exists(path):
             start = metropolis_states(q, scene, ref, a, seed) if arm == "metro" else "exact"
-            s = RunSession.new(a.variant, scene=scene, steps=a.steps, chains=chains, seed=seed,
-                               precision=a.precision, reference=ref, start=start, queue=q)
+            spec = RunSpec(a.variant, scene, a.steps, chains=chains, seed=seed, precision=a.precision, start=start)
+            s = RunSession.new(spec, reference=ref, queue=q)
             s.advance(progress=None, label=f"{arm} seed {seed}")
             save_run(path, s.record())
         rec = load_run(path)

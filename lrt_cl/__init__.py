@@ -3,7 +3,8 @@
 Python API (mirrors the CLI):
     lrt_cl.reference(g, ra, method=..., ...)  -> reference density record (quadrature or mc)
     lrt_cl.run(variant, g, ra, steps, ...)  -> run record
-    lrt_cl.RunSession.new(...).advance(); .record(), .ens.states()  -> a run in pieces, its chains
+    lrt_cl.RunSession.new(lrt_cl.RunSpec(variant, scene, steps, ...)).advance(); .record(), .ens.states()
+                                            -> a run in pieces, its chains; .config: its RunConfig
     lrt_cl.save_states(path, states, source), lrt_cl.load_states(path)  -> a start for another run
     lrt_cl.sweep(out, g=..., ra=..., variants=..., steps=...)  -> manifest of a results directory
     lrt_cl.resume(out), lrt_cl.load_results(out), lrt_cl.plot_results(out)
@@ -15,6 +16,7 @@ __version__ = "0.1.0"
 from .device import list_devices  # noqa: E402
 from .reference import load_reference, reference  # noqa: E402
 from .run import RunSession, load_run, run  # noqa: E402
+from .run_config import RunConfig, RunSpec  # noqa: E402
 from .scene import Scene  # noqa: E402
 from .start import load_states, save_states  # noqa: E402
 from .sweeper import load_results, resume, sweep  # noqa: E402
@@ -29,5 +31,6 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["RunSession", "Scene", "VARIANTS", "get_variant", "list_devices", "load_reference", "load_results",
-           "load_run", "load_states", "plot_results", "reference", "resume", "run", "save_states", "sweep"]
+__all__ = ["RunConfig", "RunSession", "RunSpec", "Scene", "VARIANTS", "get_variant", "list_devices", "load_reference",
+           "load_results", "load_run", "load_states", "plot_results", "reference", "resume", "run", "save_states",
+           "sweep"]

@@ -16,8 +16,9 @@ import pyopencl.array as cla
 
 from .chains import Layout, walks
 from .device import get_queue, list_devices, local_size_for, queue_info
-from .kernel_build import kernel
+from .kernel_build import PRECISIONS, kernel
 from .progress import Progress
+from .run_config import DEFAULT_CHAINS
 from .scene import Scene
 from .start import exact_start
 from .tuning import tuned_chains
@@ -263,7 +264,7 @@ def bench_jax_rows(queue, scene, variants, precisions, chains, steps, repeats, r
     return out
 
 
-def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, chains: int = 16384,
+def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chains: int = DEFAULT_CHAINS,
               steps: int = 10, repeats: int = 5, g: float = 100.0, ra: float = 0.25, numpy_peer: bool = True,
               layouts=("auto",), emit=print, min_batch_s: float = MIN_BATCH_S,
               progress: bool | None = None, references: bool = False, time_to_eps: float | None = None,
@@ -346,7 +347,7 @@ def run_bench(variants=VARIANT_NAMES, precisions=("f64", "f32"), devices=None, c
     if numpy_peer:
         from .numpy_peer import bench_numpy_metropolis
         cpu0 = cpu_times()
-        r = bench_numpy_metropolis(scene, chains=min(chains, 16384), steps=max(2, steps // 2), repeats=repeats)
+        r = bench_numpy_metropolis(scene, chains=min(chains, DEFAULT_CHAINS), steps=max(2, steps // 2), repeats=repeats)
         r.update(steal=steal_fraction(cpu0, cpu_times()), peer="numpy", variant="metropolis", precision="f64",
                  device="numpy (host CPU)")
         rows.append(r)

@@ -25,7 +25,7 @@ from .buffers import (
     stencil_fields,
 )
 from .device import local_size_for
-from .errors import ChainsError, ResourceError, UsageError  # noqa: F401  (raised here; importable from here)
+from .errors import ChainsError, ResourceError, UsageError
 from .kernel_build import Launch, build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
 from .step_params import StepParams
@@ -452,6 +452,24 @@ class Chains:
 
     def finish(self) -> None:
         self.queue.finish()
+
+    #: the launches of a step and of the count, by the names profile_launches reports
+    LAUNCHES = ("_propose", "_tally", "_compact", "_stencil", "_accept", "_walk", "_step", "_count")
+
+    def profile_launches(self, on_event) -> None:
+        """Call on_event(name, event) after every later launch of a step's kernels (LAUNCHES,
+        without the leading underscore): experiments/kernel_times.py times them on a profiling
+        queue.  The chains do not change."""
+        for name in self.LAUNCHES:
+            launch = getattr(self, name, None)
+            if launch is None:
+                continue
+
+            def recorded(*args, _launch=launch, _name=name[1:]):
+                event = _launch(*args)
+                on_event(_name, event)
+                return event
+            setattr(self, name, recorded)
 
     # -- probes (tests and experiments) ----------------------------------------
     def cached_states(self, states) -> tuple:

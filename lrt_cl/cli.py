@@ -14,6 +14,7 @@ import sys
 from typing import Any
 
 from .errors import UsageError
+from .kernel_build import PRECISIONS
 
 
 def _number(text: str) -> float:
@@ -41,17 +42,18 @@ def _positive_number(text: str) -> float:
 
 
 def _seed(text: str) -> int:
-    v = _number(text)
-    if v != int(v) or not 0 <= v < 2 ** 32:
-        raise argparse.ArgumentTypeError(f"seed must be an integer in [0, 2**32): {text!r}")
-    return int(v)
+    from .checks import check_seed
+    try:
+        return check_seed(_number(text))
+    except UsageError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def _add_common(p, defaults: bool = True):
     """--device, --precision, --seed, --quiet; defaults=False leaves --precision and --seed
     None when not given (a resumed sweep checks what was given against its manifest)."""
     p.add_argument("--device", default=None, help="OpenCL device: P:D or a name substring (see `lrt-cl devices`)")
-    p.add_argument("--precision", choices=("f64", "f32"), default="f64" if defaults else None,
+    p.add_argument("--precision", choices=PRECISIONS, default="f64" if defaults else None,
                    help="default: f64")
     p.add_argument("--seed", type=_seed, default=0 if defaults else None, help="default: 0")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -62,6 +64,7 @@ DEMO_SECONDS = 8.0
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .run_config import DEFAULT_CHAINS
     from .variants import VARIANT_NAMES
     ap = argparse.ArgumentParser(prog="lrt-cl", description="Langevin Monte Carlo ray tracing on OpenCL")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -122,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target-mcse", type=_positive_number, default=None, metavar="E",
                    help="end each run when its MCSE estimate reaches E (with --steps/--seconds: whichever "
                         "ends first)")
-    p.add_argument("--chains", type=_count, default=None, help="default: 16384")
+    p.add_argument("--chains", type=_count, default=None, help=f"default: {DEFAULT_CHAINS}")
     _add_reference_choice(p, "--reference-samples")
     p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
     p.add_argument("--out", default=None)
@@ -138,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--precisions", default="f64,f32")
     p.add_argument("--device", action="append", default=None,
                    help="device spec (repeatable), or 'all' for every device; default: the default device")
-    p.add_argument("--chains", type=_count, default=16384)
+    p.add_argument("--chains", type=_count, default=DEFAULT_CHAINS)
     p.add_argument("--steps", type=_count, default=10,
                    help="steps per timed repeat (at least; more where a repeat would last under 50 ms)")
     p.add_argument("--repeats", type=_count, default=5)
@@ -172,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--precisions", default="f64,f32",
                    help="f32 is piloted only where its divergence term is known to be right")
     p.add_argument("--pilot-seconds", type=_positive_number, default=None, help="device seconds per pilot (default 5)")
-    p.add_argument("--chains", type=_count, default=None, help="default: 16384")
+    p.add_argument("--chains", type=_count, default=None, help=f"default: {DEFAULT_CHAINS}")
     p.add_argument("--run", action="store_true", help="run the best settled choice until its MCSE reaches --eps")
     p.add_argument("--out", default=None, help="with --run: the run record (npz)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
@@ -185,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reference_choice(p, "--samples")
     p.add_argument("--seconds", type=_positive_number, default=DEMO_SECONDS, help="device seconds per run")
     p.add_argument("--steps", type=_count, default=None, help="chain-steps per run (instead of --seconds)")
-    p.add_argument("--chains", type=_count, default=16384)
+    p.add_argument("--chains", type=_count, default=DEFAULT_CHAINS)
     _add_common(p)
     return ap
 
@@ -228,7 +231,8 @@ def cmd_run(a) -> None:
     from .device import get_queue
     from .reference import describe_reference, load_reference, reference
     from .results_io import check_writable
-    from .run import DEFAULT_CHAINS, RunSession, check_time_step_options, save_run
+    from .run import RunSession, save_run
+    from .run_config import DEFAULT_CHAINS, RunSpec, check_time_step_options
     from .scene import Scene
     from .start import resolve_start, save_states
     from .step_params import KAPPA
@@ -252,9 +256,10 @@ def cmd_run(a) -> None:
         ref = reference(scene=scene, queue=queue, progress=None if not a.quiet else False)
         print(f"lrt-cl: no --reference given: using the quadrature reference of {scene.label()} "
               f"({describe_reference(ref)}; computed once, cached)", file=sys.stderr)
-    session = RunSession.new(a.variant, steps=a.steps, seconds=a.seconds, target_mcse=a.target_mcse, scene=scene,
-                             chains=chains, seed=a.seed, precision=a.precision, reference=ref, start=a.start,
-                             dt=a.dt, dt_max=a.dt_max, kappa=KAPPA if a.kappa is None else a.kappa, queue=queue)
+    spec = RunSpec(a.variant, scene, a.steps, seconds=a.seconds, target_mcse=a.target_mcse, chains=chains,
+                   seed=a.seed, precision=a.precision, start=a.start, dt=a.dt, dt_max=a.dt_max,
+                   kappa=KAPPA if a.kappa is None else a.kappa)
+    session = RunSession.new(spec, reference=ref, queue=queue)
     session.advance(progress=None if not a.quiet else False)
     rec = session.record()
     save_run(a.out, rec)
@@ -335,7 +340,7 @@ def cmd_bench(a) -> None:
     variants = a.variants
     precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
     for p in precisions:
-        if p not in ("f64", "f32"):
+        if p not in PRECISIONS:
             raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
     devices = "all" if a.device and "all" in a.device else a.device
 
@@ -390,7 +395,8 @@ def cmd_plan(a) -> None:
     from .planner import DEFAULT_PILOT_SECONDS, best, plan
     from .reference import reference
     from .results_io import check_writable
-    from .run import DEFAULT_CHAINS, run, save_run
+    from .run import run, save_run
+    from .run_config import DEFAULT_CHAINS
     from .scene import Scene
     from .variants import HASTINGS_VARIANTS, get_variant
     if not a.eps < 1:
@@ -404,7 +410,7 @@ def cmd_plan(a) -> None:
     variants = [get_variant(v) for v in HASTINGS_VARIANTS] if a.variants is None else a.variants
     precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
     for p in precisions:
-        if p not in ("f64", "f32"):
+        if p not in PRECISIONS:
             raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
     scene = Scene.cell(a.g, a.ra)
     queue = get_queue(a.device)
@@ -486,7 +492,7 @@ def cmd_devices(a) -> int:
             raise UsageError("--device and --chains go with --check")
         return 0
     from .device_check import check_case
-    from .run import DEFAULT_CHAINS
+    from .run_config import DEFAULT_CHAINS
     from .variants import VARIANT_NAMES
     chains = a.chains or DEFAULT_CHAINS
     named = None if a.device is None else find_device(a.device)
@@ -495,7 +501,7 @@ def cmd_devices(a) -> int:
           f"({chains} chains; case: the child's wall time, kernel builds included)")
     failed = 0
     for info in devices:
-        for prec in ("f64", "f32") if info.fp64 else ("f32",):
+        for prec in PRECISIONS if info.fp64 else ("f32",):
             for name in VARIANT_NAMES:
                 r = check_case(info.spec, name, prec, chains)
                 rates = "  ".join(f"{row['layout']}" + (f" (width {row['width']})" if row.get("width", 1) > 1 else "")

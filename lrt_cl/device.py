@@ -20,7 +20,7 @@ import re
 
 import pyopencl as cl
 
-from .errors import DeviceChoiceError, DeviceError, DeviceFault  # noqa: F401  (importable from here)
+from .errors import DeviceChoiceError, DeviceError, DeviceFault
 
 ENV_DEVICE = "LRT_CL_DEVICE"
 

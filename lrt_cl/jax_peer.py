@@ -229,7 +229,9 @@ class JaxChains:
         ur = self.chart_inverse(v1n, wn, v1, w)
         log_alpha = log_in - log_i + self.log_q(Mn, bn, dtn, ur) - self.log_q(M, b, dt, u)
         acc = valid & (jnp.log(jax.random.uniform(k_u, (), self.dtype)) < log_alpha)   # NaN refuses
-        pick = lambda new, old: jnp.where(acc, new, old)                # noqa: E731
+
+        def pick(new, old):
+            return jnp.where(acc, new, old)
         return (pick(v1n, v1), pick(wn, w), pick(log_in, log_i), pick(Mn, M), pick(bn, b), pick(dtn, dt),
                 accepted + acc.astype(jnp.int32))
 

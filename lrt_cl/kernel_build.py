@@ -38,21 +38,6 @@ def kernel_dir() -> str:
     raise FileNotFoundError(f"kernel sources not found next to {here}")
 
 
-def sources_hash() -> str:
-    """A digest of every kernel source file: part of the key of whatever is cached from
-    kernel results (references, layout probes), so that an edited kernel is never
-    answered from an old cache."""
-    import hashlib
-    h = hashlib.sha256()
-    root = Path(kernel_dir())
-    # the kernels, and the modules that generate their header (the layouts, the scene defines)
-    here = Path(__file__).resolve().parent
-    files = [f for f in sorted(root.iterdir()) if f.suffix in (".cl", ".h")]
-    for f in files + [here / "buffers.py", here / "kernel_build.py", here / "step_params.py"]:
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()[:16]
-
-
 def real_dtype(precision: str):
     check_precision(precision)
     return np.float64 if precision == "f64" else np.float32

@@ -20,7 +20,9 @@ import math
 import numpy as np
 
 from .errors import UsageError
-from .run import DEFAULT_CHAINS, RunSession
+from .kernel_build import PRECISIONS
+from .run import RunSession
+from .run_config import DEFAULT_CHAINS, RunSpec
 from .variants import HASTINGS_VARIANTS, Variant, f32_divergence_warning, get_variant
 
 #: device seconds of a pilot run
@@ -31,7 +33,7 @@ DEFAULT_PILOT_SECONDS = 5.0
 SETTLED_RATIO = 1.2
 
 
-def planned_cases(scene, variants: list[Variant], precisions=("f64", "f32")) -> list[tuple[Variant, str]]:
+def planned_cases(scene, variants: list[Variant], precisions=PRECISIONS) -> list[tuple[Variant, str]]:
     """(variant, precision) pairs worth a pilot: float32 only where its divergence term is
     known to be right (variants.f32_divergence_warning)."""
     return [(v, p) for v in variants for p in precisions
@@ -60,8 +62,8 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
           reference=None, queue=None, progress=False) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
     cost_from_series.  ``reference`` only feeds the run record (the prediction does not use it)."""
-    session = RunSession.new(variant, steps=None, seconds=seconds, scene=scene, chains=chains, seed=seed,
-                             precision=precision, reference=reference, queue=queue)
+    spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision)
+    session = RunSession.new(spec, reference=reference, queue=queue)
     session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
     rec = session.record()
     cost = cost_from_series(rec["err_steps"], rec["err_seconds"], rec["err_mcse"])
@@ -71,7 +73,7 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
                 invalid_rate=float(rec["invalid_rate"]), mcse=float(rec["eps_mcse"]), **cost)
 
 
-def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=("f64", "f32"),
+def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=PRECISIONS,
          pilot_seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0, reference=None, queue=None,
          progress=False, on_pilot=None) -> list[dict]:
     """Pilot every planned (variant, precision) and rank them by predicted seconds to eps

@@ -26,13 +26,15 @@ import numpy as np
 import pyopencl.array as cla
 
 from . import __version__
+from .cache import cache_dir, rule_hash, sources_hash
+from .checks import check_seed
 from .device import get_queue, local_size_for, queue_info
 from .errors import UsageError
-from .kernel_build import build_program, cell_buffer, check_precision, kernel, real_dtype, sources_hash
+from .kernel_build import build_program, cell_buffer, check_precision, kernel, real_dtype
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
 from .scene import Scene
-from .stats import density_from_sums, relative_rms_error  # noqa: F401  (importable from here)
+from .stats import density_from_sums
 
 #: Bump whenever the estimator changes what it computes (cache key).
 ESTIMATOR_VERSION = 1
@@ -163,21 +165,6 @@ class ReferenceSampler:
         return s.get().reshape(n, 6).astype(np.float64), lw.get().astype(np.float64)
 
 
-def cache_dir() -> str:
-    return os.environ.get("LRT_CL_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "lrt_cl")
-
-
-def rule_hash(*modules) -> str:
-    """A digest of the host modules whose code decides a reference's value (its rule or
-    sampler, besides the kernels): part of the cache key, so that an edited rule is never
-    answered from an old cache."""
-    h = hashlib.sha256()
-    for m in modules:
-        with open(m.__file__, "rb") as f:
-            h.update(f.read())
-    return h.hexdigest()[:16]
-
-
 def _cache_key(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -278,9 +265,7 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
         raise UsageError(f"binning must be one of {BINNINGS}, got {binning!r}")
     samples = _as_count("samples", samples)
     batches = _as_count("batches", batches, minimum=2)
-    seed = _as_count("seed", seed, minimum=0)
-    if seed >= 2 ** 32:
-        raise UsageError(f"seed must be < 2**32, got {seed}")
+    seed = check_seed(seed)
     # whole blocks of SAMPLE_BLOCK samples per batch (the sampler's lanes on any device)
     per_batch = -(-samples // (batches * SAMPLE_BLOCK)) * SAMPLE_BLOCK
     config = dict(scene=scene.as_dict(), precision=precision, seed=seed, samples=per_batch * batches,

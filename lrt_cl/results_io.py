@@ -10,7 +10,7 @@ import zipfile
 
 import numpy as np
 
-from .errors import ResultFileError  # noqa: F401  (raised here; importable from here)
+from .errors import ResultFileError
 
 
 def check_writable(path: str) -> None:

@@ -10,27 +10,20 @@ import warnings
 import numpy as np
 
 from . import __version__
-from .chains import DEFAULT_GROUPS, Chains, Layout
+from .chains import Chains, Layout
 from .device import get_queue, queue_info
 from .errors import UsageError
-from .kernel_build import check_precision
 from .progress import Progress
 from .reference import check_reference, load_reference, reference_record
 from .reference import reference as compute_reference
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
+from .run_config import DEFAULT_CHAINS, MAX_BUDGET_STEPS, RECORD_PER_DECADE, RunConfig, RunSpec
 from .scene import Scene
 from .start import given_start, resolve_start, start_states
 from .stats import errors_against, group_error
-from .step_params import DELTA_MAX, KAPPA, StepParams
 from .tuning import resolve_time_steps
-from .variants import StepBuild, Variant, f32_divergence_warning, get_variant, resolve_broken_term
+from .variants import f32_divergence_warning
 from .widths import choose_split
-
-DEFAULT_CHAINS = 16384
-#: error-series points per decade of steps
-RECORD_PER_DECADE = 10
-#: the step cap of a run given only a time budget (record points are log-spaced up to it)
-MAX_BUDGET_STEPS = 1e13
 
 RUN_FIELDS = {"counts": (1,), "counts_by_group": (2,), "steps": (0,), "seconds": (0,), "acceptance": (0,),
               "err_steps": (1,), "err_eps": (1,), "err_eps_omega": (1,), "err_seconds": (1,), "config": (0,)}
@@ -47,126 +40,71 @@ def record_points(n_iter: int, per_decade: int = RECORD_PER_DECADE) -> np.ndarra
     return pts[(pts >= 1) & (pts <= n_iter)]
 
 
-def check_time_step_options(v: Variant, dt=None, dt_max=None, kappa=None) -> None:
-    """Refuse a time-step option that the variant would ignore (method.md 8, 10): dt is the
-    step of fixed-dt variants, dt_max and kappa bound the step of adaptive ones."""
-    kind = "adaptive-dt" if v.adaptive else "fixed-dt"
-    ignored = [name for name, val, used in (("dt", dt, not v.adaptive), ("dt_max", dt_max, v.adaptive),
-                                            ("kappa", kappa, v.adaptive)) if val is not None and not used]
-    if ignored:
-        use = "dt_max and kappa" if v.adaptive else "dt"
-        raise UsageError(f"{v.name} is a {kind} variant and would ignore {' and '.join(ignored)}; "
-                         f"it takes {use}")
-
-
-def _positive(name, x, integer=False):
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise UsageError(f"{name} must be a number, got {x!r}") from None
-    if not math.isfinite(v) or v <= 0 or (integer and v != int(v)):
-        raise UsageError(f"{name} must be a positive {'integer' if integer else 'number'}, got {x!r}")
-    return int(v) if integer else v
-
-
 class RunSession:
     """A run that can be advanced in pieces, checkpointed and resumed exactly.
 
-    `RunSession.new(...)` validates the parameters, draws the starting states,
+    `RunSession.new(RunSpec(...))` draws the starting states,
     tunes the time step and places the chains; `advance()` runs to the end
     (calling `on_checkpoint(session)` every `checkpoint_interval` seconds);
     `record()` gives the run record.  `snapshot()` / `RunSession.restore()`
     round-trip everything, so a resumed run ends with the same counts."""
 
-    def __init__(self, config: dict, ref: dict, queue, ens: Chains, series=None, seconds=0.0, done=0):
+    def __init__(self, config: RunConfig, ref: dict, queue, ens: Chains, series=None, seconds=0.0, done=0):
         self.config, self.ref, self.queue, self.ens = config, ref, queue, ens
-        self.scene = Scene(**config["scene"])
+        self.scene = config.scene
         self.rho_ref = np.asarray(ref["rho"], np.float64)
         self.series = series or {k: [] for k in SERIES}
         self.seconds, self.done = float(seconds), int(done)
-        self.points = record_points(config["iterations"], config["record_per_decade"])
+        self.points = record_points(config.iterations, config.record_per_decade)
 
     @classmethod
-    def new(cls, variant, g=None, ra=None, steps=1e6, *, seconds=None, target_mcse=None, chains=None, seed=0,
-            precision="f64", reference=None,
-            scene=None, start="exact", groups=DEFAULT_GROUPS, dt=None, dt_max=None, kappa=KAPPA, h=None, h2=None,
-            delta_max=DELTA_MAX, drop_det_m=False, scalar_constraints=False, record_per_decade=RECORD_PER_DECADE,
-            queue=None, device=None) -> RunSession:
-        v = get_variant(variant)
-        check_precision(precision)
-        if scene is None:
-            if g is None or ra is None:
-                raise UsageError("give g and ra, or a Scene")
-            scene = Scene.cell(g, ra)
-        start_mode, given, start_source = resolve_start(start)
-        if chains is None:
-            chains = DEFAULT_CHAINS if given is None else len(given)
-        chains = _positive("chains", chains, integer=True)
+    def new(cls, spec: RunSpec, *, reference=None, queue=None, device=None) -> RunSession:
+        """Draw the starting states, tune the time steps and place the chains of `spec`.
+        ``reference``: a reference dict, a path to one, or None (the quadrature reference,
+        computed and cached)."""
+        scene, precision, build = spec.scene, spec.precision, spec.build
+        start_mode, given, start_source = resolve_start(spec.start)
+        chains = spec.chains if spec.chains is not None else DEFAULT_CHAINS if given is None else len(given)
         if given is not None and len(given) != chains:
             raise UsageError(f"{len(given)} start states given for {chains} chains")
-        if steps is None and seconds is None and target_mcse is None:
-            raise UsageError("give steps, seconds or target_mcse (any of them: whichever ends first)")
-        seconds = None if seconds is None else _positive("seconds", seconds)
-        target_mcse = None if target_mcse is None else _positive("target_mcse", target_mcse)
-        budget_only = steps is None
-        steps = MAX_BUDGET_STEPS if budget_only else _positive("steps", steps)
-        seed = int(seed)
-        if not 0 <= seed < 2 ** 32:
-            raise UsageError(f"seed must lie in [0, 2**32), got {seed}")
-        params = StepParams.defaults(scene, precision, delta_max, h=h, h2=h2, kappa=kappa)
-        build = StepBuild(v, precision, bool(scalar_constraints), resolve_broken_term(bool(drop_det_m)))
-        dt = None if dt is None else _positive("dt", dt)
-        dt_max = None if dt_max is None else _positive("dt_max", dt_max)
-        check_time_step_options(v, dt=dt, dt_max=dt_max)
-        inaccurate = f32_divergence_warning(v, scene, precision)
+        inaccurate = f32_divergence_warning(spec.variant, scene, precision)
         if inaccurate:
             warnings.warn(inaccurate, stacklevel=3)
-        groups = _positive("groups", groups, integer=True)
-        record_per_decade = _positive("record_per_decade", record_per_decade, integer=True)
+        budget_only = spec.steps is None
+        steps: float = MAX_BUDGET_STEPS if spec.steps is None else spec.steps
         n_iter = max(1, int(math.ceil(steps / chains)))
         ref = _resolve_reference(reference, scene, queue, device)
         queue = queue or get_queue(device)
         if given is None:
-            states, start_info = start_states(queue, scene, chains, seed, precision, start_mode)
+            states, start_info = start_states(queue, scene, chains, spec.seed, precision, start_mode)
         else:
             states, start_info = given_start(queue, scene, given, precision, start_source)
-        params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
+        params, pilot = resolve_time_steps(build, spec.step_params(), scene, queue, states, spec.seed, spec.dt,
+                                           spec.dt_max)
         # a run with a time budget alone has no step count; `iterations` is then the cap that
         # places its record points
-        config = dict(variant=v.name, variant_number=v.number, scene=scene.as_dict(),
-                      steps=None if budget_only else n_iter * chains,
-                      steps_requested=None if budget_only else steps, seconds_budget=seconds,
-                      target_mcse=target_mcse, chains=chains,
-                      iterations=n_iter, seed=seed, precision=precision,
-                      start=start_info, groups=groups, **params.to_json(), delta_max=float(delta_max),
-                      drop_det_m=bool(drop_det_m), scalar_constraints=bool(scalar_constraints), pilot=pilot,
-                      record_per_decade=record_per_decade,
-                      reference=reference_record(ref),
-                      device=queue_info(queue).label, version=__version__)
-        config["layout"] = "split" if choose_split(queue.device, build) else "fused"
-        ens = cls._chains(config, queue, build)
-        # every scheduling choice, as made on this device (none of them changes the chains)
-        config["schedule"] = ens.layout.to_json()
+        config = RunConfig(build=build, scene=scene, params=params, chains=chains, seed=spec.seed,
+                           groups=spec.groups, iterations=n_iter, steps=None if budget_only else n_iter * chains,
+                           steps_requested=None if budget_only else steps, seconds_budget=spec.seconds,
+                           target_mcse=spec.target_mcse, delta_max=spec.delta_max, start=start_info, pilot=pilot,
+                           record_per_decade=spec.record_per_decade, reference=reference_record(ref),
+                           device=queue_info(queue).label, version=__version__,
+                           layout="split" if choose_split(queue.device, build) else "fused")
+        ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()
-        return cls(config, ref, queue, ens)
+        # every scheduling choice, as made on this device (none of them changes the chains)
+        return cls(config.replace(schedule=ens.layout), ref, queue, ens)
 
     @staticmethod
-    def _build(config) -> StepBuild:
-        # a run's config (new, or loaded from a checkpoint): the variant's name is resolved here
-        return StepBuild(get_variant(config["variant"]), config["precision"], config["scalar_constraints"],
-                         resolve_broken_term(config["drop_det_m"]))
-
-    @staticmethod
-    def _chains(config, queue, build: StepBuild) -> Chains:
-        layout = Layout(split=config["layout"] == "split")
-        return Chains(queue, Scene(**config["scene"]), build, config["chains"], config["seed"],
-                      StepParams.from_json(config), groups=config["groups"], layout=layout)
+    def _chains(config: RunConfig, queue) -> Chains:
+        return Chains(queue, config.scene, config.build, config.chains, config.seed, config.params,
+                      groups=config.groups, layout=Layout(split=config.layout == "split"))
 
     @property
     def budget(self) -> float | None:
         """The run's time budget in device seconds (None: steps alone end it)."""
-        return self.config.get("seconds_budget")
+        return self.config.seconds_budget
 
     @property
     def out_of_time(self) -> bool:
@@ -176,7 +114,7 @@ class RunSession:
     def target_reached(self) -> bool:
         """Whether the reference-free error estimate (the MCSE, stats.group_error) has reached
         the run's target at its last record point."""
-        target = self.config.get("target_mcse")
+        target = self.config.target_mcse
         return target is not None and bool(self.series["err_mcse"]) and self.series["err_mcse"][-1] <= target
 
     @property
@@ -184,7 +122,7 @@ class RunSession:
         """What ended the run: "target", "steps" or "seconds" ("" while it goes on)."""
         if self.target_reached:
             return "target"
-        if self.done >= self.config["iterations"]:
+        if self.done >= self.config.iterations:
             return "steps"
         return "seconds" if self.out_of_time else ""
 
@@ -197,14 +135,14 @@ class RunSession:
         """Run to the end (the last step, the time budget, or the target MCSE, checked at the
         record points), recording the error at every record point and, where the budget ends
         the run, at its last step."""
-        chains = self.config["chains"]
-        label = label or f"{self.config['variant']} {self.scene.label()}"
+        chains = self.config.chains
+        label = label or f"{self.config.variant.name} {self.scene.label()}"
         budget = self.budget
 
         def shown() -> float:
             return self.done * chains if budget is None else min(self.seconds, budget)
         if budget is None:
-            bar = Progress(self.config["iterations"] * chains, label, "steps", enabled=progress, initial=shown())
+            bar = Progress(self.config.iterations * chains, label, "steps", enabled=progress, initial=shown())
         else:
             bar = Progress(budget, label, "device s", enabled=progress, initial=shown())
         last_ckpt = time.perf_counter()
@@ -245,7 +183,7 @@ class RunSession:
         cbg = self.ens.flush()
         dom = self.scene.bin_solid_angles
         eps, eps_o = errors_against(cbg.sum(axis=0), dom, self.rho_ref)
-        self.series["err_steps"].append(self.done * self.config["chains"])
+        self.series["err_steps"].append(self.done * self.config.chains)
         self.series["err_eps"].append(eps)
         self.series["err_eps_omega"].append(eps_o)
         self.series["err_mcse"].append(group_error(cbg, dom)["eps_mcse"])
@@ -257,19 +195,18 @@ class RunSession:
         for k, v in self.series.items():
             snap["ckpt_series_" + k] = np.asarray(v, np.int64 if k == "err_steps" else np.float64)
         snap.update(ckpt_seconds=np.float64(self.seconds), ckpt_done=np.int64(self.done),
-                    config=np.str_(json.dumps(self.config, sort_keys=True)))
+                    config=np.str_(json.dumps(self.config.to_json(), sort_keys=True)))
         return snap
 
     @classmethod
     def restore(cls, snap: dict, ref: dict, queue) -> RunSession:
-        config = json.loads(str(snap["config"]))
-        build = cls._build(config)
-        if config.get("layout") is None or config.get("device") != queue_info(queue).label:
+        config = RunConfig.from_json(json.loads(str(snap["config"])))
+        if config.layout is None or config.device != queue_info(queue).label:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
-            config["layout"] = "split" if choose_split(queue.device, build) else "fused"
-            config["device"] = queue_info(queue).label
-        ens = cls._chains(config, queue, build)
-        config["schedule"] = ens.layout.to_json()
+            config = config.replace(layout="split" if choose_split(queue.device, config.build) else "fused",
+                                    device=queue_info(queue).label)
+        ens = cls._chains(config, queue)
+        config = config.replace(schedule=ens.layout)
         ens.restore({k[5:]: snap[k] for k in snap if k.startswith("ckpt_") and not k.startswith("ckpt_series_")
                      and k not in ("ckpt_seconds", "ckpt_done")})
         ens.warm_up()
@@ -279,8 +216,8 @@ class RunSession:
     def state_source(self) -> dict:
         """Where the chains' current states come from, for a states file (start.save_states)."""
         c = self.config
-        return dict(variant=c["variant"], scene=c["scene"], precision=c["precision"], seed=c["seed"],
-                    chains=c["chains"], steps=int(self.done * c["chains"]), start=c["start"].get("mode"))
+        return dict(variant=c.variant.name, scene=c.scene.as_dict(), precision=c.precision, seed=c.seed,
+                    chains=c.chains, steps=int(self.done * c.chains), start=c.start.get("mode"))
 
     def record(self) -> dict:
         cbg = self.ens.counts_by_group
@@ -288,7 +225,7 @@ class RunSession:
         counts = cbg.sum(axis=0).astype(np.uint64)
         stats = self.ens.statistics()
         ge = group_error(cbg, dom)
-        total = int(self.done * self.config["chains"])
+        total = int(self.done * self.config.chains)
         sec = self.seconds
         stopped = self.stopped or "seconds"
         out = dict(counts=counts, counts_by_group=cbg.copy(), steps=np.int64(total), seconds=np.float64(sec),
@@ -298,7 +235,7 @@ class RunSession:
                    eps_omega=np.float64(self.series["err_eps_omega"][-1]), eps_mcse=np.float64(ge["eps_mcse"]),
                    ess=np.float64(ge["ess"]), ess_per_s=np.float64(ge["ess"] / sec if sec > 0 else float("inf")),
                    steps_per_s=np.float64(total / sec if sec > 0 else float("inf")),
-                   config=np.str_(json.dumps(self.config, sort_keys=True)))
+                   config=np.str_(json.dumps(self.config.to_json(), sort_keys=True)))
         for k, val in stats.items():
             out[k] = np.float64(val) if isinstance(val, float) else np.int64(val)
         for k, val in self.series.items():
@@ -322,25 +259,30 @@ def _resolve_reference(reference, scene, queue, device) -> dict:
     return ref
 
 
-def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | None = None, **kw) -> dict:
-    """Run `steps` total chain-steps of a variant, or for `seconds` of device time (with
-    steps=None), or until the reference-free error estimate is at most `target_mcse`
-    (checked at the record points, RECORD_PER_DECADE per decade of steps): whichever ends
-    first; returns the run record.  ``stopped`` says which ended it: "steps", "seconds"
-    or "target".
+def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | None = None, reference=None,
+        queue=None, device=None, scene=None, drop_det_m: bool = False, **options) -> dict:
+    """Run `steps` total chain-steps of a variant in the cell (g, ra) (or `scene`), or for
+    `seconds` of device time (with steps=None), or until the reference-free error estimate
+    is at most `target_mcse` (checked at the record points, RECORD_PER_DECADE per decade of
+    steps): whichever ends first; returns the run record.  ``stopped`` says which ended it:
+    "steps", "seconds" or "target".
 
     The record has ``counts`` (bins, uint64), ``counts_by_group``, ``steps``,
     ``seconds`` (device wall-clock), ``acceptance``, the error series
     ``err_steps``, ``err_eps``, ``err_eps_omega``, ``err_mcse``,
     ``err_seconds``, the run statistics (invalid_rate, nan_count, mean_dt,
     min_dt, max_drift_grad, max_drift_div, eps_mcse, ess, ess_per_s) and
-    ``config`` (JSON text of every parameter).  ``reference`` is a reference
+    ``config`` (JSON text of RunConfig.to_json()).  ``reference`` is a reference
     dict, a path to a reference npz, or None (the quadrature reference, computed
-    and cached).
-    Keywords: target_mcse, chains, seed, precision, reference, scene, start, groups, dt,
-    dt_max, kappa, h, h2, delta_max, drop_det_m, scalar_constraints,
-    record_per_decade, queue, device."""
-    session = RunSession.new(variant, g, ra, steps, seconds=seconds, **kw)
+    and cached).  ``options``: the other fields of RunSpec (target_mcse, chains, seed,
+    precision, start, groups, dt, dt_max, kappa, h, h2, delta_max, scalar_constraints,
+    record_per_decade); ``drop_det_m``: the broken control that leaves 1/2 ln det M out."""
+    if scene is None:
+        if g is None or ra is None:
+            raise UsageError("give g and ra, or a Scene")
+        scene = Scene.cell(g, ra)
+    spec = RunSpec(variant, scene, steps, seconds=seconds, broken_term="det_m" if drop_det_m else None, **options)
+    session = RunSession.new(spec, reference=reference, queue=queue, device=device)
     session.advance(progress=progress)
     return session.record()
 

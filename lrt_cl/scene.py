@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .errors import SceneError  # noqa: F401  (raised here; importable from here)
+from .errors import SceneError
 
 #: [decision] semi-major axis of both mirrors; the preprint gives no dimensions.
 DEFAULT_A = 1.5

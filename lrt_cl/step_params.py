@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .errors import UsageError
+from .checks import positive
 
 #: [decision] method.md 6, 8, 11 defaults.
 DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_MAX^2
@@ -29,16 +29,6 @@ FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
 STEP_PARAM_FIELDS = ("h", "h2", "reg", "dt_fixed", "dt_max", "kappa2")
 
 
-def _positive(name: str, x) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise UsageError(f"{name} must be a number, got {x!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise UsageError(f"{name} must be a positive number, got {x!r}")
-    return v
-
-
 @dataclasses.dataclass(frozen=True)
 class StepParams:
     """h, h2: the finite-difference steps of the chart derivatives and of the divergence term;
@@ -53,7 +43,7 @@ class StepParams:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _positive(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, positive(f.name, getattr(self, f.name)))
 
     @classmethod
     def defaults(cls, scene, precision: str, delta_max: float = DELTA_MAX, *, h: float | None = None,
@@ -65,7 +55,7 @@ class StepParams:
         check_precision(precision)
         fd_h, fd_h2 = FD_STEPS[precision]
         return cls(h=fd_h if h is None else h, h2=fd_h2 if h2 is None else h2,
-                   reg=1.0 / _positive("delta_max", delta_max) ** 2, dt_fixed=dt_fixed, dt_max=dt_max, kappa=kappa)
+                   reg=1.0 / positive("delta_max", delta_max) ** 2, dt_fixed=dt_fixed, dt_max=dt_max, kappa=kappa)
 
     def with_time_steps(self, dt_fixed: float | None = None, dt_max: float | None = None) -> StepParams:
         """These parameters with the time steps a pilot (or the user) set."""

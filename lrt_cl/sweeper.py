@@ -15,6 +15,7 @@ pointer, so a kill at any moment (kill -9 included) leaves a directory that
 or pointer are reported, never used or overwritten."""
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import glob
 import hashlib
@@ -27,16 +28,16 @@ from typing import Any
 import numpy as np
 
 from . import __version__
+from .checks import check_seed, positive
 from .device import get_queue, queue_info
-from .errors import (
-    SweepError,  # noqa: F401  (raised here; importable from here)
-    UsageError,
-)
+from .errors import SweepError, UsageError
+from .kernel_build import check_precision
 from .progress import Progress
 from .reference import METHODS, check_target_eps, describe_reference, load_reference, reference_record, save_reference
 from .reference import reference as compute_reference
 from .results_io import LOCK_FILE, DirectoryLock, load_npz, save_npz_atomic, write_text_atomic
 from .run import RunSession, load_run
+from .run_config import DEFAULT_CHAINS, RunSpec
 from .scene import GRID_G, GRID_RA, Scene
 from .variants import VARIANT_NAMES, get_variant
 
@@ -78,6 +79,82 @@ def _number_entry(name):
         except (TypeError, ValueError) as e:
             raise UsageError(f"{name}: {v!r} is not a number ({e})") from None
     return conv
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepParams:
+    """What a sweep runs, checked as it is made (the manifest keeps it as "params"): the
+    cells g x ra, the variants (by name, as the manifest keeps them; names and numbers are
+    resolved here), each run ending after `steps` chain-steps, `seconds` of device time or at
+    `target_mcse` (any of them; several: whichever comes first); the references
+    (lrt_cl.reference): the quadrature (``reference_method``, the default unless
+    reference_samples is given; ``reference_eps`` its error target) or Monte Carlo with
+    `reference_samples` samples each (default 2e7), or, with `reference_eps`, as many as
+    reach that eps_est."""
+    g: tuple = tuple(GRID_G)
+    ra: tuple = tuple(GRID_RA)
+    variants: tuple = VARIANT_NAMES
+    steps: float | None = 1e6
+    seconds: float | None = None
+    target_mcse: float | None = None
+    chains: int = DEFAULT_CHAINS
+    seed: int = 0
+    precision: str = "f64"
+    reference_method: str | None = None
+    reference_samples: float | None = None
+    reference_eps: float | None = None
+
+    def __post_init__(self):
+        def put(name, value):
+            object.__setattr__(self, name, value)
+        put("g", tuple(_check_list("g", list(self.g), _number_entry("g"))))
+        put("ra", tuple(_check_list("ra", list(self.ra), _number_entry("ra"))))
+        # the Python API's and the manifest's entry point: names resolved here
+        put("variants", tuple(_check_list("variants", list(self.variants), lambda v: get_variant(v).name)))
+        for gi in self.g:
+            for ri in self.ra:
+                Scene.cell(gi, ri)                      # every cell checked before anything is written
+        check_precision(self.precision)
+        if self.steps is None and self.seconds is None and self.target_mcse is None:
+            raise UsageError("give steps per run, seconds per run or target_mcse (any of them)")
+        method, samples = self.reference_method, self.reference_samples
+        if method is None:                # given samples ask for Monte Carlo
+            method = "quadrature" if samples is None else "mc"
+        if method not in METHODS:
+            raise UsageError(f"reference_method must be one of {METHODS}, got {method!r}")
+        if method == "quadrature" and samples is not None:
+            raise UsageError("reference_samples applies to reference_method 'mc' only")
+        if method == "mc" and samples is not None and self.reference_eps is not None:
+            raise UsageError("give reference_samples or reference_eps for reference_method 'mc', not both")
+        if method == "mc" and samples is None and self.reference_eps is None:
+            samples = DEFAULT_REFERENCE_SAMPLES
+        put("reference_method", method)
+        for name, val in (("steps", self.steps), ("chains", self.chains), ("reference_samples", samples)):
+            if val is None and name in ("steps", "reference_samples"):
+                continue
+            if not (isinstance(val, (int, float, np.number)) and np.isfinite(val) and val >= 1):
+                raise UsageError(f"{name} must be a number >= 1, got {val!r}")
+        put("steps", None if self.steps is None else float(self.steps))
+        put("chains", int(self.chains))
+        put("reference_samples", None if samples is None else float(samples))
+        put("seconds", None if self.seconds is None else positive("seconds", self.seconds))
+        put("target_mcse", None if self.target_mcse is None else positive("target_mcse", self.target_mcse))
+        put("seed", check_seed(self.seed))
+        if self.reference_eps is not None:
+            put("reference_eps", check_target_eps(self.reference_eps, "reference_eps"))
+
+    def to_json(self) -> dict:
+        d = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_json(cls, d: dict) -> SweepParams:
+        """The manifest's params (of any format this module reads: a sweep from before the
+        quadrature has no reference_method, and took Monte Carlo references)."""
+        d = {"reference_method": "mc", **d}
+        if d["reference_method"] == "mc" and d.get("reference_eps") is not None:
+            d["reference_samples"] = None     # the default that older sweeps recorded beside an eps target, unused
+        return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls) if f.name in d})
 
 
 # -- manifest ------------------------------------------------------------------
@@ -155,7 +232,7 @@ def _clear_checkpoints(out, run_id):
 
 
 # -- one run (also the Dask task) ----------------------------------------------
-def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
+def execute_run(out: str, entry: dict, params: SweepParams, device=None, progress=None,
                 checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, _queue=None) -> dict:
     """Run (or continue) one run of the sweep in this process; writes its run
     file and checkpoints, returns {id, file, sha256, summary}.  The manifest is
@@ -171,20 +248,21 @@ def execute_run(out: str, entry: dict, params: dict, device=None, progress=None,
         rec = load_run(run_path)
         c = rec["config"]
         if (c.get("variant"), c.get("seed"), c.get("scene", {}).get("g1"), c.get("scene", {}).get("ra")) != \
-                (entry["variant"], params["seed"], entry["g"], entry["ra"]):
+                (entry["variant"], params.seed, entry["g"], entry["ra"]):
             raise SweepError(f"{run_rel} exists but belongs to another run: refusing to overwrite it")
         _clear_checkpoints(out, run_id)
         return dict(id=run_id, file=run_rel, sha256=sha256_file(run_path), summary=_summary(rec))
     snap = load_checkpoint(out, run_id)
     if snap is not None:
         session = RunSession.restore(snap, ref, queue)
-        if session.config["variant"] != entry["variant"]:
+        if session.config.variant.name != entry["variant"]:
             raise SweepError(f"checkpoint of {run_id} belongs to another run")
     else:
-        session = RunSession.new(entry["variant"], entry["g"], entry["ra"], params["steps"],
-                                 seconds=params.get("seconds"), target_mcse=params.get("target_mcse"),
-                                 chains=params["chains"],
-                                 seed=params["seed"], precision=params["precision"], reference=ref, queue=queue)
+        # the manifest's entry, read here: its variant's name is resolved by RunSpec
+        spec = RunSpec(entry["variant"], Scene.cell(entry["g"], entry["ra"]), params.steps, seconds=params.seconds,
+                       target_mcse=params.target_mcse, chains=params.chains, seed=params.seed,
+                       precision=params.precision)
+        session = RunSession.new(spec, reference=ref, queue=queue)
     session.advance(progress=progress, label=run_id, checkpoint_interval=checkpoint_interval,
                     on_checkpoint=lambda s: save_checkpoint(out, run_id, s))
     rec = session.record()
@@ -201,57 +279,17 @@ def _summary(rec) -> dict:
 
 
 # -- the sweep -----------------------------------------------------------------
-def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float | None = 1e6, *,
-          seconds: float | None = None, target_mcse: float | None = None, chains: int = 16384,
-          seed: int = 0, precision: str = "f64", reference_method: str | None = None,
-          reference_samples: float | None = None, reference_eps: float | None = None,
-          checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
-          device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
-          log=None) -> dict:
-    """Run every (cell, variant) into a new results directory `out`; returns the manifest.
-
-    Each run ends after `steps` chain-steps, `seconds` of device time, or when its
-    reference-free error estimate reaches `target_mcse` (any of them; several:
-    whichever comes first); its summary says which ("stopped").
-
-    References (lrt_cl.reference) are the quadrature (``reference_method``, the
-    default unless reference_samples is given; ``reference_eps`` its error target) or Monte Carlo with
-    `reference_samples` samples each (default 2e7), or, with `reference_eps`, as
-    many as reach that eps_est (reference.reference_to_eps)."""
-    g = _check_list("g", list(g), _number_entry("g"))
-    ra = _check_list("ra", list(ra), _number_entry("ra"))
-    variants = _check_list("variants", list(variants), lambda v: get_variant(v).name)
-    for gi in g:
-        for ri in ra:
-            Scene.cell(gi, ri)                      # validate every cell before anything is written
-    if precision not in ("f64", "f32"):
-        raise UsageError(f"precision must be f64 or f32, got {precision!r}")
-    if steps is None and seconds is None and target_mcse is None:
-        raise UsageError("give steps per run, seconds per run or target_mcse (any of them)")
-    if target_mcse is not None and not (isinstance(target_mcse, (int, float)) and np.isfinite(target_mcse)
-                                        and target_mcse > 0):
-        raise UsageError(f"target_mcse must be a positive number, got {target_mcse!r}")
-    if reference_method is None:                # given samples ask for Monte Carlo
-        reference_method = "quadrature" if reference_samples is None else "mc"
-    if reference_method not in METHODS:
-        raise UsageError(f"reference_method must be one of {METHODS}, got {reference_method!r}")
-    if reference_method == "quadrature" and reference_samples is not None:
-        raise UsageError("reference_samples applies to reference_method 'mc' only")
-    if reference_method == "mc" and reference_samples is not None and reference_eps is not None:
-        raise UsageError("give reference_samples or reference_eps for reference_method 'mc', not both")
-    if reference_method == "mc" and reference_samples is None:
-        reference_samples = DEFAULT_REFERENCE_SAMPLES
-    for name, val in (("steps", steps), ("chains", chains), ("reference_samples", reference_samples)):
-        if val is None and name in ("steps", "reference_samples"):
-            continue
-        if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 1):
-            raise UsageError(f"{name} must be a number >= 1, got {val!r}")
-    if seconds is not None and not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
-        raise UsageError(f"seconds must be a positive number, got {seconds!r}")
-    if not 0 <= int(seed) < 2 ** 32:
-        raise UsageError(f"seed must lie in [0, 2**32), got {seed}")
-    if reference_eps is not None:
-        reference_eps = check_target_eps(reference_eps, "reference_eps")
+def sweep(out: str, params: SweepParams | None = None, *, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+          device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False, log=None,
+          **fields) -> dict:
+    """Run every (cell, variant) of `params` (or of SweepParams(**fields): g, ra, variants,
+    steps, seconds, target_mcse, chains, seed, precision, reference_method,
+    reference_samples, reference_eps) into a new results directory `out`; returns the
+    manifest.  Each run's summary says what ended it ("stopped")."""
+    if params is None:
+        params = SweepParams(**fields)
+    elif fields:
+        raise UsageError(f"give SweepParams or its fields, not both ({', '.join(sorted(fields))})")
     # a lock file alone is what a sweep that failed before its manifest leaves behind
     if os.path.exists(out) and (not os.path.isdir(out) or set(os.listdir(out)) - {LOCK_FILE}):
         if os.path.isfile(os.path.join(out, MANIFEST)):
@@ -268,28 +306,19 @@ def sweep(out: str, g=GRID_G, ra=GRID_RA, variants=VARIANT_NAMES, steps: float |
             raise SweepError(f"{out} already holds a sweep: continue it with --resume {out}")
         for sub in ("references", "runs", "checkpoints"):
             os.makedirs(os.path.join(out, sub), exist_ok=True)
-        return _new_sweep(out, g, ra, variants, steps, seconds, target_mcse, chains, seed, precision,
-                          reference_method, reference_samples, reference_eps, checkpoint_interval, device, dask,
-                          progress, quiet, log)
+        return _new_sweep(out, params, checkpoint_interval, device, dask, progress, quiet, log)
 
 
-def _new_sweep(out, g, ra, variants, steps, seconds, target_mcse, chains, seed, precision, reference_method,
-               reference_samples, reference_eps, checkpoint_interval, device, dask, progress, quiet, log) -> dict:
+def _new_sweep(out, params: SweepParams, checkpoint_interval, device, dask, progress, quiet, log) -> dict:
     queue = get_queue(device)
-    params = dict(g=g, ra=ra, variants=variants, steps=None if steps is None else float(steps),
-                  seconds=None if seconds is None else float(seconds),
-                  target_mcse=None if target_mcse is None else float(target_mcse), chains=int(chains), seed=int(seed),
-                  precision=precision, reference_method=reference_method,
-                  reference_samples=None if reference_samples is None else float(reference_samples),
-                  reference_eps=reference_eps)
     manifest: dict[str, Any] = dict(
         format=FORMAT, version=__version__, created=datetime.datetime.now().isoformat(timespec="seconds"),
         python=sys.version.split()[0], platform=platform.platform(), device=queue_info(queue).label,
-        params=params, references={}, runs=[])
-    for gi in g:
-        for ri in ra:
-            for v in variants:
-                manifest["runs"].append(dict(id=_run_id(gi, ri, v), g=gi, ra=ri, variant=v, seed=int(seed),
+        params=params.to_json(), references={}, runs=[])
+    for gi in params.g:
+        for ri in params.ra:
+            for v in params.variants:
+                manifest["runs"].append(dict(id=_run_id(gi, ri, v), g=gi, ra=ri, variant=v, seed=params.seed,
                                              file=None, sha256=None, status="pending"))
     _write_manifest(out, manifest)
     return _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_interval, log)
@@ -331,9 +360,9 @@ def _param_value(v):
 
 
 def _ensure_references(out, manifest, queue, progress, log):
-    p = manifest["params"]
-    for gi in p["g"]:
-        for ri in p["ra"]:
+    p = SweepParams.from_json(manifest["params"])
+    for gi in p.g:
+        for ri in p.ra:
             name = cell_name(gi, ri)
             entry = manifest["references"].get(name)
             if entry is not None:
@@ -342,11 +371,9 @@ def _ensure_references(out, manifest, queue, progress, log):
             rel = os.path.join("references", name + ".npz")
             if os.path.exists(os.path.join(out, rel)):
                 os.unlink(os.path.join(out, rel))   # our own unlisted leftover of a killed write: recompute
-            # sweeps from before the quadrature have no reference_method: Monte Carlo
-            method = p.get("reference_method", "mc")
-            eps = p.get("reference_eps") or None
-            mc = dict(seed=p["seed"], precision="f64") if method == "mc" else {}
-            samples = p["reference_samples"] if method == "mc" and eps is None else None
+            method, eps = p.reference_method, p.reference_eps
+            mc = dict(seed=p.seed, precision="f64") if method == "mc" else {}
+            samples = p.reference_samples if method == "mc" and eps is None else None
             ref = compute_reference(scene=Scene.cell(gi, ri), method=method, eps=eps, samples=samples, queue=queue,
                                     progress=progress, **mc)
             save_reference(os.path.join(out, rel), ref)
@@ -362,7 +389,7 @@ def _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_int
     _ensure_references(out, manifest, queue, bars, log)
     pending = [r for r in manifest["runs"] if r["status"] != "done"]
     tasks = {r["id"]: dict(r, reference=manifest["references"][cell_name(r["g"], r["ra"])]) for r in pending}
-    params = manifest["params"]
+    params = SweepParams.from_json(manifest["params"])
     overall = Progress(len(manifest["runs"]), "sweep", "runs", enabled=bars)
     overall.update(len(manifest["runs"]) - len(pending))
 

@@ -29,9 +29,7 @@ width 1 is, and slow on CPUs).
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import hashlib
 import json
 import os
 import signal
@@ -46,8 +44,8 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .errors import DeviceFault, ProgramFails  # noqa: F401  (ProgramFails: importable from here)
-from .kernel_build import sources_hash
+from .cache import cache_dir, device_key, key_lock, read_json, rule_hash, sources_hash, update_json
+from .errors import ProgramFails
 from .variants import StepBuild
 
 ENV_PROBE = "LRT_CL_PROBE"
@@ -106,13 +104,7 @@ ENV_CACHE_FILE = "LRT_CL_WIDTHS"
 
 
 def cache_file() -> str:
-    from .reference import cache_dir
     return os.environ.get(ENV_CACHE_FILE) or os.path.join(cache_dir(), "widths.json")
-
-
-def _device_key(device) -> dict:
-    return dict(platform=device.platform.name.strip(), platform_version=device.platform.version.strip(),
-                device=device.name.strip(), driver=device.driver_version.strip())
 
 
 #: the host modules whose code launches each family's kernels (part of the key)
@@ -121,41 +113,19 @@ FAMILY_MODULES = {"chains": ("chains", "variants"), "reference": ("reference",),
 
 def probe_key(device, program: Program) -> str:
     import importlib
-
-    from .reference import rule_hash
     host = rule_hash(sys.modules[__name__], *(importlib.import_module("." + m, __package__)
                                               for m in FAMILY_MODULES[program.family]))
-    return json.dumps(dict(_device_key(device), version=__version__, kernels=sources_hash(), host=host,
+    return json.dumps(dict(device_key(device), version=__version__, kernels=sources_hash(), host=host,
                            **dataclasses.asdict(program)), sort_keys=True)
 
 
 def _read_cache() -> dict:
-    try:
-        with open(cache_file()) as f:
-            data = json.load(f)
-        return data if isinstance(data, dict) else {}
-    except (OSError, ValueError):
-        return {}
+    return read_json(cache_file())
 
 
 def _write_cache(key: str, entry: dict) -> None:
-    """Add one verdict; under a lock, since probes of several processes (lrt-cl devices
-    --check, the test suite's device cases) write the same file."""
-    import fcntl
-    path = cache_file()
-    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    with open(path + ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        data = _read_cache()
-        data[key] = entry
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".widths.")
-        try:
-            with os.fdopen(fd, "w") as f:
-                json.dump(data, f, indent=1, sort_keys=True)
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+    """Add one verdict (lrt-cl devices --check and the test suite's workers write the same file)."""
+    update_json(cache_file(), key, entry)
 
 
 def device_spec(device) -> str:
@@ -188,22 +158,10 @@ def probe(device, program: Program) -> Verdict:
         return hit if hit is not None else _probe_now(device, program)
 
 
-@contextlib.contextmanager
 def _probing(device, program: Program):
     """Held while `program` is probed on `device`: one process probes it, the others wait
     for its verdict (each probe is 3 builds of the program, minutes on a cold cache)."""
-    import fcntl
-    key = hashlib.sha256(probe_key(device, program).encode()).hexdigest()[:16]
-    path = os.path.join(f"{cache_file()}.locks", key)
-    try:
-        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-        lock = open(path, "w")
-    except OSError:              # no lock where the cache cannot be written: probe unguarded
-        yield
-        return
-    with lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        yield
+    return key_lock(f"{cache_file()}.locks", probe_key(device, program))
 
 
 def _probe_now(device, program: Program) -> Verdict:

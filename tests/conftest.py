@@ -5,8 +5,6 @@ import sys
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(__file__))
-
 #: LRT_CL_FULL=1 (make test-full) runs the statistical tests at full size.
 FULL = os.environ.get("LRT_CL_FULL", "") not in ("", "0")
 

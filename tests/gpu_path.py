@@ -14,8 +14,6 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(__file__))
-
 #: (name, variant, precision, chains, groups, layout keywords, steps): each variant's program at
 #: least once, every kernel at least once per precision.  groups=1: every chain's increment of
 #: count_bins goes to the same row, so that a non-atomic count races.  600 chains: the scan's 256

@@ -115,7 +115,6 @@ def preconditioner(states, scene, variant, *, h, h2, reg, dt_fixed, dt_max, kapp
 
 def _cholesky(M):
     """Lower Cholesky factor in long double (numpy's is float64 only)."""
-    n = M.shape[0]
     L = np.zeros_like(M)
     for i in range(4):
         for j in range(i + 1):

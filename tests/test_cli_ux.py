@@ -50,9 +50,9 @@ def test_a_run_continues_from_the_states_another_left(tmp_path):
     assert held.shape == (64, 6) and source["steps"] == 6400 and source["variant"] == "metropolis"
     # the chain count comes from the file; the chains start where the first run left them (v1 and w
     # renormalised, as every start is: chains.prepare_states)
-    s = lrt_cl.RunSession.new("nodiv", 100, 0.25, steps=640, start=str(states), seed=4)
-    assert s.config["chains"] == 64 and s.config["start"]["mode"] == "states"
-    assert s.config["start"]["source"]["file"] == str(states) and len(s.config["start"]["sha256"]) == 64
+    s = lrt_cl.RunSession.new(lrt_cl.RunSpec("nodiv", lrt_cl.Scene.cell(100, 0.25), 640, start=str(states), seed=4))
+    assert s.config.chains == 64 and s.config.start["mode"] == "states"
+    assert s.config.start["source"]["file"] == str(states) and len(s.config.start["sha256"]) == 64
     np.testing.assert_array_equal(s.ens.states(), prepare_states(held, np.float64))
     np.testing.assert_allclose(s.ens.states(), held, rtol=0, atol=1e-15)
     r = _cli(*RUN[:-3], "--quiet", "--variant", "nodiv", "--steps", "640", "--start", str(states),

@@ -11,8 +11,8 @@ PACKAGE = pathlib.Path(lrt_cl.__file__).parent
 #: Everything inward takes the Variant (or a StepBuild) it was given.
 ENTRY_POINTS = {
     "cli": None,                                  # the whole CLI module
-    "run": {"RunSession.new", "RunSession._build"},
-    "sweeper": {"sweep"},
+    "run_config": {"RunSpec.__post_init__", "RunConfig.from_json"},
+    "sweeper": {"SweepParams.__post_init__"},
     "bench": {"run_bench"},
     "planner": {"plan"},
     "widths": {"_chains_workload"},

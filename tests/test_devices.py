@@ -14,7 +14,7 @@ from conftest import _test_devices, once_per_session
 
 from lrt_cl.device import list_devices
 from lrt_cl.device_check import check_case
-from lrt_cl.run import DEFAULT_CHAINS
+from lrt_cl.run_config import DEFAULT_CHAINS
 from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 
 #: every device found but simulators, or those LRT_CL_TEST_DEVICES names

@@ -1,20 +1,16 @@
 """Stability at the extremes of the scene (bounded subset of experiments/extremes.py):
 g from 1 to 1e6, r_a from 1e-3 to 0.95 of the section radius, both precisions."""
-import os
-import sys
 
 import numpy as np
 import pytest
 from conftest import FULL
+from extremes import EXTREME_CELLS, check  # experiments/, on the tests' path (pyproject.toml)
 from twin import random_states, twin_eval
 
 from lrt_cl.paths import evaluate_paths
 from lrt_cl.reference import reference
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "experiments"))
-from extremes import EXTREME_CELLS, check  # noqa: E402
 
 
 @pytest.mark.parametrize("g, ra", EXTREME_CELLS)
