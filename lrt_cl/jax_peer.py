@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +69,7 @@ def _normal(p, cx, a, b2):
 # of 16384 did not finish its first step in minutes (jax 0.10.2, CPU)
 def _cholesky(M):
     """L lower with M = L L^T."""
-    L = [[None] * 4 for _ in range(4)]
+    L: list[list[Any]] = [[None] * 4 for _ in range(4)]
     for i in range(4):
         for j in range(i + 1):
             s = M[i, j] - sum(L[i][k] * L[j][k] for k in range(j))
@@ -78,7 +79,7 @@ def _cholesky(M):
 
 
 def _solve_lower(L, y):
-    x = []
+    x: list[Any] = []
     for i in range(4):
         x.append((y[i] - sum(L[i, k] * x[k] for k in range(i))) / L[i, i])
     return jnp.stack(x)
@@ -86,7 +87,7 @@ def _solve_lower(L, y):
 
 def _solve_upper_t(L, y):
     """x with L^T x = y."""
-    x = [None] * 4
+    x: list[Any] = [None] * 4
     for i in reversed(range(4)):
         x[i] = (y[i] - sum(L[k, i] * x[k] for k in range(i + 1, 4))) / L[i, i]
     return jnp.stack(x)

@@ -30,7 +30,7 @@ from .cache import cache_dir, rule_hash, sources_hash
 from .checks import check_seed
 from .device import get_queue, local_size_for, queue_info
 from .errors import UsageError
-from .kernel_build import build_program, cell_buffer, check_precision, kernel, real_dtype
+from .kernel_build import Launch, build_program, cell_buffer, check_precision, kernel, real_dtype
 from .progress import Progress
 from .results_io import ResultFileError, check_writable, load_npz, save_npz_atomic
 from .scene import Scene
@@ -92,7 +92,8 @@ class ReferenceSampler:
         # right: lrt_cl/widths.py), chosen and built on the first draw
         self._lanes = lanes
         self.local_size = local_size    # of every launch where it divides it (None: local_size_for)
-        self._weights = self._bin_sums = None
+        self._weights: Launch | None = None
+        self._bin_sums: Launch | None = None
         self._cell = cell_buffer(queue, scene, precision)
         scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
         self._states_at = kernel(scalar, "reference_states_at")

@@ -93,7 +93,7 @@ class DirectoryLock:
 
     def __init__(self, directory: str):
         self.path = os.path.join(directory, LOCK_FILE)
-        self._fd = None
+        self._fd: int | None = None
 
     def __enter__(self):
         import fcntl

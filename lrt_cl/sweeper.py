@@ -372,7 +372,8 @@ def _ensure_references(out, manifest, queue, progress, log):
             if os.path.exists(os.path.join(out, rel)):
                 os.unlink(os.path.join(out, rel))   # our own unlisted leftover of a killed write: recompute
             method, eps = p.reference_method, p.reference_eps
-            mc = dict(seed=p.seed, precision="f64") if method == "mc" else {}
+            assert method is not None                  # SweepParams sets it
+            mc: dict[str, Any] = dict(seed=p.seed, precision="f64") if method == "mc" else {}
             samples = p.reference_samples if method == "mc" and eps is None else None
             ref = compute_reference(scene=Scene.cell(gi, ri), method=method, eps=eps, samples=samples, queue=queue,
                                     progress=progress, **mc)
