@@ -21,7 +21,10 @@ def run_on_dask(address, out, tasks, params, checkpoint_interval):
         from distributed import Client, as_completed
     except ImportError:
         raise UsageError("--dask needs the optional extra: pip install 'lrt_cl[distributed]'") from None
-    client = address if hasattr(address, "submit") else Client(address)
+    try:
+        client = address if hasattr(address, "submit") else Client(address)
+    except (ValueError, OSError) as e:           # an address that is not a scheduler's: the user's
+        raise UsageError(f"--dask {address}: no Dask scheduler there ({e})") from None
     try:
         futures = {client.submit(_task, out, t, params, checkpoint_interval, key=f"lrt-run-{t['id']}",
                                  pure=False): t["id"] for t in tasks}

@@ -63,6 +63,7 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
     cost_from_series.  ``reference`` only feeds the run record (the prediction does not use it)."""
     spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision)
+    variant = spec.variant                      # a name given to the Python API, resolved by RunSpec
     session = RunSession.new(spec, reference=reference, queue=queue)
     session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
     rec = session.record()

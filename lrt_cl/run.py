@@ -2,6 +2,7 @@
 series (method.md 3) and run statistics.  `lrt_cl.run(...)` and `lrt-cl run`."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -79,8 +80,11 @@ class RunSession:
             states, start_info = start_states(queue, scene, chains, spec.seed, precision, start_mode)
         else:
             states, start_info = given_start(queue, scene, given, precision, start_source)
-        params, pilot = resolve_time_steps(build, spec.step_params(), scene, queue, states, spec.seed, spec.dt,
-                                           spec.dt_max)
+        # a run's pilot tunes the correct kernel: a broken control run through lrt_cl.run keeps the time
+        # step of its correct twin (validation.stationarity_test pilots the broken one, as a bug is tuned)
+        pilot_build = dataclasses.replace(build, broken_term=None)
+        params, pilot = resolve_time_steps(pilot_build, spec.step_params(), scene, queue, states, spec.seed,
+                                           spec.dt, spec.dt_max)
         # a run with a time budget alone has no step count; `iterations` is then the cap that
         # places its record points
         config = RunConfig(build=build, scene=scene, params=params, chains=chains, seed=spec.seed,

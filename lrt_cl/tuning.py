@@ -29,6 +29,9 @@ def tune_time_step(queue, scene, build: StepBuild, params: StepParams, start_sta
     give them.  A broken control's build (StepBuild.broken_term) pilots its own kernel, as
     a bug would."""
     variant = build.variant
+    # the pilot runs the constraints' default arithmetic (scalar_constraints is a layout of the same
+    # math): a run's time step does not depend on it
+    build = dataclasses.replace(build, scalar_constraints=False)
     if not variant.hastings:
         raise UsageError("the pilot needs an acceptance rate: tune the Hastings twin instead")
     if target is None:
