@@ -98,7 +98,7 @@ def test_dask_path_matches_local(uninterrupted, tmp_path):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["run", "--variant", "nope", "--g", "100", "--ra", "0.25", "--steps", "10", "--out", "x.npz"], "invalid choice"),
+    (["run", "--variant", "nope", "--g", "100", "--ra", "0.25", "--steps", "10", "--out", "x.npz"], "unknown variant 'nope'"),
     (["run", "--variant", "full", "--g", "nan", "--ra", "0.25", "--steps", "10", "--out", "x.npz"], "finite"),
     (["run", "--variant", "full", "--g", "100", "--ra", "5", "--steps", "10", "--out", "/tmp/x.npz"], "ra must lie"),
     (["run", "--variant", "full", "--g", "100", "--ra", "0.25", "--steps", "-3", "--out", "x.npz"], "positive"),
