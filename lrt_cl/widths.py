@@ -65,7 +65,7 @@ CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGBUS, signal.SIGILL, signal.SIGFPE, si
 #: compiles a kernel anew for each local size)
 PROBE_CHAINS = 1024
 PROBE_GROUPS = 5
-#: steps of the workload compared, then of each of the three timed repeats
+#: steps of the workload compared, then of each timed run (_best_seconds)
 PROBE_STEPS, TIMED_STEPS = 6, 2
 
 
@@ -361,13 +361,27 @@ def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, Cal
 WORKLOADS = {"chains": _chains_workload, "reference": _reference_workload, "quadrature": _quadrature_workload}
 
 
-def _best_seconds(queue, work, repeats: int = 3) -> float:
+#: a timed repeat of a workload lasts at least this long (it runs the workload as many times):
+#: one run of the chains' workload is about a millisecond, within the machine's scheduling
+#: jitter, and the widths' times differ by less than that jitter (TIME_MARGIN)
+MIN_REPEAT_S = 0.03
+TIMED_REPEATS = 5
+
+
+def _best_seconds(queue, work, repeats: int = TIMED_REPEATS, min_repeat_s: float = MIN_REPEAT_S) -> float:
+    """Seconds of one run of `work`: the best of `repeats` repeats, each of as many runs as
+    last min_repeat_s (counted from a first run)."""
+    t = time.perf_counter()
+    work()
+    queue.finish()
+    runs = max(1, int(min_repeat_s / max(time.perf_counter() - t, 1e-6)) + 1)
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
-        work()
+        for _ in range(runs):
+            work()
         queue.finish()
-        times.append(time.perf_counter() - t)
+        times.append((time.perf_counter() - t) / runs)
     return min(times)
 
 
