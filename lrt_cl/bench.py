@@ -249,9 +249,9 @@ def bench_jax_rows(queue, scene, variants, precisions, chains, steps, repeats, r
             if v.name not in PEER_VARIANTS:
                 continue
             name = v.name
-            _, ts = tuned_chains(queue, scene, StepBuild(v, prec), states, 1)
+            tuned = tuned_chains(queue, scene, StepBuild(v, prec), states, 1)[0].step_params
             cpu0 = cpu_times()
-            r = run_in_child(scene, name, states, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], precision=prec,
+            r = run_in_child(scene, name, states, dt_fixed=tuned.dt_fixed, dt_max=tuned.dt_max, precision=prec,
                              steps=steps, repeats=repeats)["row"]
             ours = next((x for x in rows if x.get("variant") == name and x.get("precision") == prec
                          and x.get("device") == info.label and "steps_per_s" in x and not x.get("peer")

@@ -78,11 +78,11 @@ def resolve_time_steps(build: StepBuild, params: StepParams, scene, queue, state
 
 def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
                  params: StepParams | None = None, dt: float | None = None, dt_max: float | None = None,
-                 layout: Layout | None = None) -> tuple[Chains, dict]:
+                 layout: Layout | None = None) -> tuple[Chains, dict | None]:
     """An ensemble placed at `states`, its time steps tuned as a run tunes them (`params`:
     the step parameters before tuning, by default StepParams.defaults); returns (chains,
-    dict(params, pilot)).  A layout whose ``split`` is None takes the layout chooser's
-    choice (widths.choose_split)."""
+    the pilot's record or None), the tuned parameters being the chains' step_params.  A
+    layout whose ``split`` is None takes the layout chooser's choice (widths.choose_split)."""
     params = StepParams.defaults(scene, build.precision) if params is None else params
     params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
     layout = Layout() if layout is None else layout
@@ -90,4 +90,4 @@ def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: i
         layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
     ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout)
     ens.set_states(states)
-    return ens, dict(params=params, pilot=pilot, dt_fixed=params.dt_fixed, dt_max=params.dt_max)
+    return ens, pilot

@@ -63,7 +63,7 @@ def stationarity_test(queue, scene, build: StepBuild, ref, states, *, steps: int
     result: ``moved_fraction`` (chains whose state changed), ``lag_autocorrelation`` (of
     ln I between the start and step K, across chains) and ``states_finite``."""
     v, precision = build.variant, build.precision
-    ens, ts = tuned_chains(queue, scene, build, states, seed, dt=dt, dt_max=dt_max)
+    ens, _ = tuned_chains(queue, scene, build, states, seed, dt=dt, dt_max=dt_max)
     start, start_log_i = ens.states(), ens.log_intensity()
     ens.advance(steps)
     final = ens.states()
@@ -78,7 +78,8 @@ def stationarity_test(queue, scene, build: StepBuild, ref, states, *, steps: int
         rho = float(np.corrcoef(start_log_i, ens.log_intensity())[0, 1])
     res = chi_square_vs_reference(counts, ref["rho"], ref["rho_err"], scene.bin_solid_angles)
     # no NaN or inf may ever enter a chain state (v1, w)
-    res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"],
+    tuned = ens.step_params
+    res.update(variant=v.name, steps=steps, chains=len(states), dt_fixed=tuned.dt_fixed, dt_max=tuned.dt_max,
                hastings=v.hastings, states_finite=bool(finite.all()), bins_consistent=bins_consistent,
                moved_fraction=moved, lag_autocorrelation=rho,
                **{k: val for k, val in ens.statistics().items()})

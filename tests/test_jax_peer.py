@@ -26,9 +26,9 @@ def _peer_stationarity(queue, g, ra, name, drop_det_m=False):
     ref = reference(scene=sc, queue=queue)
     states, _ = exact_start(queue, sc, CHAINS, seed=3)
     v = get_variant(name)
-    _, ts = tuned_chains(queue, sc, StepBuild(v), states[:1024], 1)          # the kernels' time steps
+    tuned = tuned_chains(queue, sc, StepBuild(v), states[:1024], 1)[0].step_params     # the kernels' time steps
     steps = decorrelation_steps(v, sc)
-    out = run_in_child(sc, name, states, dt_fixed=ts["dt_fixed"], dt_max=ts["dt_max"], steps=steps, seed=101,
+    out = run_in_child(sc, name, states, dt_fixed=tuned.dt_fixed, dt_max=tuned.dt_max, steps=steps, seed=101,
                        drop_det_m=drop_det_m)
     final = out["states"]
     paths = evaluate_paths(queue, sc, final, "f64")
