@@ -11,8 +11,9 @@ import fcntl
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
+
+from .results_io import write_text_atomic
 
 #: the cache directory, where it is not ~/.cache/lrt_cl
 ENV_CACHE = "LRT_CL_CACHE"
@@ -69,14 +70,7 @@ def update_json(path: str, key: str, value) -> None:
         fcntl.flock(lock, fcntl.LOCK_EX)
         data = read_json(path)
         data[key] = value
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path) or ".", prefix="." + os.path.basename(path) + ".")
-        try:
-            with os.fdopen(fd, "w") as f:
-                json.dump(data, f, indent=1, sort_keys=True)
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+        write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True))
 
 
 @contextlib.contextmanager

@@ -7,7 +7,6 @@ STEP_PARAM_ARGS and step_params_t are generated from it (kernel_build.scene_head
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
@@ -61,10 +60,6 @@ class StepParams:
         """These parameters with the time steps a pilot (or the user) set."""
         return dataclasses.replace(self, dt_fixed=self.dt_fixed if dt_fixed is None else dt_fixed,
                                    dt_max=self.dt_max if dt_max is None else dt_max)
-
-    @property
-    def delta_max(self) -> float:
-        return 1.0 / math.sqrt(self.reg)
 
     def kernel_args(self, dtype) -> tuple:
         """The kernels' arguments (STEP_PARAM_FIELDS) in the build's real type: kappa^2 is
