@@ -29,6 +29,7 @@
 #define LRT_COMPACT_ITEMS 1
 #endif
 
+#if !LRT_STORE_FLOAT      /* (not in the float64 program of a float32 step: stencil.cl) */
 /* Launched as one work-group of LRT_COMPACT_ITEMS work-items: work-item t takes
  * a contiguous run of chains, counts its valid proposals, and after an
  * exclusive scan of the counts writes its run's entries of order. */
@@ -71,6 +72,7 @@ kernel void compact_valid(uint n, global const scalar_t *prop, global int *order
         for (uint k = s; s > 0 && k % LRT_WIDTH; ++k) order[k] = order[s - 1];
     }
 }
+#endif
 
 /* The compact blocks (of LRT_WIDTH positions) that hold valid proposals, shared
  * out among the launch's work-items along dimension 0 in contiguous runs: this

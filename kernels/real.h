@@ -149,6 +149,31 @@ typedef count_t __attribute__((aligned(4))) unaligned_count_t;
         if ((L).run) RUN_LANES(T, p, L) = w_; else SCATTER_LANES(T, p, (L).c, w_); } while (0)
 #endif
 
+/* The real type of the buffers, store_t (and store_lanes_t, one per chain), is
+ * real_t's but in one program: LRT_STORE_FLOAT (build option) builds a float64
+ * program on the buffers of a float32 one -- the divergence term's stencil
+ * paths of a float32 step (stencil.cl, lrt_cl/chains.py) -- whose loads
+ * convert to double (STORE_TO_REAL) and whose stores round to float
+ * (REAL_TO_STORE).  LANES_STORED(k, p) is element k of such a buffer. */
+#if LRT_STORE_FLOAT
+#if !LRT_DOUBLE
+#error "LRT_STORE_FLOAT is a float64 program on float32 buffers"
+#endif
+typedef float store_t;
+typedef VN(float) store_lanes_t;
+#define STORE_TO_REAL(x) CONVERT_REAL(x)
+#define REAL_TO_STORE(x) VN(convert_float)(x)
+#else
+typedef scalar_t store_t;
+typedef real_t store_lanes_t;
+#define STORE_TO_REAL(x) (x)
+#define REAL_TO_STORE(x) (x)
+#endif
+#define LANES_STORED(k, p) (((global store_lanes_t *)(p))[k])
+#if LRT_WIDTH > 1
+typedef store_lanes_t __attribute__((aligned(sizeof(store_t)))) unaligned_store_lanes_t;
+#endif
+
 #define RL(x) ((real_t)(x))
 #define SL(x) ((scalar_t)(x))
 

@@ -26,6 +26,13 @@
 /* field f of the chains L (a lanes_t, real.h), gathered */
 #define GATHER_FIELD(p, f, L) GATHER_AT(real_t, (p) + (size_t)(f) * n, L)
 #define GATHER_FIELD_V3(p, f, L) v3(GATHER_FIELD(p, f, L), GATHER_FIELD(p, (f) + 1, L), GATHER_FIELD(p, (f) + 2, L))
+/* the same from a buffer of store_t (real.h: a float32 program's, in the float64
+ * program of its divergence term), converted to real_t */
+#define STORED_V3(p, f) v3(STORE_TO_REAL(LANES_STORED(i, (p) + (size_t)(f) * n)), \
+                           STORE_TO_REAL(LANES_STORED(i, (p) + (size_t)((f) + 1) * n)), \
+                           STORE_TO_REAL(LANES_STORED(i, (p) + (size_t)((f) + 2) * n)))
+#define GATHER_STORED(p, f, L) STORE_TO_REAL(GATHER_AT(store_lanes_t, (p) + (size_t)(f) * n, L))
+#define GATHER_STORED_V3(p, f, L) v3(GATHER_STORED(p, f, L), GATHER_STORED(p, (f) + 1, L), GATHER_STORED(p, (f) + 2, L))
 
 /* Cached quantities that are constants of the variant are not stored after
  * init_chains, since every move would write the same values back (L = I

@@ -8,8 +8,17 @@
  *
  * Points, N_STENCIL of them (lrt_cl/buffers.py): s < 8 -> u = +-h e_j around 0
  * (j = s / 2, + for even s), for G and grad ln I; with the divergence term,
- * s >= 8 -> the same 8 around u0 = sgn h2 e_k, block (s - 8) / 8 = 2 k + (sgn > 0),
+ * s >= 8 -> +-h_div e_j around u0 = sgn h2 e_k, block (s - 8) / 8 = 2 k + (sgn > 0),
  * for the Jacobians at u0.  Width-generic (real.h).
+ *
+ * LRT_DIV_F64 (build option of a float32 step with the divergence term): the
+ * points s >= 8 are evaluated by the float64 program of stencil.cl on this
+ * program's buffers (LRT_STORE_FLOAT), at float64's steps, and only their
+ * differences, rounded to float, are stored: float32 evaluates each point's
+ * constraints with an absolute error of eps32 times their scale, and a
+ * difference of differences over 2 h h2 multiplies that by 1 / (h h2)
+ * (docs/stability.md, "Float32 divergence term").  Everything after the
+ * differences -- the metrics, their factors, div D -- is float32.
  */
 #ifndef LRT_STENCIL_H
 #define LRT_STENCIL_H
@@ -70,7 +79,7 @@ LRT_FN path_t stencil_point(const cell_t *cell, const chart_t *ch, int s, scalar
  * of G when the drift has the gradient term, never at the 64 points of the
  * divergence term, which differentiates only the constraints -- the path's
  * logarithms are then dead code, and are not computed. */
-LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
+LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch, global store_t *sten, scalar_t h, scalar_t h2,
                           int first, int store_log_i)
 {
     /* the pairs unrolled in scalar code; in vector code one pair's 16-lane paths
@@ -83,13 +92,13 @@ LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch,
     for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
         path_t Pp = stencil_point(cell, ch, s, h, h2), Pm = stencil_point(cell, ch, s + 1, h, h2);
         /* a walking pointer, not indices computed side by side (rule V2) */
-        global scalar_t *out = sten + SR_OFFSET(s, 0);
+        global store_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
         for (int f = 0; f < N_CONSTRAINTS; ++f) {
-            LANES_REAL(i, out) = Pp.c[f] - Pm.c[f];
+            LANES_STORED(i, out) = REAL_TO_STORE(Pp.c[f] - Pm.c[f]);
             out += n;
         }
-        if (store_log_i) LANES_REAL(i, out) = Pp.log_i - Pm.log_i;
+        if (store_log_i) LANES_STORED(i, out) = REAL_TO_STORE(Pp.log_i - Pm.log_i);
     }
 }
 
@@ -146,7 +155,7 @@ LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint 
 #pragma unroll
     for (int blk = 0; blk < 8; ++blk) {        /* around -h2 e_k, then +h2 e_k, k = blk / 2 */
         real_t Ms[10], gs[4];
-        stencil_metric(sten, n, i, 8 + 8 * blk, prm->h, prm->reg, 0, Ms, gs);
+        stencil_metric(sten, n, i, 8 + 8 * blk, prm->h_div, prm->reg, 0, Ms, gs);
         precond_div_column(Ms, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pc.ok);
     }
 #endif
@@ -156,15 +165,17 @@ LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint 
 
 #if LRT_WIDTH == 1
 /* Every point of chain i's stencil in the chart ch, in one work-item (the fused
- * step, init_chains), unrolled as scalar code is; ln I at the points of G where
- * store_log_i. */
-LRT_FN void stencil_all(const cell_t *cell, uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
-                        int store_log_i)
+ * step, init_chains), unrolled as scalar code is: the points of G with step h
+ * (ln I there where store_log_i), the divergence term's with h_div and h2. */
+LRT_FN void stencil_all(const cell_t *cell, uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h,
+                        scalar_t h_div, scalar_t h2, int store_log_i)
 {
     stencil_pairs(cell, n, i, ch, sten, h, h2, 0, store_log_i);
+#if !LRT_DIV_F64        /* else the float64 program's kernels fill the divergence term's blocks */
 #pragma unroll
     for (int first = STENCIL_BLOCK; first < N_STENCIL; first += STENCIL_BLOCK)
-        stencil_pairs(cell, n, i, ch, sten, h, h2, first, 0);
+        stencil_pairs(cell, n, i, ch, sten, h_div, h2, first, 0);
+#endif
 }
 #endif
 

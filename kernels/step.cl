@@ -54,7 +54,7 @@ kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *st
     path_t P = eval_path(&cell, v1, w);
     chart_t ch = chart_at(v1, w);
 #if LRT_NEEDS_STENCIL
-    stencil_all(&cell, n, i, &ch, sten, h, h2, 1);
+    stencil_all(&cell, n, i, &ch, sten, h, h_div, h2, 1);
 #endif
     precond_t pc = stencil_precondition(sten, n, i, &prm);
     FIELD(state, F_LOGI) = P.log_i;
@@ -67,6 +67,9 @@ kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *st
     FIELD(stats, S_MAX_DIV) = RL(0.0);
 }
 
+#if !LRT_DIV_F64
+/* (with LRT_DIV_F64 a step takes the float64 program's stencil kernel between
+ * its proposal and its decision: the split step alone) */
 kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global uint *counts, global real_t *stats,
                       global real_t *sten, uint seed, ulong step,
                       STEP_PARAM_ARGS)
@@ -88,7 +91,7 @@ kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *stat
     precond_t pn = {{RL(0.0)}};
     if (Pn.valid) {
         chart_t ch = chart_at(v1n, wn);
-        stencil_all(&cell, n, i, &ch, sten, h, h2, LRT_GRAD);
+        stencil_all(&cell, n, i, &ch, sten, h, h_div, h2, LRT_GRAD);
         pn = stencil_precondition(sten, n, i, &prm);
     }
 #else
@@ -97,3 +100,4 @@ kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *stat
     decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, Pn.valid, Pn.log_i, alpha_bin(Pn.cos_alpha),
                     &pn, u_acc);
 }
+#endif

@@ -30,6 +30,8 @@ DIVERGENCE_STENCIL_POINTS = STENCIL_POINTS + 8 * STENCIL_POINTS
 #: stencil points per work-item of the stencil kernel: one block of the 8 points around one
 #: centre (kernels/stencil.cl takes block 0 for G and grad ln I)
 STENCIL_BLOCK = STENCIL_POINTS
+#: blocks of the divergence term (blocks 1.. of the stencil): the 8 centres +-h2 e_k
+N_DIV_BLOCKS = (DIVERGENCE_STENCIL_POINTS - STENCIL_POINTS) // STENCIL_BLOCK
 
 
 def _offsets(fields) -> dict:

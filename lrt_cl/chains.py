@@ -13,6 +13,7 @@ import pyopencl.array as cla
 
 from .buffers import (
     COUNTERS,
+    N_DIV_BLOCKS,
     N_FIELDS,
     SCRATCH_BUFFERS,
     STATE,
@@ -240,6 +241,10 @@ class Chains:
         if not 1 <= groups <= n:
             raise UsageError(f"groups must lie in [1, chains={n}], got {groups}")
         split = DEFAULT_SPLIT if layout.split is None else bool(layout.split)
+        if build.div_in_f64 and not split:
+            raise UsageError(f"{build.variant.name} in float32 evaluates its divergence term in a float64 program "
+                             f"between its proposal and its decision: the split layout only (or "
+                             f"StepBuild.all_float32(), the all-float32 step)")
         walk_steps = WALK_STEPS if layout.walk_steps is None else layout.walk_steps
         if isinstance(walk_steps, bool) or int(walk_steps) != walk_steps or walk_steps < 1:
             raise UsageError(f"walk_steps must be an integer >= 1, got {walk_steps!r}")
@@ -259,7 +264,7 @@ class Chains:
         self._cell = cell_buffer(queue, scene, precision)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = typed_kernel(prg, "init_chains", precision)
-        self._step = typed_kernel(prg, "mcmc_step", precision)
+        self._step = None if build.div_in_f64 else typed_kernel(prg, "mcmc_step", precision)
         self._opts = opts
         self._probes: dict = {}
         # results never depend on the work-group size (tests check it); None: local_size_for
@@ -318,6 +323,19 @@ class Chains:
             else:
                 self._accept = typed_kernel(wide, "accept_step", precision)
             self.stencil_points = split_stencil_points(variant)
+        # a float32 step's divergence term in float64 (kernels/stencil.h LRT_DIV_F64): the stencil kernel of a
+        # float64 program on this ensemble's buffers (LRT_STORE_FLOAT), at the split step's width for the
+        # proposals and at width 1 for init_chains' states
+        self._div64: dict = {}
+        if build.div_in_f64:
+            div_opts = {**opts, "LRT_STORE_FLOAT": 1}
+            states64 = build_program(queue.context, scene, "f64", "stencil.cl", {**div_opts, "LRT_WIDTH": 1})
+            self._div64 = dict(cell=cell_buffer(queue, scene, "f64"),
+                               states=typed_kernel(states64, "stencil_states", "f64"),
+                               steps=np.array([params.h_div, params.h2], np.float64))
+            if self._stencil is not None:
+                wide64 = build_program(queue.context, scene, "f64", "stencil.cl", {**div_opts, "LRT_WIDTH": self.width})
+                self._div64["paths"] = typed_kernel(wide64, "stencil_paths", "f64")
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.step_index = 0
         self._unflushed = 0
@@ -335,6 +353,10 @@ class Chains:
         state.set(host.ravel())
         ok = cla.empty(self.queue, m, np.int32)
         local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,), self.local_size[0])
+        if self._div64:
+            h_div, h2 = self._div64["steps"]
+            self._div64["states"](self.queue, (m, N_DIV_BLOCKS), None, self._div64["cell"], np.uint32(m), state.data,
+                                  sten.data, h_div, h2)
         self._init(self.queue, (m,), local, self._cell, np.uint32(m), state.data, bins.data, ok.data, stats.data,
                    sten.data, *self._params)
         return ok.get()
@@ -380,6 +402,7 @@ class Chains:
             return
         assert steps == 1
         if not self.split:
+            assert self._step is not None
             self._step(self.queue, (self.n,), self.local_size, self._cell, n, state.data, bins.data, counters.data,
                        stats.data, self.sten.data, seed, step, *self._params)
             return
@@ -395,9 +418,19 @@ class Chains:
         k = (self._compact_items,)
         self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)
         size, ls = self._compact_launch
-        self._stencil(self.queue, size + (self.stencil_points // STENCIL_BLOCK,), None if ls is None else ls + (1,),
-                      self._cell, n, self.prop.data, self.order.data, self.valid_count.data, self.sten.data,
-                      self._params[0], self._params[1])
+        ls2 = None if ls is None else ls + (1,)
+        blocks = self.stencil_points // STENCIL_BLOCK
+        h, h_div, h2 = self._params[:3]
+        if self._div64:
+            # block 0 (G) in this program, the divergence term's blocks in the float64 one
+            self._stencil(self.queue, size + (1,), ls2, self._cell, n, self.prop.data, self.order.data,
+                          self.valid_count.data, self.sten.data, np.int32(0), h, h_div, h2)
+            self._div64["paths"](self.queue, size + (blocks - 1,), ls2, self._div64["cell"], n, self.prop.data,
+                                 self.order.data, self.valid_count.data, self.sten.data, np.int32(1),
+                                 np.float64(self.step_params.h), *self._div64["steps"])
+        else:
+            self._stencil(self.queue, size + (blocks,), ls2, self._cell, n, self.prop.data, self.order.data,
+                          self.valid_count.data, self.sten.data, np.int32(0), h, h_div, h2)
         self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, self.prop.data, self.sten.data,
                      self.order.data, self.valid_count.data, *self._params)
 

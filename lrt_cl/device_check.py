@@ -47,7 +47,6 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     from .device import get_queue
     from .scene import Scene
     from .start import exact_start
-    from .step_params import StepParams
     from .tuning import resolve_time_steps
     from .variants import StepBuild, get_variant
 
@@ -56,8 +55,11 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     v = get_variant(variant)                  # a child's argument: resolved here
     build = StepBuild(v, precision)
     states, _ = exact_start(queue, scene, chains, seed=5, precision=precision)
-    params, _ = resolve_time_steps(build, StepParams.defaults(scene, precision), scene, queue, states[:1024], 5)
-    layouts = {"walk" if walks(v) else "split": Layout(split=True), "fused": Layout(split=False)}
+    params, _ = resolve_time_steps(build, build.default_params(scene), scene, queue, states[:1024], 5)
+    # the fused layout against the split one; a float32 step with its divergence term in float64 has only
+    # the split one (chains.Chains), checked against its scalar width
+    other = ("split-w1", Layout(split=True, width=1)) if build.div_in_f64 else ("fused", Layout(split=False))
+    layouts = {"walk" if walks(v) else "split": Layout(split=True), other[0]: other[1]}
     finals = {}
     for name, layout in layouts.items():
         ens = Chains(queue, scene, build, chains, 5, params, layout=layout)

@@ -6,7 +6,6 @@ import dataclasses
 import json
 import math
 import time
-import warnings
 
 import numpy as np
 
@@ -23,8 +22,7 @@ from .scene import Scene
 from .start import given_start, resolve_start, start_states
 from .stats import errors_against, group_error
 from .tuning import resolve_time_steps
-from .variants import f32_divergence_warning
-from .widths import choose_split
+from .widths import choose_split, device_build
 
 RUN_FIELDS = {"counts": (1,), "counts_by_group": (2,), "steps": (0,), "seconds": (0,), "acceptance": (0,),
               "err_steps": (1,), "err_eps": (1,), "err_eps_omega": (1,), "err_seconds": (1,), "config": (0,)}
@@ -68,9 +66,6 @@ class RunSession:
         chains = spec.chains if spec.chains is not None else DEFAULT_CHAINS if given is None else len(given)
         if given is not None and len(given) != chains:
             raise UsageError(f"{len(given)} start states given for {chains} chains")
-        inaccurate = f32_divergence_warning(spec.variant, scene, precision)
-        if inaccurate:
-            warnings.warn(inaccurate, stacklevel=3)
         budget_only = spec.steps is None
         steps: float = MAX_BUDGET_STEPS if spec.steps is None else spec.steps
         n_iter = max(1, int(math.ceil(steps / chains)))
@@ -82,8 +77,9 @@ class RunSession:
             states, start_info = given_start(queue, scene, given, precision, start_source)
         # a run's pilot tunes the correct kernel: a broken control run through lrt_cl.run keeps the time
         # step of its correct twin (validation.stationarity_test pilots the broken one, as a bug is tuned)
+        build = device_build(queue.device, build)       # the divergence term as this device can run it
         pilot_build = dataclasses.replace(build, broken_term=None)
-        params, pilot = resolve_time_steps(pilot_build, spec.step_params(), scene, queue, states, spec.seed,
+        params, pilot = resolve_time_steps(pilot_build, spec.step_params(build), scene, queue, states, spec.seed,
                                            spec.dt, spec.dt_max)
         # a run with a time budget alone has no step count; `iterations` is then the cap that
         # places its record points

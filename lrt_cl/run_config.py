@@ -96,10 +96,11 @@ class RunSpec:
     def build(self) -> StepBuild:
         return StepBuild(self.variant, self.precision, self.scalar_constraints, self.broken_term)
 
-    def step_params(self) -> StepParams:
-        """The step parameters before any pilot (StepParams.defaults with the options given)."""
-        return StepParams.defaults(self.scene, self.precision, self.delta_max, h=self.h, h2=self.h2,
-                                   kappa=self.kappa)
+    def step_params(self, build: StepBuild | None = None) -> StepParams:
+        """The step parameters before any pilot (StepParams.defaults with the options given) of
+        `build` (default: this run's; widths.device_build may have changed its divergence term)."""
+        build = self.build if build is None else build
+        return build.default_params(self.scene, delta_max=self.delta_max, h=self.h, h2=self.h2, kappa=self.kappa)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,7 +148,7 @@ class RunConfig:
                     steps_requested=self.steps_requested, seconds_budget=self.seconds_budget,
                     target_mcse=self.target_mcse, chains=self.chains, iterations=self.iterations, seed=self.seed,
                     start=self.start, groups=self.groups, **self.params.to_json(), delta_max=self.delta_max,
-                    drop_det_m=b.broken_term == "det_m", broken_term=b.broken_term,
+                    div_precision=b.div_precision, drop_det_m=b.broken_term == "det_m", broken_term=b.broken_term,
                     scalar_constraints=b.scalar_constraints, pilot=self.pilot,
                     record_per_decade=self.record_per_decade, reference=self.reference, device=self.device,
                     version=self.version, layout=self.layout,
@@ -161,7 +162,11 @@ class RunConfig:
         if fmt not in (1, RUN_FORMAT):
             raise UsageError(f"run config of format {fmt!r}: this lrt_cl reads formats 1 and {RUN_FORMAT}")
         broken = d.get("broken_term") or resolve_broken_term(bool(d.get("drop_det_m", False)))
-        build = StepBuild(get_variant(d["variant"]), d["precision"], bool(d.get("scalar_constraints", False)), broken)
+        variant = get_variant(d["variant"])
+        # records from before div_precision: a float32 step was float32 throughout
+        div = d.get("div_precision", d["precision"] if variant.div else None)
+        build = StepBuild(variant, d["precision"], bool(d.get("scalar_constraints", False)), broken,
+                          div_precision=div)
         schedule = d.get("schedule")
         return cls(build=build, scene=Scene(**d["scene"]), params=StepParams.from_json(d), chains=int(d["chains"]),
                    seed=int(d["seed"]), groups=int(d["groups"]), iterations=int(d["iterations"]),

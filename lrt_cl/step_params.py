@@ -1,6 +1,7 @@
 """The parameters of a step (method.md 6-11) as one frozen value, and their defaults.
 
-`StepParams` is what every step kernel takes: the finite-difference steps h and h2, the
+`StepParams` is what every step kernel takes: the finite-difference steps h (of G and
+grad ln I), h_div and h2 (of the divergence term's Jacobians and of their difference), the
 regularisation eps = 1 / Delta_max^2, the fixed dt (fixed-dt variants), dt_max and kappa
 (adaptive ones).  `STEP_PARAM_FIELDS` is the kernels' argument order: the build header's
 STEP_PARAM_ARGS and step_params_t are generated from it (kernel_build.scene_header)."""
@@ -22,18 +23,28 @@ DT_FIXED_PREPRINT = 0.01   # variant 2
 #: by experiments/fd_steps.py (docs/stability.md): h = 3e-3 keeps G and grad
 #: within 6.6e-4 and, with h2 = 1e-2, gives the most accurate float32
 #: divergence term (0.18-4 % against float64; h2 = 3e-2 gives 0.08-21 %).
+#: The steps are those of the precision the points are evaluated in: the divergence term's
+#: (h_div, h2) are float64's in every build (DIV_PRECISION: a float32 step evaluates those
+#: points in float64, kernels/stencil.h LRT_DIV_F64), its G and grad ln I float32's.
 FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
+#: [decision] the precision of the divergence term's stencil paths, in every precision of the
+#: step: in float32 the term is biased by up to +450 % at the extremes, and by 1-23 % from its
+#: steps on the grid (docs/stability.md, "Float32 divergence term"); variants.StepBuild
+#: div_precision="f32" is the all-float32 step, for comparison and for devices without float64
+DIV_PRECISION = "f64"
 
 #: the step parameters of the kernels, in their argument order (kappa2 = kappa^2)
-STEP_PARAM_FIELDS = ("h", "h2", "reg", "dt_fixed", "dt_max", "kappa2")
+STEP_PARAM_FIELDS = ("h", "h_div", "h2", "reg", "dt_fixed", "dt_max", "kappa2")
 
 
 @dataclasses.dataclass(frozen=True)
 class StepParams:
-    """h, h2: the finite-difference steps of the chart derivatives and of the divergence term;
+    """h: the finite-difference step of the chart derivatives G and grad ln I; h_div, h2: those
+    of the divergence term (the Jacobians at +-h2 e_k, with step h_div, and their difference);
     reg: the metric's regularisation eps = 1 / Delta_max^2; dt_fixed: the time step of the
     fixed-dt variants; dt_max, kappa: the bound and scale of the adaptive step (method.md 8)."""
     h: float
+    h_div: float
     h2: float
     reg: float
     dt_fixed: float
@@ -45,15 +56,20 @@ class StepParams:
             object.__setattr__(self, f.name, positive(f.name, getattr(self, f.name)))
 
     @classmethod
-    def defaults(cls, scene, precision: str, delta_max: float = DELTA_MAX, *, h: float | None = None,
-                 h2: float | None = None, dt_fixed: float = DT_FIXED_PREPRINT, dt_max: float = DT_MAX,
-                 kappa: float = KAPPA) -> StepParams:
-        """The method's defaults for `scene` in `precision` (the FD steps of the precision unless
-        given; the scene decides nothing yet), dt_fixed and dt_max before any pilot."""
+    def defaults(cls, scene, precision: str, delta_max: float = DELTA_MAX, *, div_precision: str = DIV_PRECISION,
+                 h: float | None = None, h_div: float | None = None, h2: float | None = None,
+                 dt_fixed: float = DT_FIXED_PREPRINT, dt_max: float = DT_MAX, kappa: float = KAPPA) -> StepParams:
+        """The method's defaults for `scene` in `precision`, the divergence term's stencil paths
+        in `div_precision` (variants.StepBuild.div_precision): the FD steps of the precision the
+        points are evaluated in, unless given (h_div is h where both are evaluated alike; the
+        scene decides nothing yet), dt_fixed and dt_max before any pilot."""
         from .kernel_build import check_precision
         check_precision(precision)
-        fd_h, fd_h2 = FD_STEPS[precision]
-        return cls(h=fd_h if h is None else h, h2=fd_h2 if h2 is None else h2,
+        check_precision(div_precision)
+        h = FD_STEPS[precision][0] if h is None else h
+        if h_div is None:
+            h_div = h if div_precision == precision else FD_STEPS[div_precision][0]
+        return cls(h=h, h_div=h_div, h2=FD_STEPS[div_precision][1] if h2 is None else h2,
                    reg=1.0 / positive("delta_max", delta_max) ** 2, dt_fixed=dt_fixed, dt_max=dt_max, kappa=kappa)
 
     def with_time_steps(self, dt_fixed: float | None = None, dt_max: float | None = None) -> StepParams:
@@ -64,8 +80,8 @@ class StepParams:
     def kernel_args(self, dtype) -> tuple:
         """The kernels' arguments (STEP_PARAM_FIELDS) in the build's real type: kappa^2 is
         formed in float64 and then rounded, once."""
-        values = dict(h=self.h, h2=self.h2, reg=self.reg, dt_fixed=self.dt_fixed, dt_max=self.dt_max,
-                      kappa2=self.kappa ** 2)
+        values = dict(h=self.h, h_div=self.h_div, h2=self.h2, reg=self.reg, dt_fixed=self.dt_fixed,
+                      dt_max=self.dt_max, kappa2=self.kappa ** 2)
         return tuple(np.dtype(dtype).type(values[f]) for f in STEP_PARAM_FIELDS)
 
     def to_json(self) -> dict:
@@ -73,4 +89,6 @@ class StepParams:
 
     @classmethod
     def from_json(cls, d: dict) -> StepParams:
-        return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls)})
+        """Also a record from before h_div, whose divergence term took h."""
+        return cls(**{f.name: d[f.name] if f.name != "h_div" else d.get("h_div", d["h"])
+                      for f in dataclasses.fields(cls)})

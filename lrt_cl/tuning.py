@@ -13,7 +13,7 @@ from .chains import Chains, Layout
 from .errors import UsageError
 from .step_params import StepParams
 from .variants import PILOT_TARGET_MALA, PILOT_TARGET_RW, DtRule, StepBuild
-from .widths import choose_split
+from .widths import choose_split, device_build
 
 PILOT_CHAINS = 1024
 PILOT_STEPS = 20
@@ -81,9 +81,11 @@ def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: i
                  layout: Layout | None = None) -> tuple[Chains, dict | None]:
     """An ensemble placed at `states`, its time steps tuned as a run tunes them (`params`:
     the step parameters before tuning, by default StepParams.defaults); returns (chains,
-    the pilot's record or None), the tuned parameters being the chains' step_params.  A
-    layout whose ``split`` is None takes the layout chooser's choice (widths.choose_split)."""
-    params = StepParams.defaults(scene, build.precision) if params is None else params
+    the pilot's record or None), the tuned parameters being the chains' step_params, their
+    build the one the device runs (widths.device_build).  A layout whose ``split`` is None
+    takes the layout chooser's choice (widths.choose_split)."""
+    build = device_build(queue.device, build)
+    params = build.default_params(scene) if params is None else params
     params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
     layout = Layout() if layout is None else layout
     if layout.split is None:

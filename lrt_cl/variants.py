@@ -131,47 +131,69 @@ def get_variant(name) -> Variant:
 class StepBuild:
     """The build switches of a step program, as one value: the variant, the precision, the
     constraint layout and, for the tests' broken controls, the one Hastings term left out
-    (BROKEN_TERMS; "det_m" is drop_det_m).  ``extra_options``: (name, value) pairs of
-    kernel #defines that a study sets beside the variant's (experiments/option_ab.py
-    measures one).  ``options()`` are the program's #defines."""
+    (BROKEN_TERMS; "det_m" is drop_det_m).  ``div_precision``: the precision of the
+    divergence term's stencil paths (None for a variant without the term; by default
+    step_params.DIV_PRECISION, float64: a float32 step then evaluates them in a float64
+    program, kernels/stencil.h LRT_DIV_F64; "f32" is the all-float32 step, whose term is
+    wrong at the extremes).  ``extra_options``: (name, value) pairs of kernel #defines that
+    a study sets beside the variant's (experiments/option_ab.py measures one).
+    ``options()`` are the program's #defines."""
     variant: Variant
     precision: str = "f64"
     scalar_constraints: bool = False
     broken_term: str | None = None
     extra_options: tuple = ()
+    div_precision: str | None = None
 
     def __post_init__(self):
         from .kernel_build import check_precision
+        from .step_params import DIV_PRECISION
         check_precision(self.precision)
         resolve_broken_term(False, self.broken_term)
         object.__setattr__(self, "scalar_constraints", bool(self.scalar_constraints))
+        div = None
+        if self.variant.div:
+            div = DIV_PRECISION if self.div_precision is None else self.div_precision
+            check_precision(div)
+            if self.precision == "f64" and div != "f64":
+                raise UsageError("a float64 step evaluates its divergence term in float64 (div_precision f32 "
+                                 "is a float32 step's)")
+        object.__setattr__(self, "div_precision", div)
+
+    @property
+    def div_in_f64(self) -> bool:
+        """Whether the divergence term's stencil paths are a float64 program's in a float32 step."""
+        return self.precision == "f32" and self.div_precision == "f64"
 
     def options(self) -> dict:
         return {**self.variant.build_options(broken_term=self.broken_term),
-                "LRT_SCALAR_CONSTRAINTS": int(self.scalar_constraints), **dict(self.extra_options)}
+                "LRT_SCALAR_CONSTRAINTS": int(self.scalar_constraints), "LRT_DIV_F64": int(self.div_in_f64),
+                **dict(self.extra_options)}
 
     def with_variant(self, variant: Variant) -> StepBuild:
         """The same switches for another variant (a pilot of the Hastings twin)."""
-        return dataclasses.replace(self, variant=variant)
+        return dataclasses.replace(self, variant=variant, div_precision=self.div_precision if variant.div else None)
+
+    def all_float32(self) -> StepBuild:
+        """This step with its divergence term in float32 too (a device without float64 or
+        without the split step)."""
+        return dataclasses.replace(self, div_precision="f32" if self.variant.div else None)
+
+    def default_params(self, scene, **kw):
+        """step_params.StepParams.defaults for this build (its divergence term's steps)."""
+        from .step_params import DIV_PRECISION, StepParams
+        return StepParams.defaults(scene, self.precision, div_precision=self.div_precision or DIV_PRECISION, **kw)
 
 
-#: where the float32 divergence term matches the float64 oracle at the default FD steps: the
-#: grid cells and g = 1, r_a = 0.25; at g = 1e6, or r_a = 1e-3, it is biased by +110..+450 %
-#: (tests/test_oracle.py F32_DIV_BROKEN, docs/stability.md "Float32 divergence term at the extremes")
-F32_DIVERGENCE_MAX_G = 1e4
-F32_DIVERGENCE_MIN_RA = 0.025
-
-
-def f32_divergence_warning(v: Variant, scene, precision: str) -> str | None:
-    """A warning where a float32 run's divergence term is outside the range it was checked in."""
-    if precision != "f32" or not v.div:
+def f32_divergence_warning(build: StepBuild) -> str | None:
+    """Why a step whose divergence term is float32 (StepBuild.all_float32) does not follow the
+    float64 drift: None for any other step."""
+    if build.precision != "f32" or build.div_precision != "f32":
         return None
-    if max(scene.g1, scene.g2) <= F32_DIVERGENCE_MAX_G and scene.ra >= F32_DIVERGENCE_MIN_RA:
-        return None
-    return (f"{v.name} in float32 at g = {max(scene.g1, scene.g2):g}, r_a = {scene.ra:g}: its divergence term "
-            f"is checked only for g <= {F32_DIVERGENCE_MAX_G:g} and r_a >= {F32_DIVERGENCE_MIN_RA:g} and is "
-            f"known to be wrong beyond (docs/stability.md); the chain follows another drift "
-            f"({'still exact' if v.hastings else 'biased'}). Use precision f64 for this scene")
+    v = build.variant
+    return (f"{v.name} in float32 with its divergence term in float32 too: the term is not the float64 drift "
+            f"(biased by up to +450 % at the extremes and by 1-23 % from its steps on the grid, docs/stability.md); "
+            f"the chains follow another drift ({'the target is still exact' if v.hastings else 'biased'})")
 
 
 #: acceptance targets of the pilot: random-walk (0.234) and Langevin (0.574) optima

@@ -45,7 +45,7 @@ import numpy as np
 
 from . import __version__
 from .cache import cache_dir, device_key, key_lock, read_json, rule_hash, sources_hash, update_json
-from .errors import ProgramFails
+from .errors import DeviceChoiceError, ProgramFails
 from .variants import StepBuild
 
 ENV_PROBE = "LRT_CL_PROBE"
@@ -81,10 +81,12 @@ class Program:
     variant: str | None = None
     scalar_constraints: bool = False
     walk: bool = False
+    div_precision: str | None = None      # variants.StepBuild.div_precision
 
     def label(self) -> str:
         what = self.family if self.variant is None else f"{self.variant} ({'walk' if self.walk else 'split step'})"
-        return f"{what} {self.precision}" + (" [scalar constraints]" if self.scalar_constraints else "")
+        div = f" [divergence term {self.div_precision}]" if self.div_precision not in (None, self.precision) else ""
+        return f"{what} {self.precision}" + (" [scalar constraints]" if self.scalar_constraints else "") + div
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,7 +312,6 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
     from .chains import Chains, ChainsError, Layout
     from .scene import Scene
     from .start import exact_start
-    from .step_params import StepParams
     from .variants import StepBuild, get_variant
     v = get_variant(program.variant)            # a child's argument: resolved here
     scene = Scene.cell(100.0, 0.025)          # many invalid proposals (an invalid rate of about 0.6)
@@ -318,8 +319,8 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
     # steps long enough that most valid proposals are rejected too; kappa 0.1, so that the
     # adaptive rule kappa^2 / b^T M b binds and dt varies from chain to chain
     dt = 0.05 if v.precond else 1e-3
-    params = StepParams.defaults(scene, program.precision, dt_fixed=dt, dt_max=dt, kappa=0.1)
-    build = StepBuild(v, program.precision, program.scalar_constraints)
+    build = StepBuild(v, program.precision, program.scalar_constraints, div_precision=program.div_precision)
+    params = build.default_params(scene, dt_fixed=dt, dt_max=dt, kappa=0.1)
     layout = Layout(split=True, width=width, walk_steps=None if program.walk else 1)
     ens = Chains(queue, scene, build, PROBE_CHAINS, 5, params, groups=PROBE_GROUPS, layout=layout)
     try:
@@ -456,7 +457,31 @@ def chains_program(build: StepBuild, walk: bool | None = None) -> Program:
     from .chains import walks
     if walk is None:
         walk = walks(build.variant)
-    return Program("chains", build.precision, build.variant.name, build.scalar_constraints, bool(walk))
+    return Program("chains", build.precision, build.variant.name, build.scalar_constraints, bool(walk),
+                   build.div_precision)
+
+
+def device_build(device, build: StepBuild) -> StepBuild:
+    """The step build `device` runs: a float32 step evaluates its divergence term in a float64
+    program between proposal and decision (StepBuild.div_in_f64), which needs float64 and the
+    split step.  Without them the all-float32 step (StepBuild.all_float32), with a warning: its
+    drift is not the float64 one, though a Hastings variant's target stays exact; an unadjusted
+    variant, whose bias is its drift's, is refused."""
+    from .variants import f32_divergence_warning
+    if not build.div_in_f64:
+        return build
+    if not device.double_fp_config:
+        why = f"{device.name.strip()} has no float64"
+    elif not choose_split(device, build):
+        why = f"the split step of {build.variant.name} does not run on {device.name.strip()}"
+    else:
+        return build
+    if not build.variant.hastings:
+        raise DeviceChoiceError(f"{build.variant.name} in float32 takes its divergence term in float64, and {why}: "
+                                f"in float32 alone its drift, and so its bias, would not be the float64 one; "
+                                f"use precision f64 or a Hastings variant")
+    warnings.warn(f"{why}: {f32_divergence_warning(build.all_float32())}", RuntimeWarning, stacklevel=2)
+    return build.all_float32()
 
 
 def choose_split(device, build: StepBuild) -> bool:

@@ -74,8 +74,9 @@ def metric(G, reg):
     return np.einsum("nki,nkj->nij", G, G) + reg * np.eye(4, dtype=LD)
 
 
-def preconditioner(states, scene, variant, *, h, h2, reg, dt_fixed, dt_max, kappa):
-    """Everything method.md 6-8 defines at each state, as a dict of arrays:
+def preconditioner(states, scene, variant, *, h, h2, reg, dt_fixed, dt_max, kappa, h_div=None):
+    """Everything method.md 6-8 defines at each state (G and grad ln I with step h, the
+    divergence term's Jacobians at +-h2 e_k with step h_div, default h), as a dict of arrays:
     M, D, L (lower Cholesky factor), grad, b_grad, b_div, b, dt, and the whitened
     drift parts |L^T b_grad|, |L^T b_div|; plus the rounding scales of c and ln I."""
     states = np.asarray(states, LD)
@@ -94,7 +95,7 @@ def preconditioner(states, scene, variant, *, h, h2, reg, dt_fixed, dt_max, kapp
             for sgn in (1, -1):
                 u0 = np.zeros((n, 4), LD)
                 u0[:, k] = sgn * LD(h2)
-                Gk, _, _, _ = derivatives(states, basis, scene, LD(h), u0)
+                Gk, _, _, _ = derivatives(states, basis, scene, LD(h if h_div is None else h_div), u0)
                 Mk = metric(Gk, LD(reg))
                 Dk = np.linalg.inv(Mk.astype(np.float64)).astype(LD)
                 Dk = Dk + Dk @ (np.eye(4, dtype=LD) - Mk @ Dk)

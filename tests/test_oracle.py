@@ -32,14 +32,15 @@ from lrt_cl.buffers import N_FIELDS, STATE
 from lrt_cl.chains import Chains, Layout
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.step_params import DELTA_MAX, FD_STEPS, StepParams
+from lrt_cl.step_params import DELTA_MAX, DIV_PRECISION, StepParams
 from lrt_cl.variants import StepBuild, f32_divergence_warning, get_variant
 
 pytestmark = pytest.mark.oracle
 
-#: the four grid cells and the extremes g = 1, 1e6 x r_a = 0.25, 1e-3
+SECTION = Scene().section_radius
+#: the four grid cells, the extremes of docs/stability.md (experiments/extremes.py) and g = 1, r_a = 1e-3
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1.0, 1e-3), (1e6, 0.25),
-         (1e6, 1e-3)]
+         (1e6, 1e-3), (100.0, 1e-3), (1e4, 0.95 * SECTION)]
 TWO_CELLS = [(100.0, 0.25), (1e4, 0.025)]
 N_STATES = 1024
 #: kappa != 1, so that kappa and kappa^2 differ in the dt rule
@@ -111,11 +112,24 @@ def log_i_scale(precision, o, scene):
     return _eps(precision) * (np.abs(o) + scene.g1 + scene.g2)
 
 
+def _fd(precision) -> StepParams:
+    """The finite-difference steps of a default build in `precision` (h, h_div, h2)."""
+    return StepParams.defaults(Scene(), precision)
+
+
+def div_scale(precision) -> float:
+    """Rounding scale of the divergence term: its points' rounding (in DIV_PRECISION) over
+    h_div h2, and the working precision's rounding of the stored differences and the metrics,
+    over h2 (the difference of two D's)."""
+    fd = _fd(precision)
+    geometry = precision if precision == "f64" else DIV_PRECISION
+    return _eps(geometry) / (fd.h_div * fd.h2) + _eps(precision) / fd.h2
+
+
 def compare(fields, pre, variant, precision, where, scene):
     """Assert every cached quantity of the kernel against the oracle; returns the
     measured ratios to the rounding scales (for the table in __main__)."""
-    h, h2 = FD_STEPS[precision]
-    s1, s2 = _eps(precision) / h, _eps(precision) / (h * h2)
+    s1, s2 = _eps(precision) / _fd(precision).h, div_scale(precision)
     s_b = s2 if variant.div else s1
     ratios = {}
     checks = [("log_i", fields["log_i"], pre["log_i"], None),
@@ -148,8 +162,8 @@ def compare(fields, pre, variant, precision, where, scene):
 
 
 def _step_params(precision, **params) -> StepParams:
-    h, h2 = FD_STEPS[precision]
-    return StepParams(h=h, h2=h2, **dict(PARAMS, **params))
+    fd = _fd(precision)
+    return StepParams(h=fd.h, h_div=fd.h_div, h2=fd.h2, **dict(PARAMS, **params))
 
 
 def _ensemble(queue, variant, cell, precision, split=True, **params):
@@ -161,27 +175,19 @@ def _ensemble(queue, variant, cell, precision, split=True, **params):
 
 
 def _oracle(X, cell, variant, precision):
-    h, h2 = FD_STEPS[precision]
-    return oracle.preconditioner(X.astype(np.longdouble), Scene.cell(*cell), variant, h=h, h2=h2, **PARAMS)
+    fd = _fd(precision)
+    return oracle.preconditioner(X.astype(np.longdouble), Scene.cell(*cell), variant, h=fd.h, h_div=fd.h_div,
+                                 h2=fd.h2, **PARAMS)
 
 
-#: where the float32 divergence term is not the oracle's: its rounding, eps32 / (h h2) =
-#: 4e-3, times the condition of M in the narrowest lobes and holes, exceeds the term;
-#: measured bias of |L^T b_div| +1.1 (g = 1, r_a = 1e-3), +4.5 (g = 1e6, r_a = 0.25),
-#: +1.5 (g = 1e6, r_a = 1e-3) (docs/stability.md, "Float32 divergence term")
-F32_DIV_BROKEN = {(1.0, 1e-3), (1e6, 0.25), (1e6, 1e-3)}
-
-
-
-def test_runs_warn_where_the_f32_divergence_term_is_broken():
-    """lrt_cl.run warns (variants.f32_divergence_warning) on exactly the cells where the oracle
-    finds the float32 divergence term wrong, for the variants that have it."""
-    for cell in CELLS:
-        for name in ("full", "nograd", "nomala", "nodiv"):
-            v = get_variant(name)
-            warned = f32_divergence_warning(v, Scene.cell(*cell), "f32") is not None
-            assert warned == (cell in F32_DIV_BROKEN and v.div), (name, cell)
-            assert f32_divergence_warning(v, Scene.cell(*cell), "f64") is None
+def test_only_the_all_float32_step_warns_of_its_divergence_term():
+    """variants.f32_divergence_warning: the default float32 step takes its divergence term in
+    float64 (no warning); the all-float32 step (StepBuild.all_float32) is warned of."""
+    for name in ("full", "nograd", "nomala", "nodiv"):
+        v = get_variant(name)
+        assert f32_divergence_warning(StepBuild(v, "f32")) is None
+        assert f32_divergence_warning(StepBuild(v, "f64")) is None
+        assert (f32_divergence_warning(StepBuild(v, "f32").all_float32()) is not None) == v.div
 
 
 CASES = ([("full", c) for c in CELLS]
@@ -189,14 +195,8 @@ CASES = ([("full", c) for c in CELLS]
 
 
 def _params(cases):
-    out = []
-    for name, cell in cases:
-        for prec in ("f64", "f32"):
-            marks = ()
-            if prec == "f32" and cell in F32_DIV_BROKEN and get_variant(name).div:
-                marks = pytest.mark.xfail(strict=True, reason="float32 divergence term at this extreme (see above)")
-            out.append(pytest.param(name, cell, prec, marks=marks, id=f"{name}-{prec}-g{cell[0]:g}-ra{cell[1]:g}"))
-    return out
+    return [pytest.param(name, cell, prec, id=f"{name}-{prec}-g{cell[0]:g}-ra{cell[1]:g}")
+            for name, cell in cases for prec in ("f64", "f32")]
 
 
 @pytest.mark.parametrize("name, cell, precision", _params(CASES))
@@ -215,11 +215,67 @@ def test_cached_preconditioner_of_each_layout_matches_the_oracle(queue, name, ce
             Scene.cell(*cell))
 
 
+#: the float64 drift in float32 (the float32 issue's tolerances): the bias of |L^T b_div| over
+#: the states, and the whitened per-state error |L^T (b - b_o)| / |L^T b_o| at its 99th percentile
+F64_DRIFT_BIAS = 0.01
+F64_DRIFT_Q99 = 0.10
+
+
+def divergence_errors(fields, pre):
+    """(bias of |L^T b_div|, 99th percentile of the per-state whitened error) of the kernel's
+    drift b against the oracle's b_div, for a variant whose drift is the divergence term
+    alone (nograd), whitened with the oracle's L."""
+    L = pre["L"].astype(np.float64)
+    b_o = pre["b_div"].astype(np.float64)
+    w_o = np.linalg.norm(np.einsum("nji,nj->ni", L, b_o), axis=1)
+    err = np.linalg.norm(np.einsum("nji,nj->ni", L, fields["b"] - b_o), axis=1) / w_o
+    return float(np.mean(fields["div_w"] / w_o - 1.0)), float(np.quantile(err, 0.99))
+
+
+def _f64_drift_params(cells):
+    out = [pytest.param(c, "default", id=f"g{c[0]:g}-ra{c[1]:g}") for c in cells]
+    # the control: the all-float32 step's term is not the float64 drift at this extreme (bias +150 %)
+    out.append(pytest.param((1e6, 1e-3), "all-f32", id="all-f32-g1e6-ra0.001"))
+    return out
+
+
+@pytest.mark.parametrize("cell, build", _f64_drift_params(CELLS))
+def test_float32_divergence_term_is_the_float64_drift(queue, cell, build):
+    """float32's divergence term against the oracle's at float64's steps (h_div, h2), where
+    init_chains (float64 program at width 1) and the split step (at its chosen width) compute
+    it: bias <= 1 %, per-state error <= 10 % on 99 % of states.  The all-float32 step must
+    fail it at g = 1e6, r_a = 1e-3 (the test's power)."""
+    v = get_variant("nograd")
+    b = StepBuild(v, "f32") if build == "default" else StepBuild(v, "f32").all_float32()
+    fd = b.default_params(Scene.cell(*cell))
+    states = _states(queue, cell, "f32")
+    ens = Chains(queue, Scene.cell(*cell), b, len(states), 5,
+                 StepParams(h=fd.h, h_div=fd.h_div, h2=fd.h2, **PARAMS), layout=Layout(split=True))
+    ens.set_states(states)
+    f64 = _fd("f64")
+    where = []
+    start = kernel_fields(ens)
+    ens.advance(1)
+    after = kernel_fields(ens)
+    moved = np.any(after["X"] != start["X"], axis=1)
+    assert moved.sum() > N_STATES // 10, "too few proposals accepted to test the split step"
+    for name, fields in (("init", start), ("split step", {k: x[moved] for k, x in after.items()})):
+        pre = oracle.preconditioner(fields["X"].astype(np.longdouble), Scene.cell(*cell), v, h=fd.h,
+                                    h_div=f64.h_div, h2=f64.h2, **PARAMS)
+        bias, q99 = divergence_errors(fields, pre)
+        where.append((name, bias, q99))
+    bad = [w for w in where if abs(w[1]) > F64_DRIFT_BIAS or w[2] > F64_DRIFT_Q99]
+    if build == "default":
+        assert not bad, f"the float32 divergence term is not the float64 drift: {bad}"
+    else:
+        assert len(bad) == 2, f"the all-float32 term passes the float64 drift's tolerances: {where}"
+
+
 @pytest.mark.parametrize("precision", ["f64", "f32"])
 @pytest.mark.parametrize("cell", TWO_CELLS, ids=lambda c: f"g{c[0]:g}-ra{c[1]:g}")
 def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precision):
     v = get_variant("full")
-    h, h2 = FD_STEPS[precision]
+    h = _fd(precision).h
     eps = _eps(precision)
     ens = _ensemble(queue, v, cell, precision)
     X = kernel_fields(ens)["X"]
@@ -242,11 +298,11 @@ def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precisio
     to = np.asarray(to, np.float64).astype(ens.dtype).astype(np.float64)      # as the kernel holds X'
     lq_kernel = ens.proposal_log_q(X, to)
     lq_oracle = np.asarray(oracle.log_q(pre, X, to), np.float64)
-    # relative to 1 + |ln q|, in units of eps/(h h2): the density holds b, whose divergence
-    # term carries that rounding
+    # relative to 1 + |ln q|, in units of the divergence term's rounding scale: the density holds
+    # b, whose divergence term carries that rounding
     size = 1.0 + np.abs(lq_oracle)
-    r = np.abs(lq_kernel - lq_oracle) / size / (eps / (h * h2))
-    assert r.max() <= FACTOR["log_q"], f"ln q: {r.max():.3g} x eps/(h h2) (state {int(np.argmax(r))})"
+    r = np.abs(lq_kernel - lq_oracle) / size / div_scale(precision)
+    assert r.max() <= FACTOR["log_q"], f"ln q: {r.max():.3g} x the div term's scale (state {int(np.argmax(r))})"
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
@@ -295,10 +351,9 @@ def _ratio_table():
             line = "  ".join(f"{k} {max(abs(r0.get(k, 0)), abs(r1.get(k, 0))):.2g}" for k in r0)
             print(f"{name:10s} {prec} g={cell[0]:g} ra={cell[1]:g}  {line}", flush=True)
             for k in r0:
-                if prec != "f32" or cell not in F32_DIV_BROKEN or not v.div:
-                    key = (k, prec) if "bias" in k else k
-                    worst[key] = max(worst.get(key, 0), abs(r0[k]), abs(r1.get(k, 0)))
-    print("largest (the F32_DIV_BROKEN cases left out):",
+                key = (k, prec) if "bias" in k else k
+                worst[key] = max(worst.get(key, 0), abs(r0[k]), abs(r1.get(k, 0)))
+    print("largest:",
           ", ".join(f"{k}: {x:.2g}" for k, x in sorted(worst.items(), key=str)))
 
 
