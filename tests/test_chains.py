@@ -41,15 +41,22 @@ def cell_data(queue):
 
 
 def _ensemble(queue, scene, name, n, seed=5, precision="f64", *, groups=chains_mod.DEFAULT_GROUPS, broken_term=None,
-              scalar_constraints=False, dt=None, dt_fixed=None, dt_max=None, kappa=1.0, **layout):
+              scalar_constraints=False, dt=None, dt_fixed=None, dt_max=None, kappa=1.0, div_precision=None, **layout):
     """An ensemble of the named variant at fixed time steps (the tests' defaults), `layout`
     the keywords of chains.Layout."""
     v = get_variant(name)
     dt_fixed = dt_fixed if dt_fixed is not None else dt if dt is not None else (0.01 if v.precond else 1e-4)
-    params = StepParams.defaults(scene, precision, dt_fixed=dt_fixed, kappa=kappa,
-                                 dt_max=dt_max if dt_max is not None else (0.3 if v.precond else 1e-4))
-    build = StepBuild(v, precision, scalar_constraints, broken_term)
+    build = StepBuild(v, precision, scalar_constraints, broken_term, div_precision=div_precision)
+    params = build.default_params(scene, dt_fixed=dt_fixed, kappa=kappa,
+                                  dt_max=dt_max if dt_max is not None else (0.3 if v.precond else 1e-4))
     return Chains(queue, scene, build, n, seed, params, groups=groups, layout=Layout(**layout))
+
+
+def reference_layout(name, precision, div_precision=None) -> tuple:
+    """(split, width) of the layout the others are compared with: the fused step, or the split
+    step at width 1 where a float32 step takes its divergence term in float64 (split only)."""
+    build = StepBuild(get_variant(name), precision, div_precision=div_precision)
+    return (True, 1) if build.div_in_f64 else (False, None)
 
 
 def _chart_roundtrip(queue, sc, states, u, precision="f64"):
@@ -222,17 +229,24 @@ def test_histogram_count_forms_agree(queue):
                                                         ("full", "f64", (1, 8, 16)),
                                                         ("nomala", "f64", (1, 16)),
                                                         ("metropolis", "f32", (1, 8, 16)),
-                                                        ("full", "f32", (1, 16))])
+                                                        ("full", "f32", (1, 8, 16)),
+                                                        ("full", "f32-all", (1, 16))])
 def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
     """kernels/step_split.cl (five launches: the early reject's compaction among them) with its stencil and accept
     kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
-    against mcmc_step: same random numbers and formulas, so identical chains."""
+    against mcmc_step: same random numbers and formulas, so identical chains.  A float32 step
+    with its divergence term in float64 (the float64 program's stencil kernel, at each width)
+    has no fused step: its widths against width 1; "f32-all" is the all-float32 step."""
+    div_precision = "f32" if precision == "f32-all" else None
+    precision = precision[:3]
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
-    for split, width in ((False, None),) + tuple((True, w) for w in kept_widths(queue, variant, precision, widths)):
+    first = reference_layout(variant, precision, div_precision)
+    kept = kept_widths(queue, variant, precision, widths, div_precision)
+    for split, width in (first,) + tuple((True, w) for w in kept if (True, w) != first):
         ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, split=split, local_size=64,
-                        width=width)
+                        width=width, div_precision=div_precision)
         assert ens.width == (width or 1)
         ens.set_states(states)
         ens.advance(15)
@@ -261,9 +275,8 @@ def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width)
     n = 1024
     states, _ = exact_start(queue, sc, n, seed=9, precision=precision)
     out, runs = [], []
-    for split in (False, True):
-        ens = _ensemble(queue, sc, variant, n, seed=5, precision=precision, split=split, local_size=64,
-                        width=width if split else None)
+    for split, w in (reference_layout(variant, precision), (True, width)):
+        ens = _ensemble(queue, sc, variant, n, seed=5, precision=precision, split=split, local_size=64, width=w)
         ens.set_states(states)
         for _ in range(12):
             ens.advance(1)

@@ -15,9 +15,10 @@ Tolerances.  Kernel and oracle difference at the same chart points, so their
 central differences have the same truncation error; what differs is rounding.  A
 first derivative with step h carries a relative rounding error of about
 eps_p / h (eps_p: the precision's machine epsilon), the divergence term, a
-difference of Jacobians over 2 h2, about eps_p / (h h2); the condition of the path
-and of M multiplies both.  Each quantity's per-state tolerance is that scale times
-a factor FACTOR[q] set at 10x the largest ratio measured over the six cells, both
+difference of Jacobians over 2 h2, about eps_g / (h_div h2) + eps_p / h2 (div_scale;
+eps_g: the epsilon of its points, float64 in both precisions); the condition of the
+path and of M multiplies both.  Each quantity's per-state tolerance is that scale
+times a factor FACTOR[q] set at 10x the largest ratio measured over the cells, both
 precisions and both layouts (python tests/test_oracle.py prints the ratios).  In
 float32 that tolerance is wide (eps/h = 4e-5 x the factor), so each quantity's mean
 signed relative error over the states (its bias) is held to BIAS[precision] too:
@@ -47,8 +48,8 @@ N_STATES = 1024
 PARAMS = dict(dt_fixed=0.01, dt_max=0.3, kappa=0.7, reg=1.0 / DELTA_MAX ** 2)
 
 #: per-state tolerance factor of each quantity, in units of its rounding scale (eps/h,
-#: or eps/(h h2) where the divergence term enters); the measured maxima over every case
-#: but the one marked F32_DIV_BROKEN in the comments (python tests/test_oracle.py)
+#: or div_scale where the divergence term enters); the measured maxima over every case in the
+#: comments (python tests/test_oracle.py)
 FACTOR = dict(M=20,          # 2.2
               b=3e4,         # 380 (nodiv, g = 1e4, r_a = 0.025); 2.7e3 for nograd at g = 1e6, r_a = 0.25
               dt=300,        # 49 (g = 1e6)
@@ -56,12 +57,12 @@ FACTOR = dict(M=20,          # 2.2
               div_w=5e4,     # 4.8e3 (g = 1e6, r_a = 0.25)
               G=10,          # 0.70
               grad=150,      # 13.8
-              log_q=10,      # 0.99 (units of eps/(h h2): ln q holds b_div)
+              log_q=10,      # 0.99 (units of div_scale: ln q holds b_div)
               log_i=50)      # 4.9, in units of eps (|ln I| + g1 + g2)
 #: largest |bias| (mean relative error projected on the oracle's value, over the states);
 #: measured maxima in the comments.  A factor 1.1 on a term moves its bias by ~0.1.
 BIAS = {"f64": dict(b=1e-5, dt=1e-5, grad_w=1e-5, div_w=1e-4),      # 4.3e-8, 2.6e-8, 3e-11, 8.2e-6
-        "f32": dict(b=1e-2, dt=1e-3, grad_w=1e-3, div_w=3e-2)}      # 1.4e-3, 5.5e-5, 7.7e-6, 7.6e-3
+        "f32": dict(b=5e-3, dt=1e-4, grad_w=2e-3, div_w=5e-3)}      # 6.8e-4, 5.5e-6, 1.9e-4, 4.0e-4
 
 
 def _eps(precision):
