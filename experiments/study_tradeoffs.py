@@ -61,7 +61,7 @@ def study_dt(ctx):
 
 
 def study_fd(ctx):
-    h0, h20 = FD_STEPS["f64"]
+    h0, h20 = FD_STEPS["f64"]["h"], FD_STEPS["f64"]["h2"]
     rows = [one(f"full h={h:g}", "full", ctx, h=h) for h in (1e-7, h0, 1e-3)]
     rows += [one(f"full h2={x:g}", "full", ctx, h2=x) for x in (2e-5, 2e-3, 2e-2)]
     rows += [one(f"nomala h2={x:g}", "nomala", ctx, h2=x) for x in (2e-5, h20, 2e-3, 2e-2)]
@@ -122,7 +122,7 @@ def main(argv=None):
     sc = Scene.cell(a.g, a.ra)
     ctx = dict(queue=q, scene=sc, steps=a.steps, ref=reference(scene=sc, queue=q))
     print(f"device: {queue_info(q).label}; {sc.label()}; {a.steps:.3g} chain-steps per run; "
-          f"defaults kappa={KAPPA}, dt_max={DT_MAX}, h, h2 = {FD_STEPS['f64']}")
+          f"defaults kappa={KAPPA}, dt_max={DT_MAX}, h, h2 = {h0}, {h20}")
     for name in (STUDIES if a.study == "all" else [a.study]):
         print(f"{name}:", flush=True)
         t = time.perf_counter()

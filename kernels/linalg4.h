@@ -35,6 +35,42 @@ LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10], real_t inv[4])
     return ok;
 }
 
+/* The factor L of M = G^T G + reg I from the rows g of G as they are read,
+ * without forming M: L^T starts as sqrt(reg) I and each row is rotated into it
+ * (Givens rotations: a stable rank-one update of the factor).  Forming M
+ * squares G's condition, and float32 cannot hold M where |G|^2 / reg nears
+ * 1 / eps32 (the narrowest holes: its Cholesky pivots then fail); rotated in,
+ * the factor keeps G's own condition.  factor_init(root_reg, L), then
+ * factor_add_row for each row; the diagonal stays >= root_reg > 0. */
+LRT_FN void factor_init(scalar_t root_reg, real_t L[10])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+#pragma unroll
+        for (int j = 0; j <= i; ++j) L[TRI(i, j)] = RL((i == j) ? root_reg : SL(0.0));
+    }
+}
+
+LRT_FN void factor_add_row(real_t L[10], const real_t g[4])
+{
+    real_t x[4] = {g[0], g[1], g[2], g[3]};
+#pragma unroll
+    for (int j = 0; j < 4; ++j) {
+        /* the rotation of (row j of L^T, x) that zeroes x_j */
+        const real_t d = L[TRI(j, j)];
+        const real_t r = sqrt(d * d + x[j] * x[j]);
+        const real_t ir = RL(1.0) / r;
+        const real_t c = d * ir, s = x[j] * ir;
+        L[TRI(j, j)] = r;
+#pragma unroll
+        for (int k = j + 1; k < 4; ++k) {
+            const real_t l = L[TRI(k, j)];
+            L[TRI(k, j)] = c * l + s * x[k];
+            x[k] = c * x[k] - s * l;
+        }
+    }
+}
+
 LRT_FN void inverse_diagonal(const real_t L[10], real_t inv[4])
 {
 #pragma unroll

@@ -48,7 +48,7 @@ typedef struct {
 
 /* M = G^T G + reg I, packed, summed one constraint row g = dc_k/du at a time
  * (metric_init, then metric_add_row for k = 0 .. N_CONSTRAINTS - 1), as the
- * rows are read (stencil_metric): G is never held whole.  metric_init(1, M) is
+ * rows are read (stencil.h stencil_factor): G is never held whole.  metric_init(1, M) is
  * M = I, the metric of T = 1. */
 LRT_FN void metric_init(scalar_t reg, real_t M[10])
 {
@@ -73,13 +73,13 @@ LRT_FN void metric_add_row(real_t M[10], const real_t g[4])
  *   precond_div_column  one column of D~ at u = +-h2 e_k, added to b_div
  *   precond_finish      b = b_grad + b_div, whitened norms, dt, finiteness */
 /* (div D)_i = sum_k dD_ik/du_k: column k of D(u) at u = sgn h2 e_k, from the
- * metric Ms there (in this state's chart), enters with weight sgn / (2 h2). */
-LRT_FN void precond_div_column(const real_t Ms[10], int k, scalar_t sgn_inv2h2, real_t b_div[4], mask_t *ok)
+ * factor Ls of the metric there (in this state's chart), enters with weight
+ * sgn / (2 h2). */
+LRT_FN void precond_div_column(const real_t Ls[10], const real_t inv[4], int k, scalar_t sgn_inv2h2, real_t b_div[4])
 {
-    real_t Ls[10], inv[4], col[4];
+    real_t col[4];
     real_t ek[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
     ek[k] = RL(1.0);
-    *ok &= cholesky4(Ms, Ls, inv);
     solve_spd4(Ls, inv, ek, col);
 #pragma unroll
     for (int i = 0; i < 4; ++i) b_div[i] += RL(0.5) * sgn_inv2h2 * col[i];

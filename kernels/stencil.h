@@ -12,13 +12,14 @@
  * for the Jacobians at u0.  Width-generic (real.h).
  *
  * LRT_DIV_F64 (build option of a float32 step with the divergence term): the
- * points s >= 8 are evaluated by the float64 program of stencil.cl on this
- * program's buffers (LRT_STORE_FLOAT), at float64's steps, and only their
- * differences, rounded to float, are stored: float32 evaluates each point's
- * constraints with an absolute error of eps32 times their scale, and a
- * difference of differences over 2 h h2 multiplies that by 1 / (h h2)
- * (docs/stability.md, "Float32 divergence term").  Everything after the
- * differences -- the metrics, their factors, div D -- is float32.
+ * divergence term -- its 64 points, their 8 metrics and factors, div D -- is
+ * computed by the float64 program of stencil.cl (LRT_STORE_FLOAT: on this
+ * program's buffers), at float64's steps, and stored as four shares rounded
+ * to float (DIV_SHARE_OFFSET): float32 evaluates each point's constraints with
+ * an absolute error of eps32 times their scale, which a difference of
+ * differences over 2 h h2 multiplies by 1 / (h h2), and factors in float32
+ * the metrics of the narrowest holes, whose condition reaches 1 / eps32
+ * (docs/stability.md, "Float32 divergence term").
  */
 #ifndef LRT_STENCIL_H
 #define LRT_STENCIL_H
@@ -79,7 +80,7 @@ LRT_FN path_t stencil_point(const cell_t *cell, const chart_t *ch, int s, scalar
  * of G when the drift has the gradient term, never at the 64 points of the
  * divergence term, which differentiates only the constraints -- the path's
  * logarithms are then dead code, and are not computed. */
-LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch, global store_t *sten, scalar_t h, scalar_t h2,
+LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch, global scalar_t *sten, scalar_t h, scalar_t h2,
                           int first, int store_log_i)
 {
     /* the pairs unrolled in scalar code; in vector code one pair's 16-lane paths
@@ -92,13 +93,13 @@ LRT_FN void stencil_pairs(const cell_t *cell, uint n, uint i, const chart_t *ch,
     for (int s = first; s < first + STENCIL_BLOCK; s += 2) {
         path_t Pp = stencil_point(cell, ch, s, h, h2), Pm = stencil_point(cell, ch, s + 1, h, h2);
         /* a walking pointer, not indices computed side by side (rule V2) */
-        global store_t *out = sten + SR_OFFSET(s, 0);
+        global scalar_t *out = sten + SR_OFFSET(s, 0);
 #pragma unroll
         for (int f = 0; f < N_CONSTRAINTS; ++f) {
-            LANES_STORED(i, out) = REAL_TO_STORE(Pp.c[f] - Pm.c[f]);
+            LANES_REAL(i, out) = Pp.c[f] - Pm.c[f];
             out += n;
         }
-        if (store_log_i) LANES_STORED(i, out) = REAL_TO_STORE(Pp.log_i - Pm.log_i);
+        if (store_log_i) LANES_REAL(i, out) = Pp.log_i - Pm.log_i;
     }
 }
 
@@ -110,54 +111,91 @@ LRT_FN void stencil_difference(global const scalar_t *const pt[4], uint n, uint 
     for (int j = 0; j < 4; ++j) d[j] = LANES_REAL(i, pt[j]) * inv2h;
 }
 
-/* M = G^T G + reg I (or I for T = 1) and, if with_grad, grad ln I at the centre
- * of stencil points base .. base + 7 (u0 +- h e_j, j = 0 .. 3), G by central
- * differences, each row of G added to M as it is read (G's 28 vectors would
- * not fit the registers with M, and spilled). */
-LRT_FN void stencil_metric(global const scalar_t *sten, uint n, uint i, int base, scalar_t h, scalar_t reg,
-                           int with_grad, real_t M[10], real_t grad[4])
+/* The factor L (and inv = 1 / diag L) of M = G^T G + reg I (or I for T = 1)
+ * and, if with_grad, grad ln I at the centre of stencil points base .. base + 7
+ * (u0 +- h e_j, j = 0 .. 3), G by central differences, each row of G taken in
+ * as it is read (G's 28 vectors would not fit the registers with M, and
+ * spilled).  LRT_FACTOR_ROTATIONS (build option, lrt_cl/variants.py: float32)
+ * rotates the rows into the factor (linalg4.h factor_add_row), else M is
+ * summed and factored (cholesky4).  The mask is false where M has no factor. */
+LRT_FN mask_t stencil_factor(global const scalar_t *sten, uint n, uint i, int base, scalar_t h, scalar_t reg,
+                             int with_grad, real_t L[10], real_t inv[4], real_t grad[4])
 {
     const scalar_t inv2h = SL(0.5) / h;
     /* field 0 of each of the 4 pairs of points; a step of n to the next field */
     global const scalar_t *pt[4];
 #pragma unroll
     for (int j = 0; j < 4; ++j) pt[j] = sten + SR_OFFSET(base + 2 * j, 0);
+#if LRT_FACTOR_ROTATIONS
+    factor_init(LRT_PRECOND ? sqrt(reg) : SL(1.0), L);
+#else
+    real_t M[10];
     metric_init(LRT_PRECOND ? reg : SL(1.0), M);
+#endif
 #pragma unroll
     for (int f = 0; f < N_CONSTRAINTS; ++f) {  /* the rows of G */
         real_t g[4];
         stencil_difference(pt, n, i, inv2h, g);
-#if LRT_PRECOND
+#if LRT_PRECOND && LRT_FACTOR_ROTATIONS
+        factor_add_row(L, g);
+#elif LRT_PRECOND
         metric_add_row(M, g);
 #endif
 #pragma unroll
         for (int j = 0; j < 4; ++j) pt[j] += n;
     }
     if (with_grad) stencil_difference(pt, n, i, inv2h, grad);   /* the last field, ln I */
+#if LRT_FACTOR_ROTATIONS
+    inverse_diagonal(L, inv);
+    return MASK_TRUE;           /* the diagonal is >= sqrt(reg); precond_finish tests finiteness */
+#else
+    return cholesky4(M, L, inv);
+#endif
 }
+
+/* The divergence term's share of the centres -h2 e_k and +h2 e_k (blocks 2 k
+ * and 2 k + 1 of the divergence term, after G's), added to b_div: column k of
+ * D(u) at each, from the metric there, with weight -+1 / (2 h2). */
+LRT_FN void stencil_div_share(global const scalar_t *sten, uint n, uint i, int k, const step_params_t *prm,
+                              real_t b_div[4], mask_t *ok)
+{
+    const scalar_t inv2h2 = SL(0.5) / prm->h2;
+#pragma unroll
+    for (int s = 0; s < 2; ++s) {
+        real_t Ls[10], inv[4], gs[4];
+        *ok &= stencil_factor(sten, n, i, 8 + 8 * (2 * k + s), prm->h_div, prm->reg, 0, Ls, inv, gs);
+        precond_div_column(Ls, inv, k, s ? inv2h2 : -inv2h2, b_div);
+    }
+}
+
+/* With LRT_DIV_F64 the float64 program stores the four shares of each chain,
+ * each rounded once to float, in the stencil buffer after G's pairs: share k's
+ * component c at DIV_SHARE_OFFSET(k, c) (NaN where its metrics had no factor). */
+#define DIV_SHARE_OFFSET(k, c) (((size_t)(STENCIL_BLOCK / 2) * N_SFIELDS + 4 * (k) + (c)) * n)
 
 /* The preconditioner of the state whose stencil differences are chain (block) i
  * of sten (M = I and no stencil read where the variant needs none). */
 LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint i, const step_params_t *prm)
 {
     precond_t pc;
-    real_t M[10];
     real_t grad[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
 #if LRT_NEEDS_STENCIL
-    stencil_metric(sten, n, i, 0, prm->h, prm->reg, LRT_GRAD, M, grad);
+    pc.ok = stencil_factor(sten, n, i, 0, prm->h, prm->reg, LRT_GRAD, pc.L, pc.inv_diag, grad);
 #else
+    real_t M[10];
     metric_init(SL(1.0), M);
-#endif
     pc.ok = cholesky4(M, pc.L, pc.inv_diag);
+#endif
     real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
-#if LRT_DIV
-    const scalar_t inv2h2 = SL(0.5) / prm->h2;
+#if LRT_DIV_F64
 #pragma unroll
-    for (int blk = 0; blk < 8; ++blk) {        /* around -h2 e_k, then +h2 e_k, k = blk / 2 */
-        real_t Ms[10], gs[4];
-        stencil_metric(sten, n, i, 8 + 8 * blk, prm->h_div, prm->reg, 0, Ms, gs);
-        precond_div_column(Ms, blk >> 1, (blk & 1) ? inv2h2 : -inv2h2, b_div, &pc.ok);
+    for (int k = 0; k < 4; ++k) {
+#pragma unroll
+        for (int c = 0; c < 4; ++c) b_div[c] += LANES_REAL(i, sten + DIV_SHARE_OFFSET(k, c));
     }
+#elif LRT_DIV
+#pragma unroll
+    for (int k = 0; k < 4; ++k) stencil_div_share(sten, n, i, k, prm, b_div, &pc.ok);
 #endif
     precond_finish(&pc, grad, b_div, prm);
     return pc;
@@ -171,7 +209,7 @@ LRT_FN void stencil_all(const cell_t *cell, uint n, uint i, const chart_t *ch, g
                         scalar_t h_div, scalar_t h2, int store_log_i)
 {
     stencil_pairs(cell, n, i, ch, sten, h, h2, 0, store_log_i);
-#if !LRT_DIV_F64        /* else the float64 program's kernels fill the divergence term's blocks */
+#if !LRT_DIV_F64        /* else the float64 program's kernels store the divergence term's shares */
 #pragma unroll
     for (int first = STENCIL_BLOCK; first < N_STENCIL; first += STENCIL_BLOCK)
         stencil_pairs(cell, n, i, ch, sten, h_div, h2, first, 0);

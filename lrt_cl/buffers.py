@@ -30,8 +30,9 @@ DIVERGENCE_STENCIL_POINTS = STENCIL_POINTS + 8 * STENCIL_POINTS
 #: stencil points per work-item of the stencil kernel: one block of the 8 points around one
 #: centre (kernels/stencil.cl takes block 0 for G and grad ln I)
 STENCIL_BLOCK = STENCIL_POINTS
-#: blocks of the divergence term (blocks 1.. of the stencil): the 8 centres +-h2 e_k
-N_DIV_BLOCKS = (DIVERGENCE_STENCIL_POINTS - STENCIL_POINTS) // STENCIL_BLOCK
+#: the divergence term's shares, one per chart direction k (its centres -h2 e_k and +h2 e_k: kernels/stencil.h
+#: stencil_div_share), which the float64 program of a float32 step computes one per work-item (stencil.cl)
+DIV_SHARES = 4
 
 
 def _offsets(fields) -> dict:

@@ -13,7 +13,7 @@ import pyopencl.array as cla
 
 from .buffers import (
     COUNTERS,
-    N_DIV_BLOCKS,
+    DIV_SHARES,
     N_FIELDS,
     SCRATCH_BUFFERS,
     STATE,
@@ -323,19 +323,19 @@ class Chains:
             else:
                 self._accept = typed_kernel(wide, "accept_step", precision)
             self.stencil_points = split_stencil_points(variant)
-        # a float32 step's divergence term in float64 (kernels/stencil.h LRT_DIV_F64): the stencil kernel of a
-        # float64 program on this ensemble's buffers (LRT_STORE_FLOAT), at the split step's width for the
-        # proposals and at width 1 for init_chains' states
+        # a float32 step's divergence term in float64 (kernels/stencil.h LRT_DIV_F64): the kernels of a float64
+        # program on this ensemble's buffers (LRT_STORE_FLOAT, kernels/stencil.cl), at the split step's width for
+        # the proposals and at width 1 for init_chains' states, each with a float64 stencil scratch of its own
         self._div64: dict = {}
         if build.div_in_f64:
-            div_opts = {**opts, "LRT_STORE_FLOAT": 1}
+            div_opts = {**opts, "LRT_STORE_FLOAT": 1, "LRT_FACTOR_ROTATIONS": 0}     # float64's metric rule
             states64 = build_program(queue.context, scene, "f64", "stencil.cl", {**div_opts, "LRT_WIDTH": 1})
-            self._div64 = dict(cell=cell_buffer(queue, scene, "f64"),
-                               states=typed_kernel(states64, "stencil_states", "f64"),
-                               steps=np.array([params.h_div, params.h2], np.float64))
+            self._div64 = dict(cell=cell_buffer(queue, scene, "f64"), params=params.kernel_args(np.float64),
+                               states=typed_kernel(states64, "divergence_states", "f64"))
             if self._stencil is not None:
                 wide64 = build_program(queue.context, scene, "f64", "stencil.cl", {**div_opts, "LRT_WIDTH": self.width})
-                self._div64["paths"] = typed_kernel(wide64, "stencil_paths", "f64")
+                self._div64["paths"] = typed_kernel(wide64, "divergence_paths", "f64")
+                self._div64["sten64"] = cla.empty(queue, n * self._stencil_fields, np.float64)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.step_index = 0
         self._unflushed = 0
@@ -354,9 +354,9 @@ class Chains:
         ok = cla.empty(self.queue, m, np.int32)
         local = self.local_size if m == self.n else local_size_for(self.queue.device, (m,), self.local_size[0])
         if self._div64:
-            h_div, h2 = self._div64["steps"]
-            self._div64["states"](self.queue, (m, N_DIV_BLOCKS), None, self._div64["cell"], np.uint32(m), state.data,
-                                  sten.data, h_div, h2)
+            sten64 = cla.empty(self.queue, m * self._stencil_fields, np.float64)
+            self._div64["states"](self.queue, (m, DIV_SHARES), None, self._div64["cell"], np.uint32(m), state.data,
+                                  sten64.data, sten.data, *self._div64["params"])
         self._init(self.queue, (m,), local, self._cell, np.uint32(m), state.data, bins.data, ok.data, stats.data,
                    sten.data, *self._params)
         return ok.get()
@@ -422,15 +422,15 @@ class Chains:
         blocks = self.stencil_points // STENCIL_BLOCK
         h, h_div, h2 = self._params[:3]
         if self._div64:
-            # block 0 (G) in this program, the divergence term's blocks in the float64 one
+            # block 0 (G) in this program, the divergence term in the float64 one
             self._stencil(self.queue, size + (1,), ls2, self._cell, n, self.prop.data, self.order.data,
-                          self.valid_count.data, self.sten.data, np.int32(0), h, h_div, h2)
-            self._div64["paths"](self.queue, size + (blocks - 1,), ls2, self._div64["cell"], n, self.prop.data,
-                                 self.order.data, self.valid_count.data, self.sten.data, np.int32(1),
-                                 np.float64(self.step_params.h), *self._div64["steps"])
+                          self.valid_count.data, self.sten.data, h, h_div, h2)
+            self._div64["paths"](self.queue, size + (DIV_SHARES,), ls2, self._div64["cell"], n, self.prop.data,
+                                 self.order.data, self.valid_count.data, self._div64["sten64"].data, self.sten.data,
+                                 *self._div64["params"])
         else:
             self._stencil(self.queue, size + (blocks,), ls2, self._cell, n, self.prop.data, self.order.data,
-                          self.valid_count.data, self.sten.data, np.int32(0), h, h_div, h2)
+                          self.valid_count.data, self.sten.data, h, h_div, h2)
         self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, self.prop.data, self.sten.data,
                      self.order.data, self.valid_count.data, *self._params)
 

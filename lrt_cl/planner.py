@@ -23,7 +23,7 @@ from .errors import UsageError
 from .kernel_build import PRECISIONS
 from .run import RunSession
 from .run_config import DEFAULT_CHAINS, RunSpec
-from .variants import HASTINGS_VARIANTS, Variant, get_variant
+from .variants import HASTINGS_VARIANTS, StepBuild, Variant, f32_unadjusted_refusal, get_variant
 
 #: device seconds of a pilot run
 DEFAULT_PILOT_SECONDS = 5.0
@@ -34,9 +34,11 @@ SETTLED_RATIO = 1.2
 
 
 def planned_cases(scene, variants: list[Variant], precisions=PRECISIONS) -> list[tuple[Variant, str]]:
-    """(variant, precision) pairs worth a pilot: every one, float32's divergence term being the
-    float64 drift on every cell (step_params.DIV_PRECISION)."""
-    return [(v, p) for v in variants for p in precisions]
+    """(variant, precision) pairs worth a pilot: every one that a run takes, float32's divergence
+    term being the float64 drift on every cell (step_params.DIV_PRECISION), but float32 for
+    nomala where it is refused (variants.f32_unadjusted_refusal)."""
+    return [(v, p) for v in variants for p in precisions
+            if not (p == "f32" and f32_unadjusted_refusal(StepBuild(v, p), scene))]
 
 
 def cost_from_series(steps, seconds, mcse) -> dict:

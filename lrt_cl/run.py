@@ -22,6 +22,7 @@ from .scene import Scene
 from .start import given_start, resolve_start, start_states
 from .stats import errors_against, group_error
 from .tuning import resolve_time_steps
+from .variants import f32_unadjusted_refusal
 from .widths import choose_split, device_build
 
 RUN_FIELDS = {"counts": (1,), "counts_by_group": (2,), "steps": (0,), "seconds": (0,), "acceptance": (0,),
@@ -62,6 +63,9 @@ class RunSession:
         ``reference``: a reference dict, a path to one, or None (the quadrature reference,
         computed and cached)."""
         scene, precision, build = spec.scene, spec.precision, spec.build
+        refused = f32_unadjusted_refusal(build, scene)       # before anything is computed
+        if refused:
+            raise UsageError(refused)
         start_mode, given, start_source = resolve_start(spec.start)
         chains = spec.chains if spec.chains is not None else DEFAULT_CHAINS if given is None else len(given)
         if given is not None and len(given) != chains:

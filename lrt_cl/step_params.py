@@ -18,15 +18,14 @@ DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_M
 KAPPA = 1.0                # drift moves at most KAPPA noise sigmas (whitened)
 DT_MAX = 0.3               # dt_max of preconditioned variants
 DT_FIXED_PREPRINT = 0.01   # variant 2
-#: finite-difference steps per precision: (h, h2).  float64 from method.md 11
-#: (G and grad ln I good to <= 7e-9 relative on every cell); float32 measured
-#: by experiments/fd_steps.py (docs/stability.md): h = 3e-3 keeps G and grad
-#: within 6.6e-4 and, with h2 = 1e-2, gives the most accurate float32
-#: divergence term (0.18-4 % against float64; h2 = 3e-2 gives 0.08-21 %).
-#: The steps are those of the precision the points are evaluated in: the divergence term's
-#: (h_div, h2) are float64's in every build (DIV_PRECISION: a float32 step evaluates those
-#: points in float64, kernels/stencil.h LRT_DIV_F64), its G and grad ln I float32's.
-FD_STEPS = {"f64": (1e-5, 2e-4), "f32": (3e-3, 1e-2)}
+#: finite-difference steps of the points evaluated in each precision: h of G and grad ln I,
+#: (h_div, h2) of the divergence term.  float64 from method.md 11 (G and grad ln I good to
+#: <= 7e-9 relative on every cell).  float32 measured (docs/stability.md, "Finite-difference
+#: steps"): h = 1e-3 gives G within 2.1e-4 relative (99th percentile) on every cell of the
+#: grid and the extremes, and its stencil reaches a third as far as 3e-3 did towards the edges
+#: of path space; (3e-3, 1e-2) gave the all-float32 divergence term its best accuracy (0.18-4 %
+#: against float64 on the grid).  A step's divergence term takes the steps of DIV_PRECISION.
+FD_STEPS = {"f64": dict(h=1e-5, h_div=1e-5, h2=2e-4), "f32": dict(h=1e-3, h_div=3e-3, h2=1e-2)}
 #: [decision] the precision of the divergence term's stencil paths, in every precision of the
 #: step: in float32 the term is biased by up to +450 % at the extremes, and by 1-23 % from its
 #: steps on the grid (docs/stability.md, "Float32 divergence term"); variants.StepBuild
@@ -60,16 +59,15 @@ class StepParams:
                  h: float | None = None, h_div: float | None = None, h2: float | None = None,
                  dt_fixed: float = DT_FIXED_PREPRINT, dt_max: float = DT_MAX, kappa: float = KAPPA) -> StepParams:
         """The method's defaults for `scene` in `precision`, the divergence term's stencil paths
-        in `div_precision` (variants.StepBuild.div_precision): the FD steps of the precision the
-        points are evaluated in, unless given (h_div is h where both are evaluated alike; the
-        scene decides nothing yet), dt_fixed and dt_max before any pilot."""
+        in `div_precision` (variants.StepBuild.div_precision): the FD steps of the precision each
+        set of points is evaluated in (FD_STEPS), unless given (the scene decides nothing yet),
+        dt_fixed and dt_max before any pilot."""
         from .kernel_build import check_precision
         check_precision(precision)
         check_precision(div_precision)
-        h = FD_STEPS[precision][0] if h is None else h
-        if h_div is None:
-            h_div = h if div_precision == precision else FD_STEPS[div_precision][0]
-        return cls(h=h, h_div=h_div, h2=FD_STEPS[div_precision][1] if h2 is None else h2,
+        div = FD_STEPS[div_precision]
+        return cls(h=FD_STEPS[precision]["h"] if h is None else h,
+                   h_div=div["h_div"] if h_div is None else h_div, h2=div["h2"] if h2 is None else h2,
                    reg=1.0 / positive("delta_max", delta_max) ** 2, dt_fixed=dt_fixed, dt_max=dt_max, kappa=kappa)
 
     def with_time_steps(self, dt_fixed: float | None = None, dt_max: float | None = None) -> StepParams:

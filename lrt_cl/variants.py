@@ -166,9 +166,12 @@ class StepBuild:
         return self.precision == "f32" and self.div_precision == "f64"
 
     def options(self) -> dict:
+        """The #defines; float32 rotates G's rows into the metric's factor (kernels/linalg4.h
+        factor_add_row: M = G^T G + eps I would square a condition that reaches 1 / eps32 at the
+        narrowest holes), float64 sums M and factors it (its condition is far from 1 / eps64)."""
         return {**self.variant.build_options(broken_term=self.broken_term),
                 "LRT_SCALAR_CONSTRAINTS": int(self.scalar_constraints), "LRT_DIV_F64": int(self.div_in_f64),
-                **dict(self.extra_options)}
+                "LRT_FACTOR_ROTATIONS": int(self.precision == "f32"), **dict(self.extra_options)}
 
     def with_variant(self, variant: Variant) -> StepBuild:
         """The same switches for another variant (a pilot of the Hastings twin)."""
@@ -194,6 +197,28 @@ def f32_divergence_warning(build: StepBuild) -> str | None:
     return (f"{v.name} in float32 with its divergence term in float32 too: the term is not the float64 drift "
             f"(biased by up to +450 % at the extremes and by 1-23 % from its steps on the grid, docs/stability.md); "
             f"the chains follow another drift ({'the target is still exact' if v.hastings else 'biased'})")
+
+
+#: where the unadjusted variant's float32 chains leave float64's: narrow lobes (g >= 1e4) with
+#: wide holes (r_a >= 0.25).  Measured (4096 chains from the exact start, seed 3): float32 nomala's
+#: NaN proposals grow with the steps (g = 1e4, r_a = 0.79: 5 after 64 steps, 664 after 512;
+#: g = 1e6, r_a = 0.25: 0, then 97 after 512), float64's stay at 0 -- the float32 chains reach
+#: states that float64's do not, so their bias is not float64's (docs/stability.md)
+F32_UNADJUSTED_MIN_G = 1e4
+F32_UNADJUSTED_MAX_RA = 0.25
+
+
+def f32_unadjusted_refusal(build: StepBuild, scene) -> str | None:
+    """Why a float32 run of an unadjusted variant with the divergence term is refused on
+    `scene`, or None."""
+    if build.precision != "f32" or build.variant.hastings or not build.variant.div:
+        return None
+    if max(scene.g1, scene.g2) < F32_UNADJUSTED_MIN_G or scene.ra < F32_UNADJUSTED_MAX_RA:
+        return None
+    return (f"{build.variant.name} in float32 at g = {max(scene.g1, scene.g2):g}, r_a = {scene.ra:g} is refused: "
+            f"where g >= {F32_UNADJUSTED_MIN_G:g} and r_a >= {F32_UNADJUSTED_MAX_RA:g} its float32 chains reach "
+            f"states that float64's do not (NaN proposals that grow with the steps, docs/stability.md), and an "
+            f"unadjusted chain's bias is its drift's; use precision f64")
 
 
 #: acceptance targets of the pilot: random-walk (0.234) and Langevin (0.574) optima

@@ -458,14 +458,6 @@ def _stationarity(queue, cell_data, name, cell, states=None, **kw):
     return stationarity_test(queue, sc, build, ref, states[:chains], steps=steps, seed=101, **kw)
 
 
-#: float32 only: NaN proposals per proposal allowed (each is rejected and counted, method.md 9).
-#: At a grazing X' next to the cut-off angle the float32 differences of the divergence term can
-#: overflow in the accept kernel: 1 in 2e6 proposals of nograd at g = 100, r_a = 0.25 (seed 101,
-#: chain 9676, step 15: X' in bin 22, dt 7e-6, ln q ratio -2.3e9, rejected either way), seen with
-#: the kernels before and after the quadrature work alike from the same start.  Float64: none.
-F32_MAX_NAN_RATE = 1e-5
-
-
 def _stationarity_failures(r, name, cell, max_nan_rate: float = 0.0) -> list:
     """What the stationarity test rejects in a result: chi-square outside its band, NaN
     proposals (more than max_nan_rate of them) or a state that is not finite, a chain's cached bin that is not its state's,
@@ -513,7 +505,7 @@ def test_stationarity_float32(queue, cell_data):
     cell = (100.0, 0.25)
     states, _ = exact_start(queue, Scene.cell(*cell), 40_000, seed=3, precision="f32")
     failures = {name: _stationarity_failures(_stationarity(queue, cell_data, name, cell, states=states,
-                                                           precision="f32"), name, cell, F32_MAX_NAN_RATE)
+                                                           precision="f32"), name, cell)
                 for name in HASTINGS_VARIANTS}
     assert not any(failures.values()), failures
 

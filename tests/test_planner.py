@@ -38,14 +38,17 @@ def test_empty_or_zero_series_cost_infinity():
     assert not c["settled"] and c["eps2_steps"] == np.inf
 
 
-def test_float32_is_planned_only_where_its_divergence_is_checked():
-    wide, narrow = Scene.cell(100.0, 0.25), Scene.cell(1e6, 0.025)
+def test_float32_is_planned_everywhere_but_where_it_is_refused():
+    """Float32's divergence term is the float64 drift on every cell (a float64 program's,
+    variants.StepBuild.div_precision); the unadjusted nomala in float32 is refused where its
+    chains leave float64's (variants.f32_unadjusted_refusal), and not planned there."""
+    wide, narrow = Scene.cell(100.0, 0.25), Scene.cell(1e6, 0.25)
 
-    def planned(scene):
-        return [(v.name, p) for v, p in planned_cases(scene, [get_variant(v) for v in HASTINGS_VARIANTS])]
-    assert ("full", "f32") in planned(wide)
-    assert ("full", "f32") not in planned(narrow) and ("full", "f64") in planned(narrow)
-    assert ("metropolis", "f32") in planned(narrow)
+    def planned(scene, names=HASTINGS_VARIANTS):
+        return [(v.name, p) for v, p in planned_cases(scene, [get_variant(v) for v in names])]
+    assert ("full", "f32") in planned(wide) and ("full", "f32") in planned(narrow)
+    assert ("nomala", "f32") in planned(wide, ["nomala"])
+    assert planned(narrow, ["nomala"]) == [("nomala", "f64")]
 
 
 def test_plan_ranks_pilots_and_the_best_fits_the_budget(queue):
