@@ -122,7 +122,7 @@ def main(argv=None):
     sc = Scene.cell(a.g, a.ra)
     ctx = dict(queue=q, scene=sc, steps=a.steps, ref=reference(scene=sc, queue=q))
     print(f"device: {queue_info(q).label}; {sc.label()}; {a.steps:.3g} chain-steps per run; "
-          f"defaults kappa={KAPPA}, dt_max={DT_MAX}, h, h2 = {h0}, {h20}")
+          f"defaults kappa={KAPPA}, dt_max={DT_MAX}, h, h2 = {FD_STEPS['f64']['h']}, {FD_STEPS['f64']['h2']}")
     for name in (STUDIES if a.study == "all" else [a.study]):
         print(f"{name}:", flush=True)
         t = time.perf_counter()

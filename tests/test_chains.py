@@ -15,7 +15,6 @@ from lrt_cl.reference import reference
 from lrt_cl.run import run
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
-from lrt_cl.step_params import StepParams
 from lrt_cl.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
 from lrt_cl.variants import BROKEN_TERMS, HASTINGS_VARIANTS, VARIANT_NAMES, StepBuild, get_variant
 
