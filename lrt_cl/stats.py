@@ -53,6 +53,24 @@ def group_error(counts_by_group, solid_angles) -> dict:
     return dict(rho=rho, rho_err=rho_err, eps_mcse=eps, ess=ess)
 
 
+def two_sample_chi_square(counts_by_group_a, counts_by_group_b, min_count: float = 20.0) -> dict:
+    """chi^2 of the difference of two runs' histograms, with group errors: each run's bin is
+    the mean over its groups of the group's fraction of its counts, its error the standard
+    error over the groups (the chains of a run are correlated in time, not across groups).
+    Bins with fewer than min_count counts in either run are left out.  For two runs of the
+    same chain, chi2/dof is ~1 (with G groups each, E[chi2/dof] ~ (G - 1) / (G - 3))."""
+    out = {}
+    for name, cbg in (("a", counts_by_group_a), ("b", counts_by_group_b)):
+        c = np.asarray(cbg, np.float64)
+        f = c / c.sum(axis=1, keepdims=True)
+        out[name] = (c.sum(axis=0), f.mean(axis=0), f.var(axis=0, ddof=1) / c.shape[0])
+    (ca, ma, va), (cb, mb, vb) = out["a"], out["b"]
+    keep = (ca >= min_count) & (cb >= min_count) & (va + vb > 0)
+    chi2 = float(np.sum((ma[keep] - mb[keep]) ** 2 / (va[keep] + vb[keep])))
+    dof = int(keep.sum())
+    return dict(chi2=chi2, dof=dof, chi2_per_dof=chi2 / dof if dof else float("nan"))
+
+
 def chi_square_vs_reference(counts, rho_ref, rho_ref_err, solid_angles, min_expected: float = 20.0) -> dict:
     """Chi-square of a histogram of N independent draws against a reference.
 
