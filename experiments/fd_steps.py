@@ -73,9 +73,10 @@ def reference_derivatives(states, scene):
 def probe(queue, scene, states, precision, h, h2, variant="nograd"):
     """G, grad ln I and the drift b at the states, as the kernels' stencil gives them
     (Chains.chart_derivatives, Chains.preconditioners)."""
-    params = StepParams.defaults(scene, precision, 0.5, h=h, h2=h2)
-    ens = Chains(queue, scene, StepBuild(get_variant(variant), precision), len(states), 0, params, groups=1,
-                 layout=Layout(split=False))
+    # the steps of the points evaluated in `precision`: its divergence term in that precision too
+    build = StepBuild(get_variant(variant), precision, div_precision=precision)
+    params = StepParams.defaults(scene, precision, 0.5, div_precision=precision, h=h, h_div=h, h2=h2)
+    ens = Chains(queue, scene, build, len(states), 0, params, groups=1, layout=Layout(split=False))
     d = ens.chart_derivatives(states)
     return d["G"], d["grad"], ens.preconditioners(states)["b"]
 

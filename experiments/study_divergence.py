@@ -24,7 +24,6 @@ from lrt_cl.run import run, save_run  # noqa: E402
 from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
 from lrt_cl.start import exact_start  # noqa: E402
 from lrt_cl.stats import region_deviation  # noqa: E402
-from lrt_cl.step_params import StepParams  # noqa: E402
 from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
 
 PCTS = (50, 90, 99, 99.9, 100)
@@ -32,9 +31,9 @@ PCTS = (50, 90, 99, 99.9, 100)
 
 def drift_parts(queue, scene, states, scalar, precision="f64"):
     """(grad_w, div_w, dt, ok) per state for the 'full' variant's preconditioner."""
-    params = StepParams.defaults(scene, precision)
-    ens = Chains(queue, scene, StepBuild(get_variant("full"), precision, scalar), len(states), 0, params, groups=1,
-                 layout=Layout(split=False))
+    build = StepBuild(get_variant("full"), precision, scalar)
+    ens = Chains(queue, scene, build, len(states), 0, build.default_params(scene), groups=1,
+                 layout=Layout(split=build.div_in_f64))      # the fused step where it has one
     p = ens.preconditioners(states)
     return p["grad_w"], p["div_w"], p["dt"], p["ok"].astype(np.float64)
 
