@@ -567,6 +567,7 @@ def test_kernel_arg_dtypes_come_from_the_kernel(queue):
     """typed_kernel declares each scalar argument with the type the kernel's own argument
     list gives (the build's real for real_t / scalar_t), and refuses a type it cannot map."""
     from lrt_cl.kernel_build import build_program, kernel_arg_dtypes
+    from lrt_cl.step_params import STEP_PARAM_FIELDS
     src = ("typedef float scalar_t; typedef scalar_t real_t;\n"
            "kernel void k(uint n, global real_t *a, ulong s, scalar_t h, int z) {}\n"
            "kernel void bad(global float *a, char c) {}\n")
@@ -576,7 +577,8 @@ def test_kernel_arg_dtypes_come_from_the_kernel(queue):
         kernel_arg_dtypes(cl.Kernel(prg, "bad"), "f32")
     step = cl.Kernel(build_program(queue.context, Scene.cell(100, 0.25), "f64", "step.cl",
                                    get_variant("full").build_options()), "mcmc_step")
-    assert kernel_arg_dtypes(step, "f64") == [None, np.uint32] + [None] * 5 + [np.uint32, np.uint64] + [np.float64] * 6
+    params = [np.float64] * len(STEP_PARAM_FIELDS)
+    assert kernel_arg_dtypes(step, "f64") == [None, np.uint32] + [None] * 5 + [np.uint32, np.uint64] + params
 
 
 def test_chart_derivatives_need_a_stencil(queue):
