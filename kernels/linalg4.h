@@ -11,6 +11,17 @@
 /* Divisions are by the diagonal of L only, through its reciprocals: a division
  * costs ~16 multiplications here, and the divergence term factors 9 matrices. */
 
+/* s I, packed: the start of a metric summed from rows (s = reg; precond.cl),
+ * of a factor rotated from rows (s = sqrt(reg); factor_add_row), or I. */
+LRT_FN void scaled_identity4(scalar_t s, real_t A[10])
+{
+#pragma unroll
+    for (int i = 0; i < 4; ++i) {
+#pragma unroll
+        for (int j = 0; j <= i; ++j) A[TRI(i, j)] = RL((i == j) ? s : SL(0.0));
+    }
+}
+
 /* L from M, and inv = 1 / diag L; the mask is false where M is not
  * (numerically) positive definite. */
 LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10], real_t inv[4])
@@ -40,17 +51,8 @@ LRT_FN mask_t cholesky4(const real_t M[10], real_t L[10], real_t inv[4])
  * (Givens rotations: a stable rank-one update of the factor).  Forming M
  * squares G's condition, and float32 cannot hold M where |G|^2 / reg nears
  * 1 / eps32 (the narrowest holes: its Cholesky pivots then fail); rotated in,
- * the factor keeps G's own condition.  factor_init(root_reg, L), then
- * factor_add_row for each row; the diagonal stays >= root_reg > 0. */
-LRT_FN void factor_init(scalar_t root_reg, real_t L[10])
-{
-#pragma unroll
-    for (int i = 0; i < 4; ++i) {
-#pragma unroll
-        for (int j = 0; j <= i; ++j) L[TRI(i, j)] = RL((i == j) ? root_reg : SL(0.0));
-    }
-}
-
+ * the factor keeps G's own condition.  scaled_identity4(sqrt(reg), L), then
+ * factor_add_row for each row; the diagonal stays >= sqrt(reg) > 0. */
 LRT_FN void factor_add_row(real_t L[10], const real_t g[4])
 {
     real_t x[4] = {g[0], g[1], g[2], g[3]};

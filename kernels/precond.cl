@@ -47,18 +47,9 @@ typedef struct {
 } precond_t;
 
 /* M = G^T G + reg I, packed, summed one constraint row g = dc_k/du at a time
- * (metric_init, then metric_add_row for k = 0 .. N_CONSTRAINTS - 1), as the
- * rows are read (stencil.h stencil_factor): G is never held whole.  metric_init(1, M) is
- * M = I, the metric of T = 1. */
-LRT_FN void metric_init(scalar_t reg, real_t M[10])
-{
-#pragma unroll
-    for (int i = 0; i < 4; ++i) {
-#pragma unroll
-        for (int j = 0; j <= i; ++j) M[TRI(i, j)] = RL((i == j) ? reg : SL(0.0));
-    }
-}
-
+ * (scaled_identity4(reg, M), then metric_add_row for k = 0 .. N_CONSTRAINTS - 1),
+ * as the rows are read (stencil.h stencil_factor): G is never held whole.
+ * scaled_identity4(1, M) is M = I, the metric of T = 1. */
 LRT_FN void metric_add_row(real_t M[10], const real_t g[4])
 {
 #pragma unroll

@@ -17,7 +17,7 @@ LRT_FN current_t IO_FN(load_current)(global const scalar_t *state, uint n, IO_IN
     X.w = v3(AT(state, F_W), AT(state, F_W + 1), AT(state, F_W + 2));
     X.log_i = AT(state, F_LOGI);
 #if CONST_L && LRT_WIDTH > 1
-    metric_init(SL(1.0), X.L);                 /* I, packed as L is */
+    scaled_identity4(SL(1.0), X.L);                 /* I, packed as L is */
 #else
     /* (scalar code loads it: with L = I folded into the T = 1 proposal the four
      * equal offsets u_k break vectoriser rule V2) */

@@ -127,10 +127,10 @@ LRT_FN mask_t stencil_factor(global const scalar_t *sten, uint n, uint i, int ba
 #pragma unroll
     for (int j = 0; j < 4; ++j) pt[j] = sten + SR_OFFSET(base + 2 * j, 0);
 #if LRT_FACTOR_ROTATIONS
-    factor_init(LRT_PRECOND ? sqrt(reg) : SL(1.0), L);
+    scaled_identity4(LRT_PRECOND ? sqrt(reg) : SL(1.0), L);
 #else
     real_t M[10];
-    metric_init(LRT_PRECOND ? reg : SL(1.0), M);
+    scaled_identity4(LRT_PRECOND ? reg : SL(1.0), M);
 #endif
 #pragma unroll
     for (int f = 0; f < N_CONSTRAINTS; ++f) {  /* the rows of G */
@@ -183,7 +183,7 @@ LRT_FN precond_t stencil_precondition(global const scalar_t *sten, uint n, uint 
     pc.ok = stencil_factor(sten, n, i, 0, prm->h, prm->reg, LRT_GRAD, pc.L, pc.inv_diag, grad);
 #else
     real_t M[10];
-    metric_init(SL(1.0), M);
+    scaled_identity4(SL(1.0), M);
     pc.ok = cholesky4(M, pc.L, pc.inv_diag);
 #endif
     real_t b_div[4] = {RL(0.0), RL(0.0), RL(0.0), RL(0.0)};
