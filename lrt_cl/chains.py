@@ -29,7 +29,7 @@ from .device import local_size_for
 from .errors import ChainsError, ResourceError, UsageError
 from .kernel_build import Launch, build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
-from .step_params import StepParams
+from .step_params import STEP_PARAM_FIELDS, StepParams
 from .variants import StepBuild, Variant
 
 DEFAULT_GROUPS = 64
@@ -272,6 +272,7 @@ class Chains:
             raise UsageError(f"chains ({n}) must be a multiple of local_size ({local_size})")
         self.local_size = (int(local_size),) if local_size else local_size_for(queue.device, (n,))
         self._params = params.kernel_args(self.dtype)
+        self._param = dict(zip(STEP_PARAM_FIELDS, self._params, strict=True))     # each as the kernels take it
         # state, bins, counters, stats, hist, sten; prop (split) or bin_rows (walk)
         for name, (count, dtype) in buffers.items():
             setattr(self, name, cla.empty(queue, count, dtype) if name in SCRATCH_BUFFERS
@@ -420,7 +421,7 @@ class Chains:
         size, ls = self._compact_launch
         ls2 = None if ls is None else ls + (1,)
         blocks = self.stencil_points // STENCIL_BLOCK
-        h, h_div, h2 = self._params[:3]
+        h, h_div, h2 = (self._param[f] for f in ("h", "h_div", "h2"))
         if self._div64:
             # block 0 (G) in this program, the divergence term in the float64 one
             self._stencil(self.queue, size + (1,), ls2, self._cell, n, self.prop.data, self.order.data,
@@ -534,7 +535,7 @@ class Chains:
         _, sten, ok = self.cached_states(states)
         m, nc = len(ok), constraint_count(self._scalar_constraints)
         d = sten.get().reshape(-1, pair_fields(self._scalar_constraints), m)[:4]   # pairs +-h e_j, j = 0..3
-        d = d * (self.dtype(0.5) / self._params[0])
+        d = d * (self.dtype(0.5) / self._param["h"])
         return dict(G=d[:, :nc].transpose(2, 1, 0).astype(np.float64), grad=d[:, nc].T.astype(np.float64))
 
     def _probe_kernels(self) -> dict:
