@@ -29,10 +29,6 @@ from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
 SECTION = Scene().section_radius
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1.0, 1e-3), (1e6, 0.25),
          (1e6, 1e-3), (100.0, 1e-3), (1e4, 0.95 * SECTION)]
-#: steps per launch batch between reads of the counters
-BATCH = 64
-
-
 def one(queue, cell, name, build_kind, chains, steps, seed=3) -> dict:
     sc = Scene.cell(*cell)
     v = get_variant(name)
@@ -50,17 +46,13 @@ def one(queue, cell, name, build_kind, chains, steps, seed=3) -> dict:
     ens.advance(2)
     ens.finish()
     t = time.perf_counter()
-    done = 0
-    while done < iterations:
-        k = min(BATCH, iterations - done)
-        ens.advance(k)
-        done += k
+    ens.advance(iterations)
     ens.finish()
     seconds = time.perf_counter() - t
     st = ens.statistics()
-    return dict(row, refused=None, steps=int((done + 2) * chains), nan=st["nan_count"],
+    return dict(row, refused=None, steps=int((iterations + 2) * chains), nan=st["nan_count"],
                 invalid=st["invalid_rate"], acceptance=st["acceptance"],
-                finite=bool(np.all(np.isfinite(ens.states()))), steps_per_s=done * chains / seconds,
+                finite=bool(np.all(np.isfinite(ens.states()))), steps_per_s=iterations * chains / seconds,
                 dt_max=ens.step_params.dt_max, dt_fixed=ens.step_params.dt_fixed)
 
 
