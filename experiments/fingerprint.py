@@ -4,8 +4,10 @@ walk) on two cells, 128 chains from exact_start, 12 steps.  Run it on the code b
 and after (a git worktree of the old commit, with PYTHONPATH pointing into it) and
 compare the two files.
 
-    PYTHONPATH=$PWD python experiments/fingerprint.py OUT.npz
+    PYTHONPATH=$PWD python experiments/fingerprint.py OUT.npz [--precisions f64]
     python experiments/fingerprint.py --compare BEFORE.npz AFTER.npz
+
+A float32 step that takes its divergence term in float64 has no fused layout: skipped there.
 """
 import argparse
 
@@ -15,7 +17,7 @@ CELLS = ((100.0, 0.25), (1e4, 0.025))
 CHAINS, STEPS = 128, 12
 
 
-def fingerprint(path):
+def fingerprint(path, precisions=("f64", "f32")):
     import dataclasses
 
     import pyopencl as cl
@@ -32,7 +34,7 @@ def fingerprint(path):
         states, _ = exact_start(queue, sc, CHAINS, seed=9)
         for name in VARIANT_NAMES:
             v = get_variant(name)
-            for prec in ("f64", "f32"):
+            for prec in precisions:
                 params = StepParams.defaults(sc, prec, 0.5, dt_fixed=0.01 if v.precond else 1e-4,
                                              dt_max=0.3 if v.precond else 1e-4, kappa=1.0)
                 key = f"{cell}-{name}-{prec}"
@@ -40,7 +42,10 @@ def fingerprint(path):
                     layout = Layout.named(lay)
                     if width:
                         layout = dataclasses.replace(layout, width=width)
-                    ens = Chains(queue, sc, StepBuild(v, prec), CHAINS, 5, params, layout=layout)
+                    build = StepBuild(v, prec)
+                    if lay == "fused" and getattr(build, "div_in_f64", False):
+                        continue
+                    ens = Chains(queue, sc, build, CHAINS, 5, params, layout=layout)
                     ens.set_states(states)
                     k = f"{key}-{lay}{width or ''}"
                     out[k + "-init"] = ens.state.get()
@@ -76,12 +81,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("out", nargs="?")
     ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
+    ap.add_argument("--precisions", default="f64,f32")
     a = ap.parse_args()
     if a.compare:
         raise SystemExit(compare(*a.compare))
     if not a.out:
         ap.error("give OUT.npz or --compare BEFORE AFTER")
-    fingerprint(a.out)
+    fingerprint(a.out, tuple(a.precisions.split(",")))
 
 
 if __name__ == "__main__":
