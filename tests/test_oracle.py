@@ -265,6 +265,8 @@ def test_float32_divergence_term_is_the_float64_drift(queue, cell, build):
                                     h_div=f64.h_div, h2=f64.h2, **PARAMS)
         bias, q99 = divergence_errors(fields, pre)
         where.append((name, bias, q99))
+    print(f"divergence term, {build} float32 step, g = {cell[0]:g}, r_a = {cell[1]:g}: "
+          + ", ".join(f"{name} bias {bias:+.2e} q99 {q99:.2e}" for name, bias, q99 in where))
     bad = [w for w in where if abs(w[1]) > F64_DRIFT_BIAS or w[2] > F64_DRIFT_Q99]
     if build == "default":
         assert not bad, f"the float32 divergence term is not the float64 drift: {bad}"
