@@ -21,9 +21,10 @@
 /* Launched with K <= n / LRT_WIDTH work-items: work-item k takes the valid
  * proposals at its run of compact blocks (compact.cl), their chains gathered
  * and scattered through order.  tally_starts has tallied the start of every
- * chain's step, so only the decision's counters are added here; a chain whose
+ * chain's step (and stored its expected-value pair as that of a refused
+ * proposal), so only the decision's counters are added here; a chain whose
  * proposal is invalid stays as it is. */
-kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, global uint *counts,
+kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, global int *ev, global uint *counts,
                              global const scalar_t *prop, global const scalar_t *sten,
                              global const int *order, global const uint *count, STEP_PARAM_ARGS)
 {
@@ -34,23 +35,24 @@ kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, gl
         const lanes_t c = lanes_of(k, order);
         const precond_t pn = stencil_precondition(sten, n, k, &prm);
         current_t X = load_current_at(state, n, c);
-        real_t u[4], grad_w, div_w;
+        real_t u[4], grad_w, div_w, a;
 #pragma unroll
         for (int j = 0; j < 4; ++j) u[j] = GATHER_FIELD(prop, P_U + j, c);
         load_drift_parts_at(state, n, c, &grad_w, &div_w);
         tally_t t;
         load_decision_counts_at(n, c, counts, &t);
         mask_t accept = decide_step(&X, &t, u, GATHER_FIELD_V3(prop, P_V1, c), GATHER_FIELD_V3(prop, P_W, c),
-                                    MASK_TRUE, GATHER_FIELD(prop, P_LOGI, c), &pn, GATHER_FIELD(prop, P_UACC, c));
+                                    MASK_TRUE, GATHER_FIELD(prop, P_LOGI, c), &pn, GATHER_FIELD(prop, P_UACC, c), &a);
         store_decision_counts_at(n, c, &t, counts);
-        store_move_at(state, bin, n, c, &X, accept, &pn, grad_w, div_w, REAL_TO_INDEX(GATHER_FIELD(prop, P_BIN, c)));
+        store_move_at(state, bin, ev, n, c, &X, accept, &pn, grad_w, div_w, REAL_TO_INDEX(GATHER_FIELD(prop, P_BIN, c)),
+                      a);
     }
 }
 #else
 /* Launched with n / LRT_WIDTH work-items: work-item i decides and moves chains
  * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1 (T = 1 and no drift: every
  * proposal has the same preconditioner, from the step parameters). */
-kernel void accept_step(uint n, global scalar_t *state, global int *bin, global uint *counts,
+kernel void accept_step(uint n, global scalar_t *state, global int *bin, global int *ev, global uint *counts,
                         global scalar_t *stats, global const scalar_t *prop, STEP_PARAM_ARGS)
 {
     uint i = get_global_id(0);
@@ -60,7 +62,7 @@ kernel void accept_step(uint n, global scalar_t *state, global int *bin, global 
     real_t u[4];
 #pragma unroll
     for (int k = 0; k < 4; ++k) u[k] = FIELD(prop, P_U + k);
-    decide_and_move(n, i, state, bin, counts, stats, &X, u, FIELD_V3(prop, P_V1), FIELD_V3(prop, P_W),
+    decide_and_move(n, i, state, bin, ev, counts, stats, &X, u, FIELD_V3(prop, P_V1), FIELD_V3(prop, P_W),
                     FIELD(prop, P_VALID) != RL(0.0), FIELD(prop, P_LOGI), REAL_TO_INDEX(FIELD(prop, P_BIN)), &pn,
                     FIELD(prop, P_UACC));
 }

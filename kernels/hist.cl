@@ -30,3 +30,54 @@ kernel void count_groups(uint n, global const int *bin, global uint *hist, uint 
         for (uint i = g; i < n; i += n_groups) row[step_bins[i]] += 1;
     }
 }
+
+/* The expected-value histograms (state.h): per group and bin a 64-bit sum of
+ * EV_UNIT-ths, kept as two uints (low word, high word) so that 32-bit atomics
+ * suffice on every device -- the add whose low word wraps carries one into the
+ * high word.  A step adds EV_UNIT per chain (2^16: 32-bit rows would hold only
+ * 2^16 chain-steps), so the rows never need a flush for width.  Launched as
+ * count_bins / count_groups, after them, on the same bins and the step's pairs
+ * ev (rows of them after a walk launch). */
+#define EV_WEIGHT(e) ((uint)(e) & ((1u << EV_BIN_SHIFT) - 1u))
+#define EV_OTHER_BIN(e) ((e) >> EV_BIN_SHIFT)
+
+static inline void add_units_atomic(global uint *sum, uint w)
+{
+    if (atomic_add(sum, w) > UINT_MAX - w) atomic_inc(sum + 1);
+}
+
+static inline void add_units(global uint *sum, uint w)
+{
+    uint lo = sum[0] + w;
+    sum[1] += (lo < w);
+    sum[0] = lo;
+}
+
+kernel void count_expected_bins(uint n, global const int *bin, global const int *ev, global uint *hist, uint n_groups)
+{
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    size_t at = get_global_id(1) * (size_t)n + i;
+    int e = ev[at];
+    uint w = EV_WEIGHT(e);
+    global uint *row = hist + (size_t)(i % n_groups) * 2 * LRT_NBINS;
+    add_units_atomic(row + 2 * bin[at], EV_UNIT - w);
+    if (w) add_units_atomic(row + 2 * EV_OTHER_BIN(e), w);
+}
+
+kernel void count_expected_groups(uint n, global const int *bin, global const int *ev, global uint *hist, uint n_groups,
+                                  uint rows)
+{
+    uint g = get_global_id(0);
+    if (g >= n_groups) return;
+    global uint *row = hist + (size_t)g * 2 * LRT_NBINS;
+    for (uint r = 0; r < rows; ++r) {
+        global const int *step_bins = bin + (size_t)r * n, *step_ev = ev + (size_t)r * n;
+        for (uint i = g; i < n; i += n_groups) {
+            int e = step_ev[i];
+            uint w = EV_WEIGHT(e);
+            add_units(row + 2 * step_bins[i], EV_UNIT - w);
+            if (w) add_units(row + 2 * EV_OTHER_BIN(e), w);
+        }
+    }
+}

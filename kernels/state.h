@@ -102,6 +102,24 @@ LRT_FN void tally_decision(tally_t *t, mask_t valid, mask_t bad, mask_t accept)
     t->c[C_ACCEPTED] += MASK_TO_COUNT(accept);
 }
 
+/* The expected-value histogram (Veach's expected values, method.md 4): a step
+ * from X proposing X' adds a at the bin of X' and 1 - a at the bin of X, a the
+ * probability of accepting X' (decide.cl), in fixed point: EV_UNIT units per
+ * step, a rounded to nearest, the two weights summing to EV_UNIT exactly.  Each
+ * step stores the pair the bin after the move does not say: the other bin and
+ * its weight, packed as (bin << EV_BIN_SHIFT) | weight (weight 0 .. EV_UNIT,
+ * EV_BIN_SHIFT bits; EV_UNIT and EV_BIN_SHIFT from lrt_cl/buffers.py).  Where
+ * accepted, the other bin is that of X with weight EV_UNIT - w(a); where not,
+ * that of X' with weight w(a); the count (hist.cl) adds EV_UNIT - weight at
+ * the bin after the move and weight at the other bin, which it reads only
+ * where the weight is not 0 (an invalid proposal's bin means nothing). */
+LRT_FN index_t expected_pair(mask_t accept, index_t bin_old, index_t bin_new, real_t a)
+{
+    const index_t w = REAL_TO_INDEX(a * RL(EV_UNIT) + RL(0.5));
+    const index_t acc = MASK_TO_INDEX(accept);
+    return ((acc ? bin_old : bin_new) << EV_BIN_SHIFT) | (acc ? EV_UNIT - w : w);
+}
+
 /* The loads and stores of a chain's state and tally (state_io.h), for two kinds
  * of chain index i: a block of LRT_WIDTH consecutive chains (uint i, vector
  * accesses: load_current, ...) and the chains of a compact block (lanes_t i,

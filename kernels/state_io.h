@@ -62,10 +62,12 @@ LRT_FN void IO_FN(store_current)(global scalar_t *state, uint n, IO_INDEX i, con
 }
 
 /* The state X a step moved chains i to (move_current), with the drift parts of
- * X' where accepted (else grad_w, div_w as loaded) and the histogram bin
- * (bin_new, of X', where accepted). */
-LRT_FN void IO_FN(store_move)(global scalar_t *state, global int *bin, uint n, IO_INDEX i, const current_t *X,
-                              mask_t accept, const precond_t *pn, real_t grad_w, real_t div_w, index_t bin_new)
+ * X' where accepted (else grad_w, div_w as loaded), the histogram bin (bin_new,
+ * of X', where accepted) and, with LRT_EXPECTED, the step's expected-value pair
+ * (state.h; a the probability of accepting X'). */
+LRT_FN void IO_FN(store_move)(global scalar_t *state, global int *bin, global int *ev, uint n, IO_INDEX i,
+                              const current_t *X, mask_t accept, const precond_t *pn, real_t grad_w, real_t div_w,
+                              index_t bin_new, real_t a)
 {
     IO_FN(store_current)(state, n, i, X);
 #if LRT_GRAD
@@ -74,7 +76,11 @@ LRT_FN void IO_FN(store_move)(global scalar_t *state, global int *bin, uint n, I
 #if LRT_DIV
     AT_SET(state, F_DIV_W, accept ? pn->div_w : div_w);
 #endif
-    AT_SET_BIN(bin, MASK_TO_INDEX(accept) ? bin_new : AT_BIN(bin));
+    const index_t bin_old = AT_BIN(bin);
+    AT_SET_BIN(bin, MASK_TO_INDEX(accept) ? bin_new : bin_old);
+#if LRT_EXPECTED
+    AT_SET_BIN(ev, expected_pair(accept, bin_old, bin_new, a));
+#endif
 }
 
 LRT_FN tally_t IO_FN(load_tally)(uint n, IO_INDEX i, global const uint *counts, global const scalar_t *stats)

@@ -70,7 +70,8 @@ kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *st
 #if !LRT_DIV_F64
 /* (with LRT_DIV_F64 a step takes the float64 program's stencil kernel between
  * its proposal and its decision: the split step alone) */
-kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global uint *counts, global real_t *stats,
+kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *state, global int *bin, global int *ev,
+                      global uint *counts, global real_t *stats,
                       global real_t *sten, uint seed, ulong step,
                       STEP_PARAM_ARGS)
 {
@@ -97,7 +98,7 @@ kernel void mcmc_step(__constant cell_t *scene_cell, uint n, global real_t *stat
 #else
     const precond_t pn = stencil_precondition(sten, n, i, &prm);
 #endif
-    decide_and_move(n, i, state, bin, counts, stats, &X, u, v1n, wn, Pn.valid, Pn.log_i, alpha_bin(Pn.cos_alpha),
+    decide_and_move(n, i, state, bin, ev, counts, stats, &X, u, v1n, wn, Pn.valid, Pn.log_i, alpha_bin(Pn.cos_alpha),
                     &pn, u_acc);
 }
 #endif

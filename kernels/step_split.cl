@@ -58,10 +58,11 @@ kernel void propose_step(__constant cell_t *scene_cell, uint n, global const sca
 
 #if LRT_NEEDS_STENCIL
 /* The start of the step of every chain (block) i in its tally, from its
- * proposal's validity: accept_proposals sees only the valid proposals.
- * Launched with n / LRT_WIDTH work-items. */
-kernel void tally_starts(uint n, global const scalar_t *state, global const scalar_t *prop, global uint *counts,
-                         global scalar_t *stats)
+ * proposal's validity, and its expected-value pair as a refused proposal's
+ * (weight 0: state.h): accept_proposals sees only the valid proposals and
+ * overwrites theirs.  Launched with n / LRT_WIDTH work-items. */
+kernel void tally_starts(uint n, global const scalar_t *state, global const scalar_t *prop, global int *ev,
+                         global uint *counts, global scalar_t *stats)
 {
     uint i = get_global_id(0);
     real_t grad_w, div_w;
@@ -69,5 +70,8 @@ kernel void tally_starts(uint n, global const scalar_t *state, global const scal
     tally_t t = load_tally(n, i, counts, stats);
     tally_start(&t, FIELD(prop, P_VALID) != RL(0.0), FIELD(state, F_DT), grad_w, div_w);
     store_tally(n, i, &t, counts, stats);
+#if LRT_EXPECTED
+    LANES_INDEX(i, ev) = (index_t)0;
+#endif
 }
 #endif

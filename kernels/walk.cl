@@ -7,7 +7,8 @@
  *   n_steps times:  draw u, map it to X'                  (propose.cl)
  *                   the path at X'                        (path.cl)
  *                   the decision; X <- X' where accepted  (decide.cl)
- *                   the bin of X into row k of bin_rows
+ *                   the bin of X into row k of bin_rows, the step's
+ *                   expected-value pair (state.h) into row k of ev_rows
  *   store X and its tally
  *
  * and count_groups / count_bins (hist.cl) add the n_steps rows of bins to the
@@ -27,23 +28,29 @@
 #error "walk.cl is the step of variants without a stencil (LRT_PRECOND = LRT_GRAD = 0)"
 #endif
 
-/* Step `step` of chain block i, in X, its bin and its tally: the proposal, its
- * path, the decision, the move. */
-LRT_FN void walk_step(const cell_t *cell, current_t *X, index_t *bin, tally_t *t, uint i, uint seed, ulong step, const precond_t *pn)
+/* Step `step` of chain block i, in X, its bin, its expected-value pair (state.h)
+ * and its tally: the proposal, its path, the decision, the move. */
+LRT_FN void walk_step(const cell_t *cell, current_t *X, index_t *bin, index_t *ev, tally_t *t, uint i, uint seed,
+                      ulong step, const precond_t *pn)
 {
     real_t u[4], u_acc;
     vec3 v1n, wn;
     draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(cell, v1n, wn);
     tally_start(t, Pn.valid, X->dt, RL(0.0), RL(0.0));   /* no drift */
-    mask_t accept = decide_step(X, t, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc);
-    *bin = MASK_TO_INDEX(accept) ? alpha_bin(Pn.cos_alpha) : *bin;
+    real_t a;
+    mask_t accept = decide_step(X, t, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &a);
+    const index_t bin_new = alpha_bin(Pn.cos_alpha);
+#if LRT_EXPECTED
+    *ev = expected_pair(accept, *bin, bin_new, a);
+#endif
+    *bin = MASK_TO_INDEX(accept) ? bin_new : *bin;
 }
 
 /* Launched with n / LRT_WIDTH work-items: work-item i walks chains
  * LRT_WIDTH i .. LRT_WIDTH i + LRT_WIDTH - 1. */
 kernel void walk_steps(__constant cell_t *scene_cell, uint n, global scalar_t *state, global int *bin, global int *bin_rows,
-                       global uint *counts, global scalar_t *stats, uint seed, ulong step0, uint n_steps,
+                       global int *ev_rows, global uint *counts, global scalar_t *stats, uint seed, ulong step0, uint n_steps,
                        STEP_PARAM_ARGS)
 {
     const uint i = get_global_id(0);
@@ -57,8 +64,12 @@ kernel void walk_steps(__constant cell_t *scene_cell, uint n, global scalar_t *s
     index_t b = LANES_INDEX(i, bin);
     tally_t t = load_tally(n, i, counts, stats);
     for (uint k = 0; k < n_steps; ++k) {
-        walk_step(&cell, &X, &b, &t, i, seed, step0 + k, &pn);
+        index_t e = 0;
+        walk_step(&cell, &X, &b, &e, &t, i, seed, step0 + k, &pn);
         LANES_INDEX(i, bin_rows + (size_t)k * n) = b;
+#if LRT_EXPECTED
+        LANES_INDEX(i, ev_rows + (size_t)k * n) = e;
+#endif
     }
     store_current(state, n, i, &X);
     LANES_INDEX(i, bin) = b;

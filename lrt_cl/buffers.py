@@ -34,6 +34,13 @@ STENCIL_BLOCK = STENCIL_POINTS
 #: stencil_div_share), which the float64 program of a float32 step computes one per work-item (stencil.cl)
 DIV_SHARES = 4
 
+#: the expected-value histogram's fixed point (kernels/state.h): a step adds 2^16 units per chain,
+#: a * 2^16 rounded to nearest at the bin of X' and the rest at the bin of X; each step's pair (the
+#: other bin, its weight 0 .. 2^16) packed in one int as bin << EV_BIN_SHIFT | weight
+EXPECTED_WEIGHT_BITS = 16
+EV_UNIT = 1 << EXPECTED_WEIGHT_BITS
+EV_BIN_SHIFT = EXPECTED_WEIGHT_BITS + 1
+
 
 def _offsets(fields) -> dict:
     out, at = {}, 0
@@ -75,14 +82,19 @@ def stencil_fields(div: bool, scalar_constraints: bool = False) -> int:
 def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = False, stencil: int = 0,
                      bin_rows: int = 0) -> dict:
     """The device buffers of an ensemble of n chains, name -> (elements, dtype): the state,
-    the current bins, the counters, the statistics, the group histograms, the stencil
+    the current bins, each chain's last expected-value pair (ev), the counters, the
+    statistics, the group histograms (hist; hist_expected: a (low, high) uint pair per bin,
+    kernels/hist.cl), the stencil
     scratch (`stencil` reals per chain, stencil_fields; one element where there is none),
     the split step's proposal (with a stencil also its compaction, kernels/compact.cl: the
     chains of the valid proposals in order, their count, and their preconditioners) and the walk
-    kernel's `bin_rows` rows of bins.  Chains allocates them and chains.check_resources sizes
+    kernel's `bin_rows` rows of bins and of expected-value pairs.  Chains allocates them and chains.check_resources sizes
     them from this one table."""
-    b = dict(state=(N_FIELDS * n, real), bins=(n, np.int32), counters=(len(COUNTERS) * n, np.uint32),
-             stats=(len(STATISTICS) * n, real), hist=(groups * bins, np.uint32),
+    if bins >= 1 << (31 - EV_BIN_SHIFT):
+        raise ValueError(f"{bins} bins do not fit the expected-value pair's {31 - EV_BIN_SHIFT} bits")
+    b = dict(state=(N_FIELDS * n, real), bins=(n, np.int32), ev=(n, np.int32),
+             counters=(len(COUNTERS) * n, np.uint32), stats=(len(STATISTICS) * n, real),
+             hist=(groups * bins, np.uint32), hist_expected=(2 * groups * bins, np.uint32),
              sten=(max(1, stencil * n), real))
     if proposal:
         b["prop"] = (N_PROPOSAL_FIELDS * n, real)
@@ -90,12 +102,13 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
             b.update(order=(n, np.int32), valid_count=(1, np.uint32))
     if bin_rows:
         b["bin_rows"] = (bin_rows * n, np.int32)
+        b["ev_rows"] = (bin_rows * n, np.int32)
     return b
 
 
 #: the buffers of ensemble_buffers that the kernels write before they read them, left
 #: unwritten by the host (so that a kernel reading one first is a bug Oclgrind reports)
-SCRATCH_BUFFERS = ("sten", "prop", "order", "valid_count", "bin_rows")
+SCRATCH_BUFFERS = ("sten", "prop", "order", "valid_count", "bin_rows", "ev", "ev_rows")
 
 
 def device_bytes(buffers: dict) -> tuple[int, int]:
@@ -119,4 +132,6 @@ def header_defines(options: dict) -> dict:
     d["N_SFIELDS"] = pair_fields(scalar)
     d["N_STENCIL"] = stencil_points(bool(int(options.get("LRT_DIV", 0))))
     d["STENCIL_BLOCK"] = STENCIL_BLOCK
+    d["EV_UNIT"] = EV_UNIT
+    d["EV_BIN_SHIFT"] = EV_BIN_SHIFT
     return d

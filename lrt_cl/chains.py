@@ -14,6 +14,7 @@ import pyopencl.array as cla
 from .buffers import (
     COUNTERS,
     DIV_SHARES,
+    EV_UNIT,
     N_FIELDS,
     SCRATCH_BUFFERS,
     STATE,
@@ -203,7 +204,10 @@ class Chains:
     ``dt_fixed`` is used by fixed-dt variants, ``dt_max`` and ``kappa`` by adaptive ones).
     ``groups`` is the number of per-group histograms (the MCSE's groups); ``layout`` how the
     steps are scheduled (``Layout``): none of it changes the chains or the counts, only the
-    speed."""
+    speed.  Two histograms per group: ``counts_by_group`` counts the current state after each
+    step; ``expected_by_group`` adds, per step, a at the proposal's bin and 1 - a at the
+    current state's (a the acceptance probability; Veach's expected values, method.md 4),
+    unless ``expected`` is False (the cost's benchmark: the steps then store no weights)."""
 
     # the device buffers (buffers.ensemble_buffers names them and sizes them; set in __init__)
     state: cla.Array
@@ -211,11 +215,14 @@ class Chains:
     counters: cla.Array
     stats: cla.Array
     hist: cla.Array
+    hist_expected: cla.Array   # the expected-value histograms, a (low, high) uint pair per bin
+    ev: cla.Array              # each chain's last expected-value pair (kernels/state.h)
     sten: cla.Array
     prop: cla.Array            # the split step's proposals (and, with a stencil, order and valid_count)
     order: cla.Array
     valid_count: cla.Array
     bin_rows: cla.Array        # the walk kernel's rows of bins
+    ev_rows: cla.Array         # and of expected-value pairs
 
     @property
     def layout(self) -> Layout:
@@ -233,7 +240,7 @@ class Chains:
         return "walk" if self.walk_steps > 1 else ("split" if self.split else "fused")
 
     def __init__(self, queue, scene: Scene, build: StepBuild, n: int, seed: int, params: StepParams, *,
-                 groups: int = DEFAULT_GROUPS, layout: Layout | None = None):
+                 groups: int = DEFAULT_GROUPS, layout: Layout | None = None, expected: bool = True):
         layout = Layout() if layout is None else layout
         variant, precision = build.variant, build.precision
         if n < 1:
@@ -260,7 +267,8 @@ class Chains:
         self.queue, self.scene, self.build, self.variant = queue, scene, build, variant
         self.n, self.seed, self.precision, self.groups = int(n), int(seed), precision, int(groups)
         self.step_params = params
-        opts = build.options()
+        self.expected = bool(expected)
+        opts = {**build.options(), "LRT_EXPECTED": int(self.expected)}
         self._cell = cell_buffer(queue, scene, precision)
         prg = build_program(queue.context, scene, precision, "step.cl", opts)
         self._init = typed_kernel(prg, "init_chains", precision)
@@ -292,6 +300,8 @@ class Chains:
         self._count_by_group = not atomic_count
         hist = build_program(queue.context, scene, precision, "hist.cl")
         self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
+        self._count_expected = (typed_kernel(hist, "count_expected_groups" if self._count_by_group
+                                             else "count_expected_bins", precision) if self.expected else None)
         items = n // self.width
         self._wide_local = local_size_for(queue.device, (items,), local_size)
         self._compact: Launch | None = None
@@ -338,6 +348,7 @@ class Chains:
                 self._div64["paths"] = typed_kernel(wide64, "divergence_paths", "f64")
                 self._div64["sten64"] = cla.empty(queue, n * self._stencil_fields, np.float64)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
+        self.expected_units_by_group = np.zeros((groups, scene.bins), np.uint64)     # EV_UNIT-ths
         self.step_index = 0
         self._unflushed = 0
         # flush before any 32-bit counter could overflow
@@ -399,23 +410,25 @@ class Chains:
         n, seed, step = np.uint32(self.n), np.uint32(self.seed), np.uint64(self.step_index)
         if self.walk_steps > 1:
             self._walk(self.queue, (self.n // self.width,), self._wide_local, self._cell, n, state.data, bins.data,
-                       self.bin_rows.data, counters.data, stats.data, seed, step, np.uint32(steps), *self._params)
+                       self.bin_rows.data, self.ev_rows.data, counters.data, stats.data, seed, step, np.uint32(steps),
+                       *self._params)
             return
         assert steps == 1
         if not self.split:
             assert self._step is not None
-            self._step(self.queue, (self.n,), self.local_size, self._cell, n, state.data, bins.data, counters.data,
-                       stats.data, self.sten.data, seed, step, *self._params)
+            self._step(self.queue, (self.n,), self.local_size, self._cell, n, state.data, bins.data, self.ev.data,
+                       counters.data, stats.data, self.sten.data, seed, step, *self._params)
             return
         items = (self.n // self.width,)
         self._propose(self.queue, items, self._wide_local, self._cell, n, state.data, self.prop.data, seed, step)
         if self._stencil is None:
             # no stencil, no compaction: accept_step decides every chain
-            self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, counters.data, stats.data,
-                         self.prop.data, *self._params)
+            self._accept(self.queue, items, self._wide_local, n, state.data, bins.data, self.ev.data, counters.data,
+                         stats.data, self.prop.data, *self._params)
             return
         assert self._compact is not None
-        self._tally(self.queue, items, self._wide_local, n, state.data, self.prop.data, counters.data, stats.data)
+        self._tally(self.queue, items, self._wide_local, n, state.data, self.prop.data, self.ev.data, counters.data,
+                    stats.data)
         k = (self._compact_items,)
         self._compact(self.queue, k, k, n, self.prop.data, self.order.data, self.valid_count.data)
         size, ls = self._compact_launch
@@ -432,20 +445,26 @@ class Chains:
         else:
             self._stencil(self.queue, size + (blocks,), ls2, self._cell, n, self.prop.data, self.order.data,
                           self.valid_count.data, self.sten.data, h, h_div, h2)
-        self._accept(self.queue, size, ls, n, state.data, bins.data, counters.data, self.prop.data, self.sten.data,
-                     self.order.data, self.valid_count.data, *self._params)
+        self._accept(self.queue, size, ls, n, state.data, bins.data, self.ev.data, counters.data, self.prop.data,
+                     self.sten.data, self.order.data, self.valid_count.data, *self._params)
 
-    def _launch_count(self, bins, hist, rows: int = 1) -> None:
+    def _launch_count(self, bins, hist, hist_expected, rows: int = 1) -> None:
         """Add every chain's bin after each of the last `rows` steps to its group's histogram
-        (the walk kernel's rows of bins, else the current bins)."""
+        (the walk kernel's rows of bins, else the current bins), and each step's
+        expected-value weights to its expected-value histogram."""
+        ev = self.ev
         if self.walk_steps > 1:
-            bins = self.bin_rows
-        args = (np.uint32(self.n), bins.data, hist.data, np.uint32(self.groups))
-        if self._count_by_group:
-            self._count(self.queue, (self.groups,), (1,), *args, np.uint32(rows))
-        else:
-            ls = None if self.local_size is None else self.local_size + (1,)
-            self._count(self.queue, (self.n, rows), ls, *args)
+            bins, ev = self.bin_rows, self.ev_rows
+        launches = [(self._count, (bins.data, hist.data))]
+        if self._count_expected is not None:
+            launches.append((self._count_expected, (bins.data, ev.data, hist_expected.data)))
+        for kernel, buffers in launches:
+            if self._count_by_group:
+                kernel(self.queue, (self.groups,), (1,), np.uint32(self.n), *buffers, np.uint32(self.groups),
+                       np.uint32(rows))
+            else:
+                ls = None if self.local_size is None else self.local_size + (1,)
+                kernel(self.queue, (self.n, rows), ls, np.uint32(self.n), *buffers, np.uint32(self.groups))
 
     def advance(self, steps: int) -> None:
         """Advance every chain by `steps` steps (per step one fused launch or the split
@@ -455,7 +474,7 @@ class Chains:
             # a launch never takes the 32-bit histogram counters past a flush
             k = min(left, self.walk_steps, self._flush_every - self._unflushed)
             self._launch_step(self.state, self.bins, self.counters, self.stats, k)
-            self._launch_count(self.bins, self.hist, k)
+            self._launch_count(self.bins, self.hist, self.hist_expected, k)
             self.step_index += k
             self._unflushed += k
             left -= k
@@ -467,28 +486,40 @@ class Chains:
         driver's lazy compilation is not counted as device time of the run
         (the ensemble itself does not move)."""
         scratch = [b.copy() for b in (self.state, self.bins, self.counters, self.stats)]
-        hist = device_zeros(self.queue, self.hist.size, self.hist.dtype)
+        hists = [device_zeros(self.queue, h.size, h.dtype) for h in (self.hist, self.hist_expected)]
         self._launch_step(*scratch)
-        self._launch_count(scratch[1], hist)
+        self._launch_count(scratch[1], *hists)
         self.queue.finish()
 
     def _clear_hist(self) -> None:
         # written from the host, as device_zeros (Oclgrind sees these zeros as written)
         self.hist.set(np.zeros(self.hist.size, self.hist.dtype))
+        self.hist_expected.set(np.zeros(self.hist_expected.size, self.hist_expected.dtype))
 
     def flush(self) -> np.ndarray:
-        """Move the device histograms into the 64-bit host totals; returns the totals."""
+        """Move the device histograms into the 64-bit host totals; returns the counts' totals."""
         h = self.hist.get().reshape(self.groups, self.scene.bins)
         self.counts_by_group += h.astype(np.uint64)
+        pairs = self.hist_expected.get().reshape(self.groups, self.scene.bins, 2).astype(np.uint64)
+        self.expected_units_by_group += pairs[..., 0] + (pairs[..., 1] << np.uint64(32))
         self._clear_hist()
         self._unflushed = 0
         return self.counts_by_group
+
+    @property
+    def expected_by_group(self) -> np.ndarray:
+        """The expected-value histograms (groups x bins, float64 chain-steps; flushed totals,
+        exact: EV_UNIT-ths below 2^53), or None for an ensemble without them."""
+        if not self.expected:
+            return None
+        return self.expected_units_by_group.astype(np.float64) / EV_UNIT
 
     def finish(self) -> None:
         self.queue.finish()
 
     #: the launches of a step and of the count, by the names profile_launches reports
-    LAUNCHES = ("_propose", "_tally", "_compact", "_stencil", "_accept", "_walk", "_step", "_count")
+    LAUNCHES = ("_propose", "_tally", "_compact", "_stencil", "_accept", "_walk", "_step", "_count",
+                "_count_expected")
 
     def profile_launches(self, on_event) -> None:
         """Call on_event(name, event) after every later launch of a step's kernels (LAUNCHES,
@@ -588,7 +619,7 @@ class Chains:
         self.flush()
         return dict(state=self.state.get(), bins=self.bins.get(), counters=self.counters.get(),
                     stats=self.stats.get(), counts_by_group=self.counts_by_group.copy(),
-                    step_index=np.int64(self.step_index))
+                    expected_units_by_group=self.expected_units_by_group.copy(), step_index=np.int64(self.step_index))
 
     def restore(self, snap: dict) -> None:
         for name, buf in (("state", self.state), ("bins", self.bins), ("counters", self.counters),
@@ -602,6 +633,13 @@ class Chains:
         if cbg.shape != self.counts_by_group.shape:
             raise ChainsError("checkpoint histogram has the wrong shape")
         self.counts_by_group = cbg.copy()
+        if "expected_units_by_group" not in snap:
+            raise ChainsError("the checkpoint holds no expected-value histogram (written before it was counted): "
+                              "it cannot be continued; start the run again")
+        ebg = np.asarray(snap["expected_units_by_group"], np.uint64)
+        if ebg.shape != self.expected_units_by_group.shape:
+            raise ChainsError("checkpoint expected-value histogram has the wrong shape")
+        self.expected_units_by_group = ebg.copy()
         self._clear_hist()
         self.step_index = int(snap["step_index"])
         self._unflushed = 0

@@ -106,6 +106,7 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
         "LRT_NBINS": scene.bins,
         "LRT_BIN_SEARCH_TOP": 1 << max(0, (scene.bins - 1).bit_length() - 1) if scene.bins > 1 else 0,
         "LRT_SCALAR_CONSTRAINTS": 0,
+        "LRT_EXPECTED": 1,          # the steps store their expected-value pairs (kernels/state.h)
     }
     defines.update(options or {})
     defines.update(header_defines(defines))
