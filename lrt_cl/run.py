@@ -17,6 +17,7 @@ from .progress import Progress
 from .reference import check_reference, load_reference, reference_record
 from .reference import reference as compute_reference
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
+from .estimators import RECORD_KEYS
 from .run_config import DEFAULT_CHAINS, MAX_BUDGET_STEPS, RECORD_PER_DECADE, RunConfig, RunSpec
 from .scene import Scene
 from .start import given_start, resolve_start, start_states
@@ -93,7 +94,8 @@ class RunSession:
                            target_mcse=spec.target_mcse, delta_max=spec.delta_max, start=start_info, pilot=pilot,
                            record_per_decade=spec.record_per_decade, reference=reference_record(ref),
                            device=queue_info(queue).label, version=__version__,
-                           layout="split" if choose_split(queue.device, build) else "fused")
+                           layout="split" if choose_split(queue.device, build) else "fused",
+                           estimator=spec.estimator)
         ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()
@@ -116,10 +118,11 @@ class RunSession:
 
     @property
     def target_reached(self) -> bool:
-        """Whether the reference-free error estimate (the MCSE, stats.group_error) has reached
-        the run's target at its last record point."""
+        """Whether the reference-free error estimate (the MCSE, stats.group_error) of the run's
+        estimator has reached the run's target at its last record point."""
         target = self.config.target_mcse
-        return target is not None and bool(self.series["err_mcse"]) and self.series["err_mcse"][-1] <= target
+        mcse = self.series[RECORD_KEYS[self.config.estimator]["err_mcse"]]
+        return target is not None and bool(mcse) and mcse[-1] <= target
 
     @property
     def stopped(self) -> str:
@@ -183,7 +186,8 @@ class RunSession:
         bar.close()
 
     def _record_point(self) -> float:
-        """Append the error at the current step to the series; returns eps."""
+        """Append the errors at the current step to the series (both estimators); returns the
+        run's estimator's eps."""
         cbg = self.ens.flush()
         dom = self.scene.bin_solid_angles
         eps, eps_o = errors_against(cbg.sum(axis=0), dom, self.rho_ref)
@@ -191,8 +195,11 @@ class RunSession:
         self.series["err_eps"].append(eps)
         self.series["err_eps_omega"].append(eps_o)
         self.series["err_mcse"].append(group_error(cbg, dom)["eps_mcse"])
+        ebg = self.ens.expected_by_group
+        self.series["err_eps_expected"].append(errors_against(ebg.sum(axis=0), dom, self.rho_ref)[0])
+        self.series["err_mcse_expected"].append(group_error(ebg, dom)["eps_mcse"])
         self.series["err_seconds"].append(self.seconds)
-        return eps
+        return self.series[RECORD_KEYS[self.config.estimator]["err_eps"]][-1]
 
     def snapshot(self) -> dict:
         snap = {"ckpt_" + k: v for k, v in self.ens.snapshot().items()}
@@ -240,6 +247,11 @@ class RunSession:
                    ess=np.float64(ge["ess"]), ess_per_s=np.float64(ge["ess"] / sec if sec > 0 else float("inf")),
                    steps_per_s=np.float64(total / sec if sec > 0 else float("inf")),
                    config=np.str_(json.dumps(self.config.to_json(), sort_keys=True)))
+        ebg = self.ens.expected_by_group
+        ge_expected = group_error(ebg, dom)
+        out.update(expected_by_group=ebg, eps_expected=np.float64(self.series["err_eps_expected"][-1]),
+                   eps_mcse_expected=np.float64(ge_expected["eps_mcse"]), ess_expected=np.float64(ge_expected["ess"]),
+                   estimator=np.str_(self.config.estimator))
         for k, val in stats.items():
             out[k] = np.float64(val) if isinstance(val, float) else np.int64(val)
         for k, val in self.series.items():
@@ -247,7 +259,7 @@ class RunSession:
         return out
 
 
-SERIES = ("err_steps", "err_eps", "err_eps_omega", "err_mcse", "err_seconds")
+SERIES = ("err_steps", "err_eps", "err_eps_omega", "err_mcse", "err_eps_expected", "err_mcse_expected", "err_seconds")
 
 
 def _resolve_reference(reference, scene, queue, device) -> dict:
@@ -274,13 +286,16 @@ def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | N
     The record has ``counts`` (bins, uint64), ``counts_by_group``, ``steps``,
     ``seconds`` (device wall-clock), ``acceptance``, the error series
     ``err_steps``, ``err_eps``, ``err_eps_omega``, ``err_mcse``,
-    ``err_seconds``, the run statistics (invalid_rate, nan_count, mean_dt,
+    ``err_seconds``; the expected-value histogram ``expected_by_group`` (groups x bins,
+    float64 chain-steps), ``eps_expected``, ``eps_mcse_expected``, ``ess_expected`` and the
+    series ``err_eps_expected``, ``err_mcse_expected``; ``estimator``, the one of the two
+    (lrt_cl.estimators) that ended the run at target_mcse; the run statistics (invalid_rate, nan_count, mean_dt,
     min_dt, max_drift_grad, max_drift_div, eps_mcse, ess, ess_per_s) and
     ``config`` (JSON text of RunConfig.to_json()).  ``reference`` is a reference
     dict, a path to a reference npz, or None (the quadrature reference, computed
     and cached).  ``options``: the other fields of RunSpec (target_mcse, chains, seed,
     precision, start, groups, dt, dt_max, kappa, h, h2, delta_max, scalar_constraints,
-    record_per_decade); ``drop_det_m``: the broken control that leaves 1/2 ln det M out."""
+    record_per_decade, estimator); ``drop_det_m``: the broken control that leaves 1/2 ln det M out."""
     if scene is None:
         if g is None or ra is None:
             raise UsageError("give g and ra, or a Scene")

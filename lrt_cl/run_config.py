@@ -13,6 +13,7 @@ from typing import Any
 from .chains import DEFAULT_GROUPS, Layout
 from .checks import check_seed, positive
 from .errors import UsageError
+from .estimators import check_estimator, default_estimator
 from .kernel_build import check_precision
 from .scene import Scene
 from .step_params import DELTA_MAX, KAPPA, StepParams
@@ -48,7 +49,9 @@ class RunSpec:
     another start mode, a states file or an (n, 6) array (lrt_cl.start); ``chains`` None:
     DEFAULT_CHAINS, or as many as the given states.  ``dt``, ``dt_max``: the time steps
     (None: the variant's rule, a pilot where it has one); ``h``, ``h2`` the FD steps (None:
-    the precision's); ``broken_term``: the tests' broken controls (variants.BROKEN_TERMS)."""
+    the precision's); ``broken_term``: the tests' broken controls (variants.BROKEN_TERMS);
+    ``estimator``: the histogram the stop rule, the plots and plans use ("current" or
+    "expected", lrt_cl.estimators; None: the variant's default)."""
     variant: Variant
     scene: Scene
     steps: float | None = 1e6
@@ -68,6 +71,7 @@ class RunSpec:
     broken_term: str | None = None
     scalar_constraints: bool = False
     record_per_decade: int = RECORD_PER_DECADE
+    estimator: str | None = None
 
     def __post_init__(self):
         def put(name, value):
@@ -91,6 +95,7 @@ class RunSpec:
         put("broken_term", resolve_broken_term(False, self.broken_term))
         put("scalar_constraints", bool(self.scalar_constraints))
         check_time_step_options(self.variant, dt=self.dt, dt_max=self.dt_max)
+        put("estimator", default_estimator(self.variant) if self.estimator is None else check_estimator(self.estimator))
 
     @property
     def build(self) -> StepBuild:
@@ -107,7 +112,8 @@ class RunSpec:
 class RunConfig:
     """A run as resolved on its device: every parameter, what the pilot chose, where the
     chains started, the reference's description, the device and the layout chosen there
-    (``layout``: "split" or "fused"; ``schedule``: every choice of the Layout)."""
+    (``layout``: "split" or "fused"; ``schedule``: every choice of the Layout) and the
+    estimator its stop rule, plots and plans use."""
     build: StepBuild
     scene: Scene
     params: StepParams
@@ -128,6 +134,7 @@ class RunConfig:
     version: str
     layout: str | None = None
     schedule: Layout | None = None
+    estimator: str = "current"
 
     @property
     def variant(self) -> Variant:
@@ -152,7 +159,7 @@ class RunConfig:
                     scalar_constraints=b.scalar_constraints, pilot=self.pilot,
                     record_per_decade=self.record_per_decade, reference=self.reference, device=self.device,
                     version=self.version, layout=self.layout,
-                    schedule=None if self.schedule is None else self.schedule.to_json())
+                    schedule=None if self.schedule is None else self.schedule.to_json(), estimator=self.estimator)
 
     @classmethod
     def from_json(cls, d: dict) -> RunConfig:
@@ -175,4 +182,6 @@ class RunConfig:
                    delta_max=float(d.get("delta_max", DELTA_MAX)), start=d.get("start", {}), pilot=d.get("pilot"),
                    record_per_decade=int(d.get("record_per_decade", RECORD_PER_DECADE)),
                    reference=d.get("reference", {}), device=d.get("device", ""), version=d.get("version", ""),
-                   layout=d.get("layout"), schedule=None if schedule is None else Layout.from_json(schedule))
+                   layout=d.get("layout"), schedule=None if schedule is None else Layout.from_json(schedule),
+                   # records from before the expected-value histogram had only the current one
+                   estimator=check_estimator(d.get("estimator", "current")))

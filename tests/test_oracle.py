@@ -29,7 +29,7 @@ import numpy as np
 import oracle
 import pytest
 
-from lrt_cl.buffers import N_FIELDS, STATE
+from lrt_cl.buffers import EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL, STATE
 from lrt_cl.chains import Chains, Layout
 from lrt_cl.scene import Scene
 from lrt_cl.start import exact_start
@@ -396,3 +396,76 @@ def test_the_proposal_is_the_gaussian_of_its_density(queue, name, precision):
     off = C - np.diag(np.diag(C))
     assert np.all(np.abs(np.diag(C) - 1) < 5 * np.sqrt(2.0) * se), np.diag(C)
     assert np.all(np.abs(off) < 5 * se), off
+
+
+#: the expected-value weight a = min(1, alpha) of each proposal (kernels/state.h) against the oracle's:
+#: the tolerance is the fixed point's rounding (2^-17) plus WEIGHT_TOL[precision] for the rounding of
+#: ln alpha (measured maxima in the comments: python tests/test_oracle.py prints them)
+WEIGHT_TOL = {"f64": 1e-6,      # 0 beyond the fixed point's 7.63e-6 (= 2^-17)
+              "f32": 2e-2}      # 8.4e-3 (full, g = 1e4, r_a = 0.025): ln alpha holds b (see FACTOR["log_q"])
+#: every Hastings variant in float64 on both cells, in float32 on the narrower one (where its weights
+#: are least accurate); metropolis-T1 at g = 100, r_a = 0.25 only: at g = 1e4, r_a = 0.025 the step of
+#: PARAMS leaves the lobe and fewer than 1 % of its proposals are valid in another bin
+WEIGHT_CASES = ([pytest.param(v, c, "f64", id=f"{v}-f64-g{c[0]:g}-ra{c[1]:g}")
+                 for v in ("full", "nodiv", "nograd", "metropolis", "vardt-T1", "full-fixdt") for c in TWO_CELLS]
+                + [pytest.param(v, TWO_CELLS[1], "f32", id=f"{v}-f32")
+                   for v in ("full", "nodiv", "nograd", "metropolis", "vardt-T1", "full-fixdt")]
+                + [pytest.param("metropolis-T1", TWO_CELLS[0], p, id=f"metropolis-T1-{p}") for p in ("f64", "f32")])
+
+
+def expected_weights(queue, name, cell, precision):
+    """One split step of N_STATES chains, one chain per group: each chain's bin before, its
+    proposal X' (valid or not, its bin, its coin), whether it moved there, and the
+    expected-value histogram row of its step (in EV_UNIT-ths)."""
+    v = get_variant(name)
+    states = _states(queue, cell, precision)
+    n = len(states)
+    ens = Chains(queue, Scene.cell(*cell), StepBuild(v, precision), n, 5, _step_params(precision), groups=n,
+                 layout=Layout(split=True, walk_steps=1))
+    ens.set_states(states)
+    X, bin_old = kernel_fields(ens)["X"], ens.bins.get().astype(np.int64)
+    ens.advance(1)
+    ens.flush()
+    prop = ens.prop.get().reshape(N_PROPOSAL_FIELDS, n).astype(np.float64)
+    Xn = prop[PROPOSAL["V1"]:PROPOSAL["W"] + 3].T
+    moved = np.all(kernel_fields(ens)["X"] == Xn, axis=1)
+    return dict(v=v, X=X, Xn=Xn, bin_old=bin_old, bin_new=prop[PROPOSAL["BIN"]].astype(np.int64),
+                valid=prop[PROPOSAL["VALID"]] != 0, u_acc=prop[PROPOSAL["UACC"]], moved=moved,
+                rows=ens.expected_units_by_group.astype(np.int64), nan=ens.statistics()["nan_count"])
+
+
+@pytest.mark.parametrize("name, cell, precision", WEIGHT_CASES)
+def test_expected_value_weights_are_the_oracles_acceptance_probabilities(queue, name, cell, precision):
+    """Each step's row of the expected-value histogram holds 1 - a at the bin of X and a at the
+    bin of X' (EV_UNIT in all), a = min(1, alpha) from the oracle's ln I and proposal densities
+    at X and X'; an invalid proposal adds nothing at its bin; and the coin agrees: the chain
+    moved exactly where u < a.  A weight put on the wrong bin, a from the unclipped ratio, or
+    the current state's bin for the proposal's fails here."""
+    e = expected_weights(queue, name, cell, precision)
+    rows, n = e["rows"], len(e["X"])
+    assert e["nan"] == 0
+    assert np.all(rows.sum(axis=1) == EV_UNIT) and np.all(rows >= 0)
+    idx = np.arange(n)
+    off = rows.copy()
+    off[idx, e["bin_old"]] = 0
+    valid = e["valid"]
+    off[idx[valid], e["bin_new"][valid]] = 0
+    assert not off.any(), "weight outside the bins of X and X'"
+    assert np.all(rows[~valid, e["bin_old"][~valid]] == EV_UNIT), "an invalid proposal got weight"
+    # a from the oracle, for the valid proposals whose bin differs from that of X
+    two = valid & (e["bin_new"] != e["bin_old"])
+    assert two.sum() > n // 4
+    w = rows[idx[two], e["bin_new"][two]] / EV_UNIT
+    X, Xn = e["X"][two], e["Xn"][two]
+    pre = _oracle(X, cell, e["v"], precision)
+    pre_n = _oracle(Xn, cell, e["v"], precision)
+    log_alpha = (pre_n["log_i"] - pre["log_i"]) + oracle.log_q(pre_n, Xn, X) - oracle.log_q(pre, X, Xn)
+    a = np.minimum(1.0, np.exp(np.asarray(log_alpha, np.float64)))
+    err = np.abs(w - a)
+    print(f"{name} {precision} g={cell[0]:g} ra={cell[1]:g}: {two.sum()} weights, max |w - a| {err.max():.3g}, "
+          f"mean a {a.mean():.3f}")
+    assert err.max() <= 2.0 ** -17 + WEIGHT_TOL[precision], f"max |w - a| = {err.max():.3g} (state {np.argmax(err)})"
+    # the coin: moved where u < a, up to the rounding of both
+    u = e["u_acc"][two]
+    clear = np.abs(u - a) > 2.0 ** -16 + WEIGHT_TOL[precision]
+    assert np.array_equal(e["moved"][two][clear], (u < a)[clear])

@@ -1,0 +1,53 @@
+"""The two estimators of the arrival-angle density that every run holds (method.md 4): the
+histogram of the chains' current states after each step ("current", the preprint's) and
+Veach's expected values ("expected": per step a at the proposal's bin and 1 - a at the
+current state's, a the acceptance probability; kernels/state.h), and which of them a run's
+stop rule, plots and plans use.  Both estimate the same density; for the unadjusted
+variants (a is 0 or 1) they are the same histogram."""
+from __future__ import annotations
+
+from .errors import UsageError
+from .variants import VARIANT_NAMES, Variant
+
+ESTIMATORS = ("current", "expected")
+
+#: the estimator a run uses unless told, per variant (docs/results.md, "Expected values":
+#: the paired MCSE^2 ratio expected / current over the grid, experiments/expected_values.py)
+DEFAULT_ESTIMATOR = {name: "current" for name in VARIANT_NAMES}
+
+#: the record's keys of each estimator: its histograms by group, its final error against the
+#: reference and reference-free error, and their series at the record points
+RECORD_KEYS = {
+    "current": dict(by_group="counts_by_group", eps="eps", eps_mcse="eps_mcse", err_eps="err_eps",
+                    err_mcse="err_mcse"),
+    "expected": dict(by_group="expected_by_group", eps="eps_expected", eps_mcse="eps_mcse_expected",
+                     err_eps="err_eps_expected", err_mcse="err_mcse_expected"),
+}
+
+
+def check_estimator(name) -> str:
+    if name not in ESTIMATORS:
+        raise UsageError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {name!r}")
+    return name
+
+
+def default_estimator(variant: Variant) -> str:
+    return DEFAULT_ESTIMATOR[variant.name]
+
+
+def record_estimator(rec) -> str:
+    """The estimator a run record used (records from before the expected-value histogram: current)."""
+    import json
+    config = rec["config"]
+    config = json.loads(str(config)) if not isinstance(config, dict) else config
+    return config.get("estimator", "current")
+
+
+def estimator_series(rec, estimator: str | None = None) -> dict:
+    """The error series of a run record for `estimator` (default: the one the run used):
+    err_steps, err_seconds, err_eps, err_mcse."""
+    keys = RECORD_KEYS[check_estimator(record_estimator(rec) if estimator is None else estimator)]
+    if keys["err_eps"] not in rec:
+        raise UsageError(f"this run record holds no {estimator} estimator (written before it was counted)")
+    return dict(err_steps=rec["err_steps"], err_seconds=rec["err_seconds"], err_eps=rec[keys["err_eps"]],
+                err_mcse=rec[keys["err_mcse"]])
