@@ -7,7 +7,7 @@ import pytest
 from conftest import FULL, kept_widths
 
 import lrt_cl.chains as chains_mod
-from lrt_cl.buffers import N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
+from lrt_cl.buffers import EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
 from lrt_cl.chains import Chains, ChainsError, Layout
 from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
@@ -204,21 +204,51 @@ def test_determinism_batching_and_work_group_size(queue):
     assert not np.array_equal(other.flush(), results[0][0])
 
 
-def test_histogram_count_forms_agree(queue):
+@pytest.mark.parametrize("variant", ["metropolis-T1", "full"])
+def test_histogram_count_forms_agree(queue, variant):
     """count_groups (a work-item per group, CPUs) and count_bins (atomics,
     GPUs) give the same histogram of every group, for groups that do not
-    divide the chain count."""
+    divide the chain count; and the same expected-value histograms
+    (count_expected_groups, count_expected_bins), EV_UNIT per chain-step.  The
+    second pair of runs starts every low word of the expected-value rows 5 below
+    2^32: its carries into the high words must give the same sums."""
     sc = Scene.cell(100.0, 0.25)
     states, _ = exact_start(queue, sc, 1001, seed=6)
-    counts = []
-    for atomic in (False, True):
-        ens = _ensemble(queue, sc, "metropolis-T1", 1001, seed=8, groups=7, atomic_count=atomic)
+    counts, expected = [], []
+    for atomic, preset in ((False, 0), (True, 0), (False, 2 ** 32 - 5), (True, 2 ** 32 - 5)):
+        ens = _ensemble(queue, sc, variant, 1001, seed=8, groups=7, atomic_count=atomic)
         ens.set_states(states)
+        pairs = np.zeros((7, sc.bins, 2), np.uint32)
+        pairs[..., 0] = preset
+        ens.hist_expected.set(pairs.ravel())
         ens.advance(9)
         counts.append(ens.flush().copy())
-    np.testing.assert_array_equal(counts[0], counts[1])
+        expected.append(ens.expected_units_by_group - np.uint64(preset))
+    for c, e in zip(counts[1:], expected[1:]):
+        np.testing.assert_array_equal(c, counts[0])
+        np.testing.assert_array_equal(e, expected[0])
     assert counts[0].sum() == 9 * 1001
     assert (counts[0].sum(axis=1) == [9 * len(range(g, 1001, 7)) for g in range(7)]).all()
+    np.testing.assert_array_equal(expected[0].sum(axis=1), counts[0].sum(axis=1) * np.uint64(EV_UNIT))
+    # a Hastings step that rejects sometimes spreads weight beyond the current states
+    assert np.any(expected[0] != counts[0] * np.uint64(EV_UNIT))
+
+
+@pytest.mark.parametrize("variant", ["nomala", "nomala-T1"])
+@pytest.mark.parametrize("layout", [dict(split=False), dict(split=True, walk_steps=1), dict(split=True)],
+                         ids=["fused", "split", "split-or-walk"])
+def test_unadjusted_expected_values_are_the_current_histogram(queue, variant, layout):
+    """The unadjusted rule accepts every valid proposal that is finite (a = 1) and no other
+    (a = 0): its expected-value histogram is its current-state histogram, exactly, in every
+    layout (the walk kernel's where the variant has no stencil)."""
+    sc = Scene.cell(100.0, 0.25)
+    states, _ = exact_start(queue, sc, 1024, seed=6)
+    ens = _ensemble(queue, sc, variant, 1024, seed=8, groups=8, **layout)
+    ens.set_states(states)
+    ens.advance(23)
+    counts = ens.flush()
+    assert ens.statistics()["acceptance"] > 0.3
+    np.testing.assert_array_equal(ens.expected_units_by_group, counts * np.uint64(EV_UNIT))
 
 
 # width 8 is the width-16 code with other vector types: checked on two cases, to spare compile time
@@ -252,7 +282,7 @@ def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
         # per chain as well as pooled: the whole state buffer (caches included), each
         # chain's counters, statistics and last bin (the split step scatters them lane by lane)
         out.append((ens.flush().copy(), ens.states(), ens.statistics(), ens.state.get(), ens.counters.get(),
-                    ens.stats.get(), ens.bins.get()))
+                    ens.stats.get(), ens.bins.get(), ens.expected_units_by_group.copy()))
     for other in out[1:]:
         for got, want in zip(other[:2] + other[3:], out[0][:2] + out[0][3:]):
             np.testing.assert_array_equal(got, want)
@@ -355,7 +385,7 @@ def test_split_step_compaction_launches(queue):
         ens.set_states(states)
         ens.advance(12)
         out.append((ens.flush().copy(), ens.states(), ens.statistics(), ens.state.get(), ens.counters.get(),
-                    ens.stats.get(), ens.bins.get()))
+                    ens.stats.get(), ens.bins.get(), ens.expected_units_by_group.copy()))
     for other in out[1:]:
         for got, want in zip(other[:2] + other[3:], out[0][:2] + out[0][3:]):
             np.testing.assert_array_equal(got, want)
@@ -384,7 +414,8 @@ def test_walk_follows_the_fused_step(queue, precision):
         ens.set_states(states)
         ens.advance(15)
         ens.advance(22)
-        out.append((ens.flush().sum(axis=0), ens.states(), ens.counters.get(), ens.stats.get(), ens.bins.get()))
+        out.append((ens.flush().sum(axis=0), ens.states(), ens.counters.get(), ens.stats.get(), ens.bins.get(),
+                    ens.expected_units_by_group.sum(axis=0)))
     for other in out[1:]:
         for a, b in zip(other, out[0]):
             np.testing.assert_array_equal(a, b)
