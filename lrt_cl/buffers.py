@@ -88,8 +88,8 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
     scratch (`stencil` reals per chain, stencil_fields; one element where there is none),
     the split step's proposal (with a stencil also its compaction, kernels/compact.cl: the
     chains of the valid proposals in order, their count, and their preconditioners) and the walk
-    kernel's `bin_rows` rows of bins and of expected-value pairs.  Chains allocates them and chains.check_resources sizes
-    them from this one table."""
+    kernel's `bin_rows` rows of bins and of expected-value pairs.  Chains allocates them and
+    chains.check_resources sizes them from this one table."""
     if bins >= 1 << (31 - EV_BIN_SHIFT):
         raise ValueError(f"{bins} bins do not fit the expected-value pair's {31 - EV_BIN_SHIFT} bits")
     b = dict(state=(N_FIELDS * n, real), bins=(n, np.int32), ev=(n, np.int32),

@@ -455,7 +455,7 @@ class Chains:
         ev = self.ev
         if self.walk_steps > 1:
             bins, ev = self.bin_rows, self.ev_rows
-        launches = [(self._count, (bins.data, hist.data))]
+        launches: list[tuple[Launch, tuple]] = [(self._count, (bins.data, hist.data))]
         if self._count_expected is not None:
             launches.append((self._count_expected, (bins.data, ev.data, hist_expected.data)))
         for kernel, buffers in launches:
@@ -486,9 +486,9 @@ class Chains:
         driver's lazy compilation is not counted as device time of the run
         (the ensemble itself does not move)."""
         scratch = [b.copy() for b in (self.state, self.bins, self.counters, self.stats)]
-        hists = [device_zeros(self.queue, h.size, h.dtype) for h in (self.hist, self.hist_expected)]
+        hist, hist_expected = (device_zeros(self.queue, h.size, h.dtype) for h in (self.hist, self.hist_expected))
         self._launch_step(*scratch)
-        self._launch_count(scratch[1], *hists)
+        self._launch_count(scratch[1], hist, hist_expected)
         self.queue.finish()
 
     def _clear_hist(self) -> None:
@@ -509,9 +509,9 @@ class Chains:
     @property
     def expected_by_group(self) -> np.ndarray:
         """The expected-value histograms (groups x bins, float64 chain-steps; flushed totals,
-        exact: EV_UNIT-ths below 2^53), or None for an ensemble without them."""
+        exact: EV_UNIT-ths below 2^53)."""
         if not self.expected:
-            return None
+            raise UsageError("this ensemble counts no expected values (Chains(..., expected=False))")
         return self.expected_units_by_group.astype(np.float64) / EV_UNIT
 
     def finish(self) -> None:

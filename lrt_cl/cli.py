@@ -59,6 +59,14 @@ def _add_common(p, defaults: bool = True):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _add_estimator(p):
+    from .estimators import ESTIMATORS
+    p.add_argument("--estimator", choices=ESTIMATORS, default=None,
+                   help="the histogram the stop rule, plots and plans use: current (the preprint's: the chains' "
+                        "states) or expected (Veach's expected values: each proposal weighted by its acceptance "
+                        "probability); default: the variant's (lrt_cl.estimators); the record holds both")
+
+
 #: the demo's budget: about ten minutes on the project's 2-core machine (README)
 DEMO_SECONDS = 8.0
 
@@ -110,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the chains' final states there, to start another run from them")
     p.add_argument("--dt", type=_number, default=None, help="fixed dt of fixed-dt variants (overrides the pilot)")
     p.add_argument("--dt-max", type=_number, default=None, help="dt_max of adaptive-dt variants")
+    _add_estimator(p)
     p.add_argument("--kappa", type=_number, default=None,
                    help="drift bound of adaptive-dt variants (default 1: method.md 8)")
     p.add_argument("--out", required=True)
@@ -127,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "ends first)")
     p.add_argument("--chains", type=_count, default=None, help=f"default: {DEFAULT_CHAINS}")
     _add_reference_choice(p, "--reference-samples")
+    _add_estimator(p)
     p.add_argument("--checkpoint-interval", type=_number, default=30.0, help="seconds between checkpoints")
     p.add_argument("--out", default=None)
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
@@ -176,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="f32 is piloted only where its divergence term is known to be right")
     p.add_argument("--pilot-seconds", type=_positive_number, default=None, help="device seconds per pilot (default 5)")
     p.add_argument("--chains", type=_count, default=None, help=f"default: {DEFAULT_CHAINS}")
+    _add_estimator(p)
     p.add_argument("--run", action="store_true", help="run the best settled choice until its MCSE reaches --eps")
     p.add_argument("--out", default=None, help="with --run: the run record (npz)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
@@ -258,7 +269,7 @@ def cmd_run(a) -> None:
               f"({describe_reference(ref)}; computed once, cached)", file=sys.stderr)
     spec = RunSpec(a.variant, scene, a.steps, seconds=a.seconds, target_mcse=a.target_mcse, chains=chains,
                    seed=a.seed, precision=a.precision, start=a.start, dt=a.dt, dt_max=a.dt_max,
-                   kappa=KAPPA if a.kappa is None else a.kappa)
+                   kappa=KAPPA if a.kappa is None else a.kappa, estimator=a.estimator)
     session = RunSession.new(spec, reference=ref, queue=queue)
     session.advance(progress=None if not a.quiet else False)
     rec = session.record()
@@ -267,7 +278,9 @@ def cmd_run(a) -> None:
         save_states(a.save_states, session.ens.states(), session.state_source())
     print(f"{a.variant.name} g={a.g:g} ra={a.ra:g}: {int(rec['steps']):.3g} steps in {float(rec['seconds']):.1f} s "
           f"({float(rec['steps_per_s']):.3g} steps/s), acceptance {float(rec['acceptance']):.3f}, "
-          f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g}, stopped by "
+          f"eps {float(rec['eps']):.3g}, mcse estimate {float(rec['eps_mcse']):.3g} (expected values: eps "
+          f"{float(rec['eps_expected']):.3g}, mcse {float(rec['eps_mcse_expected']):.3g}; the run's estimator: "
+          f"{rec['estimator']}), stopped by "
           f"{rec['stopped']} -> {a.out}" + (f", states -> {a.save_states}" if a.save_states else ""))
 
 
@@ -310,7 +323,7 @@ def cmd_sweep(a) -> None:
     given = dict(g=g, ra=ra, variants=variants, steps=a.steps, seconds=a.seconds, target_mcse=a.target_mcse,
                  chains=a.chains,
                  reference_method=a.reference_method, reference_samples=a.reference_samples,
-                 reference_eps=a.reference_eps, precision=a.precision, seed=a.seed)
+                 reference_eps=a.reference_eps, precision=a.precision, seed=a.seed, estimator=a.estimator)
     if a.resume:
         if a.out:
             raise UsageError("--resume DIR writes into DIR; do not combine it with --out")
@@ -385,13 +398,15 @@ def cmd_bench(a) -> None:
 
 def _plan_line(r) -> str:
     fits = "" if r["fits"] is None else ("  fits" if r["fits"] else "  over budget")
-    return (f"{r['variant']:<14} {r['precision']}  {r['predicted_seconds']:10.3g} s  {r['predicted_steps']:10.3g} steps"
+    return (f"{r['variant']:<14} {r['precision']} {r['estimator']:<8}  {r['predicted_seconds']:10.3g} s  "
+            f"{r['predicted_steps']:10.3g} steps"
             f"  {r['steps_per_s']:9.3g} steps/s  eps^2 s {r['eps2_seconds']:9.3g}  acc {r['acceptance']:.2f}"
             f"{'' if r['settled'] else '  not settled (drift x' + format(r['drift'], '.2f') + ')'}{fits}")
 
 
 def cmd_plan(a) -> None:
     from .device import get_queue
+    from .estimators import RECORD_KEYS
     from .planner import DEFAULT_PILOT_SECONDS, best, plan
     from .reference import reference
     from .results_io import check_writable
@@ -422,7 +437,8 @@ def cmd_plan(a) -> None:
               + (f" within {a.budget:g} s" if a.budget else ""), flush=True)
     rows = plan(scene, a.eps, budget=a.budget, variants=variants, precisions=precisions, pilot_seconds=pilot_s,
                 chains=chains, seed=a.seed, reference=ref, queue=queue, progress=None if not a.quiet else False,
-                on_pilot=None if a.json else (lambda r: print("  pilot: " + _plan_line(r), flush=True)))
+                on_pilot=None if a.json else (lambda r: print("  pilot: " + _plan_line(r), flush=True)),
+                estimator=a.estimator)
     if a.json:
         for r in rows:
             print(json.dumps(dict(r, rank=rows.index(r) + 1)), flush=True)
@@ -438,17 +454,21 @@ def cmd_plan(a) -> None:
                          "or a larger --budget)")
     chosen = {v.name: v for v in variants}[choice["variant"]]
     rec = run(chosen, steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains, seed=a.seed + 1,
-              precision=choice["precision"], reference=ref, queue=queue, progress=None if not a.quiet else False)
+              precision=choice["precision"], reference=ref, queue=queue, progress=None if not a.quiet else False,
+              estimator=choice["estimator"])
     save_run(a.out, rec)
     measured = float(rec["seconds"])
-    line = dict(variant=choice["variant"], precision=choice["precision"], eps=a.eps,
+    keys = RECORD_KEYS[choice["estimator"]]
+    line = dict(variant=choice["variant"], precision=choice["precision"], estimator=choice["estimator"], eps=a.eps,
                 predicted_seconds=choice["predicted_seconds"], measured_seconds=measured,
                 ratio=measured / choice["predicted_seconds"], stopped=str(rec["stopped"]),
-                eps_mcse=float(rec["eps_mcse"]), eps_reference=float(rec["eps"]), steps=int(rec["steps"]), out=a.out)
+                eps_mcse=float(rec[keys["eps_mcse"]]), eps_reference=float(rec[keys["eps"]]), steps=int(rec["steps"]),
+                out=a.out)
     if a.json:
         print(json.dumps(dict(line, run=True)), flush=True)
     else:
-        print(f"ran {choice['variant']} {choice['precision']}: stopped by {line['stopped']} after {measured:.1f} s "
+        print(f"ran {choice['variant']} {choice['precision']} ({choice['estimator']} estimator): stopped by "
+              f"{line['stopped']} after {measured:.1f} s "
               f"(predicted {choice['predicted_seconds']:.3g} s, measured/predicted {line['ratio']:.2f}), "
               f"{line['steps']:.3g} steps, MCSE {line['eps_mcse']:.3g}, eps against the reference "
               f"{line['eps_reference']:.3g} -> {a.out}")

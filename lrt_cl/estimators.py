@@ -45,9 +45,10 @@ def record_estimator(rec) -> str:
 
 def estimator_series(rec, estimator: str | None = None) -> dict:
     """The error series of a run record for `estimator` (default: the one the run used):
-    err_steps, err_seconds, err_eps, err_mcse."""
-    keys = RECORD_KEYS[check_estimator(record_estimator(rec) if estimator is None else estimator)]
+    err_steps, err_seconds, err_eps, err_mcse (None in records from before the MCSE series)."""
+    estimator = check_estimator(record_estimator(rec) if estimator is None else estimator)
+    keys = RECORD_KEYS[estimator]
     if keys["err_eps"] not in rec:
         raise UsageError(f"this run record holds no {estimator} estimator (written before it was counted)")
     return dict(err_steps=rec["err_steps"], err_seconds=rec["err_seconds"], err_eps=rec[keys["err_eps"]],
-                err_mcse=rec[keys["err_mcse"]])
+                err_mcse=rec[keys["err_mcse"]] if keys["err_mcse"] in rec else None)

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from .errors import UsageError
+from .estimators import estimator_series
 from .kernel_build import PRECISIONS
 from .run import RunSession
 from .run_config import DEFAULT_CHAINS, RunSpec
@@ -60,27 +61,31 @@ def predict(cost: dict, eps: float) -> dict:
 
 
 def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
-          reference=None, queue=None, progress=False) -> dict:
+          reference=None, queue=None, progress=False, estimator: str | None = None) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
-    cost_from_series.  ``reference`` only feeds the run record (the prediction does not use it)."""
-    spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision)
+    cost_from_series, of `estimator` (None: the variant's default, lrt_cl.estimators).
+    ``reference`` only feeds the run record (the prediction does not use it)."""
+    spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision,
+                   estimator=estimator)
     variant = spec.variant                      # a name given to the Python API, resolved by RunSpec
     session = RunSession.new(spec, reference=reference, queue=queue)
     session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
     rec = session.record()
-    cost = cost_from_series(rec["err_steps"], rec["err_seconds"], rec["err_mcse"])
-    return dict(variant=variant.name, precision=precision, cell=scene.label(), chains=chains,
-                pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
+    series = estimator_series(rec)
+    cost = cost_from_series(series["err_steps"], series["err_seconds"], series["err_mcse"])
+    return dict(variant=variant.name, precision=precision, estimator=spec.estimator, cell=scene.label(),
+                chains=chains, pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
                 steps_per_s=float(rec["steps_per_s"]), acceptance=float(rec["acceptance"]),
-                invalid_rate=float(rec["invalid_rate"]), mcse=float(rec["eps_mcse"]), **cost)
+                invalid_rate=float(rec["invalid_rate"]), mcse=float(series["err_mcse"][-1]), **cost)
 
 
 def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=PRECISIONS,
          pilot_seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0, reference=None, queue=None,
-         progress=False, on_pilot=None) -> list[dict]:
+         progress=False, on_pilot=None, estimator: str | None = None) -> list[dict]:
     """Pilot every planned (variant, precision) and rank them by predicted seconds to eps
     (settled pilots first); each row adds ``predicted_seconds``, ``predicted_steps`` and
-    ``fits`` (within `budget` seconds, where one is given).  on_pilot(row) after each."""
+    ``fits`` (within `budget` seconds, where one is given).  on_pilot(row) after each.
+    ``estimator``: the histogram whose MCSE is predicted (None: each variant's default)."""
     eps = float(eps)
     if not (math.isfinite(eps) and 0 < eps < 1):
         raise UsageError(f"eps must lie in (0, 1), got {eps!r}")
@@ -93,7 +98,7 @@ def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VA
     rows = []
     for variant, precision in cases:
         row = pilot(variant, scene, precision, seconds=pilot_seconds, chains=chains, seed=seed,
-                    reference=reference, queue=queue, progress=progress)
+                    reference=reference, queue=queue, progress=progress, estimator=estimator)
         p = predict(row, eps)
         row.update(eps=eps, predicted_seconds=p["seconds"], predicted_steps=p["steps"],
                    fits=None if budget is None else bool(p["seconds"] <= budget))

@@ -6,6 +6,7 @@ import matplotlib.ticker
 import numpy as np
 from matplotlib.figure import Figure
 
+from .estimators import estimator_series
 from .reference import describe_reference
 
 
@@ -123,12 +124,13 @@ def _convergence_figure(results, variants, path, title, seconds=True):
             ax = axes[i, j]
             for v in present:
                 rec = _run(results, g, ra, v)
+                series = estimator_series(rec)          # the run's estimator's errors
                 x = np.asarray(rec[xkey], float)
-                eps = np.asarray(rec["err_eps"], float)
+                eps = np.asarray(series["err_eps"], float)
                 ok = x > 0
                 line, = ax.loglog(x[ok], eps[ok], lw=1, label=v)
-                if "err_mcse" in rec:
-                    mcse = np.asarray(rec["err_mcse"], float)[ok]
+                if series["err_mcse"] is not None:
+                    mcse = np.asarray(series["err_mcse"], float)[ok]
                     if bands:
                         ax.fill_between(x[ok], mcse / MCSE_BAND, mcse * MCSE_BAND, color=line.get_color(),
                                         alpha=0.15, lw=0)
@@ -155,8 +157,9 @@ def _convergence_figure(results, variants, path, title, seconds=True):
 
 
 def time_to_reach(rec, threshold):
-    """Device seconds at which eps first fell to the threshold, or None."""
-    e, t = np.asarray(rec["err_eps"]), np.asarray(rec["err_seconds"])
+    """Device seconds at which eps (of the run's estimator) first fell to the threshold, or None."""
+    series = estimator_series(rec)
+    e, t = np.asarray(series["err_eps"]), np.asarray(series["err_seconds"])
     hit = np.flatnonzero(e <= threshold)
     return float(t[hit[0]]) if len(hit) else None
 

@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 import time
+from typing import cast
 
 import numpy as np
 
@@ -13,11 +14,11 @@ from . import __version__
 from .chains import Chains, Layout
 from .device import get_queue, queue_info
 from .errors import UsageError
+from .estimators import RECORD_KEYS
 from .progress import Progress
 from .reference import check_reference, load_reference, reference_record
 from .reference import reference as compute_reference
 from .results_io import ResultFileError, json_field, load_npz, save_npz_atomic
-from .estimators import RECORD_KEYS
 from .run_config import DEFAULT_CHAINS, MAX_BUDGET_STEPS, RECORD_PER_DECADE, RunConfig, RunSpec
 from .scene import Scene
 from .start import given_start, resolve_start, start_states
@@ -95,7 +96,7 @@ class RunSession:
                            record_per_decade=spec.record_per_decade, reference=reference_record(ref),
                            device=queue_info(queue).label, version=__version__,
                            layout="split" if choose_split(queue.device, build) else "fused",
-                           estimator=spec.estimator)
+                           estimator=cast(str, spec.estimator))        # RunSpec resolved the default
         ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()

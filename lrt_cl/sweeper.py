@@ -31,6 +31,7 @@ from . import __version__
 from .checks import check_seed, positive
 from .device import get_queue, queue_info
 from .errors import SweepError, UsageError
+from .estimators import check_estimator
 from .kernel_build import check_precision
 from .progress import Progress
 from .reference import METHODS, check_target_eps, describe_reference, load_reference, reference_record, save_reference
@@ -103,6 +104,7 @@ class SweepParams:
     reference_method: str | None = None
     reference_samples: float | None = None
     reference_eps: float | None = None
+    estimator: str | None = None        # None: each variant's default (lrt_cl.estimators)
 
     def __post_init__(self):
         def put(name, value):
@@ -142,6 +144,8 @@ class SweepParams:
         put("seed", check_seed(self.seed))
         if self.reference_eps is not None:
             put("reference_eps", check_target_eps(self.reference_eps, "reference_eps"))
+        if self.estimator is not None:
+            check_estimator(self.estimator)
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -261,7 +265,7 @@ def execute_run(out: str, entry: dict, params: SweepParams, device=None, progres
         # the manifest's entry, read here: its variant's name is resolved by RunSpec
         spec = RunSpec(entry["variant"], Scene.cell(entry["g"], entry["ra"]), params.steps, seconds=params.seconds,
                        target_mcse=params.target_mcse, chains=params.chains, seed=params.seed,
-                       precision=params.precision)
+                       precision=params.precision, estimator=params.estimator)
         session = RunSession.new(spec, reference=ref, queue=queue)
     session.advance(progress=progress, label=run_id, checkpoint_interval=checkpoint_interval,
                     on_checkpoint=lambda s: save_checkpoint(out, run_id, s))
@@ -272,9 +276,11 @@ def execute_run(out: str, entry: dict, params: SweepParams, device=None, progres
 
 
 def _summary(rec) -> dict:
-    out: dict[str, float | str] = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance",
-                                                              "steps_per_s", "seconds")}
+    out: dict[str, float | str] = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "eps_expected",
+                                                              "eps_mcse_expected", "acceptance", "steps_per_s",
+                                                              "seconds")}
     out["stopped"] = str(rec["stopped"]) if "stopped" in rec else "steps"
+    out["estimator"] = str(rec["estimator"])
     return out
 
 
@@ -284,7 +290,7 @@ def sweep(out: str, params: SweepParams | None = None, *, checkpoint_interval: f
           **fields) -> dict:
     """Run every (cell, variant) of `params` (or of SweepParams(**fields): g, ra, variants,
     steps, seconds, target_mcse, chains, seed, precision, reference_method,
-    reference_samples, reference_eps) into a new results directory `out`; returns the
+    reference_samples, reference_eps, estimator) into a new results directory `out`; returns the
     manifest.  Each run's summary says what ended it ("stopped")."""
     if params is None:
         params = SweepParams(**fields)
