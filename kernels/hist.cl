@@ -1,6 +1,7 @@
-/* hist.cl - the histograms of the arrival angle (method.md 3): after every step
- * (any layout) the bin of each chain's current state is counted in its group's
- * row.  A program of its own, the same for every variant.
+/* hist.cl - the histograms of the arrival angle (method.md 3, 4): after every
+ * step (any layout) the bin of each chain's current state is counted in its
+ * group's row, and the step's expected-value weights (state.h) are added to its
+ * group's expected-value row.  A program of its own, the same for every variant.
  */
 #include "real.h"
 

@@ -78,18 +78,19 @@ def resolve_time_steps(build: StepBuild, params: StepParams, scene, queue, state
 
 def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
                  params: StepParams | None = None, dt: float | None = None, dt_max: float | None = None,
-                 layout: Layout | None = None) -> tuple[Chains, dict | None]:
+                 layout: Layout | None = None, expected: bool = True) -> tuple[Chains, dict | None]:
     """An ensemble placed at `states`, its time steps tuned as a run tunes them (`params`:
     the step parameters before tuning, by default StepParams.defaults); returns (chains,
     the pilot's record or None), the tuned parameters being the chains' step_params, their
     build the one the device runs (widths.device_build).  A layout whose ``split`` is None
-    takes the layout chooser's choice (widths.choose_split)."""
+    takes the layout chooser's choice (widths.choose_split); ``expected``: whether the chains
+    count the expected-value histogram (Chains)."""
     build = device_build(queue.device, build)
     params = build.default_params(scene) if params is None else params
     params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
     layout = Layout() if layout is None else layout
     if layout.split is None:
         layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
-    ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout)
+    ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout, expected=expected)
     ens.set_states(states)
     return ens, pilot

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .estimators import RECORD_KEYS
 from .paths import evaluate_paths
 from .stats import chi_square_vs_reference, group_error
 from .tuning import tuned_chains
@@ -86,16 +87,18 @@ def stationarity_test(queue, scene, build: StepBuild, ref, states, *, steps: int
     return res
 
 
-def mcse_calibration(records, ref) -> float:
+def mcse_calibration(records, ref, estimator: str = "current") -> float:
     """R = sqrt(mean(eps^2 - eps_ref^2) / mean(eps_mcse^2)) over independent runs against one
-    reference: 1 where the reference-free error bars are honest (docs/results.md §5); eps_ref is
-    the reference's own estimated error, removed in quadrature."""
-    eps2 = np.array([float(r["eps"]) ** 2 for r in records]) - float(ref["eps_est"]) ** 2
-    mcse2 = np.array([float(r["eps_mcse"]) ** 2 for r in records])
+    reference, of `estimator`'s histograms (lrt_cl.estimators): 1 where the reference-free
+    error bars are honest (docs/results.md §5); eps_ref is the reference's own estimated
+    error, removed in quadrature."""
+    keys = RECORD_KEYS[estimator]
+    eps2 = np.array([float(r[keys["eps"]]) ** 2 for r in records]) - float(ref["eps_est"]) ** 2
+    mcse2 = np.array([float(r[keys["eps_mcse"]]) ** 2 for r in records])
     return float(np.sqrt(max(eps2.mean(), 0.0) / mcse2.mean()))
 
 
-def bin_calibration(records, ref, solid_angles, min_per_group: float = 10.0) -> float:
+def bin_calibration(records, ref, solid_angles, min_per_group: float = 10.0, estimator: str = "current") -> float:
     """Mean over runs and bins of z^2, z = (rho - rho_ref) / sqrt(MCSE_i^2 + rho_ref_err_i^2) with
     each run's per-bin MCSE from its G groups: ~1 (63/61 for 64 groups) where the per-bin error
     bars are honest.  Only bins where the reference expects >= min_per_group counts per group:
@@ -105,7 +108,7 @@ def bin_calibration(records, ref, solid_angles, min_per_group: float = 10.0) -> 
     p = np.asarray(ref["rho"]) * solid_angles
     p = p / p.sum()
     for r in records:
-        cbg = np.asarray(r["counts_by_group"])
+        cbg = np.asarray(r[RECORD_KEYS[estimator]["by_group"]])
         sel = p * cbg.sum() >= min_per_group * cbg.shape[0]
         ge = group_error(cbg, solid_angles)
         z = (ge["rho"][sel] - ref["rho"][sel]) / np.sqrt(ge["rho_err"][sel] ** 2 + ref["rho_err"][sel] ** 2)

@@ -61,11 +61,15 @@ MCSE_RUNS, MCSE_STEPS = 24, 5e6
 def test_mcse_is_calibrated(queue, ref):
     """The run's reference-free error eps_mcse against its error eps with the reference's own
     removed in quadrature (validation.mcse_calibration), and per bin (validation.bin_calibration:
-    z^2 of each bin's deviation in units of its MCSE, bins with >= 10 expected counts per group).
-    Groups that share chains, or an error bar off by a factor, fail one or both."""
+    z^2 of each bin's deviation in units of its MCSE, bins with >= 10 expected counts per group),
+    of both estimators (the same runs: lrt_cl.estimators).  Groups that share chains, or an error
+    bar off by a factor, fail one or both."""
     recs = [lrt_cl.run("metropolis", 100, 0.25, steps=MCSE_STEPS, chains=16384, seed=s, reference=ref,
                        queue=queue, progress=False) for s in range(MCSE_RUNS)]
-    r = mcse_calibration(recs, ref)
-    z2 = bin_calibration(recs, ref, Scene.cell(100, 0.25).bin_solid_angles)
-    assert 1 / 1.3 < r < 1.3, r
-    assert abs(z2 - 63 / 61) < 0.1, z2
+    dom = Scene.cell(100, 0.25).bin_solid_angles
+    for estimator in ("current", "expected"):
+        r = mcse_calibration(recs, ref, estimator)
+        z2 = bin_calibration(recs, ref, dom, estimator=estimator)
+        print(f"{estimator}: R {r:.3f}, mean z^2 {z2:.3f}")
+        assert 1 / 1.3 < r < 1.3, (estimator, r)
+        assert abs(z2 - 63 / 61) < 0.1, (estimator, z2)
