@@ -3,6 +3,7 @@
     python experiments/perf_tables.py bench  results/perf/bench_g100_ra0.25.jsonl
     python experiments/perf_tables.py peers  results/perf/bench_g100_ra0.25.jsonl
     python experiments/perf_tables.py plan   results/perf/plan_g*.jsonl
+    python experiments/perf_tables.py plan-estimators results/perf/plan_g*.jsonl   # both estimators, one pilot
     python experiments/perf_tables.py reject results/early_reject/rows.jsonl
 
 (`lrt-cl bench --json`, `lrt-cl plan --json`, experiments/early_reject.py)."""
@@ -110,6 +111,44 @@ def reject(rows):
                    f"{r['speedup']:.2f} ({100 * r['of_ideal']:.0f} %)")))
 
 
+def plan_estimators(rows):
+    """The plan's rows with each estimator's prediction from the same pilot (row["by_estimator"]):
+    per variant and cell the seconds of the better settled estimator (e: expected, c: current),
+    f64 / f32, and the fastest settled choice per cell."""
+    from lrt_cl.planner import SETTLED_RATIO
+    rows = [r for r in rows if "by_estimator" in r]
+    cells = list(dict.fromkeys(r["cell"] for r in rows))
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    by = {(r["cell"], r["variant"], r["precision"]): r for r in rows}
+
+    def choices(r):
+        """(seconds, estimator, settled) of each estimator of a row, the better settled one first."""
+        out = [(c["predicted_seconds"], name, 1 / SETTLED_RATIO <= c["drift"] <= SETTLED_RATIO)
+               for name, c in r["by_estimator"].items()]
+        return sorted(out, key=lambda x: (not x[2], x[0]))
+
+    def fmt(r):
+        if r is None:
+            return "--"
+        s, name, settled = choices(r)[0]
+        cur = r["by_estimator"]["current"]["predicted_seconds"]
+        return f"{s:.3g}{name[0]}{'' if settled else '*'} ({s / cur:.2f})"
+    lines = ["| variant | " + " | ".join(cells) + " |", "|---|" + "---|" * len(cells)]
+    for v in variants:
+        lines.append(f"| {v} | " + " | ".join(f"{fmt(by.get((c, v, 'f64')))} / {fmt(by.get((c, v, 'f32')))}"
+                                            for c in cells) + " |")
+    best = []
+    for c in cells:
+        cand = [(choices(r)[0], r) for r in rows if r["cell"] == c and choices(r)[0][2]]
+        if cand:
+            (s, name, _), r = min(cand, key=lambda x: x[0][0])
+            best.append(f"{c}: {r['variant']} {r['precision']} {name} ({s:.3g} s)")
+    return ("\n".join(lines) + "\n\nSeconds to eps = 1e-3 with the better estimator (c: current, e: expected; "
+            "in brackets: against current), f64 / f32 (* not settled; -- float32 not planned). Fastest settled "
+            "choice per cell: " + "; ".join(best) + ".")
+
+
 if __name__ == "__main__":
     kind, paths = sys.argv[1], sys.argv[2:]
-    print({"bench": bench, "peers": peers, "plan": plan, "reject": reject}[kind](rows_of(paths)))
+    print({"bench": bench, "peers": peers, "plan": plan, "reject": reject,
+           "plan-estimators": plan_estimators}[kind](rows_of(paths)))

@@ -488,9 +488,10 @@ def cmd_demo(a) -> None:
                expect=dict(budget, reference_method=a.reference_method, reference_samples=a.samples,
                            reference_eps=a.reference_eps, chains=a.chains, seed=a.seed, precision=a.precision))
     else:
+        # the preprint's reproduction: its estimator, the current states' histogram, named (the runs hold both)
         sweep(a.out, **budget, chains=a.chains, seed=a.seed, precision=a.precision,
               reference_method=a.reference_method, reference_samples=a.samples, reference_eps=a.reference_eps,
-              device=a.device, quiet=a.quiet, log=log)
+              estimator="current", device=a.device, quiet=a.quiet, log=log)
     paths = plot_results(a.out)
     res = load_results(a.out)
     refs = {}

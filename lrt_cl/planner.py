@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .errors import UsageError
-from .estimators import estimator_series
+from .estimators import ESTIMATORS, estimator_series
 from .kernel_build import PRECISIONS
 from .run import RunSession
 from .run_config import DEFAULT_CHAINS, RunSpec
@@ -63,7 +63,8 @@ def predict(cost: dict, eps: float) -> dict:
 def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
           reference=None, queue=None, progress=False, estimator: str | None = None) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
-    cost_from_series, of `estimator` (None: the variant's default, lrt_cl.estimators).
+    cost_from_series, of `estimator` (None: the variant's default, lrt_cl.estimators), and
+    ``by_estimator``: those constants of each estimator, from the same chains.
     ``reference`` only feeds the run record (the prediction does not use it)."""
     spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision,
                    estimator=estimator)
@@ -71,12 +72,17 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
     session = RunSession.new(spec, reference=reference, queue=queue)
     session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
     rec = session.record()
-    series = estimator_series(rec)
-    cost = cost_from_series(series["err_steps"], series["err_seconds"], series["err_mcse"])
-    return dict(variant=variant.name, precision=precision, estimator=spec.estimator, cell=scene.label(),
+    by_estimator = {}
+    for name in ESTIMATORS:
+        series = estimator_series(rec, name)
+        by_estimator[name] = dict(cost_from_series(series["err_steps"], series["err_seconds"], series["err_mcse"]),
+                                  mcse=float(series["err_mcse"][-1]))
+    cost = {k: v for k, v in by_estimator[spec.chosen_estimator].items() if k != "mcse"}
+    return dict(variant=variant.name, precision=precision, estimator=spec.chosen_estimator, by_estimator=by_estimator,
+                cell=scene.label(),
                 chains=chains, pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
                 steps_per_s=float(rec["steps_per_s"]), acceptance=float(rec["acceptance"]),
-                invalid_rate=float(rec["invalid_rate"]), mcse=float(series["err_mcse"][-1]), **cost)
+                invalid_rate=float(rec["invalid_rate"]), mcse=by_estimator[spec.chosen_estimator]["mcse"], **cost)
 
 
 def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=PRECISIONS,
@@ -102,6 +108,8 @@ def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VA
         p = predict(row, eps)
         row.update(eps=eps, predicted_seconds=p["seconds"], predicted_steps=p["steps"],
                    fits=None if budget is None else bool(p["seconds"] <= budget))
+        for c in row["by_estimator"].values():
+            c["predicted_seconds"] = predict(c, eps)["seconds"]
         rows.append(row)
         if on_pilot is not None:
             on_pilot(row)

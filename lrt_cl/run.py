@@ -6,7 +6,6 @@ import dataclasses
 import json
 import math
 import time
-from typing import cast
 
 import numpy as np
 
@@ -96,7 +95,7 @@ class RunSession:
                            record_per_decade=spec.record_per_decade, reference=reference_record(ref),
                            device=queue_info(queue).label, version=__version__,
                            layout="split" if choose_split(queue.device, build) else "fused",
-                           estimator=cast(str, spec.estimator))        # RunSpec resolved the default
+                           estimator=spec.chosen_estimator)
         ens = cls._chains(config, queue)
         ens.set_states(states)
         ens.warm_up()

@@ -95,7 +95,12 @@ class RunSpec:
         put("broken_term", resolve_broken_term(False, self.broken_term))
         put("scalar_constraints", bool(self.scalar_constraints))
         check_time_step_options(self.variant, dt=self.dt, dt_max=self.dt_max)
-        put("estimator", default_estimator(self.variant) if self.estimator is None else check_estimator(self.estimator))
+        put("estimator", check_estimator(self.chosen_estimator))
+
+    @property
+    def chosen_estimator(self) -> str:
+        """The estimator, the variant's default resolved (as __post_init__ stores it)."""
+        return default_estimator(self.variant) if self.estimator is None else self.estimator
 
     @property
     def build(self) -> StepBuild:

@@ -62,6 +62,13 @@ def test_plan_ranks_pilots_and_the_best_fits_the_budget(queue):
         assert r["pilot_seconds"] >= 0.6 and r["pilot_steps"] > 0 and 0 < r["mcse"] < 1
         assert r["predicted_seconds"] == pytest.approx(r["mcse"] ** 2 * r["pilot_seconds"] / 1e-4)
         assert r["fits"] is True
+        # each estimator's prediction from the same pilot; the row's is its estimator's
+        both = r["by_estimator"]
+        assert set(both) == {"current", "expected"} and both[r["estimator"]]["mcse"] == r["mcse"]
+        for c in both.values():
+            assert c["predicted_seconds"] == pytest.approx(c["mcse"] ** 2 * r["pilot_seconds"] / 1e-4)
+        # a Metropolis pilot's two histograms differ (the rejections' weights)
+        assert both["current"]["mcse"] != both["expected"]["mcse"]
     chosen = best(rows)
     assert chosen is None or (chosen["settled"] and chosen is next(r for r in rows if r["settled"]))
     with pytest.raises(ValueError, match="eps"):
@@ -74,14 +81,18 @@ def test_plan_cli_runs_the_best_choice_to_the_target(tmp_path, capsys):
     out = str(tmp_path / "best.npz")
     rc = cli.main(["plan", "--g", "100", "--ra", "0.25", "--eps", "0.03", "--variants", "metropolis-T1",
                    "--precisions", "f64", "--pilot-seconds", "0.8", "--chains", "512", "--run", "--out", out,
-                   "--json", "--quiet"])
+                   "--json", "--quiet", "--estimator", "expected"])
     assert rc == 0
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     ran = lines[-1]
     assert ran["run"] and ran["variant"] == "metropolis-T1" and ran["stopped"] == "target"
+    assert ran["estimator"] == "expected" and all(r["estimator"] == "expected" for r in lines[:-1])
     assert ran["eps_mcse"] <= 0.03 and ran["measured_seconds"] > 0 and ran["ratio"] > 0
     from lrt_cl.run import load_run
-    assert str(load_run(out)["stopped"]) == "target"
+    rec = load_run(out)
+    # the expected-value histogram's MCSE stopped the run
+    assert str(rec["stopped"]) == "target" and float(rec["eps_mcse_expected"]) <= 0.03
+    assert rec["config"]["estimator"] == "expected"
 
 
 @pytest.mark.parametrize("args, needle", [(["--eps", "0"], "eps"), (["--eps", "1.5"], "below 1"),

@@ -20,10 +20,13 @@ def test_a_run_record_keeps_its_config_and_reads_it_back(queue):
     c = RunConfig.from_json(d)
     assert c.variant is get_variant("metropolis") and c.params.dt_fixed == d["dt_fixed"] and c.schedule is not None
     assert c.to_json() == d
-    # a record from before the format was numbered: no format, no broken_term, no layout or schedule
-    old = {k: v for k, v in d.items() if k not in ("format", "broken_term", "layout", "schedule")}
+    assert d["estimator"] == c.estimator == "current" == str(rec["estimator"])       # metropolis's default
+    # a record from before the format was numbered: no format, no broken_term, no layout or schedule,
+    # no estimator (the current histogram alone)
+    old = {k: v for k, v in d.items() if k not in ("format", "broken_term", "layout", "schedule", "estimator")}
     o = RunConfig.from_json(old)
     assert o.build == c.build and o.params == c.params and o.layout is None and o.schedule is None
+    assert o.estimator == "current"
     with pytest.raises(UsageError, match="format 99"):
         RunConfig.from_json(dict(d, format=99))
 
@@ -43,6 +46,7 @@ def test_the_step_params_keep_kappa_and_form_its_square_in_float64():
     (dict(seed=2 ** 32), "seed must be an integer in"),
     (dict(dt_max=0.1, variant="metropolis"), "would ignore dt_max"),
     (dict(chains=2.5), "chains must be a positive integer"),
+    (dict(estimator="mean"), "estimator must be one of current, expected"),
 ])
 def test_a_run_spec_is_refused_as_it_is_made(bad, match):
     kw = dict(dict(variant="full", scene=Scene.cell(100, 0.25)), **bad)
