@@ -8,10 +8,12 @@ variant and grid cell, from runs that hold both histograms of the same chains:
             store no weights, no count of them), bench.bench_variant's median of 5 batches,
             the two alternating round by round, the median over the rounds
 
-Resumable: rows already in --out are skipped.
+Resumable: rows already in --out are skipped.  --recost measures the cost of every row in
+--out again (the accuracy does not depend on how the histogram is counted: the chains are
+bit-identical) and rewrites the file.
 
     python experiments/expected_values.py [--steps 1.6e7] [--seeds 4] [--rounds 2]
-                                          [--variants ...] [--out results/expected_values.jsonl]
+                                          [--variants ...] [--out results/expected_values.jsonl] [--recost]
     python experiments/expected_values.py --table [--out ...]      # the markdown tables
 """
 from __future__ import annotations
@@ -84,6 +86,7 @@ def main():
     ap.add_argument("--variants", default=",".join(HASTINGS_VARIANTS))
     ap.add_argument("--out", default="results/expected_values.jsonl")
     ap.add_argument("--table", action="store_true")
+    ap.add_argument("--recost", action="store_true")
     a = ap.parse_args()
     rows = []
     if os.path.exists(a.out):
@@ -94,8 +97,16 @@ def main():
               "histogram)\n")
         print(table(rows))
         return
-    done = {(r["g"], r["ra"], r["variant"]) for r in rows}
     q = get_queue()
+    if a.recost:
+        for r in rows:
+            r.update(cost(q, (r["g"], r["ra"]), r["variant"], a.rounds), device=queue_info(q).label)
+            print(f"{r['variant']:14s} g={r['g']:g} ra={r['ra']:g}: steps/s ratio {r['cost_ratio']:.3f}", flush=True)
+        with open(a.out + ".tmp", "w") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+        os.replace(a.out + ".tmp", a.out)
+        return
+    done = {(r["g"], r["ra"], r["variant"]) for r in rows}
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     print(f"device: {queue_info(q).label}; {a.seeds} seeds x {a.steps:g} steps per case", flush=True)
     for cell in CELLS:

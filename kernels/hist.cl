@@ -1,7 +1,8 @@
 /* hist.cl - the histograms of the arrival angle (method.md 3, 4): after every
  * step (any layout) the bin of each chain's current state is counted in its
- * group's row, and the step's expected-value weights (state.h) are added to its
- * group's expected-value row.  A program of its own, the same for every variant.
+ * group's row, and, in the same pass, the step's expected-value weights
+ * (state.h) are added to its group's expected-value sums.  A program of its own,
+ * the same for every variant.
  */
 #include "real.h"
 
@@ -32,15 +33,20 @@ kernel void count_groups(uint n, global const int *bin, global uint *hist, uint 
     }
 }
 
-/* The expected-value histograms (state.h): per group and bin a 64-bit sum of
- * EV_UNIT-ths, kept as two uints (low word, high word) so that 32-bit atomics
- * suffice on every device -- the add whose low word wraps carries one into the
- * high word.  A step adds EV_UNIT per chain (2^16: 32-bit rows would hold only
- * 2^16 chain-steps), so the rows never need a flush for width.  Launched as
- * count_bins / count_groups, after them, on the same bins and the step's pairs
- * ev (rows of them after a walk launch). */
+/* With the expected-value histograms (state.h): the same counts, and in the same
+ * pass the steps' expected-value weights.  Since a step's two weights sum to
+ * EV_UNIT, the expected row is EV_UNIT x the count row plus, for the steps whose
+ * other bin has a weight w > 0, w at that bin and -w at the bin after the move:
+ * two sums per group and bin, PLUS and MINUS, each 64 bits kept as two uints
+ * (low word, high word) so that 32-bit atomics suffice on every device -- the add
+ * whose low word wraps carries one into the high word.  A step with w = 0 (an
+ * invalid proposal, a certain decision) adds only its count.  The host forms
+ * EV_UNIT count + PLUS - MINUS (Chains.flush).  hist_ev holds per group
+ * 2 LRT_NBINS (low, high) pairs: PLUS's bins, then MINUS's. */
 #define EV_WEIGHT(e) ((uint)(e) & ((1u << EV_BIN_SHIFT) - 1u))
 #define EV_OTHER_BIN(e) ((e) >> EV_BIN_SHIFT)
+#define EV_PLUS(row, b) ((row) + 2 * (b))
+#define EV_MINUS(row, b) ((row) + 2 * (LRT_NBINS + (b)))
 
 static inline void add_units_atomic(global uint *sum, uint w)
 {
@@ -54,31 +60,41 @@ static inline void add_units(global uint *sum, uint w)
     sum[0] = lo;
 }
 
-kernel void count_expected_bins(uint n, global const int *bin, global const int *ev, global uint *hist, uint n_groups)
+kernel void count_bins_expected(uint n, global const int *bin, global uint *hist, uint n_groups,
+                                global const int *ev, global uint *hist_ev)
 {
     uint i = get_global_id(0);
     if (i >= n) return;
     size_t at = get_global_id(1) * (size_t)n + i;
+    int b = bin[at];
+    atomic_inc(&hist[(i % n_groups) * LRT_NBINS + b]);
     int e = ev[at];
     uint w = EV_WEIGHT(e);
-    global uint *row = hist + (size_t)(i % n_groups) * 2 * LRT_NBINS;
-    add_units_atomic(row + 2 * bin[at], EV_UNIT - w);
-    if (w) add_units_atomic(row + 2 * EV_OTHER_BIN(e), w);
+    if (w) {
+        global uint *row = hist_ev + (size_t)(i % n_groups) * 4 * LRT_NBINS;
+        add_units_atomic(EV_PLUS(row, EV_OTHER_BIN(e)), w);
+        add_units_atomic(EV_MINUS(row, b), w);
+    }
 }
 
-kernel void count_expected_groups(uint n, global const int *bin, global const int *ev, global uint *hist, uint n_groups,
-                                  uint rows)
+kernel void count_groups_expected(uint n, global const int *bin, global uint *hist, uint n_groups, uint rows,
+                                  global const int *ev, global uint *hist_ev)
 {
     uint g = get_global_id(0);
     if (g >= n_groups) return;
-    global uint *row = hist + (size_t)g * 2 * LRT_NBINS;
+    global uint *row = hist + (size_t)g * LRT_NBINS;
+    global uint *row_ev = hist_ev + (size_t)g * 4 * LRT_NBINS;
     for (uint r = 0; r < rows; ++r) {
         global const int *step_bins = bin + (size_t)r * n, *step_ev = ev + (size_t)r * n;
         for (uint i = g; i < n; i += n_groups) {
+            int b = step_bins[i];
+            row[b] += 1;
             int e = step_ev[i];
             uint w = EV_WEIGHT(e);
-            add_units(row + 2 * step_bins[i], EV_UNIT - w);
-            if (w) add_units(row + 2 * EV_OTHER_BIN(e), w);
+            if (w) {
+                add_units(EV_PLUS(row_ev, EV_OTHER_BIN(e)), w);
+                add_units(EV_MINUS(row_ev, b), w);
+            }
         }
     }
 }

@@ -110,9 +110,9 @@ LRT_FN void tally_decision(tally_t *t, mask_t valid, mask_t bad, mask_t accept)
  * its weight, packed as (bin << EV_BIN_SHIFT) | weight (weight 0 .. EV_UNIT,
  * EV_BIN_SHIFT bits; EV_UNIT and EV_BIN_SHIFT from lrt_cl/buffers.py).  Where
  * accepted, the other bin is that of X with weight EV_UNIT - w(a); where not,
- * that of X' with weight w(a); the count (hist.cl) adds EV_UNIT - weight at
- * the bin after the move and weight at the other bin, which it reads only
- * where the weight is not 0 (an invalid proposal's bin means nothing). */
+ * that of X' with weight w(a); the count (hist.cl) adds, in effect, EV_UNIT -
+ * weight at the bin after the move and weight at the other bin, which it reads
+ * only where the weight is not 0 (an invalid proposal's bin means nothing). */
 LRT_FN index_t expected_pair(mask_t accept, index_t bin_old, index_t bin_new, real_t a)
 {
     const index_t w = REAL_TO_INDEX(a * RL(EV_UNIT) + RL(0.5));

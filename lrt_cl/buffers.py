@@ -83,8 +83,8 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
                      bin_rows: int = 0) -> dict:
     """The device buffers of an ensemble of n chains, name -> (elements, dtype): the state,
     the current bins, each chain's last expected-value pair (ev), the counters, the
-    statistics, the group histograms (hist; hist_expected: a (low, high) uint pair per bin,
-    kernels/hist.cl), the stencil
+    statistics, the group histograms (hist; hist_expected: the expected-value sums PLUS and
+    MINUS, a (low, high) uint pair per bin each, kernels/hist.cl), the stencil
     scratch (`stencil` reals per chain, stencil_fields; one element where there is none),
     the split step's proposal (with a stencil also its compaction, kernels/compact.cl: the
     chains of the valid proposals in order, their count, and their preconditioners) and the walk
@@ -94,7 +94,7 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
         raise ValueError(f"{bins} bins do not fit the expected-value pair's {31 - EV_BIN_SHIFT} bits")
     b = dict(state=(N_FIELDS * n, real), bins=(n, np.int32), ev=(n, np.int32),
              counters=(len(COUNTERS) * n, np.uint32), stats=(len(STATISTICS) * n, real),
-             hist=(groups * bins, np.uint32), hist_expected=(2 * groups * bins, np.uint32),
+             hist=(groups * bins, np.uint32), hist_expected=(4 * groups * bins, np.uint32),
              sten=(max(1, stencil * n), real))
     if proposal:
         b["prop"] = (N_PROPOSAL_FIELDS * n, real)

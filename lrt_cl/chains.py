@@ -215,7 +215,7 @@ class Chains:
     counters: cla.Array
     stats: cla.Array
     hist: cla.Array
-    hist_expected: cla.Array   # the expected-value histograms, a (low, high) uint pair per bin
+    hist_expected: cla.Array   # the expected-value sums (PLUS, MINUS: kernels/hist.cl), (low, high) uint pairs
     ev: cla.Array              # each chain's last expected-value pair (kernels/state.h)
     sten: cla.Array
     prop: cla.Array            # the split step's proposals (and, with a stencil, order and valid_count)
@@ -299,9 +299,8 @@ class Chains:
         atomic_count = self.split and self.width == 1 if layout.atomic_count is None else layout.atomic_count
         self._count_by_group = not atomic_count
         hist = build_program(queue.context, scene, precision, "hist.cl")
-        self._count = typed_kernel(hist, "count_groups" if self._count_by_group else "count_bins", precision)
-        self._count_expected = (typed_kernel(hist, "count_expected_groups" if self._count_by_group
-                                             else "count_expected_bins", precision) if self.expected else None)
+        count = "count_groups" if self._count_by_group else "count_bins"
+        self._count = typed_kernel(hist, count + ("_expected" if self.expected else ""), precision)
         items = n // self.width
         self._wide_local = local_size_for(queue.device, (items,), local_size)
         self._compact: Launch | None = None
@@ -450,21 +449,18 @@ class Chains:
 
     def _launch_count(self, bins, hist, hist_expected, rows: int = 1) -> None:
         """Add every chain's bin after each of the last `rows` steps to its group's histogram
-        (the walk kernel's rows of bins, else the current bins), and each step's
-        expected-value weights to its expected-value histogram."""
+        (the walk kernel's rows of bins, else the current bins), and in the same launch each
+        step's expected-value weights to its group's expected-value sums."""
         ev = self.ev
         if self.walk_steps > 1:
             bins, ev = self.bin_rows, self.ev_rows
-        launches: list[tuple[Launch, tuple]] = [(self._count, (bins.data, hist.data))]
-        if self._count_expected is not None:
-            launches.append((self._count_expected, (bins.data, ev.data, hist_expected.data)))
-        for kernel, buffers in launches:
-            if self._count_by_group:
-                kernel(self.queue, (self.groups,), (1,), np.uint32(self.n), *buffers, np.uint32(self.groups),
-                       np.uint32(rows))
-            else:
-                ls = None if self.local_size is None else self.local_size + (1,)
-                kernel(self.queue, (self.n, rows), ls, np.uint32(self.n), *buffers, np.uint32(self.groups))
+        args: tuple = (np.uint32(self.n), bins.data, hist.data, np.uint32(self.groups))
+        expected = (ev.data, hist_expected.data) if self.expected else ()
+        if self._count_by_group:
+            self._count(self.queue, (self.groups,), (1,), *args, np.uint32(rows), *expected)
+        else:
+            ls = None if self.local_size is None else self.local_size + (1,)
+            self._count(self.queue, (self.n, rows), ls, *args, *expected)
 
     def advance(self, steps: int) -> None:
         """Advance every chain by `steps` steps (per step one fused launch or the split
@@ -500,8 +496,10 @@ class Chains:
         """Move the device histograms into the 64-bit host totals; returns the counts' totals."""
         h = self.hist.get().reshape(self.groups, self.scene.bins)
         self.counts_by_group += h.astype(np.uint64)
-        pairs = self.hist_expected.get().reshape(self.groups, self.scene.bins, 2).astype(np.uint64)
-        self.expected_units_by_group += pairs[..., 0] + (pairs[..., 1] << np.uint64(32))
+        pairs = self.hist_expected.get().reshape(self.groups, 2, self.scene.bins, 2).astype(np.uint64)
+        plus, minus = (pairs[:, k, :, 0] + (pairs[:, k, :, 1] << np.uint64(32)) for k in (0, 1))
+        # kernels/hist.cl: EV_UNIT x the counts + PLUS - MINUS (MINUS never exceeds the first term)
+        self.expected_units_by_group += h.astype(np.uint64) * np.uint64(EV_UNIT) + plus - minus
         self._clear_hist()
         self._unflushed = 0
         return self.counts_by_group
@@ -518,8 +516,7 @@ class Chains:
         self.queue.finish()
 
     #: the launches of a step and of the count, by the names profile_launches reports
-    LAUNCHES = ("_propose", "_tally", "_compact", "_stencil", "_accept", "_walk", "_step", "_count",
-                "_count_expected")
+    LAUNCHES = ("_propose", "_tally", "_compact", "_stencil", "_accept", "_walk", "_step", "_count")
 
     def profile_launches(self, on_event) -> None:
         """Call on_event(name, event) after every later launch of a step's kernels (LAUNCHES,

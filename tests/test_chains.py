@@ -209,21 +209,24 @@ def test_histogram_count_forms_agree(queue, variant):
     """count_groups (a work-item per group, CPUs) and count_bins (atomics,
     GPUs) give the same histogram of every group, for groups that do not
     divide the chain count; and the same expected-value histograms
-    (count_expected_groups, count_expected_bins), EV_UNIT per chain-step.  The
-    second pair of runs starts every low word of the expected-value rows 5 below
-    2^32: its carries into the high words must give the same sums."""
+    (count_groups_expected, count_bins_expected), EV_UNIT per chain-step.  Runs
+    that start every low word of the expected-value sums PLUS (then MINUS) 5 below
+    2^32 must give the same histograms after their carries into the high words."""
     sc = Scene.cell(100.0, 0.25)
     states, _ = exact_start(queue, sc, 1001, seed=6)
     counts, expected = [], []
-    for atomic, preset in ((False, 0), (True, 0), (False, 2 ** 32 - 5), (True, 2 ** 32 - 5)):
+    preset = 2 ** 32 - 5
+    for atomic, sign in ((False, None), (True, None), (False, 0), (True, 0), (False, 1), (True, 1)):
         ens = _ensemble(queue, sc, variant, 1001, seed=8, groups=7, atomic_count=atomic)
         ens.set_states(states)
-        pairs = np.zeros((7, sc.bins, 2), np.uint32)
-        pairs[..., 0] = preset
+        pairs = np.zeros((7, 2, sc.bins, 2), np.uint32)     # group, (PLUS, MINUS), bin, (low, high)
+        if sign is not None:
+            pairs[:, sign, :, 0] = preset
         ens.hist_expected.set(pairs.ravel())
         ens.advance(9)
         counts.append(ens.flush().copy())
-        expected.append(ens.expected_units_by_group - np.uint64(preset))
+        shift = {None: 0, 0: -preset, 1: preset}[sign]
+        expected.append((ens.expected_units_by_group.astype(np.int64) + shift).astype(np.uint64))
     for c, e in zip(counts[1:], expected[1:]):
         np.testing.assert_array_equal(c, counts[0])
         np.testing.assert_array_equal(e, expected[0])
