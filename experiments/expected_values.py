@@ -5,8 +5,8 @@ variant and grid cell, from runs that hold both histograms of the same chains:
             of MCSE^2 (the 64 groups' error) and of eps^2 against the quadrature reference
             (its own error removed); over the seeds the ratio of the sums
   cost      steps/s with and without the second histogram (Chains(expected=False): the steps
-            store no weights, no count of them), bench.bench_variant's median of 5 batches,
-            the two alternating round by round, the median over the rounds
+            store no weights, no count of them): two ensembles of the same chains, batches of
+            >= 0.3 s of each in turn (--rounds x 5 of each), the median of each
 
 Resumable: rows already in --out are skipped.  --recost measures the cost of every row in
 --out again (the accuracy does not depend on how the histogram is counted: the chains are
@@ -20,17 +20,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
+import time
 
 import numpy as np
 
-from lrt_cl.bench import bench_variant
 from lrt_cl.device import get_queue, queue_info
 from lrt_cl.reference import reference
 from lrt_cl.run import run
 from lrt_cl.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.start import exact_start
+from lrt_cl.tuning import tuned_chains
 from lrt_cl.variants import HASTINGS_VARIANTS, StepBuild, get_variant
 
 CELLS = [(g, ra) for g in GRID_G for ra in GRID_RA]
@@ -52,15 +54,26 @@ def accuracy(queue, cell, name, seeds, steps) -> dict:
                 acceptance=statistics.mean(r["acceptance"] for r in rows), runs=rows, steps=steps, seeds=seeds)
 
 
-def cost(queue, cell, name, rounds) -> dict:
+def cost(queue, cell, name, rounds, batch_s: float = 0.3) -> dict:
     scene = Scene.cell(*cell)
     states, _ = exact_start(queue, scene, CHAINS, seed=5)
     build = StepBuild(get_variant(name), "f64")
+    ens = {expected: tuned_chains(queue, scene, build, states, 5, groups=64, expected=expected)[0]
+           for expected in (True, False)}
+    for e in ens.values():                     # warm-up, and the batch that sizes the others
+        e.advance(2)
+        e.finish()
+    t = time.perf_counter()
+    ens[True].advance(8)
+    ens[True].finish()
+    steps = max(8, math.ceil(8 * batch_s / max(time.perf_counter() - t, 1e-9)))
     rates: dict = {True: [], False: []}
-    for _ in range(rounds):
-        for expected in (False, True):
-            rates[expected].append(bench_variant(queue, scene, build, states, steps=8, repeats=5,
-                                                 expected=expected)["steps_per_s"])
+    for _ in range(5 * rounds):
+        for expected, e in ens.items():
+            t = time.perf_counter()
+            e.advance(steps)
+            e.finish()
+            rates[expected].append(steps * CHAINS / (time.perf_counter() - t))
     with_, without = statistics.median(rates[True]), statistics.median(rates[False])
     return dict(steps_per_s_expected=with_, steps_per_s_current_only=without, cost_ratio=with_ / without)
 
