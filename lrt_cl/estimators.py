@@ -7,13 +7,15 @@ variants (a is 0 or 1) they are the same histogram."""
 from __future__ import annotations
 
 from .errors import UsageError
-from .variants import VARIANT_NAMES, Variant
+from .variants import VARIANTS, Variant
 
 ESTIMATORS = ("current", "expected")
 
-#: the estimator a run uses unless told, per variant (docs/results.md, "Expected values":
-#: the paired MCSE^2 ratio expected / current over the grid, experiments/expected_values.py)
-DEFAULT_ESTIMATOR = {name: "current" for name in VARIANT_NAMES}
+#: the estimator a run uses unless told, per variant (docs/results.md §8, "Expected values",
+#: experiments/expected_values.py): for every Hastings variant on every grid cell the paired
+#: MCSE^2 ratio expected / current is 0.88-1.00 (4 seeds of 1.6e7 steps), never above 1, and
+#: every run pays for both histograms; the unadjusted variants' two histograms are the same
+DEFAULT_ESTIMATOR = {v.name: "expected" if v.hastings else "current" for v in VARIANTS}
 
 #: the record's keys of each estimator: its histograms by group, its final error against the
 #: reference and reference-free error, and their series at the record points

@@ -20,7 +20,7 @@ def test_a_run_record_keeps_its_config_and_reads_it_back(queue):
     c = RunConfig.from_json(d)
     assert c.variant is get_variant("metropolis") and c.params.dt_fixed == d["dt_fixed"] and c.schedule is not None
     assert c.to_json() == d
-    assert d["estimator"] == c.estimator == "current" == str(rec["estimator"])       # metropolis's default
+    assert d["estimator"] == c.estimator == "expected" == str(rec["estimator"])      # metropolis's default
     # a record from before the format was numbered: no format, no broken_term, no layout or schedule,
     # no estimator (the current histogram alone)
     old = {k: v for k, v in d.items() if k not in ("format", "broken_term", "layout", "schedule", "estimator")}

@@ -159,16 +159,18 @@ def test_a_sweep_with_a_time_budget(tmp_path):
 
 
 def test_runs_stop_at_a_target_mcse(tmp_path):
-    """--target-mcse: a run ends at the first record point whose MCSE estimate is at most
-    the target, and says so; a target out of reach leaves the run to its steps."""
+    """--target-mcse: a run ends at the first record point whose MCSE estimate (of its
+    estimator: metropolis-T1's default, the expected values) is at most the target, and says
+    so; a target out of reach leaves the run to its steps."""
     out = str(tmp_path / "t")
     m = sweep(out, g=[100.0], ra=[0.25], variants=["metropolis-T1"], steps=None, target_mcse=0.08, chains=256,
               reference_samples=2e5, seed=1, quiet=True, log=lambda msg: None)
     rec = load_results(out)["runs"]["g100_ra0.25_metropolis-T1"]
     assert m["params"]["target_mcse"] == 0.08 and m["runs"][0]["summary"]["stopped"] == "target"
-    mcse = np.asarray(rec["err_mcse"])
+    assert str(rec["estimator"]) == "expected" == m["runs"][0]["summary"]["estimator"]
+    mcse = np.asarray(rec["err_mcse_expected"])
     assert str(rec["stopped"]) == "target" and mcse[-1] <= 0.08 < mcse[-2]
-    assert float(rec["eps_mcse"]) == mcse[-1] and int(rec["steps"]) == int(rec["err_steps"][-1])
+    assert float(rec["eps_mcse_expected"]) == mcse[-1] and int(rec["steps"]) == int(rec["err_steps"][-1])
     from lrt_cl.run import run
     ref = load_results(out)["references"]["g100_ra0.25"]
     capped = run("metropolis-T1", 100.0, 0.25, steps=256 * 50, target_mcse=1e-6, chains=256, reference=ref,
