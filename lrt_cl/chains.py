@@ -27,7 +27,7 @@ from .buffers import (
     stencil_fields,
 )
 from .device import local_size_for
-from .errors import ChainsError, ResourceError, UsageError
+from .errors import ChainsError, OldCheckpointError, ResourceError, UsageError
 from .kernel_build import Launch, build_program, cell_buffer, real_dtype, typed_kernel
 from .scene import Scene
 from .step_params import STEP_PARAM_FIELDS, StepParams
@@ -631,8 +631,8 @@ class Chains:
             raise ChainsError("checkpoint histogram has the wrong shape")
         self.counts_by_group = cbg.copy()
         if "expected_units_by_group" not in snap:
-            raise ChainsError("the checkpoint holds no expected-value histogram (written before it was counted): "
-                              "it cannot be continued; start the run again")
+            raise OldCheckpointError("the checkpoint holds no expected-value histogram (written before it was "
+                                     "counted): it cannot be continued; start the run again")
         ebg = np.asarray(snap["expected_units_by_group"], np.uint64)
         if ebg.shape != self.expected_units_by_group.shape:
             raise ChainsError("checkpoint expected-value histogram has the wrong shape")

@@ -45,6 +45,11 @@ class ChainsError(UsageError):
         self.chains = np.asarray(chains, dtype=np.int64)
 
 
+class OldCheckpointError(ChainsError):
+    """A checkpoint written before the ensemble kept something it must restore (the
+    expected-value histogram): it cannot be continued, only started again."""
+
+
 class DeviceError(LrtError, RuntimeError):
     """No usable OpenCL device, or a device that cannot do what was asked."""
 

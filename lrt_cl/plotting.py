@@ -6,7 +6,7 @@ import matplotlib.ticker
 import numpy as np
 from matplotlib.figure import Figure
 
-from .estimators import estimator_series
+from .estimators import RECORD_KEYS, estimator_series, record_estimator
 from .reference import describe_reference
 
 
@@ -176,9 +176,9 @@ def summary_markdown(results) -> str:
         ref = _ref(results, g, ra)
         lines += [f"## g = {g:g}, r_a = {ra:g}", "",
                   f"Reference: {describe_reference(ref)}.", "",
-                  "| variant | steps | eps | eps_Omega | MCSE estimate | acceptance | steps/s | "
+                  "| variant | estimator | steps | eps | eps_Omega | MCSE estimate | acceptance | steps/s | "
                   + " | ".join(f"t(eps={x:g}) s" for x in THRESHOLDS) + " |",
-                  "|---|---|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]
+                  "|---|---|---|---|---|---|---|---|" + "---|" * len(THRESHOLDS)]
         for v in HASTINGS_ORDER + UNADJUSTED_ORDER:
             rec = _run(results, g, ra, v)
             if rec is None:
@@ -187,8 +187,12 @@ def summary_markdown(results) -> str:
             for x in THRESHOLDS:
                 t = time_to_reach(rec, x)
                 times.append("not reached" if t is None else f"{t:.3g}")
-            lines.append(f"| {v} | {int(rec['steps']):.3g} | {float(rec['eps']):.3g} | {float(rec['eps_omega']):.3g} | "
-                         f"{float(rec['eps_mcse']):.3g} | {float(rec['acceptance']):.3f} | "
+            # eps, MCSE and t(eps) of the run's estimator; eps_Omega is the current histogram's
+            estimator = record_estimator(rec)
+            keys = RECORD_KEYS[estimator]
+            lines.append(f"| {v} | {estimator} | {int(rec['steps']):.3g} | {float(rec[keys['eps']]):.3g} | "
+                         f"{float(rec['eps_omega']):.3g} | "
+                         f"{float(rec[keys['eps_mcse']]):.3g} | {float(rec['acceptance']):.3f} | "
                          f"{float(rec['steps_per_s']):.3g} | " + " | ".join(times) + " |")
         lines.append("")
     return "\n".join(lines)

@@ -30,8 +30,8 @@ import numpy as np
 from . import __version__
 from .checks import check_seed, positive
 from .device import get_queue, queue_info
-from .errors import SweepError, UsageError
-from .estimators import check_estimator
+from .errors import OldCheckpointError, SweepError, UsageError
+from .estimators import check_estimator, record_estimator
 from .kernel_build import check_precision
 from .progress import Progress
 from .reference import METHODS, check_target_eps, describe_reference, load_reference, reference_record, save_reference
@@ -154,8 +154,9 @@ class SweepParams:
     @classmethod
     def from_json(cls, d: dict) -> SweepParams:
         """The manifest's params (of any format this module reads: a sweep from before the
-        quadrature has no reference_method, and took Monte Carlo references)."""
-        d = {"reference_method": "mc", **d}
+        quadrature has no reference_method, and took Monte Carlo references; one from before
+        the expected-value histogram has no estimator, and its runs used the current one)."""
+        d = {"reference_method": "mc", "estimator": "current", **d}
         if d["reference_method"] == "mc" and d.get("reference_eps") is not None:
             d["reference_samples"] = None     # the default that older sweeps recorded beside an eps target, unused
         return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls) if f.name in d})
@@ -257,8 +258,15 @@ def execute_run(out: str, entry: dict, params: SweepParams, device=None, progres
         _clear_checkpoints(out, run_id)
         return dict(id=run_id, file=run_rel, sha256=sha256_file(run_path), summary=_summary(rec))
     snap = load_checkpoint(out, run_id)
+    session = None
     if snap is not None:
-        session = RunSession.restore(snap, ref, queue)
+        try:
+            session = RunSession.restore(snap, ref, queue)
+        except OldCheckpointError as e:
+            # from before the expected-value histogram: the run starts again (the same seed, the same chains)
+            print(f"lrt-cl: {run_id}: {e}; starting it again", file=sys.stderr)
+            _clear_checkpoints(out, run_id)
+    if session is not None:
         if session.config.variant.name != entry["variant"]:
             raise SweepError(f"checkpoint of {run_id} belongs to another run")
     else:
@@ -276,11 +284,12 @@ def execute_run(out: str, entry: dict, params: SweepParams, device=None, progres
 
 
 def _summary(rec) -> dict:
-    out: dict[str, float | str] = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "eps_expected",
-                                                              "eps_mcse_expected", "acceptance", "steps_per_s",
-                                                              "seconds")}
+    out: dict[str, float | str] = {k: float(rec[k]) for k in ("eps", "eps_omega", "eps_mcse", "acceptance",
+                                                              "steps_per_s", "seconds")}
+    # (a run file from before the expected-value histogram has none of it)
+    out.update({k: float(rec[k]) for k in ("eps_expected", "eps_mcse_expected") if k in rec})
     out["stopped"] = str(rec["stopped"]) if "stopped" in rec else "steps"
-    out["estimator"] = str(rec["estimator"])
+    out["estimator"] = record_estimator(rec)
     return out
 
 
@@ -350,6 +359,7 @@ def check_resume_params(out: str, params: dict, expect: dict) -> None:
     """Refuse a resume whose asked-for parameters differ from those of the sweep in `out`."""
     params = dict(params)
     params.setdefault("reference_method", "mc")        # sweeps from before the quadrature
+    params.setdefault("estimator", "current")          # and before the expected-value histogram
     differ = [f"{k} (asked {expect[k]!r}, the sweep has {params.get(k)!r})" for k in sorted(expect)
               if expect[k] is not None and _param_value(expect[k]) != _param_value(params.get(k))]
     if differ:

@@ -330,7 +330,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
     ens.advance(PROBE_STEPS)
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
-               counts=ens.counts_by_group.copy())
+               counts=ens.counts_by_group.copy(), expected=ens.expected_units_by_group.copy())
     if hasattr(ens, "prop"):
         out["proposals"] = ens.prop.get()         # the last step's proposals, valid or not, of every chain
     return out, lambda: ens.advance(TIMED_STEPS)

@@ -7,7 +7,7 @@ import pytest
 from conftest import FULL, kept_widths
 
 import lrt_cl.chains as chains_mod
-from lrt_cl.buffers import EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
+from lrt_cl.buffers import COUNTERS, EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
 from lrt_cl.chains import Chains, ChainsError, Layout
 from lrt_cl.kernel_build import build_program, real_dtype
 from lrt_cl.paths import evaluate_paths
@@ -316,7 +316,8 @@ def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width)
                 order, count = ens.order.get(), int(ens.valid_count.get()[0])
                 full = order[:count // width * width].reshape(-1, width)      # the padded last block aside
                 runs.append((np.diff(full, axis=1) == 1).all(axis=1).mean())
-        out.append((ens.flush().copy(), ens.state.get(), ens.counters.get(), ens.stats.get(), ens.bins.get()))
+        out.append((ens.flush().copy(), ens.state.get(), ens.counters.get(), ens.stats.get(), ens.bins.get(),
+                    ens.expected_units_by_group.copy()))
     for got, want in zip(out[1], out[0]):
         np.testing.assert_array_equal(got, want)
     assert 0.5 < min(runs) < 1.0
@@ -325,23 +326,49 @@ def test_split_step_runs_of_consecutive_chains(queue, variant, precision, width)
 def test_split_step_counts_non_finite_proposals(queue):
     """Chains started at the edges of path space at g = 1e6 (tests/test_edges.py) propose
     some valid paths whose stencil or Hastings ratio is not finite; the split step refuses
-    and counts them (C_NAN, in accept_proposals) exactly as the fused step does."""
+    and counts them (C_NAN, in accept_proposals) exactly as the fused step does, and gives
+    them no expected-value weight (the same sums in both layouts, and after a step whose
+    proposals were all refused or invalid, the current histogram's)."""
     from twin import all_edge_states
     sc = Scene.cell(1e6, 1e-3)
     states = all_edge_states(200, 1e-3, np.random.default_rng(7))
     out = []
     for split in (False, True):
         ens = _ensemble(queue, sc, "full", 2944, seed=5, split=split, local_size=64, dt=0.01, dt_max=0.01)
+        used = states[:2944]
         try:
-            ens.set_states(states[:2944])
+            ens.set_states(used)
         except ChainsError as e:       # the few states whose divergence stencil crosses the cut
-            ens.set_states(np.delete(states, e.chains, axis=0)[:2944])
+            used = np.delete(states, e.chains, axis=0)[:2944]
+            ens.set_states(used)
         ens.advance(20)
-        out.append((ens.statistics(), ens.counters.get(), ens.stats.get(), ens.state.get()))
+        ens.flush()
+        out.append((ens.statistics(), ens.counters.get(), ens.stats.get(), ens.state.get(),
+                    ens.expected_units_by_group.copy()))
     assert out[1][0] == out[0][0]
     for got, want in zip(out[1][1:], out[0][1:]):
         np.testing.assert_array_equal(got, want)
     assert out[0][0]["nan_count"] > 0      # 25 here: the count is exercised
+    # step by step, one chain per group: a chain whose step ended in a refusal or an invalid proposal adds
+    # its whole step at the bin it stays in
+    n = len(used)
+    ens = _ensemble(queue, sc, "full", n, seed=5, split=True, groups=n, dt=0.01, dt_max=0.01)
+    ens.set_states(used)
+    nan_row, invalid_row = COUNTERS.index("NAN"), COUNTERS.index("INVALID")
+    refused = 0
+    prev_e, prev_c = ens.expected_units_by_group.copy(), ens.counts_by_group.copy()
+    for _ in range(20):
+        before = ens.counters.get().reshape(len(COUNTERS), n)
+        ens.advance(1)
+        ens.flush()
+        after = ens.counters.get().reshape(len(COUNTERS), n)
+        nan = after[nan_row] > before[nan_row]
+        stay = nan | (after[invalid_row] > before[invalid_row])
+        refused += int(nan.sum())
+        e, c = ens.expected_units_by_group.copy(), ens.counts_by_group.copy()
+        np.testing.assert_array_equal((e - prev_e)[stay], (c - prev_c)[stay] * np.uint64(EV_UNIT))
+        prev_e, prev_c = e, c
+    assert refused > 0
 
 
 @pytest.mark.parametrize("items, width", [(1, 16), (7, 16), (64, 1), (3, 8)])

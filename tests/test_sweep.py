@@ -20,8 +20,10 @@ SMALL = dict(g=[100.0], ra=[0.25], steps=2e6, chains=1024, reference_samples=2e5
 
 
 def _counts(out):
+    """Both histograms of every run (the expected values as well: a resume must restore them)."""
     res = load_results(out)
-    return {k: r["counts_by_group"] for k, r in res["runs"].items()}
+    return {k: np.concatenate([r["counts_by_group"].astype(np.float64), r["expected_by_group"]])
+            for k, r in res["runs"].items()}
 
 
 @pytest.fixture(scope="module")
