@@ -639,7 +639,7 @@ def test_kernel_arg_dtypes_come_from_the_kernel(queue):
     step = cl.Kernel(build_program(queue.context, Scene.cell(100, 0.25), "f64", "step.cl",
                                    get_variant("full").build_options()), "mcmc_step")
     params = [np.float64] * len(STEP_PARAM_FIELDS)
-    assert kernel_arg_dtypes(step, "f64") == [None, np.uint32] + [None] * 5 + [np.uint32, np.uint64] + params
+    assert kernel_arg_dtypes(step, "f64") == [None, np.uint32] + [None] * 6 + [np.uint32, np.uint64] + params
 
 
 def test_chart_derivatives_need_a_stencil(queue):
