@@ -35,17 +35,17 @@ kernel void accept_proposals(uint n, global scalar_t *state, global int *bin, gl
         const lanes_t c = lanes_of(k, order);
         const precond_t pn = stencil_precondition(sten, n, k, &prm);
         current_t X = load_current_at(state, n, c);
-        real_t u[4], grad_w, div_w, a;
+        real_t u[4], grad_w, div_w;
 #pragma unroll
         for (int j = 0; j < 4; ++j) u[j] = GATHER_FIELD(prop, P_U + j, c);
         load_drift_parts_at(state, n, c, &grad_w, &div_w);
         tally_t t;
         load_decision_counts_at(n, c, counts, &t);
-        mask_t accept = decide_step(&X, &t, u, GATHER_FIELD_V3(prop, P_V1, c), GATHER_FIELD_V3(prop, P_W, c),
-                                    MASK_TRUE, GATHER_FIELD(prop, P_LOGI, c), &pn, GATHER_FIELD(prop, P_UACC, c), &a);
+        const decision_t d = decide_step(&X, &t, u, GATHER_FIELD_V3(prop, P_V1, c), GATHER_FIELD_V3(prop, P_W, c),
+                                         MASK_TRUE, GATHER_FIELD(prop, P_LOGI, c), &pn, GATHER_FIELD(prop, P_UACC, c));
         store_decision_counts_at(n, c, &t, counts);
-        store_move_at(state, bin, ev, n, c, &X, accept, &pn, grad_w, div_w, REAL_TO_INDEX(GATHER_FIELD(prop, P_BIN, c)),
-                      a);
+        store_move_at(state, bin, ev, n, c, &X, d.accept, &pn, grad_w, div_w,
+                      REAL_TO_INDEX(GATHER_FIELD(prop, P_BIN, c)), d.a);
     }
 }
 #else

@@ -65,17 +65,26 @@ LRT_FN real_t log_proposal_ratio(const real_t Lf[10], const real_t bf[4], real_t
     return lr;
 }
 
+/* A decision: where X' is accepted, where a valid proposal was refused for a
+ * value that is not finite, and a, the probability of accepting X' (the
+ * expected-value histogram's weight of X', state.h).  Returned by value: an
+ * out-pointer forwarded through two inlined calls made Oclgrind's LLVM emit an
+ * intrinsic its interpreter lacks (llvm.experimental.noalias.scope.decl). */
+typedef struct {
+    mask_t accept, bad;
+    real_t a;
+} decision_t;
+
 /* The Metropolis-Hastings decision (or the unadjusted rule) on X' = (v1n, wn),
  * proposed from X by the chart offset u, with path log_i_new, validity `valid`
- * and preconditioner pn: returns where X' is accepted; *bad marks the valid
- * proposals refused for a value that is not finite, and *a is the probability
- * of accepting X' (the expected-value histogram's weight of X', state.h): 0
- * where the decision refuses whatever the coin, else min(1, alpha) from the
- * log alpha the coin is compared with (+inf gives 1; the unadjusted rule's a
- * is 0 or 1).  Without LRT_EXPECTED nothing reads *a and the compiler drops it. */
-LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, mask_t valid, real_t log_i_new,
-                     const precond_t *pn, real_t u_acc, mask_t *bad, real_t *a)
+ * and preconditioner pn.  a is 0 where the decision refuses whatever the coin,
+ * else min(1, alpha) from the log alpha the coin is compared with (+inf gives
+ * 1; the unadjusted rule's a is 0 or 1).  Without LRT_EXPECTED nothing reads a
+ * and the compiler drops it. */
+LRT_FN decision_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, mask_t valid, real_t log_i_new,
+                         const precond_t *pn, real_t u_acc)
 {
+    decision_t d;
 #if LRT_HASTINGS
 #if LRT_SYMMETRIC_PROPOSAL
     /* plain Metropolis: the proposal densities cancel (precond.cl; the kernel's
@@ -88,29 +97,27 @@ LRT_FN mask_t decide(const current_t *X, const real_t u[4], vec3 v1n, vec3 wn, m
     chart_inverse(&chn, X->v1, X->w, ur);
     real_t log_alpha = log_i_new - X->log_i + log_proposal_ratio(X->L, X->b, X->dt, u, pn->L, pn->b, pn->dt, ur);
 #endif
-    *bad = (!pn->ok) | IS_NAN(log_alpha);
-    const mask_t open = valid & (!*bad);
-    *a = open ? fmin(RL(1.0), fast_exp(log_alpha)) : RL(0.0);
-    return open & (fast_log(u_acc) < log_alpha);
+    d.bad = (!pn->ok) | IS_NAN(log_alpha);
+    const mask_t open = valid & (!d.bad);
+    d.a = open ? fmin(RL(1.0), fast_exp(log_alpha)) : RL(0.0);
+    d.accept = open & (fast_log(u_acc) < log_alpha);
 #else
-    *bad = (!pn->ok) | IS_NAN(log_i_new);
-    const mask_t open = valid & (!*bad);
-    *a = open ? RL(1.0) : RL(0.0);
-    return open;
+    d.bad = (!pn->ok) | IS_NAN(log_i_new);
+    d.accept = valid & (!d.bad);
+    d.a = d.accept ? RL(1.0) : RL(0.0);
 #endif
+    return d;
 }
 
 /* The decision on X' and its count in the tally, and X moved to X' where
- * accepted: returns where (the caller stores X and the tally), and in *a the
- * probability of accepting X' (decide). */
-LRT_FN mask_t decide_step(current_t *X, tally_t *t, const real_t u[4], vec3 v1n, vec3 wn, mask_t valid,
-                          real_t log_i_new, const precond_t *pn, real_t u_acc, real_t *a)
+ * accepted: returns the decision (the caller stores X and the tally). */
+LRT_FN decision_t decide_step(current_t *X, tally_t *t, const real_t u[4], vec3 v1n, vec3 wn, mask_t valid,
+                              real_t log_i_new, const precond_t *pn, real_t u_acc)
 {
-    mask_t bad;
-    mask_t accept = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc, &bad, a);
-    tally_decision(t, valid, bad, accept);
-    move_current(X, accept, v1n, wn, log_i_new, pn);
-    return accept;
+    const decision_t d = decide(X, u, v1n, wn, valid, log_i_new, pn, u_acc);
+    tally_decision(t, valid, d.bad, d.accept);
+    move_current(X, d.accept, v1n, wn, log_i_new, pn);
+    return d;
 }
 
 /* The whole end of a step of chain block i: the tally (the state the step
@@ -121,12 +128,12 @@ LRT_FN void decide_and_move(uint n, uint i, global scalar_t *state, global int *
                             vec3 wn, mask_t valid, real_t log_i_new, index_t bin_new, const precond_t *pn,
                             real_t u_acc)
 {
-    real_t grad_w, div_w, a;
+    real_t grad_w, div_w;
     load_drift_parts(state, n, i, &grad_w, &div_w);
     tally_t t = load_tally(n, i, counts, stats);
     tally_start(&t, valid, X->dt, grad_w, div_w);
-    mask_t accept = decide_step(X, &t, u, v1n, wn, valid, log_i_new, pn, u_acc, &a);
+    const decision_t d = decide_step(X, &t, u, v1n, wn, valid, log_i_new, pn, u_acc);
     store_tally(n, i, &t, counts, stats);
-    store_move(state, bin, ev, n, i, X, accept, pn, grad_w, div_w, bin_new, a);
+    store_move(state, bin, ev, n, i, X, d.accept, pn, grad_w, div_w, bin_new, d.a);
 }
 #endif

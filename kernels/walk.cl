@@ -38,13 +38,12 @@ LRT_FN void walk_step(const cell_t *cell, current_t *X, index_t *bin, index_t *e
     draw_proposal(X, seed, i, step, u, &v1n, &wn, &u_acc);
     path_t Pn = eval_path(cell, v1n, wn);
     tally_start(t, Pn.valid, X->dt, RL(0.0), RL(0.0));   /* no drift */
-    real_t a;
-    mask_t accept = decide_step(X, t, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc, &a);
+    const decision_t d = decide_step(X, t, u, v1n, wn, Pn.valid, Pn.log_i, pn, u_acc);
     const index_t bin_new = alpha_bin(Pn.cos_alpha);
 #if LRT_EXPECTED
-    *ev = expected_pair(accept, *bin, bin_new, a);
+    *ev = expected_pair(d.accept, *bin, bin_new, d.a);
 #endif
-    *bin = MASK_TO_INDEX(accept) ? bin_new : *bin;
+    *bin = MASK_TO_INDEX(d.accept) ? bin_new : *bin;
 }
 
 /* Launched with n / LRT_WIDTH work-items: work-item i walks chains
