@@ -164,11 +164,10 @@ MIN_BATCH_S = 0.05
 
 
 def bench_variant(queue, scene, build: StepBuild, states, *, steps: int, repeats: int, seed: int = 1,
-                  layout: Layout | None = None, min_batch_s: float = MIN_BATCH_S, expected: bool = True) -> dict:
+                  layout: Layout | None = None, min_batch_s: float = MIN_BATCH_S) -> dict:
     """One row: `repeats` timed batches of at least `steps` steps (more where a batch would
-    last less than min_batch_s), after a warm-up batch; ``expected`` False: without the
-    expected-value histogram (its cost)."""
-    ens, _ = tuned_chains(queue, scene, build, states, seed, groups=64, layout=layout, expected=expected)
+    last less than min_batch_s), after a warm-up batch."""
+    ens, _ = tuned_chains(queue, scene, build, states, seed, groups=64, layout=layout)
     ens.advance(2)          # warm-up (and the first launch compiles the work-group function)
     ens.finish()
     t = time.perf_counter()

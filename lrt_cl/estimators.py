@@ -6,6 +6,8 @@ stop rule, plots and plans use.  Both estimate the same density; for the unadjus
 variants (a is 0 or 1) they are the same histogram."""
 from __future__ import annotations
 
+import json
+
 from .errors import UsageError
 from .variants import VARIANTS, Variant
 
@@ -39,7 +41,6 @@ def default_estimator(variant: Variant) -> str:
 
 def record_estimator(rec) -> str:
     """The estimator a run record used (records from before the expected-value histogram: current)."""
-    import json
     config = rec["config"]
     config = json.loads(str(config)) if not isinstance(config, dict) else config
     return config.get("estimator", "current")
