@@ -69,8 +69,9 @@ class Layout:
     split: the split step (propose, stencil and accept kernels; the walk kernel for the
         variants without a stencil), False the fused kernel, None the default
         (``DEFAULT_SPLIT``; tuning.tuned_chains: the layout chooser's choice);
-    walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS``; 1: the propose
-        and accept kernels instead; ignored by the variants with a stencil);
+    walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS`` where
+        ``walks_by_default``, else 1; 1: the propose, stencil and accept kernels instead;
+        ignored by the variants with the divergence term, which the walk cannot run);
     width: chains per work-item of the split step's vector kernels (None: ``chosen_width``);
     atomic_count: the histogram count by atomic increments (None: where the split step runs
         one chain per work-item);
@@ -103,7 +104,7 @@ class Layout:
         stencil; the split step elsewhere) or gpu (the walk layout at one chain per work-item,
         as on a GPU)."""
         layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
-                   "walk": cls(split=True),
+                   "walk": cls(split=True, walk_steps=WALK_STEPS),
                    "gpu": cls(split=True, width=1, atomic_count=True)}
         if name not in layouts:
             raise UsageError(f"layout must be one of {cls.NAMES}, got {name!r}")
@@ -126,8 +127,14 @@ def device_zeros(queue, count: int, dtype) -> cla.Array:
 
 
 def walks(variant: Variant) -> bool:
-    """Whether the variant's step needs no stencil (T = 1, no drift: metropolis-T1), so
-    that the split layout runs it as the many-step walk kernel (kernels/walk.cl)."""
+    """Whether the many-step walk kernel (kernels/walk.cl) can run the variant: every
+    variant without the divergence term (whose 64 stencil paths need the split step)."""
+    return not variant.div
+
+
+def walks_by_default(variant: Variant) -> bool:
+    """Whether the split layout runs the variant as the walk kernel unless told otherwise
+    (Layout.walk_steps None)."""
     return not variant.needs_stencil
 
 
@@ -252,7 +259,8 @@ class Chains:
             raise UsageError(f"{build.variant.name} in float32 evaluates its divergence term in a float64 program "
                              f"between its proposal and its decision: the split layout only (or "
                              f"StepBuild.all_float32(), the all-float32 step)")
-        walk_steps = WALK_STEPS if layout.walk_steps is None else layout.walk_steps
+        walk_steps = ((WALK_STEPS if walks_by_default(variant) else 1) if layout.walk_steps is None
+                      else layout.walk_steps)
         if isinstance(walk_steps, bool) or int(walk_steps) != walk_steps or walk_steps < 1:
             raise UsageError(f"walk_steps must be an integer >= 1, got {walk_steps!r}")
         local_size = layout.local_size
@@ -409,8 +417,8 @@ class Chains:
         n, seed, step = np.uint32(self.n), np.uint32(self.seed), np.uint64(self.step_index)
         if self.walk_steps > 1:
             self._walk(self.queue, (self.n // self.width,), self._wide_local, self._cell, n, state.data, bins.data,
-                       self.bin_rows.data, self.ev_rows.data, counters.data, stats.data, seed, step, np.uint32(steps),
-                       *self._params)
+                       self.bin_rows.data, self.ev_rows.data, counters.data, stats.data, self.sten.data, seed, step,
+                       np.uint32(steps), *self._params)
             return
         assert steps == 1
         if not self.split:

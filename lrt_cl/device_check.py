@@ -43,7 +43,7 @@ def check_case(spec: str, variant: str, precision: str, chains: int, timeout: fl
 def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     import numpy as np
 
-    from .chains import Chains, Layout, walks
+    from .chains import Chains, Layout, walks_by_default
     from .device import get_queue
     from .scene import Scene
     from .start import exact_start
@@ -59,7 +59,7 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     # the fused layout against the split one; a float32 step with its divergence term in float64 has only
     # the split one (chains.Chains), checked against its scalar width
     other = ("split-w1", Layout(split=True, width=1)) if build.div_in_f64 else ("fused", Layout(split=False))
-    layouts = {"walk" if walks(v) else "split": Layout(split=True), other[0]: other[1]}
+    layouts = {"walk" if walks_by_default(v) else "split": Layout(split=True), other[0]: other[1]}
     finals = {}
     for name, layout in layouts.items():
         ens = Chains(queue, scene, build, chains, 5, params, layout=layout)

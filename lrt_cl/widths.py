@@ -452,11 +452,11 @@ def health(device) -> str | None:
 
 def chains_program(build: StepBuild, walk: bool | None = None) -> Program:
     """The program of a step build's split step; `walk` None: the walk kernel where the
-    variant has no stencil (the split layout's default, chains.walks).  A broken control's
+    split layout runs it by default (chains.walks_by_default).  A broken control's
     build takes its variant's program (Program)."""
-    from .chains import walks
+    from .chains import walks_by_default
     if walk is None:
-        walk = walks(build.variant)
+        walk = walks_by_default(build.variant)
     return Program("chains", build.precision, build.variant.name, build.scalar_constraints, bool(walk),
                    build.div_precision)
 

@@ -117,16 +117,17 @@ def lock_holder():
         proc.wait()
 
 
-def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16), div_precision=None) -> tuple:
-    """Those of `widths` that the width probe keeps for the variant's split program on the
-    queue's device (lrt_cl/widths.py): the tests that name a width run it only where the
+def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16), div_precision=None,
+                walk: bool | None = None) -> tuple:
+    """Those of `widths` that the width probe keeps for the variant's split program (its
+    walk program where `walk`; None: the split layout's default) on the queue's device (lrt_cl/widths.py): the tests that name a width run it only where the
     device builds it right (the probe warns of the others)."""
     import warnings
 
     from lrt_cl.variants import StepBuild, get_variant
     from lrt_cl.widths import chains_program, probe
     verdict = probe(queue.device, chains_program(StepBuild(get_variant(variant), precision,
-                                                           div_precision=div_precision)))
+                                                           div_precision=div_precision), walk))
     assert verdict.runs, f"the split step of {variant} {precision} runs at no width here: {verdict.tried}"
     kept = tuple(w for w in widths if verdict.tried.get(str(w), {}).get("ok"))
     if len(kept) < len(widths):

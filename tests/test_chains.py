@@ -423,36 +423,51 @@ def test_split_step_compaction_launches(queue):
     assert 0.2 < out[0][2]["invalid_rate"] < 0.8
 
 
-@pytest.mark.parametrize("precision", ["f64", "f32"])
-def test_walk_follows_the_fused_step(queue, precision):
+# the walk without a stencil in both precisions; with the stencil (kernels/walk.cl) the Hastings
+# variants with and without the gradient, T from the constraints and T = 1, and the unadjusted rule
+@pytest.mark.parametrize("variant, precision", [("metropolis-T1", "f64"), ("metropolis-T1", "f32"),
+                                                ("metropolis", "f32"), ("nodiv", "f64"), ("vardt-T1", "f32"),
+                                                ("nomala-T1", "f64")])
+def test_walk_follows_the_fused_step(queue, variant, precision):
     """The walk kernel (kernels/walk.cl: many steps per launch, the chains in
-    registers) of a variant without a stencil, at 16, 8 and 1 chains per
-    work-item, with launches that do not divide the steps and both histogram
-    counts, against mcmc_step and the propose + accept kernels: identical
-    chains, histograms, counters and statistics."""
+    registers, the stencil around X' in the loop where the variant has one) at
+    16, 8 and 1 chains per work-item, with launches that do not divide the steps
+    and both histogram counts, against mcmc_step and the split step: identical
+    chains, histograms, expected values, counters and statistics, at a cell
+    where 40 % of the proposals are invalid (whose stencils the walk evaluates
+    and the decision ignores)."""
     sc = Scene.cell(100.0, 0.025)
     states, _ = exact_start(queue, sc, 1024, seed=9, precision=precision)
     out = []
-    kept = kept_widths(queue, "metropolis-T1", precision)
-    for kw in (dict(split=False), dict(split=True, walk_steps=1), dict(split=True, width=16),
+    kept = kept_widths(queue, variant, precision, walk=True)
+    for kw in (dict(split=False), dict(split=True, walk_steps=1), dict(split=True, width=16, walk_steps=16),
                dict(split=True, width=8, walk_steps=5), dict(split=True, width=1, walk_steps=7, groups=7),
                dict(split=True, width=16, walk_steps=4, atomic_count=True)):
-        if kw.get("width", 1) not in kept:
+        if kw["split"] and kw.get("width", 1) not in kept:
             continue
-        ens = _ensemble(queue, sc, "metropolis-T1", 1024, seed=5, precision=precision, local_size=64, **kw)
-        assert ens.walk_steps == kw.get("walk_steps", chains_mod.WALK_STEPS if kw["split"] else 1)
+        ens = _ensemble(queue, sc, variant, 1024, seed=5, precision=precision, local_size=64, **kw)
+        assert ens.walk_steps == (kw["walk_steps"] if kw["split"] else 1)
         ens.set_states(states)
         ens.advance(15)
         ens.advance(22)
         out.append((ens.flush().sum(axis=0), ens.states(), ens.counters.get(), ens.stats.get(), ens.bins.get(),
-                    ens.expected_units_by_group.sum(axis=0)))
+                    ens.expected_units_by_group.sum(axis=0), ens.state.get()))
+    assert len(out) >= 3
     for other in out[1:]:
         for a, b in zip(other, out[0]):
             np.testing.assert_array_equal(a, b)
     assert out[0][0].sum() == 37 * 1024
+    assert chains_mod.walks(get_variant(variant))
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="walk_steps"):
-            _ensemble(queue, sc, "metropolis-T1", 1024, walk_steps=bad)
+            _ensemble(queue, sc, variant, 1024, walk_steps=bad)
+
+
+def test_the_walk_cannot_run_the_divergence_term(queue):
+    """A variant with the divergence term runs the split step whatever walk_steps asks."""
+    sc = Scene.cell(100.0, 0.25)
+    assert not chains_mod.walks(get_variant("full"))
+    assert _ensemble(queue, sc, "full", 64, split=True, walk_steps=16).walk_steps == 1
 
 
 @pytest.mark.parametrize("n, width", [(1000, 8), (1001, 1)])
