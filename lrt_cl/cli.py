@@ -11,6 +11,7 @@ import json
 import math
 import os
 import sys
+import time
 from typing import Any
 
 from .errors import UsageError
@@ -39,6 +40,14 @@ def _positive_number(text: str) -> float:
     if v <= 0:
         raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
     return v
+
+
+def _positive_numbers(text: str) -> list[float]:
+    """A comma-separated list of positive numbers."""
+    values = [_positive_number(t.strip()) for t in text.split(",") if t.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError(f"give at least one number: {text!r}")
+    return values
 
 
 def _seed(text: str) -> int:
@@ -186,6 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="f32 is piloted only where its divergence term is known to be right")
     p.add_argument("--pilot-seconds", type=_positive_number, default=None, help="device seconds per pilot (default 5)")
     p.add_argument("--chains", type=_count, default=None, help=f"default: {DEFAULT_CHAINS}")
+    p.add_argument("--step-scales", type=_positive_numbers, default=[1.0], metavar="X,Y,...",
+                   help="pilot each variant at these multiples of its time step (dt, or dt_max where dt adapts; "
+                        "default 1: the variant's tuned or default step); --run takes the best")
     _add_estimator(p)
     p.add_argument("--run", action="store_true", help="run the best settled choice until its MCSE reaches --eps")
     p.add_argument("--out", default=None, help="with --run: the run record (npz)")
@@ -398,7 +410,8 @@ def cmd_bench(a) -> None:
 
 def _plan_line(r) -> str:
     fits = "" if r["fits"] is None else ("  fits" if r["fits"] else "  over budget")
-    return (f"{r['variant']:<14} {r['precision']} {r['estimator']:<8}  {r['predicted_seconds']:10.3g} s  "
+    scale = "" if r.get("step_scale", 1.0) == 1 else f" x{r['step_scale']:g}"
+    return (f"{r['variant'] + scale:<19} {r['precision']} {r['estimator']:<8}  {r['predicted_seconds']:10.3g} s  "
             f"{r['predicted_steps']:10.3g} steps"
             f"  {r['steps_per_s']:9.3g} steps/s  eps^2 s {r['eps2_seconds']:9.3g}  acc {r['acceptance']:.2f}"
             f"{'' if r['settled'] else '  not settled (drift x' + format(r['drift'], '.2f') + ')'}{fits}")
@@ -414,6 +427,7 @@ def cmd_plan(a) -> None:
     from .run_config import DEFAULT_CHAINS
     from .scene import Scene
     from .variants import HASTINGS_VARIANTS, get_variant
+    started = time.perf_counter()
     if not a.eps < 1:
         raise UsageError(f"--eps must be below 1, got {a.eps:g}")
     if a.run and not a.out:
@@ -438,7 +452,7 @@ def cmd_plan(a) -> None:
     rows = plan(scene, a.eps, budget=a.budget, variants=variants, precisions=precisions, pilot_seconds=pilot_s,
                 chains=chains, seed=a.seed, reference=ref, queue=queue, progress=None if not a.quiet else False,
                 on_pilot=None if a.json else (lambda r: print("  pilot: " + _plan_line(r), flush=True)),
-                estimator=a.estimator)
+                estimator=a.estimator, step_scales=a.step_scales)
     if a.json:
         for r in rows:
             print(json.dumps(dict(r, rank=rows.index(r) + 1)), flush=True)
@@ -455,23 +469,26 @@ def cmd_plan(a) -> None:
     chosen = {v.name: v for v in variants}[choice["variant"]]
     rec = run(chosen, steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains, seed=a.seed + 1,
               precision=choice["precision"], reference=ref, queue=queue, progress=None if not a.quiet else False,
-              estimator=choice["estimator"])
+              estimator=choice["estimator"], step_scale=choice["step_scale"])
     save_run(a.out, rec)
     measured = float(rec["seconds"])
     keys = RECORD_KEYS[choice["estimator"]]
     line = dict(variant=choice["variant"], precision=choice["precision"], estimator=choice["estimator"], eps=a.eps,
+                step_scale=choice["step_scale"], time_step=choice["time_step"],
                 predicted_seconds=choice["predicted_seconds"], measured_seconds=measured,
+                wall_seconds=time.perf_counter() - started,
                 ratio=measured / choice["predicted_seconds"], stopped=str(rec["stopped"]),
                 eps_mcse=float(rec[keys["eps_mcse"]]), eps_reference=float(rec[keys["eps"]]), steps=int(rec["steps"]),
                 out=a.out)
     if a.json:
         print(json.dumps(dict(line, run=True)), flush=True)
     else:
-        print(f"ran {choice['variant']} {choice['precision']} ({choice['estimator']} estimator): stopped by "
-              f"{line['stopped']} after {measured:.1f} s "
+        print(f"ran {choice['variant']} {choice['precision']} ({choice['estimator']} estimator, time step "
+              f"{choice['time_step']:.3g} = x{choice['step_scale']:g}): stopped by {line['stopped']} "
+              f"after {measured:.1f} s "
               f"(predicted {choice['predicted_seconds']:.3g} s, measured/predicted {line['ratio']:.2f}), "
               f"{line['steps']:.3g} steps, MCSE {line['eps_mcse']:.3g}, eps against the reference "
-              f"{line['eps_reference']:.3g} -> {a.out}")
+              f"{line['eps_reference']:.3g}; {line['wall_seconds']:.0f} s from the command's start -> {a.out}")
 
 
 def cmd_demo(a) -> None:
@@ -569,7 +586,6 @@ def main(argv=None) -> int:
 
 def _write_traceback(argv) -> str:
     import tempfile
-    import time
     import traceback
     fd, path = tempfile.mkstemp(prefix=time.strftime("lrt-cl-error-%Y%m%d-%H%M%S-"), suffix=".txt")
     with os.fdopen(fd, "w") as f:

@@ -15,6 +15,7 @@ Hastings variants are planned by default: the MCSE of an unadjusted chain says n
 its bias."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -61,13 +62,15 @@ def predict(cost: dict, eps: float) -> dict:
 
 
 def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
-          reference=None, queue=None, progress=False, estimator: str | None = None) -> dict:
+          reference=None, queue=None, progress=False, estimator: str | None = None, step_scale: float = 1.0) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
     cost_from_series, of `estimator` (None: the variant's default, lrt_cl.estimators), and
-    ``by_estimator``: those constants of each estimator, from the same chains.
-    ``reference`` only feeds the run record (the prediction does not use it)."""
+    ``by_estimator``: those constants of each estimator, from the same chains; at the
+    variant's time step times `step_scale` (RunSpec), which ``time_step`` gives (dt, or
+    dt_max where dt adapts).  ``reference`` only feeds the run record (the prediction
+    does not use it)."""
     spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision,
-                   estimator=estimator)
+                   estimator=estimator, step_scale=step_scale)
     variant = spec.variant                      # a name given to the Python API, resolved by RunSpec
     session = RunSession.new(spec, reference=reference, queue=queue)
     session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
@@ -78,8 +81,11 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
         by_estimator[name] = dict(cost_from_series(series["err_steps"], series["err_seconds"], series["err_mcse"]),
                                   mcse=float(series["err_mcse"][-1]))
     cost = {k: v for k, v in by_estimator[spec.chosen_estimator].items() if k != "mcse"}
+    config = json.loads(str(rec["config"]))          # RunConfig.to_json: the step parameters at its top level
     return dict(variant=variant.name, precision=precision, estimator=spec.chosen_estimator, by_estimator=by_estimator,
-                cell=scene.label(),
+                cell=scene.label(), step_scale=spec.step_scale,
+                time_step=float(config["dt_max"] if variant.adaptive else config["dt_fixed"]),
+                layout=config.get("layout"),
                 chains=chains, pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
                 steps_per_s=float(rec["steps_per_s"]), acceptance=float(rec["acceptance"]),
                 invalid_rate=float(rec["invalid_rate"]), mcse=by_estimator[spec.chosen_estimator]["mcse"], **cost)
@@ -87,24 +93,28 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
 
 def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=PRECISIONS,
          pilot_seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0, reference=None, queue=None,
-         progress=False, on_pilot=None, estimator: str | None = None) -> list[dict]:
-    """Pilot every planned (variant, precision) and rank them by predicted seconds to eps
-    (settled pilots first); each row adds ``predicted_seconds``, ``predicted_steps`` and
-    ``fits`` (within `budget` seconds, where one is given).  on_pilot(row) after each.
-    ``estimator``: the histogram whose MCSE is predicted (None: each variant's default)."""
+         progress=False, on_pilot=None, estimator: str | None = None, step_scales=(1.0,)) -> list[dict]:
+    """Pilot every planned (variant, precision) at each of `step_scales` (multiples of its
+    time step, RunSpec.step_scale) and rank them by predicted seconds to eps (settled pilots
+    first); each row adds ``predicted_seconds``, ``predicted_steps`` and ``fits`` (within
+    `budget` seconds, where one is given).  on_pilot(row) after each.  ``estimator``: the
+    histogram whose MCSE is predicted (None: each variant's default)."""
     eps = float(eps)
     if not (math.isfinite(eps) and 0 < eps < 1):
         raise UsageError(f"eps must lie in (0, 1), got {eps!r}")
     if budget is not None and not (math.isfinite(budget) and budget > 0):
         raise UsageError(f"budget must be a positive number of seconds, got {budget!r}")
     cases = planned_cases(scene, [get_variant(v) for v in variants], precisions)    # names resolved here
+    step_scales = [float(x) for x in step_scales]
+    if not step_scales or not all(math.isfinite(x) and x > 0 for x in step_scales):
+        raise UsageError(f"step_scales must be positive numbers, got {step_scales!r}")
     if not cases:
         raise UsageError("nothing to plan: no variant and precision left (float32 is planned only where "
                          "its divergence term is known to be right)")
     rows = []
-    for variant, precision in cases:
+    for (variant, precision), scale in ((c, x) for c in cases for x in step_scales):
         row = pilot(variant, scene, precision, seconds=pilot_seconds, chains=chains, seed=seed,
-                    reference=reference, queue=queue, progress=progress, estimator=estimator)
+                    reference=reference, queue=queue, progress=progress, estimator=estimator, step_scale=scale)
         p = predict(row, eps)
         row.update(eps=eps, predicted_seconds=p["seconds"], predicted_steps=p["steps"],
                    fits=None if budget is None else bool(p["seconds"] <= budget))

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from . import __version__
-from .chains import Chains, Layout
+from .chains import Chains
 from .device import get_queue, queue_info
 from .errors import UsageError
 from .estimators import RECORD_KEYS
@@ -22,7 +22,7 @@ from .run_config import DEFAULT_CHAINS, MAX_BUDGET_STEPS, RECORD_PER_DECADE, Run
 from .scene import Scene
 from .start import given_start, resolve_start, start_states
 from .stats import errors_against, group_error
-from .tuning import resolve_time_steps
+from .tuning import chosen_layout, layout_named, resolve_time_steps, scale_time_step
 from .variants import f32_unadjusted_refusal
 from .widths import choose_split, device_build
 
@@ -86,6 +86,7 @@ class RunSession:
         pilot_build = dataclasses.replace(build, broken_term=None)
         params, pilot = resolve_time_steps(pilot_build, spec.step_params(build), scene, queue, states, spec.seed,
                                            spec.dt, spec.dt_max)
+        params = scale_time_step(build.variant, params, spec.step_scale)
         # a run with a time budget alone has no step count; `iterations` is then the cap that
         # places its record points
         config = RunConfig(build=build, scene=scene, params=params, chains=chains, seed=spec.seed,
@@ -94,7 +95,7 @@ class RunSession:
                            target_mcse=spec.target_mcse, delta_max=spec.delta_max, start=start_info, pilot=pilot,
                            record_per_decade=spec.record_per_decade, reference=reference_record(ref),
                            device=queue_info(queue).label, version=__version__,
-                           layout="split" if choose_split(queue.device, build) else "fused",
+                           layout=chosen_layout(queue, scene, build, params, states, spec.seed),
                            estimator=spec.chosen_estimator)
         ens = cls._chains(config, queue)
         ens.set_states(states)
@@ -105,7 +106,7 @@ class RunSession:
     @staticmethod
     def _chains(config: RunConfig, queue) -> Chains:
         return Chains(queue, config.scene, config.build, config.chains, config.seed, config.params,
-                      groups=config.groups, layout=Layout(split=config.layout == "split"))
+                      groups=config.groups, layout=layout_named(config.layout))
 
     @property
     def budget(self) -> float | None:
@@ -214,7 +215,9 @@ class RunSession:
         config = RunConfig.from_json(json.loads(str(snap["config"])))
         if config.layout is None or config.device != queue_info(queue).label:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
-            config = config.replace(layout="split" if choose_split(queue.device, config.build) else "fused",
+            # (the walk where the checkpoint's run walked: the invalid rate is the scene's, not the device's)
+            split = choose_split(queue.device, config.build)
+            config = config.replace(layout=("walk" if config.layout == "walk" else "split") if split else "fused",
                                     device=queue_info(queue).label)
         ens = cls._chains(config, queue)
         config = config.replace(schedule=ens.layout)
@@ -294,7 +297,7 @@ def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | N
     ``config`` (JSON text of RunConfig.to_json()).  ``reference`` is a reference
     dict, a path to a reference npz, or None (the quadrature reference, computed
     and cached).  ``options``: the other fields of RunSpec (target_mcse, chains, seed,
-    precision, start, groups, dt, dt_max, kappa, h, h2, delta_max, scalar_constraints,
+    precision, start, groups, dt, dt_max, step_scale, kappa, h, h2, delta_max, scalar_constraints,
     record_per_decade, estimator); ``drop_det_m``: the broken control that leaves 1/2 ln det M out."""
     if scene is None:
         if g is None or ra is None:

@@ -49,7 +49,9 @@ class RunSpec:
     another start mode, a states file or an (n, 6) array (lrt_cl.start); ``chains`` None:
     DEFAULT_CHAINS, or as many as the given states.  ``dt``, ``dt_max``: the time steps
     (None: the variant's rule, a pilot where it has one); ``h``, ``h2`` the FD steps (None:
-    the precision's); ``broken_term``: the tests' broken controls (variants.BROKEN_TERMS);
+    the precision's); ``step_scale``: the variant's time step so resolved (dt of a fixed-dt
+    variant, dt_max of an adaptive one) times this, as a planner tries several
+    (tuning.scale_time_step); ``broken_term``: the tests' broken controls (variants.BROKEN_TERMS);
     ``estimator``: the histogram the stop rule, the plots and plans use ("current" or
     "expected", lrt_cl.estimators; None: the variant's default)."""
     variant: Variant
@@ -72,6 +74,7 @@ class RunSpec:
     scalar_constraints: bool = False
     record_per_decade: int = RECORD_PER_DECADE
     estimator: str | None = None
+    step_scale: float = 1.0
 
     def __post_init__(self):
         def put(name, value):
@@ -89,6 +92,7 @@ class RunSpec:
             put("chains", positive("chains", self.chains, integer=True))
         put("seed", check_seed(self.seed))
         put("kappa", positive("kappa", self.kappa))
+        put("step_scale", positive("step_scale", self.step_scale))
         put("delta_max", positive("delta_max", self.delta_max))
         put("groups", positive("groups", self.groups, integer=True))
         put("record_per_decade", positive("record_per_decade", self.record_per_decade, integer=True))
@@ -117,7 +121,7 @@ class RunSpec:
 class RunConfig:
     """A run as resolved on its device: every parameter, what the pilot chose, where the
     chains started, the reference's description, the device and the layout chosen there
-    (``layout``: "split" or "fused"; ``schedule``: every choice of the Layout) and the
+    (``layout``: "split", "walk" or "fused", tuning.chosen_layout; ``schedule``: every choice of the Layout) and the
     estimator its stop rule, plots and plans use."""
     build: StepBuild
     scene: Scene

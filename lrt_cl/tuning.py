@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .chains import Chains, Layout
+from .chains import WALK_STEPS, Chains, Layout, walks, walks_by_default
 from .errors import UsageError
 from .step_params import StepParams
 from .variants import PILOT_TARGET_MALA, PILOT_TARGET_RW, DtRule, StepBuild
@@ -19,6 +19,13 @@ PILOT_CHAINS = 1024
 PILOT_STEPS = 20
 PILOT_ITERATIONS = 12
 DT_BRACKET = (1e-9, 10.0)
+
+#: the walk kernel evaluates the stencil of every proposal, the split step only of the valid
+#: ones: the walk is chosen where at most this share of the proposals is invalid (measured
+#: crossover, docs/performance.md "The walk with the stencil")
+WALK_MAX_INVALID = 0.15
+#: steps of the probe that measures the invalid rate (PILOT_CHAINS chains)
+WALK_PROBE_STEPS = 8
 
 
 def tune_time_step(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int, *,
@@ -76,6 +83,46 @@ def resolve_time_steps(build: StepBuild, params: StepParams, scene, queue, state
     return params, pilot
 
 
+def scale_time_step(variant, params: StepParams, scale: float) -> StepParams:
+    """The variant's time step times `scale`: dt_max where dt adapts, else dt_fixed."""
+    if scale == 1:
+        return params
+    if variant.adaptive:
+        return params.with_time_steps(dt_max=params.dt_max * scale)
+    return params.with_time_steps(dt_fixed=params.dt_fixed * scale)
+
+
+def walk_pays(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int) -> bool:
+    """Whether the split layout should run the variant as the walk kernel (kernels/walk.cl):
+    always where it has no stencil, never with the divergence term, else where a probe of
+    WALK_PROBE_STEPS steps from `start_states` (their first PILOT_CHAINS) finds at most
+    WALK_MAX_INVALID of the proposals invalid.  Deterministic for a given seed."""
+    variant = build.variant
+    if walks_by_default(variant) or not walks(variant):
+        return walks_by_default(variant)
+    probe = Chains(queue, scene, build, min(PILOT_CHAINS, len(start_states)), seed + 104729, params, groups=1,
+                   layout=Layout(split=True, walk_steps=1), expected=False)
+    probe.set_states(start_states[:probe.n])
+    probe.advance(WALK_PROBE_STEPS)
+    return probe.statistics()["invalid_rate"] <= WALK_MAX_INVALID
+
+
+def chosen_layout(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int) -> str:
+    """The layout a run takes on this device: "fused" where the layout chooser finds the split
+    step wrong here (widths.choose_split), else "walk" where the walk pays (walk_pays) or
+    "split"."""
+    if not choose_split(queue.device, build):
+        return "fused"
+    return "walk" if walk_pays(queue, scene, build, params, start_states, seed) else "split"
+
+
+def layout_named(name: str | None) -> Layout:
+    """The Layout of a run's recorded layout name (RunConfig.layout: "split", "fused", "walk")."""
+    if name == "walk":
+        return Layout(split=True, walk_steps=WALK_STEPS)
+    return Layout(split=name != "fused")
+
+
 def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
                  params: StepParams | None = None, dt: float | None = None, dt_max: float | None = None,
                  layout: Layout | None = None, expected: bool = True) -> tuple[Chains, dict | None]:
@@ -83,14 +130,16 @@ def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: i
     the step parameters before tuning, by default StepParams.defaults); returns (chains,
     the pilot's record or None), the tuned parameters being the chains' step_params, their
     build the one the device runs (widths.device_build).  A layout whose ``split`` is None
-    takes the layout chooser's choice (widths.choose_split); ``expected``: whether the chains
-    count the expected-value histogram (Chains)."""
+    takes the layout chooser's choice (chosen_layout, the walk's too where ``walk_steps`` is
+    None); ``expected``: whether the chains count the expected-value histogram (Chains)."""
     build = device_build(queue.device, build)
     params = build.default_params(scene) if params is None else params
     params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
     layout = Layout() if layout is None else layout
     if layout.split is None:
-        layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
+        chosen = layout_named(chosen_layout(queue, scene, build, params, states, seed))
+        layout = dataclasses.replace(layout, split=chosen.split,
+                                     walk_steps=chosen.walk_steps if layout.walk_steps is None else layout.walk_steps)
     ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout, expected=expected)
     ens.set_states(states)
     return ens, pilot

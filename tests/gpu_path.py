@@ -31,11 +31,13 @@ CHAIN_CASES = (
     ("metropolis-T1-walk", "metropolis-T1", "f64", 64, 1, dict(walk_steps=4), 4),
     ("metropolis-T1-split", "metropolis-T1", "f64", 64, 1, dict(walk_steps=1), 2),
     ("metropolis-groups", "metropolis", "f64", 64, 4, dict(atomic_count=False), 1),
+    ("nodiv-walk", "nodiv", "f64", 64, 1, dict(walk_steps=4), 4),
     ("full-split-f32", "full", "f32", 64, 1, dict(local_size=16), 2),
     ("nodiv-fused-f32", "nodiv", "f32", 64, 1, dict(split=False), 1),
     ("metropolis-T1-walk-f32", "metropolis-T1", "f32", 64, 1, dict(walk_steps=4, atomic_count=False), 4),
     ("metropolis-T1-split-f32", "metropolis-T1", "f32", 64, 1, dict(walk_steps=1), 2),
     ("metropolis-600-f32", "metropolis", "f32", 600, 1, {}, 2),
+    ("metropolis-walk-f32", "metropolis", "f32", 64, 1, dict(walk_steps=3, atomic_count=False), 3),
 )
 SCENE_CELL = (100.0, 0.025)       # a small hole: about 60 % of the proposals invalid
 SEED = 11
