@@ -95,7 +95,43 @@ def test_plan_cli_runs_the_best_choice_to_the_target(tmp_path, capsys):
     assert rec["config"]["estimator"] == "expected"
 
 
+def test_plan_pilots_each_step_scale_at_its_time_step(queue):
+    """--step-scales: a pilot per multiple of the variant's time step (dt of metropolis, dt_max of
+    nodiv), each row naming its scale and the step it ran at; --run's record keeps that step."""
+    sc = Scene.cell(100.0, 0.25)
+    rows = plan(sc, 0.01, variants=["metropolis", "nodiv"], precisions=["f64"], pilot_seconds=0.4, chains=512,
+                queue=queue, step_scales=(1.0, 0.25))
+    assert len(rows) == 4
+    steps = {(r["variant"], r["step_scale"]): r["time_step"] for r in rows}
+    assert steps[("nodiv", 1.0)] == pytest.approx(0.3)            # method.md 8's dt_max
+    for v in ("metropolis", "nodiv"):
+        assert steps[(v, 0.25)] == pytest.approx(0.25 * steps[(v, 1.0)], rel=1e-6)
+    # a smaller step accepts more
+    acc = {(r["variant"], r["step_scale"]): r["acceptance"] for r in rows}
+    assert acc[("metropolis", 0.25)] > acc[("metropolis", 1.0)]
+    for bad in ((), (0.5, -1.0), (float("nan"),)):
+        with pytest.raises(ValueError, match="step_scales"):
+            plan(sc, 0.01, step_scales=bad)
+
+
+def test_run_spec_step_scale_multiplies_the_resolved_time_step():
+    from lrt_cl.run_config import RunSpec
+    from lrt_cl.step_params import StepParams
+    from lrt_cl.tuning import scale_time_step
+    sc = Scene.cell(100.0, 0.25)
+    p = StepParams.defaults(sc, "f64")
+    fixed, adaptive = get_variant("metropolis"), get_variant("nodiv")
+    assert scale_time_step(fixed, p, 0.5).dt_fixed == 0.5 * p.dt_fixed
+    assert scale_time_step(fixed, p, 0.5).dt_max == p.dt_max
+    assert scale_time_step(adaptive, p, 0.5).dt_max == 0.5 * p.dt_max
+    assert scale_time_step(adaptive, p, 0.5).dt_fixed == p.dt_fixed
+    for bad in (0, -1, float("inf")):
+        with pytest.raises(ValueError, match="step_scale"):
+            RunSpec("nodiv", sc, step_scale=bad)
+
+
 @pytest.mark.parametrize("args, needle", [(["--eps", "0"], "eps"), (["--eps", "1.5"], "below 1"),
+                                          (["--eps", "0.01", "--step-scales", "1,0"], "positive"),
                                           (["--eps", "0.01", "--run"], "--out"),
                                           (["--eps", "0.01", "--out", "x.npz"], "--run only"),
                                           (["--eps", "0.01", "--precisions", "f16"], "precision")])
