@@ -16,6 +16,7 @@ from typing import Any
 
 from .errors import UsageError
 from .kernel_build import PRECISIONS
+from .step_params import DELTA_MAX
 
 
 def _number(text: str) -> float:
@@ -198,6 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-scales", type=_positive_numbers, default=[1.0], metavar="X,Y,...",
                    help="pilot each variant at these multiples of its time step (dt, or dt_max where dt adapts; "
                         "default 1: the variant's tuned or default step); --run takes the best")
+    p.add_argument("--delta-maxes", type=_positive_numbers, default=None, metavar="X,Y,...",
+                   help="pilot the variants with a preconditioner at each of these delta_max (M = G^T G + "
+                        "I / delta_max^2; default: method.md's 0.5); --run takes the best")
     _add_estimator(p)
     p.add_argument("--run", action="store_true", help="run the best settled choice until its MCSE reaches --eps")
     p.add_argument("--out", default=None, help="with --run: the run record (npz)")
@@ -410,8 +414,9 @@ def cmd_bench(a) -> None:
 
 def _plan_line(r) -> str:
     fits = "" if r["fits"] is None else ("  fits" if r["fits"] else "  over budget")
-    scale = "" if r.get("step_scale", 1.0) == 1 else f" x{r['step_scale']:g}"
-    return (f"{r['variant'] + scale:<19} {r['precision']} {r['estimator']:<8}  {r['predicted_seconds']:10.3g} s  "
+    scale = ("" if r.get("step_scale", 1.0) == 1 else f" x{r['step_scale']:g}") + (
+        "" if r.get("delta_max", DELTA_MAX) == DELTA_MAX else f" dmax {r['delta_max']:g}")
+    return (f"{r['variant'] + scale:<28} {r['precision']} {r['estimator']:<8}  {r['predicted_seconds']:10.3g} s  "
             f"{r['predicted_steps']:10.3g} steps"
             f"  {r['steps_per_s']:9.3g} steps/s  eps^2 s {r['eps2_seconds']:9.3g}  acc {r['acceptance']:.2f}"
             f"{'' if r['settled'] else '  not settled (drift x' + format(r['drift'], '.2f') + ')'}{fits}")
@@ -452,7 +457,8 @@ def cmd_plan(a) -> None:
     rows = plan(scene, a.eps, budget=a.budget, variants=variants, precisions=precisions, pilot_seconds=pilot_s,
                 chains=chains, seed=a.seed, reference=ref, queue=queue, progress=None if not a.quiet else False,
                 on_pilot=None if a.json else (lambda r: print("  pilot: " + _plan_line(r), flush=True)),
-                estimator=a.estimator, step_scales=a.step_scales)
+                estimator=a.estimator, step_scales=a.step_scales,
+                delta_maxes=a.delta_maxes or [DELTA_MAX])
     if a.json:
         for r in rows:
             print(json.dumps(dict(r, rank=rows.index(r) + 1)), flush=True)
@@ -469,12 +475,12 @@ def cmd_plan(a) -> None:
     chosen = {v.name: v for v in variants}[choice["variant"]]
     rec = run(chosen, steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains, seed=a.seed + 1,
               precision=choice["precision"], reference=ref, queue=queue, progress=None if not a.quiet else False,
-              estimator=choice["estimator"], step_scale=choice["step_scale"])
+              estimator=choice["estimator"], step_scale=choice["step_scale"], delta_max=choice["delta_max"])
     save_run(a.out, rec)
     measured = float(rec["seconds"])
     keys = RECORD_KEYS[choice["estimator"]]
     line = dict(variant=choice["variant"], precision=choice["precision"], estimator=choice["estimator"], eps=a.eps,
-                step_scale=choice["step_scale"], time_step=choice["time_step"],
+                step_scale=choice["step_scale"], time_step=choice["time_step"], delta_max=choice["delta_max"],
                 predicted_seconds=choice["predicted_seconds"], measured_seconds=measured,
                 wall_seconds=time.perf_counter() - started,
                 ratio=measured / choice["predicted_seconds"], stopped=str(rec["stopped"]),
@@ -484,7 +490,8 @@ def cmd_plan(a) -> None:
         print(json.dumps(dict(line, run=True)), flush=True)
     else:
         print(f"ran {choice['variant']} {choice['precision']} ({choice['estimator']} estimator, time step "
-              f"{choice['time_step']:.3g} = x{choice['step_scale']:g}): stopped by {line['stopped']} "
+              f"{choice['time_step']:.3g} = x{choice['step_scale']:g}, delta_max {choice['delta_max']:g}): stopped by "
+              f"{line['stopped']} "
               f"after {measured:.1f} s "
               f"(predicted {choice['predicted_seconds']:.3g} s, measured/predicted {line['ratio']:.2f}), "
               f"{line['steps']:.3g} steps, MCSE {line['eps_mcse']:.3g}, eps against the reference "

@@ -25,6 +25,7 @@ from .estimators import ESTIMATORS, estimator_series
 from .kernel_build import PRECISIONS
 from .run import RunSession
 from .run_config import DEFAULT_CHAINS, RunSpec
+from .step_params import DELTA_MAX
 from .variants import HASTINGS_VARIANTS, StepBuild, Variant, f32_unadjusted_refusal, get_variant
 
 #: device seconds of a pilot run
@@ -62,15 +63,16 @@ def predict(cost: dict, eps: float) -> dict:
 
 
 def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0,
-          reference=None, queue=None, progress=False, estimator: str | None = None, step_scale: float = 1.0) -> dict:
+          reference=None, queue=None, progress=False, estimator: str | None = None, step_scale: float = 1.0,
+          delta_max: float = DELTA_MAX) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
     cost_from_series, of `estimator` (None: the variant's default, lrt_cl.estimators), and
     ``by_estimator``: those constants of each estimator, from the same chains; at the
     variant's time step times `step_scale` (RunSpec), which ``time_step`` gives (dt, or
-    dt_max where dt adapts).  ``reference`` only feeds the run record (the prediction
-    does not use it)."""
+    dt_max where dt adapts), and the preconditioner's `delta_max`.  ``reference`` only
+    feeds the run record (the prediction does not use it)."""
     spec = RunSpec(variant, scene, steps=None, seconds=seconds, chains=chains, seed=seed, precision=precision,
-                   estimator=estimator, step_scale=step_scale)
+                   estimator=estimator, step_scale=step_scale, delta_max=delta_max)
     variant = spec.variant                      # a name given to the Python API, resolved by RunSpec
     session = RunSession.new(spec, reference=reference, queue=queue)
     session.advance(progress=progress, label=f"pilot {variant.name} {precision}")
@@ -83,7 +85,7 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
     cost = {k: v for k, v in by_estimator[spec.chosen_estimator].items() if k != "mcse"}
     config = json.loads(str(rec["config"]))          # RunConfig.to_json: the step parameters at its top level
     return dict(variant=variant.name, precision=precision, estimator=spec.chosen_estimator, by_estimator=by_estimator,
-                cell=scene.label(), step_scale=spec.step_scale,
+                cell=scene.label(), step_scale=spec.step_scale, delta_max=spec.delta_max,
                 time_step=float(config["dt_max"] if variant.adaptive else config["dt_fixed"]),
                 layout=config.get("layout"),
                 chains=chains, pilot_steps=int(rec["steps"]), pilot_seconds=float(rec["seconds"]),
@@ -93,12 +95,15 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
 
 def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=PRECISIONS,
          pilot_seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0, reference=None, queue=None,
-         progress=False, on_pilot=None, estimator: str | None = None, step_scales=(1.0,)) -> list[dict]:
+         progress=False, on_pilot=None, estimator: str | None = None, step_scales=(1.0,),
+         delta_maxes=(DELTA_MAX,)) -> list[dict]:
     """Pilot every planned (variant, precision) at each of `step_scales` (multiples of its
-    time step, RunSpec.step_scale) and rank them by predicted seconds to eps (settled pilots
-    first); each row adds ``predicted_seconds``, ``predicted_steps`` and ``fits`` (within
-    `budget` seconds, where one is given).  on_pilot(row) after each.  ``estimator``: the
-    histogram whose MCSE is predicted (None: each variant's default)."""
+    time step, RunSpec.step_scale) and, where it has the preconditioner, each of
+    `delta_maxes` (M = G^T G + I / delta_max^2; a T = 1 variant at DELTA_MAX alone), and
+    rank them by predicted seconds to eps (settled pilots first); each row adds
+    ``predicted_seconds``, ``predicted_steps`` and ``fits`` (within `budget` seconds, where
+    one is given).  on_pilot(row) after each.  ``estimator``: the histogram whose MCSE is
+    predicted (None: each variant's default)."""
     eps = float(eps)
     if not (math.isfinite(eps) and 0 < eps < 1):
         raise UsageError(f"eps must lie in (0, 1), got {eps!r}")
@@ -108,13 +113,19 @@ def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VA
     step_scales = [float(x) for x in step_scales]
     if not step_scales or not all(math.isfinite(x) and x > 0 for x in step_scales):
         raise UsageError(f"step_scales must be positive numbers, got {step_scales!r}")
+    delta_maxes = [float(x) for x in delta_maxes]
+    if not delta_maxes or not all(math.isfinite(x) and x > 0 for x in delta_maxes):
+        raise UsageError(f"delta_maxes must be positive numbers, got {delta_maxes!r}")
+    settings = [(v, p, scale, dm) for v, p in cases for scale in step_scales
+                for dm in (delta_maxes if v.precond else [DELTA_MAX])]
     if not cases:
         raise UsageError("nothing to plan: no variant and precision left (float32 is planned only where "
                          "its divergence term is known to be right)")
     rows = []
-    for (variant, precision), scale in ((c, x) for c in cases for x in step_scales):
+    for variant, precision, scale, dm in settings:
         row = pilot(variant, scene, precision, seconds=pilot_seconds, chains=chains, seed=seed,
-                    reference=reference, queue=queue, progress=progress, estimator=estimator, step_scale=scale)
+                    reference=reference, queue=queue, progress=progress, estimator=estimator, step_scale=scale,
+                    delta_max=dm)
         p = predict(row, eps)
         row.update(eps=eps, predicted_seconds=p["seconds"], predicted_steps=p["steps"],
                    fits=None if budget is None else bool(p["seconds"] <= budget))
