@@ -6,8 +6,9 @@ bytes per chain against this machine's measured peaks.
 - Peak FLOP/s: lrt_cl.bench.measure_peak (loop-free multiply-add chains, the widest vector
   type the device builds, median of 5 launches).
 - Bandwidth: a triad a = b + s c over float32 arrays, two sizes: 64 MiB per array (memory)
-  and 1 MiB per array (the caches; a step's buffers at 16384 chains take 1-6 MiB), median of
-  5 launches, 12 bytes per element (the write-allocate read not counted).
+  and 4 MiB per array (12 MiB in all: within the last-level cache, as a step's buffers at
+  16384 chains, 1-6 MiB, are), the median of 5 batches of 10 launches, 12 bytes per element
+  (the write-allocate read not counted).
 - FLOPs per chain of each kernel: the cost model of lrt_cl.bench (FLOPS_*: counted in the
   compiled kernels), per valid proposal; the step overhead (random numbers, Box-Muller, the
   chart maps, the decision) is split between propose and accept as the source divides it
@@ -105,9 +106,9 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     q = get_queue()
     peak, width = bench.measure_peak(q, a.precision)
-    bw_mem, bw_cache = bandwidth(q, 64), bandwidth(q, 1)
+    bw_mem, bw_cache = bandwidth(q, 64), bandwidth(q, 4)
     print(f"# {q.device.name}; {a.precision} multiply-add peak {peak:.1f} GFLOP/s (width {width}); triad "
-          f"{bw_mem:.1f} GB/s at 64 MiB per array, {bw_cache:.1f} GB/s at 1 MiB")
+          f"{bw_mem:.1f} GB/s at 64 MiB per array, {bw_cache:.1f} GB/s at 4 MiB")
     scene = Scene.cell(a.g, a.ra)
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
     rb = 4 if a.precision == "f32" else 8

@@ -95,23 +95,27 @@ def test_plan_cli_runs_the_best_choice_to_the_target(tmp_path, capsys):
     assert rec["config"]["estimator"] == "expected"
 
 
-def test_plan_pilots_each_step_scale_at_its_time_step(queue):
-    """--step-scales: a pilot per multiple of the variant's time step (dt of metropolis, dt_max of
-    nodiv), each row naming its scale and the step it ran at; --run's record keeps that step."""
+def test_plan_pilots_each_step_scale_and_delta_max(queue):
+    """--step-scales and --delta-maxes: a pilot per multiple of the variant's time step (dt of
+    metropolis and metropolis-T1, dt_max of nodiv) and, with the preconditioner, per delta_max
+    (T = 1 once, at the default), each row naming the step and delta_max it ran at."""
     sc = Scene.cell(100.0, 0.25)
-    rows = plan(sc, 0.01, variants=["metropolis", "nodiv"], precisions=["f64"], pilot_seconds=0.4, chains=512,
-                queue=queue, step_scales=(1.0, 0.25))
-    assert len(rows) == 4
-    steps = {(r["variant"], r["step_scale"]): r["time_step"] for r in rows}
-    assert steps[("nodiv", 1.0)] == pytest.approx(0.3)            # method.md 8's dt_max
-    for v in ("metropolis", "nodiv"):
-        assert steps[(v, 0.25)] == pytest.approx(0.25 * steps[(v, 1.0)], rel=1e-6)
-    # a smaller step accepts more
-    acc = {(r["variant"], r["step_scale"]): r["acceptance"] for r in rows}
-    assert acc[("metropolis", 0.25)] > acc[("metropolis", 1.0)]
-    for bad in ((), (0.5, -1.0), (float("nan"),)):
-        with pytest.raises(ValueError, match="step_scales"):
-            plan(sc, 0.01, step_scales=bad)
+    rows = plan(sc, 0.01, variants=["metropolis", "metropolis-T1", "nodiv"], precisions=["f64"], pilot_seconds=0.3,
+                chains=512, queue=queue, step_scales=(1.0, 0.25), delta_maxes=(0.5, 2.0))
+    keys = sorted((r["variant"], r["step_scale"], r["delta_max"]) for r in rows)
+    assert keys == sorted([(v, x, d) for v in ("metropolis", "nodiv") for x in (1.0, 0.25) for d in (0.5, 2.0)]
+                          + [("metropolis-T1", x, 0.5) for x in (1.0, 0.25)])
+    step = {(r["variant"], r["step_scale"], r["delta_max"]): r["time_step"] for r in rows}
+    acc = {(r["variant"], r["step_scale"], r["delta_max"]): r["acceptance"] for r in rows}
+    assert step[("nodiv", 1.0, 0.5)] == pytest.approx(0.3)            # method.md 8's dt_max
+    for v, d in (("metropolis", 0.5), ("metropolis", 2.0), ("metropolis-T1", 0.5), ("nodiv", 2.0)):
+        assert step[(v, 0.25, d)] == pytest.approx(0.25 * step[(v, 1.0, d)], rel=1e-6)
+        assert acc[(v, 0.25, d)] > acc[(v, 1.0, d)]                    # a smaller step accepts more
+    # a larger delta_max (a weaker regularisation) takes larger steps where G is flat: fewer accepted
+    assert acc[("nodiv", 1.0, 2.0)] < acc[("nodiv", 1.0, 0.5)]
+    for kw in (dict(step_scales=()), dict(step_scales=(0.5, -1.0)), dict(delta_maxes=(float("nan"),))):
+        with pytest.raises(ValueError, match="step_scales|delta_maxes"):
+            plan(sc, 0.01, **kw)
 
 
 def test_run_spec_step_scale_multiplies_the_resolved_time_step():
@@ -132,6 +136,7 @@ def test_run_spec_step_scale_multiplies_the_resolved_time_step():
 
 @pytest.mark.parametrize("args, needle", [(["--eps", "0"], "eps"), (["--eps", "1.5"], "below 1"),
                                           (["--eps", "0.01", "--step-scales", "1,0"], "positive"),
+                                          (["--eps", "0.01", "--delta-maxes", "x"], "number"),
                                           (["--eps", "0.01", "--run"], "--out"),
                                           (["--eps", "0.01", "--out", "x.npz"], "--run only"),
                                           (["--eps", "0.01", "--precisions", "f16"], "precision")])
