@@ -21,9 +21,9 @@ PILOT_ITERATIONS = 12
 DT_BRACKET = (1e-9, 10.0)
 
 #: the walk kernel evaluates the stencil of every proposal, the split step only of the valid
-#: ones: the walk is chosen where at most this share of the proposals is invalid (measured
-#: crossover, docs/performance.md "The walk with the stencil")
-WALK_MAX_INVALID = 0.15
+#: ones: the walk is chosen where at most this share of the proposals is invalid (the measured
+#: crossover lies at 0.25-0.4 invalid, docs/performance.md "The walk with the stencil")
+WALK_MAX_INVALID = 0.3
 #: steps of the probe that measures the invalid rate (PILOT_CHAINS chains)
 WALK_PROBE_STEPS = 8
 
