@@ -153,10 +153,10 @@ def steal_fraction(before, after) -> float | None:
     return (after[0] - before[0]) / (after[1] - before[1])
 
 
-#: step layouts (chains.Layout.named): the default ("auto": the layout chooser's, the walk kernel
-#: where the variant has no stencil), one fused kernel (step.cl), the split step's propose/stencil/
-#: accept kernels (step_split.cl), or the walk kernel (walk.cl: variants without a stencil only,
-#: others are skipped)
+#: step layouts (chains.Layout.named): the default ("auto": the layout chooser's, tuning.chosen_layout:
+#: the walk kernel where the variant has no stencil or few invalid proposals), one fused kernel
+#: (step.cl), the split step's propose/stencil/accept kernels (step_split.cl), or the walk kernel
+#: (walk.cl: the variants without the divergence term; the others are skipped)
 LAYOUTS = Layout.NAMES
 #: a timed batch lasts at least this long: a batch of the shortest steps (metropolis-T1 f32: 0.4 ms
 #: per step for 16384 chains, 4 ms for 10 steps) is otherwise within the machine's scheduling jitter

@@ -66,9 +66,9 @@ class Layout:
     """How the steps of an ensemble are scheduled on the device.  None of it changes the
     chains: every layout gives the same bits (tests/test_chains.py).
 
-    split: the split step (propose, stencil and accept kernels; the walk kernel for the
-        variants without a stencil), False the fused kernel, None the default
-        (``DEFAULT_SPLIT``; tuning.tuned_chains: the layout chooser's choice);
+    split: the split step (propose, stencil and accept kernels; or the walk kernel, as
+        walk_steps says), False the fused kernel, None the default (``DEFAULT_SPLIT``;
+        tuning.tuned_chains: the layout chooser's choice, tuning.chosen_layout);
     walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS`` where
         ``walks_by_default``, else 1; 1: the propose, stencil and accept kernels instead;
         ignored by the variants with the divergence term, which the walk cannot run);
@@ -101,8 +101,8 @@ class Layout:
     def named(cls, name: str) -> Layout:
         """auto (the default), fused (one kernel), split (propose/tally/compact/stencil/accept, also for the
         variants without a stencil), walk (many steps per launch where the variant has no
-        stencil; the split step elsewhere) or gpu (the walk layout at one chain per work-item,
-        as on a GPU)."""
+        divergence term; the split step elsewhere) or gpu (the default layout at one chain per
+        work-item, as on a GPU)."""
         layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
                    "walk": cls(split=True, walk_steps=WALK_STEPS),
                    "gpu": cls(split=True, width=1, atomic_count=True)}

@@ -176,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--layouts", default="auto",
                    help="step layouts to time: auto (the default layout), fused (one kernel), "
                         "split (propose/tally/compact/stencil/accept), walk (many steps per launch; variants "
-                        "without a stencil), gpu (the walk layout at one chain per work-item), comma-separated")
+                        "without the divergence term), gpu (the default layout at one chain per work-item), "
+                        "comma-separated")
     p.add_argument("--time-to-eps", type=_positive_number, default=None, metavar="E",
                    help="also predict each Hastings variant's device seconds to eps = E from a pilot run "
                         "(MCSE-based eps^2 * seconds, lrt_cl.planner; e.g. 1e-3)")
