@@ -179,12 +179,28 @@ class RunSession:
                     on_checkpoint(self)
                     last_ckpt = time.perf_counter()
             bar.update(shown(), f"eps {self._record_point():.3g}")
+            extra = self._target_point()
+            if extra is not None and (not points or extra < points[0]):
+                points.insert(0, extra)
             if on_checkpoint is not None and time.perf_counter() - last_ckpt >= checkpoint_interval:
                 on_checkpoint(self)
                 last_ckpt = time.perf_counter()
         if not self.series["err_steps"] or self.series["err_steps"][-1] != self.done * chains:
             self._record_point()        # a budget that ran out between checkpoint and record point
         bar.close()
+
+    def _target_point(self) -> int | None:
+        """An extra record point where the MCSE should reach the target, if it has not: from
+        MCSE^2 * steps constant (eps ~ steps^-1/2) at the last record point, the step it
+        crosses the target at, 1 % further (and at least 2 % past this point).  So a run stops
+        near its target, not up to a record spacing (10^(1/RECORD_PER_DECADE)) past it."""
+        target = self.config.target_mcse
+        mcse = self.series[RECORD_KEYS[self.config.estimator]["err_mcse"]]
+        if target is None or not mcse or not math.isfinite(mcse[-1]) or mcse[-1] <= target or self.done < 1:
+            return None
+        needed = self.done * (mcse[-1] / target) ** 2
+        point = int(max(1.01 * needed, 1.02 * self.done)) + 1
+        return point if point < self.config.iterations else None
 
     def _record_point(self) -> float:
         """Append the errors at the current step to the series (both estimators); returns the

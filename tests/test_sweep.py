@@ -163,7 +163,8 @@ def test_a_sweep_with_a_time_budget(tmp_path):
 def test_runs_stop_at_a_target_mcse(tmp_path):
     """--target-mcse: a run ends at the first record point whose MCSE estimate (of its
     estimator: metropolis-T1's default, the expected values) is at most the target, and says
-    so; a target out of reach leaves the run to its steps."""
+    so, with a point added where the target should be reached; a target out of reach leaves
+    the run to its steps."""
     out = str(tmp_path / "t")
     m = sweep(out, g=[100.0], ra=[0.25], variants=["metropolis-T1"], steps=None, target_mcse=0.08, chains=256,
               reference_samples=2e5, seed=1, quiet=True, log=lambda msg: None)
@@ -173,6 +174,10 @@ def test_runs_stop_at_a_target_mcse(tmp_path):
     mcse = np.asarray(rec["err_mcse_expected"])
     assert str(rec["stopped"]) == "target" and mcse[-1] <= 0.08 < mcse[-2]
     assert float(rec["eps_mcse_expected"]) == mcse[-1] and int(rec["steps"]) == int(rec["err_steps"][-1])
+    # the stop comes at most at the extra point where MCSE^2 * steps constant put the crossing
+    # (RunSession._target_point), not a record spacing (x1.26) past the last point above the target
+    steps = np.asarray(rec["err_steps"], np.float64)
+    assert steps[-1] <= max(1.01 * steps[-2] * (mcse[-2] / 0.08) ** 2, 1.02 * steps[-2]) + 2 * 256
     from lrt_cl.run import run
     ref = load_results(out)["references"]["g100_ra0.25"]
     capped = run("metropolis-T1", 100.0, 0.25, steps=256 * 50, target_mcse=1e-6, chains=256, reference=ref,
@@ -180,3 +185,23 @@ def test_runs_stop_at_a_target_mcse(tmp_path):
     assert str(capped["stopped"]) == "steps" and int(capped["steps"]) == 256 * 50
     with pytest.raises(ValueError, match="target_mcse"):
         run("metropolis-T1", 100.0, 0.25, steps=None, target_mcse=-1, chains=256, reference=ref)
+
+
+def test_a_run_adds_a_record_point_where_its_mcse_should_reach_the_target():
+    """RunSession._target_point: from MCSE^2 * steps constant at the last record point, the
+    iteration where the MCSE crosses the target, 1 % further and at least 2 % past this
+    point; none once the target is reached, past the run's last iteration, or without a
+    finite MCSE."""
+    from types import SimpleNamespace
+
+    from lrt_cl.estimators import RECORD_KEYS
+    from lrt_cl.run import RunSession
+    key = RECORD_KEYS["expected"]["err_mcse"]
+
+    def point(mcse, done=1000, target=0.01, iterations=10 ** 6):
+        cfg = SimpleNamespace(target_mcse=target, estimator="expected", iterations=iterations)
+        return RunSession._target_point(SimpleNamespace(config=cfg, series={key: [0.5, mcse]}, done=done))
+    assert point(0.02) == int(1.01 * 4000) + 1
+    assert point(0.0101) == int(1.02 * 1000) + 1
+    assert point(0.01) is None and point(0.005) is None and point(float("nan")) is None
+    assert point(0.02, iterations=4000) is None and point(0.02, target=None) is None
