@@ -202,6 +202,6 @@ def test_a_run_adds_a_record_point_where_its_mcse_should_reach_the_target():
         cfg = SimpleNamespace(target_mcse=target, estimator="expected", iterations=iterations)
         return RunSession._target_point(SimpleNamespace(config=cfg, series={key: [0.5, mcse]}, done=done))
     assert point(0.02) == int(1.01 * 4000) + 1
-    assert point(0.0101) == int(1.02 * 1000) + 1
+    assert point(0.01001) == int(1.02 * 1000) + 1
     assert point(0.01) is None and point(0.005) is None and point(float("nan")) is None
     assert point(0.02, iterations=4000) is None and point(0.02, target=None) is None
