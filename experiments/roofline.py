@@ -3,8 +3,11 @@ bytes per chain against this machine's measured peaks.
 
     python experiments/roofline.py [--g 1e4 --ra 0.25] [--variants metropolis,nodiv] [--precision f32]
 
-- Peak FLOP/s: lrt_cl.bench.measure_peak (loop-free multiply-add chains, the widest vector
-  type the device builds, median of 5 launches).
+- Peak FLOP/s: experiments/fma_peak.c (gcc, AVX2 fused multiply-adds in registers, one
+  thread per core), the best of 3 runs.  lrt_cl.bench.measure_peak (an OpenCL kernel of
+  multiply-add chains) is printed beside it: on the AVX2 EPYC it reports 2.5x this, more
+  than the cores' two 256-bit FMA ports can do (its compiled code has 768 FMAs per
+  work-item where 1024 are counted), so it is not the roofline's peak.
 - Bandwidth: a triad a = b + s c over float32 arrays, two sizes: 64 MiB per array (memory)
   and 4 MiB per array (12 MiB in all: within the last-level cache, as a step's buffers at
   16384 chains, 1-6 MiB, are), the median of 5 batches of 10 launches, 12 bytes per element
@@ -21,7 +24,10 @@ bytes per chain against this machine's measured peaks.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -49,6 +55,17 @@ kernel void triad(global float16 *a, global const float16 *b, global const float
 #: logarithm, square root and sine/cosine, the solve, the chart map: about 200 of the source's
 #: operations); the rest (the reverse chart offset, ln u, exp) is the decision's, in accept
 PROPOSE_OVERHEAD = 200
+
+
+def fma_peak(threads: int, precision: str) -> float:
+    """GFLOP/s of experiments/fma_peak.c on `threads` threads, the best of 3 runs."""
+    src = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fma_peak.c")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = os.path.join(tmp, "fma_peak")
+        subprocess.run(["gcc", "-O2", "-mavx2", "-mfma", "-pthread", "-o", exe, src], check=True)
+        runs = [subprocess.run([exe, str(threads)], check=True, capture_output=True, text=True).stdout.split()
+                for _ in range(3)]
+    return max(float(r[0 if precision == "f64" else 1]) for r in runs)
 
 
 def bandwidth(queue, mib: float, repeats: int = 5) -> float:
@@ -105,9 +122,11 @@ def main(argv=None) -> None:
     ap.add_argument("--rounds", type=int, default=5)
     a = ap.parse_args(argv)
     q = get_queue()
-    peak, width = bench.measure_peak(q, a.precision)
+    kernel_peak, width = bench.measure_peak(q, a.precision)
+    peak = fma_peak(q.device.max_compute_units, a.precision)
     bw_mem, bw_cache = bandwidth(q, 64), bandwidth(q, 4)
-    print(f"# {q.device.name}; {a.precision} multiply-add peak {peak:.1f} GFLOP/s (width {width}); triad "
+    print(f"# {q.device.name}; {a.precision} multiply-add peak {peak:.1f} GFLOP/s (fma_peak.c, "
+          f"{q.device.max_compute_units} threads; bench.measure_peak: {kernel_peak:.1f}, width {width}); triad "
           f"{bw_mem:.1f} GB/s at 64 MiB per array, {bw_cache:.1f} GB/s at 4 MiB")
     scene = Scene.cell(a.g, a.ra)
     states, _ = exact_start(q, scene, a.chains, seed=2, precision=a.precision)
