@@ -40,7 +40,7 @@
 /* Step `step` of chain block i, in X, its whitened gradient part grad_w, its bin,
  * its expected-value pair (state.h) and its tally: the proposal, its path, its
  * stencil and preconditioner where the variant has them, the decision, the
- * move.  pn: without a stencil, the one preconditioner of every proposal. */
+ * move.  pn_fixed: without a stencil, the one preconditioner of every proposal. */
 LRT_FN void walk_step(const cell_t *cell, uint n, global scalar_t *sten, current_t *X, real_t *grad_w, index_t *bin,
                       index_t *ev, tally_t *t, uint i, uint seed, ulong step, const step_params_t *prm,
                       const precond_t *pn_fixed)
