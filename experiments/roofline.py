@@ -5,8 +5,8 @@ bytes per chain against this machine's measured peaks.
 
 - Peak FLOP/s: experiments/fma_peak.c (gcc, AVX2 fused multiply-adds in registers, one
   thread per core), the best of 3 runs.  lrt_cl.bench.measure_peak (an OpenCL kernel of
-  multiply-add chains) is printed beside it: on the AVX2 EPYC it reports 2.5x this, more
-  than the cores' two 256-bit FMA ports can do (its compiled code has 768 FMAs per
+  multiply-add chains) is printed beside it: on the AVX2 EPYC it reports 1.3x this in f32
+  and 2.7x in f64, more than the cores' two 256-bit FMA ports can do (its compiled code has 768 FMAs per
   work-item where 1024 are counted), so it is not the roofline's peak.
 - Bandwidth: a triad a = b + s c over float32 arrays, two sizes: 64 MiB per array (memory)
   and 4 MiB per array (12 MiB in all: within the last-level cache, as a step's buffers at

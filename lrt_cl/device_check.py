@@ -43,7 +43,7 @@ def check_case(spec: str, variant: str, precision: str, chains: int, timeout: fl
 def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     import numpy as np
 
-    from .chains import Chains, Layout, walks_by_default
+    from .chains import WALK_STEPS, Chains, Layout, walks
     from .device import get_queue
     from .scene import Scene
     from .start import exact_start
@@ -56,10 +56,14 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     build = StepBuild(v, precision)
     states, _ = exact_start(queue, scene, chains, seed=5, precision=precision)
     params, _ = resolve_time_steps(build, build.default_params(scene), scene, queue, states[:1024], 5)
-    # the fused layout against the split one; a float32 step with its divergence term in float64 has only
-    # the split one (chains.Chains), checked against its scalar width
+    # the split step, the walk where the variant has no divergence term, and the fused layout; a float32
+    # step with its divergence term in float64 has only the split one (chains.Chains), checked against its
+    # scalar width
     other = ("split-w1", Layout(split=True, width=1)) if build.div_in_f64 else ("fused", Layout(split=False))
-    layouts = {"walk" if walks_by_default(v) else "split": Layout(split=True), other[0]: other[1]}
+    layouts = {"split": Layout(split=True, walk_steps=1)}
+    if walks(v):
+        layouts["walk"] = Layout(split=True, walk_steps=WALK_STEPS)
+    layouts[other[0]] = other[1]
     finals = {}
     for name, layout in layouts.items():
         ens = Chains(queue, scene, build, chains, 5, params, layout=layout)
@@ -77,13 +81,15 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
         finals[name] = s
         print(json.dumps(dict(layout=name, width=ens.width, steps_per_s=rate, acceptance=st["acceptance"],
                               invalid_rate=st["invalid_rate"])), flush=True)
-    a, b = finals.values()
     # the layouts follow the same chains (tests/test_chains.py holds them to the last bit on
     # smaller ensembles); here, after the driver's own choices, to rounding
     tol = 1e-9 if precision == "f64" else 1e-3
-    diff = float(np.max(np.abs(a - b)))
-    if diff > tol:
-        raise SystemExit(f"the layouts' chains differ by {diff:.3g} after {CHECK_STEPS + 2} steps")
+    first, *others = finals
+    for name in others:
+        diff = float(np.max(np.abs(finals[name] - finals[first])))
+        if diff > tol:
+            raise SystemExit(f"the layouts' chains differ by {diff:.3g} after {CHECK_STEPS + 2} steps "
+                             f"({name} against {first})")
 
 
 if __name__ == "__main__":

@@ -157,6 +157,9 @@ class RunSession:
         # a chunk takes about a second, so checkpoints and the bar stay timely
         rate = None
         points = [int(p) for p in self.points[self.points > self.done]]
+        extra = self._target_point()            # (a resumed run: the point its last record point set)
+        if extra is not None and extra > self.done and (not points or extra < points[0]):
+            points.insert(0, extra)
         while points and not self.out_of_time and not self.target_reached:
             p = points.pop(0)
             while self.done < p and not self.out_of_time:
@@ -192,14 +195,18 @@ class RunSession:
     def _target_point(self) -> int | None:
         """An extra record point where the MCSE should reach the target, if it has not: from
         MCSE^2 * steps constant (eps ~ steps^-1/2) at the last record point, the step it
-        crosses the target at, 1 % further (and at least 2 % past this point).  So a run stops
-        near its target, not up to a record spacing (10^(1/RECORD_PER_DECADE)) past it."""
+        crosses the target at, 1 % further (and at least 2 % past that point).  So a run stops
+        near its target, not up to a record spacing (10^(1/RECORD_PER_DECADE)) past it; a
+        function of the series alone, so that a resumed run stops where it would have."""
         target = self.config.target_mcse
         mcse = self.series[RECORD_KEYS[self.config.estimator]["err_mcse"]]
-        if target is None or not mcse or not math.isfinite(mcse[-1]) or mcse[-1] <= target or self.done < 1:
+        if target is None or not mcse or not math.isfinite(mcse[-1]) or mcse[-1] <= target:
             return None
-        needed = self.done * (mcse[-1] / target) ** 2
-        point = int(max(1.01 * needed, 1.02 * self.done)) + 1
+        at = self.series["err_steps"][-1] // self.config.chains      # the last record point's iteration
+        if at < 1:
+            return None
+        needed = at * (mcse[-1] / target) ** 2
+        point = int(max(1.01 * needed, 1.02 * at)) + 1
         return point if point < self.config.iterations else None
 
     def _record_point(self) -> float:

@@ -100,7 +100,8 @@ def walk_pays(queue, scene, build: StepBuild, params: StepParams, start_states, 
     variant = build.variant
     if walks_by_default(variant) or not walks(variant):
         return walks_by_default(variant)
-    probe = Chains(queue, scene, build, min(PILOT_CHAINS, len(start_states)), seed + 104729, params, groups=1,
+    n = min(PILOT_CHAINS, len(start_states))
+    probe = Chains(queue, scene, build, n, (seed + 104729) % 2 ** 32, params, groups=1,
                    layout=Layout(split=True, walk_steps=1), expected=False)
     probe.set_states(start_states[:probe.n])
     probe.advance(WALK_PROBE_STEPS)

@@ -309,7 +309,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
 
 # -- the workloads (in the child) ---------------------------------------------------------------
 def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
-    from .chains import Chains, ChainsError, Layout
+    from .chains import WALK_STEPS, Chains, ChainsError, Layout
     from .scene import Scene
     from .start import exact_start
     from .variants import StepBuild, get_variant
@@ -321,7 +321,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
     dt = 0.05 if v.precond else 1e-3
     build = StepBuild(v, program.precision, program.scalar_constraints, div_precision=program.div_precision)
     params = build.default_params(scene, dt_fixed=dt, dt_max=dt, kappa=0.1)
-    layout = Layout(split=True, width=width, walk_steps=None if program.walk else 1)
+    layout = Layout(split=True, width=width, walk_steps=WALK_STEPS if program.walk else 1)
     ens = Chains(queue, scene, build, PROBE_CHAINS, 5, params, groups=PROBE_GROUPS, layout=layout)
     try:
         ens.set_states(states)

@@ -39,7 +39,10 @@ def test_every_layout_runs(results, spec, variant, precision):
     label = dict((s, lab) for s, lab, _ in DEVICES)[spec]
     r = results[(spec, variant, precision)]
     assert r["ok"], f"{label}: {variant} {precision} with {DEFAULT_CHAINS} chains: {r['reason']}"
-    assert len(r["rows"]) == 2 and all(row["steps_per_s"] > 0 for row in r["rows"])
+    # the split step, the walk where the variant has no divergence term, and the fused (or width-1) one
+    from lrt_cl.chains import walks
+    from lrt_cl.variants import get_variant
+    assert len(r["rows"]) == 2 + walks(get_variant(variant)) and all(row["steps_per_s"] > 0 for row in r["rows"])
 
 
 def _pip_pocl_icd():
@@ -238,3 +241,14 @@ def test_a_child_past_its_budget_gives_no_verdict(queue, probe_env, monkeypatch,
         verdict = widths.probe(queue.device, prog)
     assert verdict.width == 16 or (verdict.width == 1 and verdict.tried["16"]["ok"])
     assert widths._cached(queue.device, prog) is None         # slow is no verdict: probed again next time
+
+
+@pytest.mark.parametrize("variant, walk", [("nodiv", True), ("nodiv", False), ("metropolis-T1", True)])
+def test_the_probe_times_the_program_it_names(queue, variant, walk):
+    """A walk program's probe runs the walk kernel (no proposal buffer: the split step's
+    propose kernel is not launched), a split program's the split step, also for a variant
+    with a stencil, whose default layout is the split step."""
+    from lrt_cl import widths
+    program = widths.chains_program(StepBuild(get_variant(variant), "f64"), walk)
+    out, _ = widths._chains_workload(queue, program, 1)
+    assert ("proposals" in out) != walk

@@ -198,9 +198,10 @@ def test_a_run_adds_a_record_point_where_its_mcse_should_reach_the_target():
     from lrt_cl.run import RunSession
     key = RECORD_KEYS["expected"]["err_mcse"]
 
-    def point(mcse, done=1000, target=0.01, iterations=10 ** 6):
-        cfg = SimpleNamespace(target_mcse=target, estimator="expected", iterations=iterations)
-        return RunSession._target_point(SimpleNamespace(config=cfg, series={key: [0.5, mcse]}, done=done))
+    def point(mcse, done=1000, target=0.01, iterations=10 ** 6, chains=64):
+        cfg = SimpleNamespace(target_mcse=target, estimator="expected", iterations=iterations, chains=chains)
+        series = {key: [0.5, mcse], "err_steps": [done // 2 * chains, done * chains]}
+        return RunSession._target_point(SimpleNamespace(config=cfg, series=series, done=done + 37))
     assert point(0.02) == int(1.01 * 4000) + 1
     assert point(0.01001) == int(1.02 * 1000) + 1
     assert point(0.01) is None and point(0.005) is None and point(float("nan")) is None
