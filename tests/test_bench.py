@@ -11,8 +11,8 @@ def test_bench_rows_carry_the_documented_fields(queue):
     # min_batch_s=0: every row times the same steps, so that the layouts' statistics can be compared
     rows = run_bench(variants=["metropolis-T1", "metropolis"], precisions=("f64",), chains=1024, steps=2, repeats=2,
                      layouts=("fused", "split", "walk"), emit=lambda r: None, min_batch_s=0, jax_peer=False)
-    fused, split, walk, fused_m, split_m, peer = rows     # no walk row for metropolis: it has a stencil
-    for r in (fused, split, walk, fused_m, split_m):
+    fused, split, walk, fused_m, split_m, walk_m, peer = rows     # metropolis walks too (no divergence term)
+    for r in (fused, split, walk, fused_m, split_m, walk_m):
         assert KEYS <= set(r)
         assert r["min"] <= r["steps_per_s"] <= r["max"] and r["steps_per_s"] > 0
         assert 0 < r["gflops"] < r["peak_gflops"]
@@ -24,13 +24,14 @@ def test_bench_rows_carry_the_documented_fields(queue):
     from lrt_cl.variants import StepBuild, get_variant
     from lrt_cl.widths import chains_program, width_for
 
-    def chosen(walk):
-        return width_for(queue.device, chains_program(StepBuild(get_variant("metropolis-T1")), walk=walk), divides=1024)
+    def chosen(walk, name="metropolis-T1"):
+        return width_for(queue.device, chains_program(StepBuild(get_variant(name)), walk=walk), divides=1024)
     assert (split["layout"], split["width"]) == ("split", chosen(False))
     assert (walk["layout"], walk["width"], split_m["layout"]) == ("walk", chosen(True), "split")
+    assert (walk_m["layout"], walk_m["width"]) == ("walk", chosen(True, "metropolis"))
     # the same chains in every layout (tests/test_chains.py checks them bit for bit)
     assert fused["acceptance"] == split["acceptance"] == walk["acceptance"]
-    assert fused_m["acceptance"] == split_m["acceptance"]
+    assert fused_m["acceptance"] == split_m["acceptance"] == walk_m["acceptance"]
     assert peer["peer"] == "numpy" and peer["variant"] == "metropolis" and peer["steps_per_s"] > 0
 
 

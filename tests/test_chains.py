@@ -425,8 +425,10 @@ def test_split_step_compaction_launches(queue):
 
 # the walk without a stencil in both precisions; with the stencil (kernels/walk.cl) the Hastings
 # variants with and without the gradient, T from the constraints and T = 1, and the unadjusted rule
-@pytest.mark.parametrize("variant, precision", [("metropolis-T1", "f64"), ("metropolis-T1", "f32"),
-                                                ("metropolis", "f32"), ("nodiv", "f64"), ("vardt-T1", "f32"),
+@pytest.mark.parametrize("variant, precision", [("metropolis-T1", "f64"),
+                                                pytest.param("metropolis-T1", "f32", marks=pytest.mark.slow),
+                                                ("metropolis", "f32"), ("nodiv", "f64"),
+                                                pytest.param("vardt-T1", "f32", marks=pytest.mark.slow),
                                                 ("nomala-T1", "f64")])
 def test_walk_follows_the_fused_step(queue, variant, precision):
     """The walk kernel (kernels/walk.cl: many steps per launch, the chains in
