@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-scales", type=_positive_numbers, default=[1.0], metavar="X,Y,...",
                    help="pilot each variant at these multiples of its time step (dt, or dt_max where dt adapts; "
                         "default 1: the variant's tuned or default step); --run takes the best")
-    p.add_argument("--delta-maxes", type=_positive_numbers, default=None, metavar="X,Y,...",
+    p.add_argument("--delta-maxes", type=_positive_numbers, default=[DELTA_MAX], metavar="X,Y,...",
                    help="pilot the variants with a preconditioner at each of these delta_max (M = G^T G + "
                         "I / delta_max^2; default: method.md's 0.5); --run takes the best")
     _add_estimator(p)
@@ -458,8 +458,7 @@ def cmd_plan(a) -> None:
     rows = plan(scene, a.eps, budget=a.budget, variants=variants, precisions=precisions, pilot_seconds=pilot_s,
                 chains=chains, seed=a.seed, reference=ref, queue=queue, progress=None if not a.quiet else False,
                 on_pilot=None if a.json else (lambda r: print("  pilot: " + _plan_line(r), flush=True)),
-                estimator=a.estimator, step_scales=a.step_scales,
-                delta_maxes=a.delta_maxes or [DELTA_MAX])
+                estimator=a.estimator, step_scales=a.step_scales, delta_maxes=a.delta_maxes)
     if a.json:
         for r in rows:
             print(json.dumps(dict(r, rank=rows.index(r) + 1)), flush=True)

@@ -43,7 +43,7 @@ def check_case(spec: str, variant: str, precision: str, chains: int, timeout: fl
 def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     import numpy as np
 
-    from .chains import WALK_STEPS, Chains, Layout, walks
+    from .chains import Chains, Layout, walks
     from .device import get_queue
     from .scene import Scene
     from .start import exact_start
@@ -60,9 +60,9 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
     # step with its divergence term in float64 has only the split one (chains.Chains), checked against its
     # scalar width
     other = ("split-w1", Layout(split=True, width=1)) if build.div_in_f64 else ("fused", Layout(split=False))
-    layouts = {"split": Layout(split=True, walk_steps=1)}
+    layouts = {"split": Layout.named("split")}
     if walks(v):
-        layouts["walk"] = Layout(split=True, walk_steps=WALK_STEPS)
+        layouts["walk"] = Layout.named("walk")
     layouts[other[0]] = other[1]
     finals = {}
     for name, layout in layouts.items():

@@ -93,6 +93,14 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
                 invalid_rate=float(rec["invalid_rate"]), mcse=by_estimator[spec.chosen_estimator]["mcse"], **cost)
 
 
+def _positive_list(name: str, values) -> list[float]:
+    """`values` as floats, refused unless there is one at least and all are finite and > 0."""
+    values = [float(x) for x in values]
+    if not values or not all(math.isfinite(x) and x > 0 for x in values):
+        raise UsageError(f"{name} must be positive numbers, got {values!r}")
+    return values
+
+
 def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VARIANTS, precisions=PRECISIONS,
          pilot_seconds=DEFAULT_PILOT_SECONDS, chains=DEFAULT_CHAINS, seed=0, reference=None, queue=None,
          progress=False, on_pilot=None, estimator: str | None = None, step_scales=(1.0,),
@@ -110,12 +118,7 @@ def plan(scene, eps: float, *, budget: float | None = None, variants=HASTINGS_VA
     if budget is not None and not (math.isfinite(budget) and budget > 0):
         raise UsageError(f"budget must be a positive number of seconds, got {budget!r}")
     cases = planned_cases(scene, [get_variant(v) for v in variants], precisions)    # names resolved here
-    step_scales = [float(x) for x in step_scales]
-    if not step_scales or not all(math.isfinite(x) and x > 0 for x in step_scales):
-        raise UsageError(f"step_scales must be positive numbers, got {step_scales!r}")
-    delta_maxes = [float(x) for x in delta_maxes]
-    if not delta_maxes or not all(math.isfinite(x) and x > 0 for x in delta_maxes):
-        raise UsageError(f"delta_maxes must be positive numbers, got {delta_maxes!r}")
+    step_scales, delta_maxes = _positive_list("step_scales", step_scales), _positive_list("delta_maxes", delta_maxes)
     settings = [(v, p, scale, dm) for v, p in cases for scale in step_scales
                 for dm in (delta_maxes if v.precond else [DELTA_MAX])]
     if not cases:

@@ -157,10 +157,11 @@ class RunSession:
         # a chunk takes about a second, so checkpoints and the bar stay timely
         rate = None
         points = [int(p) for p in self.points[self.points > self.done]]
-        extra = self._target_point()            # (a resumed run: the point its last record point set)
-        if extra is not None and extra > self.done and (not points or extra < points[0]):
-            points.insert(0, extra)
         while points and not self.out_of_time and not self.target_reached:
+            # the point where the last record point puts the target's crossing (a resumed run too)
+            extra = self._target_point()
+            if extra is not None and self.done < extra < points[0]:
+                points.insert(0, extra)
             p = points.pop(0)
             while self.done < p and not self.out_of_time:
                 # the first chunk (also after a restore, possibly far from its next point) is one
@@ -182,9 +183,6 @@ class RunSession:
                     on_checkpoint(self)
                     last_ckpt = time.perf_counter()
             bar.update(shown(), f"eps {self._record_point():.3g}")
-            extra = self._target_point()
-            if extra is not None and (not points or extra < points[0]):
-                points.insert(0, extra)
             if on_checkpoint is not None and time.perf_counter() - last_ckpt >= checkpoint_interval:
                 on_checkpoint(self)
                 last_ckpt = time.perf_counter()

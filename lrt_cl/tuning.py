@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .chains import WALK_STEPS, Chains, Layout, walks, walks_by_default
+from .chains import Chains, Layout, walks, walks_by_default
 from .errors import UsageError
 from .step_params import StepParams
 from .variants import PILOT_TARGET_MALA, PILOT_TARGET_RW, DtRule, StepBuild
@@ -101,8 +101,9 @@ def walk_pays(queue, scene, build: StepBuild, params: StepParams, start_states, 
     if walks_by_default(variant) or not walks(variant):
         return walks_by_default(variant)
     n = min(PILOT_CHAINS, len(start_states))
+    # the split step with the expected values, as the time step's pilot runs it: the same program
     probe = Chains(queue, scene, build, n, (seed + 104729) % 2 ** 32, params, groups=1,
-                   layout=Layout(split=True, walk_steps=1), expected=False)
+                   layout=Layout.named("split"))
     probe.set_states(start_states[:probe.n])
     probe.advance(WALK_PROBE_STEPS)
     return probe.statistics()["invalid_rate"] <= WALK_MAX_INVALID
@@ -118,10 +119,10 @@ def chosen_layout(queue, scene, build: StepBuild, params: StepParams, start_stat
 
 
 def layout_named(name: str | None) -> Layout:
-    """The Layout of a run's recorded layout name (RunConfig.layout: "split", "fused", "walk")."""
-    if name == "walk":
-        return Layout(split=True, walk_steps=WALK_STEPS)
-    return Layout(split=name != "fused")
+    """The Layout of a run's recorded layout name (RunConfig.layout: "split", "fused", "walk"):
+    "split" is the split step with the walk where the variant walks by default
+    (Layout(split=True)), not Layout.named("split"), which never walks."""
+    return Layout.named(name) if name in ("walk", "fused") else Layout(split=True)
 
 
 def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
@@ -137,10 +138,11 @@ def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: i
     params = build.default_params(scene) if params is None else params
     params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
     layout = Layout() if layout is None else layout
-    if layout.split is None:
+    if layout.split is None and layout.walk_steps is not None:
+        layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
+    elif layout.split is None:
         chosen = layout_named(chosen_layout(queue, scene, build, params, states, seed))
-        layout = dataclasses.replace(layout, split=chosen.split,
-                                     walk_steps=chosen.walk_steps if layout.walk_steps is None else layout.walk_steps)
+        layout = dataclasses.replace(layout, split=chosen.split, walk_steps=chosen.walk_steps)
     ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout, expected=expected)
     ens.set_states(states)
     return ens, pilot
