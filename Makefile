@@ -19,7 +19,7 @@ APT_FAILED := .system-pocl-failed.log
 $(STAMP): $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet ".[pocl,test,distributed,peers,lint]"
+	$(PY) -m pip install --quiet ".[pocl,intel,test,distributed,peers,lint]"
 	touch $(STAMP)
 
 # Says what it did; never fails the build (the pip PoCL is always there).

@@ -3,7 +3,7 @@ target, the width the width probe chooses for each wide program (lrt_cl/widths.p
 width gave, the probe's wall time, and the steps/s of the default layout at the chosen width.
 
 A target is an environment for a child process: ``OCL_ICD_VENDORS`` picks the implementation
-(Debian's PoCL, the pip PoCL alone, Oclgrind), and Debian's PoCL 3.1 builds for another CPU
+(Debian's PoCL, the pip PoCL alone, Oclgrind, Intel's CPU runtime), and Debian's PoCL 3.1 builds for another CPU
 than the host's with ``POCL_LLVM_CPU_NAME`` and ``POCL_KERNELLIB_NAME`` (the pip PoCL 3.0 has
 no such switch).  Every target probes into a cache of its own (cold verdicts; the driver's
 own binary cache is left as it is).
@@ -19,6 +19,8 @@ import sys
 import tempfile
 
 import pyopencl
+
+from lrt_cl.icd import BUNDLED, library_path, single_platform_env
 
 PIP_ICD = (glob.glob(os.path.join(os.path.dirname(pyopencl.__file__), ".libs", "pocl.icd")) or [None])[0]
 
@@ -41,6 +43,8 @@ TARGETS = {
                         env={"POCL_LLVM_CPU_NAME": "x86-64", "POCL_KERNELLIB_NAME": "sse2"}),
     "pip": dict(icd=PIP_ICD, env={}),
     "oclgrind": dict(icd="/usr/lib/oclgrind/liboclgrind-rt-icd.so", env={}),
+    # Intel's CPU runtime from PyPI (the intel extra), beside which pyopencl's loader adds the pip PoCL
+    "intel": dict(icd=library_path(BUNDLED[0]), env={}),
 }
 PROGRAMS = ("reference:f32", "reference:f64", "quadrature:f64", "metropolis:f64", "full:f64", "metropolis-T1:f64",
             "metropolis:f32", "full:f32", "metropolis-T1:f32")
@@ -72,7 +76,7 @@ for spec in sys.argv[1].split(","):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--targets", default="debian,debian-avx,debian-sse2,pip")
+    ap.add_argument("--targets", default="debian,debian-avx,debian-sse2,pip,intel")
     ap.add_argument("--programs", default=",".join(PROGRAMS))
     ap.add_argument("--bench-steps", type=int, default=20, help="steps per timed batch (0: no bench)")
     ap.add_argument("--out", default=None)
@@ -81,7 +85,12 @@ def main():
     for target in a.targets.split(","):
         t = TARGETS[target]
         cache = tempfile.mkdtemp(prefix=f"lrt_cl_drivers_{target}.")
-        env = dict(os.environ, OCL_ICD_VENDORS=_vendors(t["icd"]), LRT_CL_CACHE=cache,
+        if t["icd"] is None:
+            print(f"{target}: not installed", flush=True)
+            continue
+        # the target's implementation first among the platforms: one .icd file, no bundled runtime
+        icd_file = os.path.join(_vendors(t["icd"]), "0.icd")
+        env = dict(single_platform_env(icd_file), LRT_CL_CACHE=cache,
                    LRT_CL_WIDTHS=os.path.join(cache, "widths.json"), **t["env"])
         proc = subprocess.run([sys.executable, "-c", CHILD, a.programs, str(a.bench_steps)], env=env,
                               capture_output=True, text=True)

@@ -27,7 +27,9 @@ def fingerprint(path, precisions=("f64", "f32")):
     from lrt_cl.start import exact_start
     from lrt_cl.step_params import StepParams
     from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
-    queue = cl.CommandQueue(cl.create_some_context(interactive=False))
+    # the context held beside its queue: Intel's runtime frees a context the host drops
+    context = cl.create_some_context(interactive=False)
+    queue = cl.CommandQueue(context)
     out = {}
     for cell in CELLS:
         sc = Scene.cell(*cell)

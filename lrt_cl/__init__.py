@@ -13,6 +13,11 @@ Python API (mirrors the CLI):
 #: the package's version, written only here (pyproject.toml reads it)
 __version__ = "0.1.0"
 
+# before anything asks the ICD loader for its platforms (it reads its variables once)
+from . import icd  # noqa: E402
+
+icd.STATUS.update(icd.register())
+
 from .device import list_devices  # noqa: E402
 from .reference import load_reference, reference  # noqa: E402
 from .run import RunSession, load_run, run  # noqa: E402

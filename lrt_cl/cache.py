@@ -46,10 +46,44 @@ def rule_hash(*modules) -> str:
     return h.hexdigest()[:16]
 
 
+#: the environment variables that change what a driver builds, or whether it builds at all:
+#: part of every key that names a device, so that a result (a width verdict, say) obtained
+#: under one of them is never answered to a process without it.  Taken from the variables
+#: each driver's library reads (`strings`), keeping those that change code generation:
+BUILD_ENV = (
+    # PoCL (3.0 and 3.1): options added to every build (-march=nonexistent fails them all)
+    "POCL_EXTRA_BUILD_FLAGS",
+    # PoCL: the target CPU of its LLVM, where the build honours it (Debian's 3.1)
+    "POCL_LLVM_CPU_NAME",
+    # PoCL: its kernel library variant (Debian's 3.1)
+    "POCL_KERNELLIB_NAME",
+    # PoCL: how work-items become loops, and when those loops are specialised or unrolled
+    "POCL_WORK_GROUP_METHOD", "POCL_WORK_GROUP_SPECIALIZATION", "POCL_BINARY_SPECIALIZE_WG",
+    "POCL_FORCE_PARALLEL_OUTER_LOOP", "POCL_FULL_REPLICATION_THRESHOLD", "POCL_WILOOPS_MAX_UNROLL_COUNT",
+    # PoCL: the work-group limit a launch is checked against
+    "POCL_MAX_WORK_GROUP_SIZE",
+    # Intel's CPU runtime: its target, vectoriser, LLVM options and math
+    "CL_CONFIG_CPU_TARGET_ARCH", "CL_CONFIG_USE_VECTORIZER", "CL_CONFIG_CPU_VECTORIZER_MODE",
+    "CL_CONFIG_CPU_O0_VECTORIZATION", "CL_CONFIG_LLVM_OPTIONS", "CL_CONFIG_USE_FAST_RELAXED_MATH",
+    "CL_CONFIG_CPU_RT_LOOP_UNROLL_FACTOR", "CL_CONFIG_CPU_FORCE_WORK_GROUP_SIZE",
+    "CL_CONFIG_CPU_FORCE_MAX_WORK_GROUP_SIZE", "CL_CONFIG_CPU_REQD_SUB_GROUP_SIZE",
+    # Oclgrind: options added to every build, and the checks that turn a run into an error
+    "OCLGRIND_BUILD_OPTIONS", "OCLGRIND_DATA_RACES", "OCLGRIND_UNINITIALIZED", "OCLGRIND_UNIFORM_WRITES",
+)
+
+
+def build_env() -> dict:
+    """Those of BUILD_ENV that are set, with their values."""
+    return {k: os.environ[k] for k in BUILD_ENV if k in os.environ}
+
+
 def device_key(device) -> dict:
-    """The device as a cached result names it: platform, its version, device, driver."""
-    return dict(platform=device.platform.name.strip(), platform_version=device.platform.version.strip(),
-                device=device.name.strip(), driver=device.driver_version.strip())
+    """The device as a cached result names it: platform, its version, device, driver, and
+    the environment that changes its builds (BUILD_ENV; absent where none is set)."""
+    key = dict(platform=device.platform.name.strip(), platform_version=device.platform.version.strip(),
+               device=device.name.strip(), driver=device.driver_version.strip())
+    env = build_env()
+    return dict(key, build_env=env) if env else key
 
 
 def read_json(path: str) -> dict:
@@ -71,6 +105,20 @@ def update_json(path: str, key: str, value) -> None:
         data = read_json(path)
         data[key] = value
         write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True))
+
+
+def remove_json(path: str, drop) -> int:
+    """Remove the entries of the store at `path` whose key `drop(key)` is true, atomically under
+    the store's lock; returns how many were removed."""
+    if not os.path.exists(path):
+        return 0
+    with open(path + ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        data = read_json(path)
+        kept = {k: v for k, v in data.items() if not drop(k)}
+        if len(kept) < len(data):
+            write_text_atomic(path, json.dumps(kept, indent=1, sort_keys=True))
+        return len(data) - len(kept)
 
 
 @contextlib.contextmanager

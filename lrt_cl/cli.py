@@ -91,7 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check", action="store_true",
                    help="run every variant x precision x step layout on each device, each case in a child "
                         "process (a driver crash fails its case only), and print steps/s")
-    p.add_argument("--device", default=None, help="check only this device (P:D or a name substring)")
+    p.add_argument("--recheck", action="store_true",
+                   help="drop the cached width verdicts of every device (of --device only, where given) "
+                        "before listing, so that each is probed again")
+    p.add_argument("--device", default=None, help="check (or recheck) only this device (P:D or a name substring)")
     p.add_argument("--chains", type=_count, default=None, help="chains per case (default: a run's default)")
 
     p = sub.add_parser("reference", help="reference density: deterministic quadrature (default) or Monte Carlo")
@@ -531,10 +534,16 @@ def cmd_demo(a) -> None:
 
 def cmd_devices(a) -> int:
     from .device import device_table, find_device, list_devices
+    if a.recheck:
+        from .widths import cache_file, forget
+        named = None if a.device is None else find_device(a.device)
+        for info, dev in list_devices():
+            if named is None or dev.int_ptr == named.int_ptr:
+                print(f"{info.spec} ({info.label}): {forget(dev)} cached width verdicts dropped from {cache_file()}")
     print(device_table())
     if not a.check:
-        if a.device or a.chains:
-            raise UsageError("--device and --chains go with --check")
+        if (a.device and not a.recheck) or a.chains:
+            raise UsageError("--device goes with --check or --recheck, --chains with --check")
         return 0
     from .device_check import check_case
     from .run_config import DEFAULT_CHAINS

@@ -20,7 +20,9 @@ import re
 
 import pyopencl as cl
 
-from .errors import DeviceChoiceError, DeviceError, DeviceFault
+from . import icd
+from .errors import DeviceBuildsNothing, DeviceChoiceError, DeviceError, DeviceFault
+from .kernel_build import canary_error
 
 ENV_DEVICE = "LRT_CL_DEVICE"
 
@@ -139,19 +141,31 @@ def find_device(spec: str | None = None) -> cl.Device | None:
 
 
 def _best(devices) -> cl.Device:
-    """The best device that runs the kernels: by _rank, skipping simulators and the devices
-    where the reference sampler runs at no width (widths.health: probed once, cached)."""
-    from .widths import health
+    """The best device that runs the kernels: by _rank, skipping simulators, the devices that
+    build nothing (the canary) and those where the reference sampler runs at no width
+    (widths.health: probed once, cached)."""
     reasons = []
     for info, dev in sorted(devices, key=lambda d: _rank(d[0]), reverse=True):
-        if is_simulator(info):
-            reasons.append(f"{info.spec} ({info.label}): a simulator, used only when named")
-            continue
-        why = health(dev)
+        why = unusable(info, dev)
         if why is None:
             return dev
         reasons.append(f"{info.spec} ({info.label}): {why}")
     raise DeviceFault("no OpenCL device runs the kernels: " + "; ".join(reasons))
+
+
+def unusable(info: DeviceInfo, dev: cl.Device) -> str | None:
+    """Why `dev` is not a default device, in one line (None: it is one)."""
+    from .widths import health
+    if is_simulator(info):
+        return "a simulator, used only when named"
+    why = canary_error(dev)
+    if why is not None:
+        return builds_nothing(why)
+    return health(dev)
+
+
+def builds_nothing(compiler_line: str) -> str:
+    return f"builds nothing, not even a one-line kernel: {compiler_line}"
 
 
 #: work-items per work-group that the host asks of every device (at most its own limit).  PoCL
@@ -178,21 +192,34 @@ def local_size_for(device, global_size, preferred: int | None = None) -> tuple:
     return (items,) + rest
 
 
-_CONTEXTS: dict = {}
+#: per device, the context and the queue of get_queue.  The context is held beside its queue:
+#: Intel's CPU runtime frees a context when the host's last handle to it goes, even while a
+#: queue uses it (queue.context then fails with INVALID_CONTEXT); PoCL keeps it alive itself.
+_QUEUES: dict[object, tuple[cl.Context, cl.CommandQueue]] = {}
 
 
 def get_queue(spec: str | None = None) -> cl.CommandQueue:
-    """A command queue (with profiling) on the chosen device; contexts are reused."""
+    """A command queue (with profiling) on the chosen device; contexts are reused.  A device
+    that builds not even the canary kernel is refused here (DeviceBuildsNothing, naming the
+    compiler's line), before any work or output."""
     dev = find_device(spec)
     key = dev.int_ptr if dev is not None else "PYOPENCL_CTX"
-    if key not in _CONTEXTS:
+    if key not in _QUEUES:
         ctx = cl.Context([dev]) if dev is not None else cl.create_some_context(interactive=False)
-        _CONTEXTS[key] = cl.CommandQueue(ctx, properties=cl.command_queue_properties.PROFILING_ENABLE)
-    return _CONTEXTS[key]
+        why = canary_error(ctx.devices[0])
+        if why is not None:
+            info = queue_device_info(ctx.devices[0])
+            raise DeviceBuildsNothing(f"{info.spec} ({info.label}) {builds_nothing(why)}")
+        queue = cl.CommandQueue(ctx, properties=cl.command_queue_properties.PROFILING_ENABLE)
+        _QUEUES[key] = (ctx, queue)
+    return _QUEUES[key][1]
 
 
 def queue_info(queue) -> DeviceInfo:
-    dev = queue.device
+    return queue_device_info(queue.device)
+
+
+def queue_device_info(dev: cl.Device) -> DeviceInfo:
     for info, d in list_devices():
         if d.int_ptr == dev.int_ptr:
             return info
@@ -202,9 +229,9 @@ def queue_info(queue) -> DeviceInfo:
 def device_table() -> str:
     """The text `lrt-cl devices` prints."""
     rows = list_devices()
+    runtimes = [f"({name}: {what})" for name, what in icd.STATUS.items()]
     if not rows:
-        return "no OpenCL devices found"
-    from .widths import health
+        return "\n".join(["no OpenCL devices found"] + runtimes)
     try:
         best = find_device(None) if not os.environ.get("PYOPENCL_CTX") else None
     except DeviceError:
@@ -212,7 +239,7 @@ def device_table() -> str:
     lines = []
     for info, dev in rows:
         mark = "*" if best is not None and dev.int_ptr == best.int_ptr else " "
-        why = "a simulator: used only when named" if is_simulator(info) else health(dev)
+        why = unusable(info, dev)
         lines.append(f"{mark} {info.spec}  {info.kind:<4} {info.label}"
                      + (f"\n      NOT USED by default: {why}" if why else ""))
         lines.append(
@@ -222,4 +249,4 @@ def device_table() -> str:
             f"  global mem={info.global_mem_bytes / 2**30:.1f} GiB  max alloc={info.max_alloc_bytes / 2**30:.1f} GiB"
             f"  local mem={info.local_mem_bytes // 1024} KiB")
     lines.append("(* = default device; override with --device P:D, LRT_CL_DEVICE or PYOPENCL_CTX)")
-    return "\n".join(lines)
+    return "\n".join(lines + runtimes)

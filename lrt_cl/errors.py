@@ -66,12 +66,20 @@ class DeviceFault(DeviceError):
 
 
 class KernelBuildError(DeviceFault):
-    """A kernel program the device's compiler refuses: names the entry file, the build
-    options and where the generated source was saved."""
+    """A kernel program the device's compiler refuses: names the entry file, the compiler's
+    own error line (`compiler_line`), the build options and where the generated source was
+    saved."""
 
-    def __init__(self, message: str, entry: str = "", options: tuple = (), source_path: str | None = None):
+    def __init__(self, message: str, entry: str = "", options: tuple = (), source_path: str | None = None,
+                 compiler_line: str = ""):
         super().__init__(message)
         self.entry, self.options, self.source_path = entry, tuple(options), source_path
+        self.compiler_line = compiler_line
+
+
+class DeviceBuildsNothing(DeviceFault):
+    """A device whose compiler builds not even a one-line kernel (kernel_build.canary_error):
+    names the device and the compiler's line."""
 
 
 class ProgramFails(DeviceFault):

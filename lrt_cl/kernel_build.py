@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Any, Protocol, cast
 
@@ -143,23 +144,88 @@ def build_program(context: cl.Context, scene: Scene, precision: str, entry: str,
         # from source every time (cache_dir=False: pyopencl's binary cache, used on some
         # platforms, would give programs without argument info); the drivers cache binaries
         try:
-            prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)  # type: ignore[arg-type]
-        except cl.RuntimeError as e:
+            with warnings.catch_warnings(record=True) as said:
+                warnings.simplefilter("always", cl.CompilerWarning)
+                prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)  # type: ignore[arg-type]
+            _pass_on_warnings(said)
+        except cl.Error as e:
+            # a refused program comes as RuntimeError (BUILD_PROGRAM_FAILURE, INVALID_BUILD_OPTIONS
+            # from PoCL) or LogicError (an invalid option, from other drivers); out of memory is not
+            # the compiler's verdict
+            if isinstance(e, cl.MemoryError):
+                raise
             raise _build_error(entry, build_opts, src, e) from None
         _PROGRAMS[key] = prg
     return prg
 
 
+def _pass_on_warnings(said: list) -> None:
+    """Warn again of what a successful build said, unless it is only a driver's report of its
+    stages (Intel's runtime logs "Compilation started ... Done." and its vectoriser's remarks
+    for every build): a log with a compiler's warning or error line is shown."""
+    for w in said:
+        text = str(w.message)
+        if not issubclass(w.category, cl.CompilerWarning) or "warning:" in text or "error" in text.lower():
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
 def _build_error(entry: str, build_opts: list, src: str, error: Exception) -> KernelBuildError:
-    """The compiler's refusal of kernels/<entry>, with the generated source saved (it includes
-    the entry from the -I folder, so the saved file and the options rebuild it)."""
+    """The compiler's refusal of kernels/<entry>, its own error line first, with the generated
+    source saved (it includes the entry from the -I folder, so the saved file and the options
+    rebuild it)."""
     import tempfile
     fd, path = tempfile.mkstemp(prefix=f"lrt-cl-build-{Path(entry).stem}-", suffix=".cl")
     with os.fdopen(fd, "w") as f:
         f.write(src)
-    log = str(error).strip().splitlines()
-    return KernelBuildError(f"kernels/{entry} does not build (options {' '.join(build_opts)}; generated source "
-                            f"saved in {path}): " + " | ".join(log[-6:]), entry, tuple(build_opts), path)
+    line = compiler_line(str(error))
+    return KernelBuildError(f"kernels/{entry} does not build: {line} (options {' '.join(build_opts)}; generated "
+                            f"source saved in {path})", entry, tuple(build_opts), path, line)
+
+
+#: the words of a build log's line that says what is wrong (clang's "error:", PoCL's "Invalid
+#: build option", LLVM's "LLVM ERROR")
+_ERROR_WORDS = ("error", "invalid", "unknown", "fatal")
+
+
+def compiler_line(text: str) -> str:
+    """The compiler's own line in pyopencl's text of a failed build: the first line of the
+    build log that names an error, else the log's first line, else pyopencl's first line.
+    pyopencl's text is its summary ("clBuildProgram failed: ..."), "Build on <device>:", the
+    log, "(options: ...)"; the include paths of the options hide nothing this way."""
+    lines = [x.strip() for x in text.strip().splitlines() if x.strip()]
+    log = [x for x in lines if not x.startswith(("clBuildProgram failed", "Build on <", "(options:"))]
+    hit = next((x for x in log if any(w in x.lower() for w in _ERROR_WORDS)), None)
+    return hit or (log[0] if log else lines[0] if lines else "no build log")
+
+
+#: the canary: a kernel that every OpenCL C compiler builds, none of the project's sources in it
+CANARY_SOURCE = "__kernel void canary(__global int *out) { out[get_global_id(0)] = (int)get_global_id(0) + 1; }"
+
+_CANARIES: dict = {}
+
+
+def canary_error(device: cl.Device) -> str | None:
+    """None where `device` builds and runs the canary kernel, else the compiler's (or the
+    driver's) one line: the test of a device that builds nothing, independent of our kernels,
+    so that a broken kernel of ours never passes for a broken device.  Tried once a process
+    (a fresh build: the environment, POCL_EXTRA_BUILD_FLAGS say, decides it)."""
+    key = device.int_ptr
+    if key not in _CANARIES:
+        try:
+            context = cl.Context([device])
+            queue = cl.CommandQueue(context)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", cl.CompilerWarning)     # Intel's build log of a success
+                prg = cl.Program(context, CANARY_SOURCE).build(cache_dir=False)  # type: ignore[arg-type]
+            out = np.zeros(4, np.int32)
+            buf = cl.Buffer(context, cl.mem_flags.WRITE_ONLY, out.nbytes)
+            prg.canary(queue, (4,), None, buf)
+            cl.enqueue_copy(queue, out, buf, is_blocking=True)
+            ok = out.tolist() == [1, 2, 3, 4]
+            _CANARIES[key] = None if ok else f"the canary kernel ran wrong: {out.tolist()}"
+        except cl.Error as e:
+            _CANARIES[key] = compiler_line(str(e))
+    return _CANARIES[key]
 
 
 #: the dtypes of the scalar kernel arguments, by the type name the program reports (typedefs

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .cache import cache_dir, device_key, key_lock, read_json, rule_hash, sources_hash, update_json
+from .cache import cache_dir, device_key, key_lock, read_json, remove_json, rule_hash, sources_hash, update_json
 from .errors import DeviceChoiceError, ProgramFails
 from .variants import StepBuild
 
@@ -123,6 +123,21 @@ def probe_key(device, program: Program) -> str:
 
 def _read_cache() -> dict:
     return read_json(cache_file())
+
+
+def forget(device) -> int:
+    """Drop every cached verdict on `device` (its platform, device and driver, under any
+    build environment, of any version of the sources): `lrt-cl devices --recheck`.
+    Returns how many were dropped."""
+    mine = {k: v for k, v in device_key(device).items() if k != "build_env"}
+
+    def of_device(key: str) -> bool:
+        try:
+            fields = json.loads(key)
+        except ValueError:
+            return False
+        return isinstance(fields, dict) and all(fields.get(k) == v for k, v in mine.items())
+    return remove_json(cache_file(), of_device)
 
 
 def _write_cache(key: str, entry: dict) -> None:
@@ -293,17 +308,23 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
             continue
         with open(os.path.join(tmp, f"w{w}.err"), errors="replace") as f:
             lines = [x.strip() for x in f.read().splitlines() if x.strip()]
-        # the last line that says what went wrong (LLVM's and pyopencl's errors, a Python exception)
-        last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")
+        # the child's own line where it wrote one (an OpenCL error: the compiler's line whole),
+        # else the last line that says what went wrong (LLVM's abort, a Python exception)
+        reason_file = os.path.join(tmp, f"w{w}.reason")
+        if os.path.exists(reason_file):
+            with open(reason_file, errors="replace") as f:
+                last = f.read().strip()
+        else:
+            last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")[:200]
         rc = p.returncode
         if w in timed_out:
             # slow is not wrong: no verdict (a loaded machine, a simulator)
             out[w] = (None, f"no result within {PROBE_TIMEOUT_S} s", False)
         elif rc < 0:
             sig = signal.Signals(-rc)
-            out[w] = (None, f"killed by {sig.name}" + (f" ({last[:160]})" if last else ""), sig in CRASH_SIGNALS)
+            out[w] = (None, f"killed by {sig.name}" + (f" ({last})" if last else ""), sig in CRASH_SIGNALS)
         else:
-            out[w] = (None, f"exit {rc}: {last[:200] or 'no output'}", rc == DEVICE_EXIT)
+            out[w] = (None, f"exit {rc}: {last or 'no output'}", rc == DEVICE_EXIT)
     return out
 
 
@@ -393,7 +414,7 @@ def _child(tmp: str, width: int) -> None:
     import pyopencl as cl
 
     from .device import get_queue
-    from .errors import KernelBuildError
+    from .errors import DeviceBuildsNothing, KernelBuildError
     with open(os.path.join(tmp, "args.json")) as f:
         a = json.load(f)
     program = Program(**a["program"])
@@ -401,10 +422,16 @@ def _child(tmp: str, width: int) -> None:
         queue = get_queue(a["device"])
         out, timed = WORKLOADS[program.family](queue, program, width)
         queue.finish()
-    except (cl.Error, KernelBuildError) as e:
+    except (cl.Error, KernelBuildError, DeviceBuildsNothing) as e:
         if isinstance(e, cl.MemoryError):
             raise                      # the machine's memory, not the compiler
         print(f"OpenCL error: {type(e).__name__}: {e}", file=sys.stderr)
+        # the verdict's reason, one line: the compiler's own where it refused a build
+        if isinstance(e, KernelBuildError):
+            reason = f"kernels/{e.entry} does not build: {e.compiler_line}"
+        else:
+            reason = f"{type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}"
+        _put(tmp, f"w{width}.reason", lambda f: f.write(reason.encode()))
         sys.exit(DEVICE_EXIT)
     _put(tmp, f"w{width}.npz", lambda f: np.savez(f, **out))
     _put(tmp, f"w{width}.ready", lambda f: None)

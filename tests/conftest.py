@@ -16,10 +16,46 @@ FULL = os.environ.get("LRT_CL_FULL", "") not in ("", "0")
 ENV_TEST_DEVICES = "LRT_CL_TEST_DEVICES"
 
 
+_DEVICES: dict = {}
+
+
+def _split_devices() -> tuple[list, list]:
+    """The devices found, split by the canary kernel (lrt_cl.kernel_build.canary_error, a
+    one-line kernel: none of our sources, so that a broken kernel of ours fails the suite and
+    excludes no device): (usable: (info, device) pairs, excluded: (spec, label, the compiler's
+    line)).  A device that builds nothing is left out of every test and named in the summary;
+    one that builds and runs our kernels wrong stays in, and fails them."""
+    if not _DEVICES:
+        from lrt_cl.device import list_devices
+        from lrt_cl.kernel_build import canary_error
+        found = list_devices()
+        why = {d.int_ptr: canary_error(d) for _, d in found}
+        _DEVICES["usable"] = [(i, d) for i, d in found if why[d.int_ptr] is None]
+        _DEVICES["excluded"] = [(i.spec, i.label, why[d.int_ptr]) for i, d in found if why[d.int_ptr] is not None]
+    return _DEVICES["usable"], _DEVICES["excluded"]
+
+
+def excluded_devices() -> list:
+    """(spec, label, compiler's line) of each device that builds nothing."""
+    return _split_devices()[1]
+
+
+def usable_devices() -> list:
+    """(info, device) of each device that builds the canary, simulators included."""
+    return _split_devices()[0]
+
+
+def no_device_of(platform: str) -> str:
+    """The reason a test that compares with `platform` (a name substring) skips: none of
+    its devices builds, and why."""
+    gone = [f"{spec} ({label}): {line}" for spec, label, line in excluded_devices() if platform in label]
+    return (f"no {platform} device works here: " + "; ".join(gone)) if gone else f"no {platform} device found"
+
+
 def _test_devices(all_devices: bool) -> list:
-    """(spec, label) of the devices to run a test on."""
-    from lrt_cl.device import find_device, is_simulator, list_devices
-    found = list_devices()
+    """(spec, label) of the devices to run a test on: of those that build (usable_devices)."""
+    from lrt_cl.device import find_device, is_simulator
+    found = usable_devices()
     chosen = os.environ.get(ENV_TEST_DEVICES, "").strip()
     if chosen and chosen != "all":
         specs = [find_device(s.strip()).int_ptr for s in chosen.split(",") if s.strip()]
@@ -28,6 +64,15 @@ def _test_devices(all_devices: bool) -> list:
         return [(i.spec, i.label) for i, _ in found if not is_simulator(i)]
     best = find_device(None)
     return [(i.spec, i.label) for i, d in found if best is not None and d.int_ptr == best.int_ptr] or [(None, "default")]
+
+
+def pytest_terminal_summary(terminalreporter):
+    # the devices no test ran on, with the compiler's own line (a device that builds nothing)
+    excluded = excluded_devices()
+    if excluded:
+        terminalreporter.section("OpenCL devices excluded: they build nothing, not even a one-line kernel")
+        for spec, label, line in excluded:
+            terminalreporter.line(f"{spec} ({label}): {line}")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -10,7 +10,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-from conftest import _test_devices, once_per_session
+from conftest import _test_devices, excluded_devices, once_per_session, usable_devices
 
 from lrt_cl.device import list_devices
 from lrt_cl.device_check import check_case
@@ -54,16 +54,47 @@ def _pip_pocl_icd():
 @pytest.mark.skipif(_pip_pocl_icd() is None, reason="pyopencl without the pip PoCL's ICD file")
 def test_pip_pocl_is_among_the_devices_tested():
     # the pip build alone (OCL_ICD_VENDORS) must be one of the platforms above, also where
-    # Debian's PoCL (or a GPU driver) is installed beside it
+    # Debian's PoCL (or a GPU driver) is installed beside it -- unless it builds nothing here
+    from lrt_cl.icd import single_platform_env
     code = ("import json, pyopencl as cl; print(json.dumps([(p.name.strip(), p.version.strip()) "
             "for p in cl.get_platforms()]))")
-    env = dict(os.environ, OCL_ICD_VENDORS=_pip_pocl_icd())
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], env=single_platform_env(_pip_pocl_icd()),
+                         capture_output=True, text=True, check=True)
     pip_platforms = json.loads(out.stdout)
     assert len(pip_platforms) == 1
+    excluded = [e for e in excluded_devices() if any(i.spec == e[0] and (i.platform, i.platform_version)
+                                                     == tuple(pip_platforms[0]) for i, _ in list_devices())]
+    if excluded:
+        pytest.skip("the pip PoCL builds nothing here: " + "; ".join(f"{s} ({lab}): {line}" for s, lab, line in excluded))
     tested = {(info.platform, info.platform_version) for info, _ in list_devices()
               if any(case[0] == info.spec for case in CASES)}
     assert tuple(pip_platforms[0]) in tested, f"pip PoCL {pip_platforms[0]} is not among {tested}"
+
+
+def test_there_is_a_device_that_is_no_simulator():
+    """The suite fails where every device but a simulator builds nothing: the tests would
+    otherwise pass on nothing."""
+    from lrt_cl.device import is_simulator
+    assert any(not is_simulator(i) for i, _ in usable_devices()), (
+        "no OpenCL device other than a simulator builds the canary kernel: "
+        + "; ".join(f"{s} ({lab}): {line}" for s, lab, line in excluded_devices()))
+
+
+@pytest.mark.parametrize("spec,label,line", excluded_devices(), ids=[e[0] for e in excluded_devices()])
+def test_a_device_that_builds_nothing_refuses_a_run_and_writes_nothing(spec, label, line, tmp_path):
+    """`lrt-cl run --device` on an excluded device: exit 3 with the compiler's line, no output
+    file, nothing in lrt_cl's cache but width verdicts (keyed by the build environment)."""
+    cache = tmp_path / "cache"
+    out = tmp_path / "run.npz"
+    env = dict(os.environ, LRT_CL_CACHE=str(cache), LRT_CL_WIDTHS=str(cache / "widths.json"))
+    proc = subprocess.run([sys.executable, "-m", "lrt_cl.cli", "run", "--variant", "metropolis", "--g", "100",
+                           "--ra", "0.25", "--steps", "1e4", "--chains", "1024", "--device", spec, "--out", str(out)],
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 3, proc.stderr
+    assert line in proc.stderr and "builds nothing" in proc.stderr, proc.stderr
+    assert not out.exists() and not list(tmp_path.glob("run*"))
+    left = [p.relative_to(cache).as_posix() for p in cache.rglob("*") if p.is_file()] if cache.exists() else []
+    assert all(p.startswith("widths.json") for p in left), left
 
 
 def test_there_are_devices_to_test():

@@ -17,7 +17,9 @@ import sys
 import gpu_path
 import numpy as np
 import pytest
-from conftest import once_per_session
+from conftest import no_device_of, once_per_session, usable_devices
+
+from lrt_cl.icd import single_platform_env
 
 pytestmark = pytest.mark.oclgrind
 
@@ -63,10 +65,10 @@ def _run_on_oclgrind(tmp_path_factory):
     out = tmp / "outputs.npz"
     # not OCLGRIND_CHECK_API: pyopencl asks for OpenCL 2+ device parameters, which Oclgrind (1.2)
     # answers with CL_INVALID_VALUE and pyopencl handles
-    env = _child_env(OCL_ICD_VENDORS=str(vendors), OCLGRIND_DATA_RACES="1", OCLGRIND_UNINITIALIZED="1",
-                     OCLGRIND_LOG=str(log), OCLGRIND_MAX_ERRORS="20")
-    for name in ("PYOPENCL_CTX", "LRT_CL_DEVICE", "OCL_ICD_FILENAMES", "OCL_ICD_DEFAULT_PLATFORM",
-                 "OCL_ICD_PLATFORM_SORT"):
+    # Oclgrind's .icd alone (and the pip PoCL, which pyopencl's loader adds): no bundled runtime
+    env = single_platform_env(str(vendors / "oclgrind.icd"), _child_env(
+        OCLGRIND_DATA_RACES="1", OCLGRIND_UNINITIALIZED="1", OCLGRIND_LOG=str(log), OCLGRIND_MAX_ERRORS="20"))
+    for name in ("PYOPENCL_CTX", "LRT_CL_DEVICE", "OCL_ICD_DEFAULT_PLATFORM", "OCL_ICD_PLATFORM_SORT"):
         env.pop(name, None)
     proc = subprocess.run([sys.executable, gpu_path.__file__, str(out), "0:0", "Oclgrind"], env=env,
                           capture_output=True, text=True, timeout=TIMEOUT_S)
@@ -83,13 +85,13 @@ def test_the_gpu_path_has_no_race_bad_access_or_uninitialised_read(oclgrind_outp
 
 
 def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(oclgrind_outputs, tmp_path):
-    from lrt_cl.device import find_device, list_devices
+    from lrt_cl.device import find_device
     simulated, _ = oclgrind_outputs
-    pocl = [info for info, _ in list_devices() if POCL in info.platform]
+    pocl = [(info, d) for info, d in usable_devices() if POCL in info.platform]
     if not pocl:
-        pytest.skip("no PoCL device to compare with")
+        pytest.skip(no_device_of(POCL) + " (nothing to compare with)")
     best = find_device(None)
-    spec = next((i.spec for i, d in list_devices() if d.int_ptr == best.int_ptr and POCL in i.platform), pocl[0].spec)
+    spec = next((i.spec for i, d in pocl if d.int_ptr == best.int_ptr), pocl[0][0].spec)
     out = tmp_path / "pocl.npz"
     proc = subprocess.run([sys.executable, gpu_path.__file__, str(out), spec, POCL], env=_child_env(),
                           capture_output=True, text=True, timeout=TIMEOUT_S)
