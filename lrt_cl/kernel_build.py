@@ -22,6 +22,7 @@ from typing import Any, Protocol, cast
 import numpy as np
 import pyopencl as cl
 
+from . import program_cache
 from .buffers import header_defines
 from .errors import DeviceChoiceError, KernelBuildError, UsageError
 from .scene import Scene
@@ -141,12 +142,11 @@ def build_program(context: cl.Context, scene: Scene, precision: str, entry: str,
         build_opts = ["-I", kernel_dir(), "-I", cl._find_pyopencl_include_path().strip('"'), "-cl-kernel-arg-info"]
         if precision == "f32":
             build_opts.append("-cl-single-precision-constant")
-        # from source every time (cache_dir=False: pyopencl's binary cache, used on some
-        # platforms, would give programs without argument info); the drivers cache binaries
+        # from the binary kept on disk where this device built it before (program_cache)
         try:
             with warnings.catch_warnings(record=True) as said:
                 warnings.simplefilter("always", cl.CompilerWarning)
-                prg = cl.Program(context, src).build(options=build_opts, cache_dir=False)  # type: ignore[arg-type]
+                prg = program_cache.build(context, src, build_opts)
             _pass_on_warnings(said)
         except cl.Error as e:
             # a refused program comes as RuntimeError (BUILD_PROGRAM_FAILURE, INVALID_BUILD_OPTIONS
@@ -241,8 +241,9 @@ def kernel_arg_dtypes(kernel: cl.Kernel, precision: str) -> list:
     types = {**_ARG_TYPES, "real_t": real_dtype(precision), "scalar_t": real_dtype(precision)}
     dtypes: list = []
     n_args: Any = kernel.get_info(cl.kernel_info.NUM_ARGS)
+    kept = program_cache.arg_type_names(kernel)
     for a in range(n_args):
-        type_name = str(kernel.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME)).strip()
+        type_name = kept[a] if kept is not None else str(kernel.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME)).strip()
         if type_name.endswith("*"):
             dtypes.append(None)
         elif type_name in types:

@@ -133,6 +133,8 @@ def test_a_refused_build_is_a_kernel_build_error_either_way(queue, monkeypatch, 
         def build(self, **kwargs):
             raise kind(POCL_TEXT)
     monkeypatch.setattr(kernel_build.cl, "Program", Refusing)
+    monkeypatch.setattr(kernel_build, "_PROGRAMS", {})                   # no program built before
+    monkeypatch.setenv("LRT_CL_PROGRAM_CACHE", "0")                       # nor one kept on disk
     with pytest.raises(KernelBuildError, match=r"does not build: error: unknown target CPU 'generic' \(options") as e:
         kernel_build.build_program(queue.context, Scene.cell(3.0, 0.25), "f64", "path_kernels.cl")
     assert e.value.compiler_line == "error: unknown target CPU 'generic'"
@@ -207,3 +209,68 @@ def test_a_verdict_made_under_a_build_variable_does_not_outlive_it(tmp_path, mon
     assert widths._cached(dev, program) is None
     assert widths.probe(dev, program).runs
     assert widths.forget(dev) == 2 and widths._read_cache() == {}
+
+
+#: in the probe's children: every build of our sources refused with LogicError (an invalid
+#: option, as some drivers report it), the canary's build left alone
+REFUSE_OUR_BUILDS = """
+import pyopencl as cl
+_build = cl.Program.build
+def build(self, *args, **kwargs):
+    if "#include" in str(self._source):
+        raise cl.LogicError("clBuildProgram failed: INVALID_BUILD_OPTIONS\\n\\nBuild on <d>:\\n\\n"
+                            "Invalid build option: -mplanted\\n\\n(options: -I /a/long/include/path)")
+    return _build(self, *args, **kwargs)
+cl.Program.build = build
+"""
+
+
+def test_the_probe_gives_the_compiler_line_of_a_refused_build(queue, tmp_path, monkeypatch):
+    """The real children: a LogicError from the build of our kernels (the canary builds) is a
+    verdict on the device whose reason is the compiler's line, whole."""
+    import lrt_cl
+    from lrt_cl import widths
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    monkeypatch.setenv("LRT_CL_WIDTHS", str(tmp_path / "widths.json"))
+    monkeypatch.setenv("LRT_CL_PROBE", "1")
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(REFUSE_OUR_BUILDS)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(lrt_cl.__file__)))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), root, os.environ.get("PYTHONPATH", "")]))
+    verdict = widths.probe(queue.device, widths.Program("reference", "f32"))
+    assert not verdict.runs
+    assert verdict.tried["1"]["reason"] == "exit 4: kernels/reference.cl does not build: Invalid build option: -mplanted"
+    assert widths._cached(queue.device, widths.Program("reference", "f32")) == verdict
+
+
+# -- the kept binaries ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("spec", [i.spec for i, _ in usable_devices() if "Oclgrind" not in i.platform])
+def test_a_program_is_built_once_per_device_and_then_loaded_with_its_argument_types(spec, tmp_path, monkeypatch):
+    """The second build in a fresh context comes from the kept binary (program_cache), with the
+    argument dtypes the source build reported (Intel's binaries carry none); a binary the
+    driver refuses is built from source again; LRT_CL_PROGRAM_CACHE=0 keeps nothing."""
+    from lrt_cl import kernel_build, program_cache
+    from lrt_cl.device import find_device
+    from lrt_cl.scene import Scene
+    device = find_device(spec)
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
+    scene = Scene.cell(7.0, 0.25)
+
+    def build():
+        monkeypatch.setattr(kernel_build, "_PROGRAMS", {})
+        context = cl.Context([device])           # held: Intel's runtime frees a dropped one
+        prg = kernel_build.build_program(context, scene, "f64", "path_kernels.cl")
+        kernel = cl.Kernel(prg, "eval_paths")
+        return program_cache.arg_type_names(kernel), kernel_build.kernel_arg_dtypes(kernel, "f64")
+    first_kept, first = build()
+    kept = sorted((tmp_path / "programs").iterdir())
+    assert first_kept is None and [p.suffix for p in kept] == [".bin", ".json"]
+    second_kept, second = build()
+    assert second_kept is not None and second == first
+    kept[0].write_bytes(b"not a binary")
+    third_kept, third = build()
+    assert third_kept is None and third == first and kept[0].read_bytes() != b"not a binary"
+    monkeypatch.setenv("LRT_CL_PROGRAM_CACHE", "0")
+    monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path / "off"))
+    assert build()[1] == first and not (tmp_path / "off").exists()
