@@ -20,6 +20,7 @@ import hashlib
 import json
 import os
 import warnings
+from typing import Any
 
 import pyopencl as cl
 
@@ -77,7 +78,8 @@ def _keep(prg: cl.Program, bin_path: str, info_path: str) -> None:
     appears (several processes build the same program at once); a cache that cannot be
     written is no error."""
     try:
-        (binary,) = prg.get_info(cl.program_info.BINARIES)
+        binaries: Any = prg.get_info(cl.program_info.BINARIES)
+        (binary,) = binaries
         arg_types = {k.function_name: [str(k.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME)).strip()
                                        for a in range(k.num_args)] for k in prg.all_kernels()}
         os.makedirs(os.path.dirname(bin_path), exist_ok=True)
@@ -94,5 +96,6 @@ def _keep(prg: cl.Program, bin_path: str, info_path: str) -> None:
 def arg_type_names(kernel: cl.Kernel) -> list[str] | None:
     """The argument type names of a kernel of a program made from a kept binary (None for a
     program built from source, which reports them itself)."""
-    program = kernel.get_info(cl.kernel_info.PROGRAM)
-    return _ARG_TYPES.get((program.int_ptr, kernel.get_info(cl.kernel_info.FUNCTION_NAME)))
+    program: Any = kernel.get_info(cl.kernel_info.PROGRAM)
+    name: Any = kernel.get_info(cl.kernel_info.FUNCTION_NAME)
+    return _ARG_TYPES.get((program.int_ptr, name))
