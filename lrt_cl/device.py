@@ -229,7 +229,10 @@ def queue_device_info(dev: cl.Device) -> DeviceInfo:
 def device_table() -> str:
     """The text `lrt-cl devices` prints."""
     rows = list_devices()
-    runtimes = [f"({name}: {what})" for name, what in icd.STATUS.items()]
+    # a registered runtime that shows no device refuses this CPU (it is Intel's, and may)
+    runtimes = [f"({name}: {what}" + (", but it lists no device here" if what.startswith("registered") and
+                                      not any(i.platform == name for i, _ in rows) else "") + ")"
+                for name, what in icd.STATUS.items()]
     if not rows:
         return "\n".join(["no OpenCL devices found"] + runtimes)
     try:

@@ -67,7 +67,24 @@ def test_devices_lists_the_bundled_runtimes(capsys):
     from lrt_cl import cli
     assert cli.main(["devices"]) == 0
     out = capsys.readouterr().out
-    assert all(f"({name}: {what})" in out for name, what in icd.STATUS.items()) and icd.STATUS
+    assert all(f"({name}: {what}" in out for name, what in icd.STATUS.items()) and icd.STATUS
+
+
+def test_a_registered_runtime_without_devices_is_said(monkeypatch):
+    from lrt_cl import device
+    monkeypatch.setattr(icd, "STATUS", {"Intel(R) OpenCL": "registered (/x/libintelocl.so)"})
+    monkeypatch.setattr(device, "list_devices", lambda: [])
+    assert device.device_table().endswith("(Intel(R) OpenCL: registered (/x/libintelocl.so), but it lists no device here)")
+
+
+def test_recheck_drops_the_verdicts_of_the_device_named(monkeypatch, capsys):
+    from lrt_cl import cli, device, widths
+    dropped = []
+    monkeypatch.setattr(widths, "forget", lambda dev: dropped.append(dev.int_ptr) or 3)
+    monkeypatch.setattr(device, "device_table", lambda: "")
+    spec, dev = next((i.spec, d) for i, d in usable_devices())
+    assert cli.main(["devices", "--recheck", "--device", spec]) == 0
+    assert dropped == [dev.int_ptr] and "3 cached width verdicts dropped" in capsys.readouterr().out
 
 
 # -- contexts ----------------------------------------------------------------------------------------
