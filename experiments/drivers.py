@@ -35,16 +35,18 @@ def _vendors(*icds) -> str:
     return folder
 
 
+#: per target: its ICD, its environment, and the text its platform's name and version hold (the
+#: child takes that platform's device: pyopencl's loader adds the pip PoCL beside any ICD)
 TARGETS = {
-    "debian": dict(icd="/etc/OpenCL/vendors/pocl.icd", env={}),
-    "debian-avx": dict(icd="/etc/OpenCL/vendors/pocl.icd",
+    "debian": dict(icd="/etc/OpenCL/vendors/pocl.icd", env={}, platform="PoCL 3.1"),
+    "debian-avx": dict(icd="/etc/OpenCL/vendors/pocl.icd", platform="PoCL 3.1",
                        env={"POCL_LLVM_CPU_NAME": "sandybridge", "POCL_KERNELLIB_NAME": "avx"}),
-    "debian-sse2": dict(icd="/etc/OpenCL/vendors/pocl.icd",
+    "debian-sse2": dict(icd="/etc/OpenCL/vendors/pocl.icd", platform="PoCL 3.1",
                         env={"POCL_LLVM_CPU_NAME": "x86-64", "POCL_KERNELLIB_NAME": "sse2"}),
-    "pip": dict(icd=PIP_ICD, env={}),
-    "oclgrind": dict(icd="/usr/lib/oclgrind/liboclgrind-rt-icd.so", env={}),
-    # Intel's CPU runtime from PyPI (the intel extra), beside which pyopencl's loader adds the pip PoCL
-    "intel": dict(icd=library_path(BUNDLED[0]), env={}),
+    "pip": dict(icd=PIP_ICD, env={}, platform="PoCL 3.0"),
+    "oclgrind": dict(icd="/usr/lib/oclgrind/liboclgrind-rt-icd.so", env={}, platform="Oclgrind"),
+    # Intel's CPU runtime from PyPI (the intel extra)
+    "intel": dict(icd=library_path(BUNDLED[0]), env={}, platform=BUNDLED[0].platform),
 }
 PROGRAMS = ("reference:f32", "reference:f64", "quadrature:f64", "metropolis:f64", "full:f64", "metropolis-T1:f64",
             "metropolis:f32", "full:f32", "metropolis-T1:f32")
@@ -55,7 +57,7 @@ from lrt_cl import widths
 from lrt_cl.bench import run_bench
 from lrt_cl.device import list_devices
 from lrt_cl.variants import StepBuild, get_variant
-info, dev = list_devices()[0]
+info, dev = next((i, d) for i, d in list_devices() if sys.argv[3] in f"{i.platform} {i.platform_version}")
 rows = []
 for spec in sys.argv[1].split(","):
     name, precision = spec.split(":")
@@ -92,7 +94,7 @@ def main():
         icd_file = os.path.join(_vendors(t["icd"]), "0.icd")
         env = dict(single_platform_env(icd_file), LRT_CL_CACHE=cache,
                    LRT_CL_WIDTHS=os.path.join(cache, "widths.json"), **t["env"])
-        proc = subprocess.run([sys.executable, "-c", CHILD, a.programs, str(a.bench_steps)], env=env,
+        proc = subprocess.run([sys.executable, "-c", CHILD, a.programs, str(a.bench_steps), t["platform"]], env=env,
                               capture_output=True, text=True)
         rows = [json.loads(x) for x in proc.stdout.splitlines() if x.startswith("{")]
         results[target] = dict(rows=rows, rc=proc.returncode, tail=proc.stderr.strip().splitlines()[-3:])

@@ -13,7 +13,8 @@ The loader reads these variables once, at its first call (cl.get_platforms), so 
 runs when lrt_cl is imported.  It leaves the environment alone where
 
 * LRT_CL_BUNDLED_ICDS=0 (the user's or a one-platform child's wish),
-* OCL_ICD_VENDORS names one .icd file (the user chose exactly one implementation), or
+* OCL_ICD_VENDORS names one .icd file or library, not a folder (the user chose exactly one
+  implementation), or
 * OCL_ICD_FILENAMES already names the library.
 
 An OCL_ICD_VENDORS folder (an empty one hides the system's drivers) keeps the registration:
@@ -63,7 +64,8 @@ def _switched_off(env) -> str | None:
     if env.get(ENV_SWITCH, "").strip() in ("0", "no", "false", "off"):
         return f"{ENV_SWITCH}={env[ENV_SWITCH]}"
     vendors = env.get("OCL_ICD_VENDORS", "")
-    if vendors.endswith(".icd"):
+    if vendors and not os.path.isdir(vendors):
+        # an .icd file, or a library (ocl-icd loads either alone)
         return f"OCL_ICD_VENDORS names one implementation ({vendors})"
     return None
 
@@ -83,7 +85,7 @@ def register(env=None) -> dict:
             done[runtime.platform] = f"installed, not registered: {off}"
         else:
             names = [p for p in env.get("OCL_ICD_FILENAMES", "").split(":") if p]
-            if path not in names:
+            if path not in {os.path.realpath(p) for p in names}:
                 env["OCL_ICD_FILENAMES"] = ":".join(names + [path])
             done[runtime.platform] = f"registered ({path})"
     return done

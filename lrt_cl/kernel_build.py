@@ -202,6 +202,7 @@ def compiler_line(text: str) -> str:
 CANARY_SOURCE = "__kernel void canary(__global int *out) { out[get_global_id(0)] = (int)get_global_id(0) + 1; }"
 
 _CANARIES: dict = {}
+_CANARY_OBJECTS: list = []
 
 
 def canary_error(device: cl.Device) -> str | None:
@@ -223,6 +224,11 @@ def canary_error(device: cl.Device) -> str | None:
             cl.enqueue_copy(queue, out, buf, is_blocking=True)
             ok = out.tolist() == [1, 2, 3, 4]
             _CANARIES[key] = None if ok else f"the canary kernel ran wrong: {out.tolist()}"
+            # held for the process: Intel's runtime frees a dropped context, and the frame's objects
+            # would be released in no set order
+            _CANARY_OBJECTS.append((context, queue, prg, buf))
+        except cl.MemoryError:
+            raise                          # the machine's memory, not the compiler
         except cl.Error as e:
             _CANARIES[key] = compiler_line(str(e))
     return _CANARIES[key]

@@ -19,7 +19,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import tempfile
 import warnings
+import weakref
 from typing import Any
 
 import pyopencl as cl
@@ -33,8 +35,9 @@ _ARG_TYPES: dict[tuple[int, str], list[str]] = {}
 
 
 def _key(device, source: str, options: list) -> str:
-    text = json.dumps(dict(device=device_key(device), kernels=sources_hash(), source=source, options=options),
-                      sort_keys=True)
+    # pyopencl's version: rng.cl includes its random123 headers from pyopencl's include folder
+    text = json.dumps(dict(device=device_key(device), kernels=sources_hash(), source=source, options=options,
+                           pyopencl=cl.VERSION_TEXT), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
@@ -62,10 +65,17 @@ def build(context: cl.Context, source: str, options: list) -> cl.Program:
     if prg is not None:
         for name, types in arg_types.items():
             _ARG_TYPES[(prg.int_ptr, name)] = types
+        # forgotten with the program: a later program may get the same handle
+        weakref.finalize(prg, _forget, prg.int_ptr)
         return prg
     prg = _from_source(context, source, options)
     _keep(prg, bin_path, info_path)
     return prg
+
+
+def _forget(handle: int) -> None:
+    for key in [k for k in _ARG_TYPES if k[0] == handle]:
+        del _ARG_TYPES[key]
 
 
 def _from_source(context: cl.Context, source: str, options: list) -> cl.Program:
@@ -84,8 +94,8 @@ def _keep(prg: cl.Program, bin_path: str, info_path: str) -> None:
                                        for a in range(k.num_args)] for k in prg.all_kernels()}
         os.makedirs(os.path.dirname(bin_path), exist_ok=True)
         for path, data in ((info_path, json.dumps(arg_types).encode()), (bin_path, bytes(binary))):
-            part = f"{path}.{os.getpid()}.part"
-            with open(part, "wb") as f:
+            fd, part = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".part")
+            with os.fdopen(fd, "wb") as f:
                 f.write(data)
             os.replace(part, path)
     except (OSError, cl.Error) as e:

@@ -254,7 +254,8 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
     seconds where its timing did not end -- or (None, reason, whether the reason is a
     verdict).  Where width 1 fails, the others are not tried."""
     with open(os.path.join(tmp, "args.json"), "w") as f:
-        json.dump(dict(device=device_spec(device), program=dataclasses.asdict(program)), f)
+        json.dump(dict(device=device_spec(device), device_key=device_key(device),
+                       program=dataclasses.asdict(program)), f)
     env = dict(os.environ, **{ENV_PROBE: "0"})
     procs, deadlines, timed_out = {}, {}, set()
 
@@ -420,6 +421,10 @@ def _child(tmp: str, width: int) -> None:
     program = Program(**a["program"])
     try:
         queue = get_queue(a["device"])
+        if device_key(queue.device) != a["device_key"]:
+            # the parent listed its platforms before lrt_cl registered a runtime that the child sees:
+            # its "P:D" names another device here (a host error, no verdict)
+            sys.exit(f"device {a['device']} is {device_key(queue.device)} in the probe's child, not {a['device_key']}")
         out, timed = WORKLOADS[program.family](queue, program, width)
         queue.finish()
     except (cl.Error, KernelBuildError, DeviceBuildsNothing) as e:

@@ -59,6 +59,10 @@ def _test_devices(all_devices: bool) -> list:
     chosen = os.environ.get(ENV_TEST_DEVICES, "").strip()
     if chosen and chosen != "all":
         specs = [find_device(s.strip()).int_ptr for s in chosen.split(",") if s.strip()]
+        refused = [f"{spec} ({label}): {line}" for spec, label, line in excluded_devices()
+                   if find_device(spec).int_ptr in specs]
+        if refused:       # named, it is not skipped silently: every test would be
+            raise pytest.UsageError(f"{ENV_TEST_DEVICES} names devices that build nothing: " + "; ".join(refused))
         return [(i.spec, i.label) for i, d in found if d.int_ptr in specs]
     if chosen == "all" or all_devices:
         return [(i.spec, i.label) for i, _ in found if not is_simulator(i)]

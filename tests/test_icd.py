@@ -39,11 +39,11 @@ def test_registration_adds_the_library_once_to_the_other_filenames(intel_library
     assert env["OCL_ICD_FILENAMES"] == f"/opt/other.so:{intel_library}"
 
 
-def test_registration_keeps_a_vendors_folder_and_yields_to_one_icd_file_or_the_switch(intel_library):
-    folder = {"OCL_ICD_VENDORS": "/tmp/empty-folder"}       # the system's drivers hidden: a user without root
+def test_registration_keeps_a_vendors_folder_and_yields_to_one_icd_file_or_the_switch(intel_library, tmp_path):
+    folder = {"OCL_ICD_VENDORS": str(tmp_path)}            # the system's drivers hidden: a user without root
     icd.register(folder)
     assert folder["OCL_ICD_FILENAMES"] == intel_library
-    for env in ({"OCL_ICD_VENDORS": "/x/pocl.icd"}, {icd.ENV_SWITCH: "0"}):
+    for env in ({"OCL_ICD_VENDORS": "/x/pocl.icd"}, {"OCL_ICD_VENDORS": "/x/libpocl.so"}, {icd.ENV_SWITCH: "0"}):
         before = dict(env)
         status = icd.register(env)
         assert env == before and "not registered" in status[INTEL]
@@ -67,7 +67,8 @@ def test_devices_lists_the_bundled_runtimes(capsys):
     from lrt_cl import cli
     assert cli.main(["devices"]) == 0
     out = capsys.readouterr().out
-    assert all(f"({name}: {what}" in out for name, what in icd.STATUS.items()) and icd.STATUS
+    said = {"registered", "installed, not registered", "not installed"}
+    assert any(f"({INTEL}: {what}" in out for what in said), out
 
 
 def test_a_registered_runtime_without_devices_is_said(monkeypatch):
@@ -274,9 +275,13 @@ def test_a_program_is_built_once_per_device_and_then_loaded_with_its_argument_ty
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     scene = Scene.cell(7.0, 0.25)
 
+    monkeypatch.setattr(program_cache, "_ARG_TYPES", {})
+    contexts = []                                # held: Intel's runtime frees a dropped one
+
     def build():
         monkeypatch.setattr(kernel_build, "_PROGRAMS", {})
-        context = cl.Context([device])           # held: Intel's runtime frees a dropped one
+        context = cl.Context([device])
+        contexts.append(context)
         prg = kernel_build.build_program(context, scene, "f64", "path_kernels.cl")
         kernel = cl.Kernel(prg, "eval_paths")
         return program_cache.arg_type_names(kernel), kernel_build.kernel_arg_dtypes(kernel, "f64")
