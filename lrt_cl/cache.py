@@ -100,11 +100,7 @@ def update_json(path: str, key: str, value) -> None:
     """Set one entry of the store at `path`: read, changed and replaced atomically under a
     lock, since several processes (test workers, a second run) write the same store."""
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    with open(path + ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        data = read_json(path)
-        data[key] = value
-        write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True))
+    _change_json(path, lambda data: {**data, key: value})
 
 
 def remove_json(path: str, drop) -> int:
@@ -112,13 +108,20 @@ def remove_json(path: str, drop) -> int:
     the store's lock; returns how many were removed."""
     if not os.path.exists(path):
         return 0
+    before, after = _change_json(path, lambda data: {k: v for k, v in data.items() if not drop(k)})
+    return before - after
+
+
+def _change_json(path: str, change) -> tuple[int, int]:
+    """Replace the store at `path` by change(store) under its lock, where that differs;
+    returns the entry counts before and after."""
     with open(path + ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         data = read_json(path)
-        kept = {k: v for k, v in data.items() if not drop(k)}
-        if len(kept) < len(data):
-            write_text_atomic(path, json.dumps(kept, indent=1, sort_keys=True))
-        return len(data) - len(kept)
+        changed = change(data)
+        if changed != data:
+            write_text_atomic(path, json.dumps(changed, indent=1, sort_keys=True))
+        return len(data), len(changed)
 
 
 @contextlib.contextmanager

@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import warnings
 import weakref
 from typing import Any
@@ -27,6 +26,7 @@ from typing import Any
 import pyopencl as cl
 
 from .cache import cache_dir, device_key, sources_hash
+from .results_io import write_bytes_atomic
 
 ENV_SWITCH = "LRT_CL_PROGRAM_CACHE"
 
@@ -93,11 +93,8 @@ def _keep(prg: cl.Program, bin_path: str, info_path: str) -> None:
         arg_types = {k.function_name: [str(k.get_arg_info(a, cl.kernel_arg_info.TYPE_NAME)).strip()
                                        for a in range(k.num_args)] for k in prg.all_kernels()}
         os.makedirs(os.path.dirname(bin_path), exist_ok=True)
-        for path, data in ((info_path, json.dumps(arg_types).encode()), (bin_path, bytes(binary))):
-            fd, part = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".part")
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            os.replace(part, path)
+        write_bytes_atomic(info_path, json.dumps(arg_types).encode())
+        write_bytes_atomic(bin_path, bytes(binary))
     except (OSError, cl.Error) as e:
         warnings.warn(f"a built program was not kept in {os.path.dirname(bin_path)}: {e}", RuntimeWarning,
                       stacklevel=3)
