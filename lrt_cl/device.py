@@ -5,9 +5,11 @@ The rule for the default device (documented in docs/usage.md):
 1. ``device=`` argument / ``--device`` option, else
 2. the ``LRT_CL_DEVICE`` environment variable, else
 3. pyopencl's own ``PYOPENCL_CTX`` (handled by ``pyopencl.create_some_context``), else
-4. the best device found: GPUs before accelerators before CPUs; among equals,
-   the newest PoCL (Debian's 3.1 is 1.1-2x faster than the pip build's 3.0:
-   docs/performance.md, "PoCL builds"), then the most compute units.
+4. the fastest usable device of the best kind: GPUs before accelerators before CPUs; among
+   several of that kind, by measured speed on a run's own work (lrt_cl.device_speed: cached
+   with the width probe's verdicts), then the newest PoCL, then the most compute units.
+   Simulators, devices that build nothing and those where the reference sampler runs at no
+   width are never the default.
 
 A device spec is ``"P:D"`` (platform and device index, as ``lrt-cl devices``
 lists them) or a case-insensitive substring of "platform name / device name".
@@ -141,16 +143,27 @@ def find_device(spec: str | None = None) -> cl.Device | None:
 
 
 def _best(devices) -> cl.Device:
-    """The best device that runs the kernels: by _rank, skipping simulators, the devices that
-    build nothing (the canary) and those where the reference sampler runs at no width
-    (widths.health: probed once, cached)."""
-    reasons = []
+    """The default device (rule 4 above): of those that run the kernels (`unusable`), the
+    fastest of the best kind."""
+    from .device_speed import fastest_first
+    reasons, usable = [], []
     for info, dev in sorted(devices, key=lambda d: _rank(d[0]), reverse=True):
         why = unusable(info, dev)
         if why is None:
-            return dev
-        reasons.append(f"{info.spec} ({info.label}): {why}")
-    raise DeviceFault("no OpenCL device runs the kernels: " + "; ".join(reasons))
+            usable.append((info, dev))
+        else:
+            reasons.append(f"{info.spec} ({info.label}): {why}")
+    if not usable:
+        raise DeviceFault("no OpenCL device runs the kernels: " + "; ".join(reasons))
+    best_kind = [dev for info, dev in usable if _rank(info)[1] == _rank(usable[0][0])[1]]
+    key = tuple(d.int_ptr for d in best_kind)
+    if key not in _DEFAULTS:        # once per process: each asks the cache of verdicts
+        _DEFAULTS[key] = best_kind[0] if len(best_kind) == 1 else fastest_first(best_kind)[0]
+    return _DEFAULTS[key]
+
+
+#: per set of candidate devices, the default device chosen among them (in this process)
+_DEFAULTS: dict[tuple, cl.Device] = {}
 
 
 def unusable(info: DeviceInfo, dev: cl.Device) -> str | None:
@@ -239,17 +252,24 @@ def device_table() -> str:
         best = find_device(None) if not os.environ.get("PYOPENCL_CTX") else None
     except DeviceError:
         best = None
+    from .device_speed import measured_speed, ranking_precision
+    why = {dev.int_ptr: unusable(info, dev) for info, dev in rows}
+    rated = [dev for _, dev in rows if why[dev.int_ptr] is None]
+    precision = ranking_precision(rated)
     lines = []
     for info, dev in rows:
         mark = "*" if best is not None and dev.int_ptr == best.int_ptr else " "
-        why = unusable(info, dev)
         lines.append(f"{mark} {info.spec}  {info.kind:<4} {info.label}"
-                     + (f"\n      NOT USED by default: {why}" if why else ""))
+                     + (f"\n      NOT USED by default: {why[dev.int_ptr]}" if why[dev.int_ptr] else ""))
+        if dev in rated:
+            speed = measured_speed(dev, precision)
+            lines.append("      speed: " + (speed.describe() if speed else "not measured (LRT_CL_PROBE=0, or the program runs at no width)"))
         lines.append(
             f"      {info.platform_version}\n"
             f"      fp64={'yes' if info.fp64 else 'no'}  int64 atomics={'yes' if info.int64_atomics else 'no'}"
             f"  compute units={info.compute_units}  max work-group={info.max_work_group_size}"
             f"  global mem={info.global_mem_bytes / 2**30:.1f} GiB  max alloc={info.max_alloc_bytes / 2**30:.1f} GiB"
             f"  local mem={info.local_mem_bytes // 1024} KiB")
-    lines.append("(* = default device; override with --device P:D, LRT_CL_DEVICE or PYOPENCL_CTX)")
+    lines.append("(* = default device: of the best kind, the fastest by its speed; "
+                 "override with --device P:D, LRT_CL_DEVICE or PYOPENCL_CTX)")
     return "\n".join(lines + runtimes)

@@ -11,10 +11,14 @@ and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where 
 * A child process per width of CANDIDATES builds the program at that width, runs a fixed
   workload on it (`WORKLOADS`) and saves every output buffer; width 1's child first, then
   the others side by side, then they time the workload one at a time.
-* A width is kept where its child finished and its outputs equal width 1's bit for bit; the
-  widest kept width within TIME_MARGIN of the fastest is taken.  A child that dies (a
-  signal, LLVM's abort), fails an OpenCL call or exceeds PROBE_TIMEOUT_S fails that width
-  alone.
+* A width is kept where its child finished and its outputs equal width 1's bit for bit; each
+  kept width then times the family's work at a run's size (the timer of its `WORKLOADS`: for
+  the chains, a run's 16384 chains in the bench's cell, where the compared workload's 1024
+  chains rank the widths otherwise: docs/performance.md, "The width of each program"), and
+  the widest kept width within TIME_MARGIN of the fastest is taken.  Each rate (work per
+  second) is in the verdict, and lrt_cl.device_speed ranks the devices by it.  A simulator
+  times nothing unless there is a choice.  A child that dies (a signal, LLVM's abort), fails
+  an OpenCL call or exceeds PROBE_TIMEOUT_S fails that width alone.
 * A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceFault
   naming the reason).
 
@@ -184,9 +188,11 @@ def _probing(device, program: Program):
 def _probe_now(device, program: Program) -> Verdict:
     tried, outputs, cacheable = {}, {}, True
     with tempfile.TemporaryDirectory(prefix="lrt_cl_widths.") as tmp:
-        for w, (seconds, reason, verdict) in _run_children(tmp, device, program, CANDIDATES).items():
+        for w, (timing, reason, verdict) in _run_children(tmp, device, program, CANDIDATES).items():
             if reason is None:
-                tried[str(w)] = dict(ok=True, seconds=seconds)
+                seconds, units = timing["seconds"], timing["units"]
+                tried[str(w)] = dict(ok=True, seconds=seconds,
+                                     rate=units / seconds if 0 < seconds < float("inf") else None)
                 outputs[w] = _load_outputs(tmp, w)
             else:
                 tried[str(w)] = dict(ok=False, reason=reason)
@@ -215,9 +221,9 @@ def _probe_now(device, program: Program) -> Verdict:
     return verdict
 
 
-#: a wider width is taken unless a narrower one is this much faster (timings of a few
-#: milliseconds differ by 10-30 % from run to run; the widths give the same chains)
-TIME_MARGIN = 0.15
+#: a wider width is taken unless a narrower one is this much faster (the widths give the same
+#: chains; timed at a run's size, a width's best of TIMED_REPEATS varies by a few per cent)
+TIME_MARGIN = 0.05
 
 
 def _fastest(seconds: dict) -> int:
@@ -248,11 +254,12 @@ def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 def _run_children(tmp: str, device, program: Program, widths) -> dict:
     """One child per width: width 1's first, alone (it builds the programs that do not depend
     on the width, which the driver's cache then gives the others), then the others side by
-    side, each with PROBE_TIMEOUT_S to build and run; then, where more than one width gave
-    width 1's outputs, those time their workloads one at a time (TIMING_TIMEOUT_S each), so
-    that no timing shares the cores.  Returns per width tried (seconds, None, True) -- inf
-    seconds where its timing did not end -- or (None, reason, whether the reason is a
-    verdict).  Where width 1 fails, the others are not tried."""
+    side, each with PROBE_TIMEOUT_S to build and run; then the widths that gave width 1's
+    outputs time their work one at a time (TIMING_TIMEOUT_S each), so that no timing shares
+    the cores.  Returns per width tried ({seconds, units}, None, True) -- inf seconds where its
+    timing did not end -- or (None, reason, whether the reason is a verdict).  Where width 1
+    fails, the others are not tried."""
+    from .device import is_simulator, queue_device_info
     with open(os.path.join(tmp, "args.json"), "w") as f:
         json.dump(dict(device=device_spec(device), device_key=device_key(device),
                        program=dataclasses.asdict(program)), f)
@@ -285,11 +292,13 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
                 start(w)
             for w in rest:
                 wait_for(w, "ready")
-        # timed only where there is a choice: the widths whose outputs equal width 1's
+        # the widths whose outputs equal width 1's are timed: where there is a choice, and
+        # for the device's rate (device_speed) where it is no simulator (hundreds of times slower)
         ready = [w for w in procs if mark(w, "ready") and w not in timed_out]
         kept = [w for w in ready if w == first or _same_outputs(tmp, w, first)]
+        rated = not is_simulator(queue_device_info(device))
         for w in ready:
-            timed = len(kept) > 1 and w in kept
+            timed = w in kept and (len(kept) > 1 or rated)
             deadlines[w] = time.monotonic() + TIMING_TIMEOUT_S
             open(os.path.join(tmp, f"w{w}.{'go' if timed else 'skip'}"), "w").close()
             wait_for(w, "done")
@@ -301,11 +310,11 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
     out: dict[int, tuple] = {}
     for w, p in procs.items():
         if mark(w, "ready") and (mark(w, "done") or w in timed_out):
-            seconds = float("inf")
+            timing = dict(seconds=float("inf"), units=0)
             if mark(w, "done"):
                 with open(os.path.join(tmp, f"w{w}.done")) as f:
-                    seconds = float(f.read())
-            out[w] = (seconds, None, True)
+                    timing = json.load(f)
+            out[w] = (timing, None, True)
             continue
         with open(os.path.join(tmp, f"w{w}.err"), errors="replace") as f:
             lines = [x.strip() for x in f.read().splitlines() if x.strip()]
@@ -355,7 +364,25 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
                counts=ens.counts_by_group.copy(), expected=ens.expected_units_by_group.copy())
     if hasattr(ens, "prop"):
         out["proposals"] = ens.prop.get()         # the last step's proposals, valid or not, of every chain
-    return out, lambda: ens.advance(TIMED_STEPS)
+    return out, lambda: _run_size_chains(queue, build, layout)
+
+
+def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any], int]:
+    """The timed work of a chains program: TIMED_STEPS steps of a run's default chains in the
+    bench's default cell (lrt_cl.bench.run_bench), at the default step parameters; and the
+    chain-steps it does."""
+    from .chains import DEFAULT_GROUPS, Chains
+    from .run_config import DEFAULT_CHAINS
+    from .scene import Scene
+    from .start import exact_start
+    scene = Scene.cell(100.0, 0.25)
+    states, _ = exact_start(queue, scene, DEFAULT_CHAINS, seed=12, precision=build.precision)
+    ens = Chains(queue, scene, build, DEFAULT_CHAINS, 6, build.default_params(scene), groups=DEFAULT_GROUPS,
+                 layout=layout, expected=True)
+    ens.set_states(states)
+    ens.advance(2)            # the first launches compile the work-group functions
+    queue.finish()
+    return (lambda: ens.advance(TIMED_STEPS)), DEFAULT_CHAINS * TIMED_STEPS
 
 
 def _reference_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
@@ -370,7 +397,7 @@ def _reference_workload(queue, program: Program, width: int) -> tuple[dict, Call
     plain = ReferenceSampler(queue, scene, program.precision, hole_fraction=0.0, theta_fraction=0.0, lanes=width)
     pw, pb = plain.weights(9, 0, 1 << 12)
     out = dict(weights=w, bins=b, sums=sums, valid=np.int64(valid), plain_weights=pw, plain_bins=pb)
-    return out, lambda: sampler.bin_sums(7, 0, 1 << 16)
+    return out, lambda: ((lambda: sampler.bin_sums(7, 0, 1 << 16)), 1 << 16)
 
 
 def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
@@ -378,9 +405,12 @@ def _quadrature_workload(queue, program: Program, width: int) -> tuple[dict, Cal
     from .scene import Scene
     integrand = quadrature.ArrivalIntegrand(queue, Scene.cell(100.0, 0.025), lanes=width)
     level = quadrature._level(integrand, 2, 2)
-    return dict(z=level["z"], outside=np.int64(level["outside"])), lambda: quadrature._level(integrand, 2, 3)
+    return (dict(z=level["z"], outside=np.int64(level["outside"])),
+            lambda: ((lambda: quadrature._level(integrand, 2, 3)), 1))
 
 
+#: per family: (queue, program, width) -> (the outputs compared between widths, a timer: () ->
+#: (one run of the timed work, the units of work it does: chain-steps, samples, levels))
 WORKLOADS = {"chains": _chains_workload, "reference": _reference_workload, "quadrature": _quadrature_workload}
 
 
@@ -446,8 +476,11 @@ def _child(tmp: str, width: int) -> None:
         if os.getppid() != parent or time.monotonic() > deadline:
             sys.exit("the probe's parent is gone")
         time.sleep(0.01)
-    seconds = _best_seconds(queue, timed) if os.path.exists(go) else 0.0
-    _put(tmp, f"w{width}.done", lambda f: f.write(repr(seconds).encode()))
+    seconds, units = 0.0, 0
+    if os.path.exists(go):
+        work, units = timed()
+        seconds = _best_seconds(queue, work)
+    _put(tmp, f"w{width}.done", lambda f: f.write(json.dumps(dict(seconds=seconds, units=units)).encode()))
 
 
 def _put(tmp: str, name: str, write) -> None:

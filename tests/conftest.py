@@ -117,6 +117,20 @@ def pytest_configure(config):
     # environment the workers inherit
     if not os.environ.get(ENV_SESSION):
         os.environ[ENV_SESSION] = tempfile.mkdtemp(prefix="lrt_cl_test_session.")
+    if not hasattr(config, "workerinput"):
+        _choose_the_default_device()
+
+
+def _choose_the_default_device():
+    """The default device is chosen by measured speed (lrt_cl.device_speed, cached with the
+    width verdicts): measured here, in the first process, while the machine is quiet, before
+    the workers start and ask for it."""
+    from lrt_cl.device import find_device
+    from lrt_cl.errors import DeviceError
+    try:
+        find_device(None)
+    except DeviceError:
+        pass                # said by the tests that need a device
 
 
 ENV_SESSION = "LRT_CL_TEST_SESSION"

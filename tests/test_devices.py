@@ -118,7 +118,7 @@ def _fake_children(monkeypatch, behaviour):
                     break
             else:
                 np.savez(os.path.join(tmp, f"w{w}.npz"), state=b)
-                out[w] = ({1: 3.0, 16: 1.0, 8: 2.0}[w], None, True)
+                out[w] = (dict(seconds={1: 3.0, 16: 1.0, 8: 2.0}[w], units=6), None, True)
         return out
     monkeypatch.setattr(widths, "_run_children", run_children)
     return asked
@@ -168,10 +168,18 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
     """The real children on this device: the walk kernel of metropolis-T1 in float32 and the
     quadrature, at every candidate width; a verdict for each width, width 1 always kept."""
     from lrt_cl import widths
+    from lrt_cl.run_config import DEFAULT_CHAINS
     for prog in (widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32")), widths.Program("quadrature", "f64")):
         verdict = widths.probe(queue.device, prog)
         assert set(verdict.tried) == {"1", "16", "8"} and verdict.tried["1"]["ok"]
         assert verdict.width in (1, 8, 16) and verdict.tried[str(verdict.width)]["ok"]
+        # every width kept is timed (the default device is no simulator), its rate its work per second
+        for t in verdict.tried.values():
+            assert not t["ok"] or (t["rate"] > 0 and t["seconds"] > 0)
+        if prog.family == "chains":
+            # a run's chains, TIMED_STEPS steps: the rate is chain-steps per second
+            t = verdict.tried[str(verdict.width)]
+            assert t["rate"] * t["seconds"] == pytest.approx(DEFAULT_CHAINS * widths.TIMED_STEPS)
     assert len(json.load(open(widths.cache_file()))) == 2
 
 

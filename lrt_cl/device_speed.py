@@ -1,0 +1,60 @@
+"""A device's speed on a run's own kind of work, by which the default device is chosen.
+
+The devices of one kind (a machine's CPU implementations: Intel's runtime, Debian's PoCL, the
+pip PoCL) differ in speed by up to 2x, and which one is fastest is a property of the machine
+and its drivers, never of their names; so it is measured.  The measurement is the width probe's
+own (lrt_cl.widths): the rate, in chain-steps per second, at which the probe timed the program
+of RANKING_VARIANT at the width it took, on a run's 16384 chains in the bench's default cell
+(the rows of `lrt-cl bench --variants full`).  It is cached with the probe's verdict, so that
+every process of a machine (the test suite's workers, a sweep's runs) ranks the devices alike,
+and `lrt-cl devices --recheck` measures anew.
+
+The choice is one device per machine, not one per program: a run holds all its buffers (the
+chains, the reference's histograms) in one context, and a sweep compares the variants' error
+against seconds, which must be seconds of one device.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from .variants import StepBuild, get_variant
+
+#: the variant whose run ranks the devices: the preprint's method (variant 1)
+RANKING_VARIANT = "full"
+
+
+@dataclasses.dataclass(frozen=True)
+class Speed:
+    """A device's measured rate on the ranking program."""
+    chain_steps_per_s: float
+    program: str          # widths.Program.label()
+    width: int
+
+    def describe(self) -> str:
+        return f"{self.chain_steps_per_s:.3g} chain-steps/s ({self.program}, width {self.width}, a run's chains)"
+
+
+def ranking_precision(devices) -> str:
+    """f64 where every device has float64 (each is ranked on the same work), else f32."""
+    return "f64" if all(d.double_fp_config for d in devices) else "f32"
+
+
+def measured_speed(device, precision: str) -> Speed | None:
+    """The device's rate on RANKING_VARIANT's program in `precision` (probed once, cached);
+    None where the program runs at no width or the probe timed nothing (LRT_CL_PROBE=0)."""
+    from .widths import chains_program, probe
+    program = chains_program(StepBuild(get_variant(RANKING_VARIANT), precision))
+    verdict = probe(device, program)
+    if not verdict.runs:
+        return None
+    rate = verdict.tried.get(str(verdict.width), {}).get("rate")
+    return Speed(float(rate), program.label(), verdict.width) if rate else None
+
+
+def fastest_first(devices) -> list:
+    """`devices` ordered by measured speed, fastest first; those with no measurement after the
+    others, in the order given (a stable sort)."""
+    precision = ranking_precision(devices)
+    speeds = [measured_speed(d, precision) for d in devices]
+    order = sorted(range(len(devices)), key=lambda i: -speeds[i].chain_steps_per_s if speeds[i] else float("inf"))
+    return [devices[i] for i in order]
