@@ -10,7 +10,13 @@ timed batches.  Rows are appended to `--out` (JSON lines) as they are measured, 
 start skips the rows already there, so the sweep resumes where it was stopped.
 
     python experiments/width_table.py [--devices 0:0,2:0] [--rounds 2] [--repeats 5] [--out rows.jsonl]
-    python experiments/width_table.py --table rows.jsonl     # the markdown table of the rows
+    python experiments/width_table.py --table rows.jsonl [--probes probes.jsonl]   # the markdown table
+
+``--probe-out probes.jsonl`` probes every program afresh instead (no cached verdict read or
+written), each in turn on a quiet machine, and records the width taken, what each width gave and
+the probe's wall time; ``--table`` then adds that probe's width and its loss.  With
+``--cold``, the drivers' own binary caches are emptied too (a PoCL cache folder of its own,
+lrt_cl's program cache off): what a first run on a new machine pays.
 """
 import argparse
 import json
@@ -73,7 +79,40 @@ def measure(devices, rounds, repeats, out):
                                   f"{r['steps_per_s']:.3g} steps/s (probe: {verdict.width})", flush=True)
 
 
-def table(path):
+def probe_afresh(devices, out, cold=False):
+    import tempfile
+    import time
+
+    from lrt_cl.chains import walks
+    from lrt_cl.device import get_queue, queue_info
+    from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
+    from lrt_cl.widths import _probe_now, chains_program
+    if cold:
+        os.environ["POCL_CACHE_DIR"] = tempfile.mkdtemp(prefix="lrt_cl_pocl_cache.")
+        os.environ["LRT_CL_PROGRAM_CACHE"] = "0"
+    done = set()
+    if os.path.exists(out):
+        with open(out) as f:
+            done = {tuple(json.loads(x)["key"]) for x in f if x.strip()}
+    for spec in devices:
+        q = get_queue(spec)
+        info = queue_info(q)
+        for prec in ("f64", "f32"):
+            for name in VARIANT_NAMES:
+                for walk in ((False, True) if walks(get_variant(name)) else (False,)):
+                    key = (info.label, name, prec, "walk" if walk else "split")
+                    if key in done:
+                        continue
+                    t = time.perf_counter()
+                    verdict = _probe_now(q.device, chains_program(StepBuild(get_variant(name), prec), walk))
+                    row = dict(key=key, width=verdict.width, tried=verdict.tried, wall_s=time.perf_counter() - t,
+                               cold=cold)
+                    with open(out, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+                    print(f"{spec} {' '.join(key[1:])}: width {verdict.width} ({row['wall_s']:.1f} s)", flush=True)
+
+
+def table(path, probes=None):
     """Markdown rows: per program, steps/s per width (median over rounds of the rows' medians,
     and the range of every timed batch), the best width, the probe's, and its cost."""
     rows = {}
@@ -82,8 +121,13 @@ def table(path):
             if line.strip():
                 r = json.loads(line)
                 rows.setdefault((r["device"], r["variant"], r["precision"], r["layout"]), []).append(r)
-    print("| device | variant | precision | layout | w=1 | w=8 | w=16 | best | probe | probe's loss |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    fresh = {}
+    if probes:
+        with open(probes) as f:
+            fresh = {tuple(r["key"]): r for r in map(json.loads, filter(str.strip, f))}
+    print("| device | variant | precision | layout | w=1 | w=8 | w=16 | best | old probe | its loss |"
+          + (" probe | its loss |" if fresh else ""))
+    print("|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if fresh else ""))
     for (dev, var, prec, lay), rs in rows.items():
         med, cells = {}, {}
         for w in WIDTHS:
@@ -96,9 +140,15 @@ def table(path):
             cells[w] = f"{med[w]:.3g} ({lo:.3g}-{hi:.3g})"
         best = max(med, key=med.get)
         pw = rs[0]["probe_width"]
-        loss = f"{1 - med[pw] / med[best]:.0%}" if pw in med else "-"
+        def loss(w, med=med, best=best):
+            return f"{1 - med[w] / med[best]:.0%}" if w in med else "-"
         short = dev.split(" / ")[0]
-        print(f"| {short} | {var} | {prec} | {lay} | {cells[1]} | {cells[8]} | {cells[16]} | {best} | {pw} | {loss} |")
+        line = (f"| {short} | {var} | {prec} | {lay} | {cells[1]} | {cells[8]} | {cells[16]} | {best} | {pw} "
+                f"| {loss(pw)} |")
+        new = fresh.get((dev, var, prec, lay))
+        if fresh:
+            line += f" {new['width']} | {loss(new['width'])} |" if new else " - | - |"
+        print(line)
 
 
 def main(argv=None):
@@ -108,9 +158,15 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", default="width_table.jsonl")
     p.add_argument("--table", metavar="ROWS", default=None, help="print the markdown table of ROWS and stop")
+    p.add_argument("--probes", default=None, help="with --table: the rows of a --probe-out run")
+    p.add_argument("--probe-out", default=None, help="probe every program afresh, rows to this file")
+    p.add_argument("--cold", action="store_true", help="with --probe-out: the drivers' binary caches emptied")
     a = p.parse_args(argv)
     if a.table:
-        table(a.table)
+        table(a.table, a.probes)
+        return 0
+    if a.probe_out:
+        probe_afresh(a.devices.split(","), a.probe_out, a.cold)
         return 0
     measure(a.devices.split(",") if a.devices else None, a.rounds, a.repeats, a.out)
     return 0
