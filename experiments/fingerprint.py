@@ -1,8 +1,12 @@
 """A fingerprint of the chains, their caches and the probes, for a refactor that must
 not change a bit: every variant x precision x layout (fused, split at widths 16 and 8,
-walk) on two cells, 128 chains from exact_start, 12 steps.  Run it on the code before
-and after (a git worktree of the old commit, with PYTHONPATH pointing into it) and
-compare the two files.
+walk) on two cells, 128 chains from exact_start, 12 steps; and on each cell the
+quadrature reference, a Monte Carlo reference of a few blocks in each precision, a
+pilot's tuned time step (tune_time_step) of a MALA and a random-walk variant, and one
+plan row at a tiny size (its fields that no clock decides: the pilot's steps and the
+costs follow the seconds it ran).  Run it on the code before and after (a git worktree
+of the old commit, with PYTHONPATH pointing into it) on one pinned device
+(PYOPENCL_CTX=P:D) and compare the two files.
 
     PYTHONPATH=$PWD python experiments/fingerprint.py OUT.npz [--precisions f64]
     python experiments/fingerprint.py --compare BEFORE.npz AFTER.npz
@@ -62,7 +66,40 @@ def fingerprint(path, precisions=("f64", "f32")):
                 if v.needs_stencil:
                     out.update({f"{key}-{f}": x for f, x in ens.chart_derivatives(states).items()})
                 print(key, flush=True)
+        out.update(references_and_tuning(queue, sc, cell, states))
+        print(cell, "references, pilot, plan", flush=True)
     np.savez(path, **out)
+
+
+#: a plan row's fields that no clock decides
+PLAN_FIELDS = ("variant", "precision", "estimator", "cell", "step_scale", "delta_max", "time_step", "chains")
+
+
+def references_and_tuning(queue, sc, cell, states) -> dict:
+    from lrt_cl.planner import plan
+    from lrt_cl.quadrature import quadrature_reference
+    from lrt_cl.reference import mc_reference
+    from lrt_cl.step_params import StepParams
+    from lrt_cl.tuning import tune_time_step
+    from lrt_cl.variants import StepBuild, get_variant
+    out = {}
+    quad = quadrature_reference(sc, queue)
+    for f in ("rho", "rho_err", "eps_est"):
+        out[f"{cell}-quadrature-{f}"] = np.asarray(quad[f])
+    for prec in ("f64", "f32"):
+        mc = mc_reference(scene=sc, samples=1 << 18, precision=prec, seed=3, batches=4, queue=queue, cache=False,
+                          progress=False)
+        for f in ("rho", "rho_err", "sums_by_batch", "valid_fraction"):
+            out[f"{cell}-mc-{prec}-{f}"] = np.asarray(mc[f])
+    for name in ("nodiv", "metropolis"):
+        build = StepBuild(get_variant(name), "f64")
+        pilot = tune_time_step(queue, sc, build, StepParams.defaults(sc, "f64", 0.5), states[:64], seed=4)
+        trace = [x for t in pilot["trace"] for x in t]
+        out[f"{cell}-pilot-{name}"] = np.array([pilot["dt"], pilot["acceptance"], *trace])
+    rows = plan(sc, 1e-2, variants=[get_variant("metropolis")], precisions=("f64",), pilot_seconds=0.2, chains=256,
+                queue=queue)
+    out[f"{cell}-plan"] = np.array(repr([{k: r.get(k) for k in PLAN_FIELDS} for r in rows]))
+    return out
 
 
 def compare(before, after) -> int:

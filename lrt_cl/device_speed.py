@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from .variants import StepBuild, get_variant
+from .variants import VARIANTS, StepBuild
 
-#: the variant whose run ranks the devices: the preprint's method (variant 1)
-RANKING_VARIANT = "full"
+#: the variant whose run ranks the devices: the preprint's method (variant 1, "full")
+RANKING_VARIANT = next(v for v in VARIANTS if v.number == 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,7 +43,7 @@ def measured_speed(device, precision: str) -> Speed | None:
     """The device's rate on RANKING_VARIANT's program in `precision` (probed once, cached);
     None where the program runs at no width or the probe timed nothing (LRT_CL_PROBE=0)."""
     from .widths import chains_program, probe
-    program = chains_program(StepBuild(get_variant(RANKING_VARIANT), precision))
+    program = chains_program(StepBuild(RANKING_VARIANT, precision))
     verdict = probe(device, program)
     if not verdict.runs:
         return None

@@ -370,16 +370,18 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
 def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any], int]:
     """The timed work of a chains program: TIMED_STEPS steps of a run's default chains in the
     bench's default cell (lrt_cl.bench.run_bench), at the default step parameters; and the
-    chain-steps it does."""
+    chain-steps it does.  The chains start from PROBE_CHAINS exact states, each taken by
+    DEFAULT_CHAINS / PROBE_CHAINS chains of streams of their own (the work of a step is that
+    of exact states; drawing all of them costs a second a width in float64)."""
     from .chains import DEFAULT_GROUPS, Chains
     from .run_config import DEFAULT_CHAINS
     from .scene import Scene
     from .start import exact_start
     scene = Scene.cell(100.0, 0.25)
-    states, _ = exact_start(queue, scene, DEFAULT_CHAINS, seed=12, precision=build.precision)
+    states, _ = exact_start(queue, scene, PROBE_CHAINS, seed=12, precision=build.precision)
     ens = Chains(queue, scene, build, DEFAULT_CHAINS, 6, build.default_params(scene), groups=DEFAULT_GROUPS,
                  layout=layout, expected=True)
-    ens.set_states(states)
+    ens.set_states(np.resize(states, (DEFAULT_CHAINS, states.shape[1])))
     ens.advance(2)            # the first launches compile the work-group functions
     queue.finish()
     return (lambda: ens.advance(TIMED_STEPS)), DEFAULT_CHAINS * TIMED_STEPS
