@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SOURCES := pyproject.toml $(wildcard lrt_cl/*.py kernels/*.cl kernels/*.h)
 # Debian's PoCL (pocl-opencl-icd, 3.1) beside the pip build (3.0): measured faster
-# and the default device where present (docs/performance.md, "PoCL builds"); and Oclgrind,
+# (docs/performance.md, "PoCL builds"; the default device is the fastest measured); and Oclgrind,
 # the OpenCL simulator under which make test checks the GPU path (tests/test_oclgrind.py;
 # never a default device).  make installs both where it can (root, apt-get); SYSTEM_POCL=0
 # turns that off.  A failed install is tried once: its log stays in $(APT_FAILED) until removed.

@@ -22,19 +22,37 @@ DEVICES = [(info.spec, info.label, info.fp64) for info, _ in list_devices()
            if info.spec in {spec for spec, _ in _test_devices(all_devices=True)}]
 CASES = [(spec, name, prec) for spec, _, fp64 in DEVICES for prec in (("f64", "f32") if fp64 else ("f32",))
          for name in VARIANT_NAMES]
+#: on a device other than the default, make test runs these variants of the matrix (make test-full
+#: all nine): a split step with the divergence term (and, in float32, its float64 program), one
+#: with the gradient alone, the walk, and an unadjusted variant.  A case on a device that the
+#: suite's other tests have not built on compiles and probes every program of the case (about
+#: 40 s on Debian's PoCL here); the nine on a second device would add 5-6 minutes to a cold suite.
+OTHER_DEVICE_VARIANTS = ("full", "nodiv", "metropolis-T1", "nomala")
+DEFAULT_SPECS = {spec for spec, _ in _test_devices(all_devices=False)}
+
+
+def _case_param(spec, variant, precision):
+    slow = spec not in DEFAULT_SPECS and variant not in OTHER_DEVICE_VARIANTS
+    return pytest.param(spec, variant, precision, id=f"{spec}-{variant}-{precision}",
+                        marks=[pytest.mark.slow] if slow else [])
 
 
 @pytest.fixture(scope="module")
-def results():
+def results(request):
+    # the cases this session runs (the others are deselected or skipped as slow), each once
+    chosen = sorted({tuple(item.callspec.params[k] for k in ("spec", "variant", "precision"))
+                     for item in request.session.items
+                     if item.originalname == "test_every_layout_runs" and not item.get_closest_marker("skip")})
+
     def compute():
         # two children at a time: most of a case is the single-threaded kernel build
         with ThreadPoolExecutor(max_workers=2) as pool:
-            futures = {case: pool.submit(check_case, *case, DEFAULT_CHAINS) for case in CASES}
+            futures = {case: pool.submit(check_case, *case, DEFAULT_CHAINS) for case in chosen}
             return {case: f.result() for case, f in futures.items()}
     return once_per_session("device_matrix", compute)
 
 
-@pytest.mark.parametrize("spec,variant,precision", CASES, ids=[f"{s}-{v}-{p}" for s, v, p in CASES])
+@pytest.mark.parametrize("spec,variant,precision", [_case_param(*case) for case in CASES])
 def test_every_layout_runs(results, spec, variant, precision):
     label = dict((s, lab) for s, lab, _ in DEVICES)[spec]
     r = results[(spec, variant, precision)]
