@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 import statistics
 import time
+import warnings
 
 import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
 from .chains import Layout, walks
-from .device import get_queue, list_devices, local_size_for, queue_info
+from .device import get_queue, list_devices, local_size_for, queue_info, unusable
 from .kernel_build import PRECISIONS, kernel
 from .progress import Progress
 from .run_config import DEFAULT_CHAINS
@@ -283,7 +284,15 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
     if devices in (None, []):
         queues = [get_queue(None)]
     elif devices == "all":
-        queues = [get_queue(i.spec) for i, _ in list_devices()]
+        # every device that runs the kernels: a simulator, or a device that builds nothing, is skipped
+        # with its reason (named, as --device P:D, it is benched or refused)
+        queues = []
+        for info, dev in list_devices():
+            why = unusable(info, dev)
+            if why is None:
+                queues.append(get_queue(info.spec))
+            else:
+                warnings.warn(f"bench: {info.spec} ({info.label}) skipped: {why}", RuntimeWarning, stacklevel=2)
     else:
         queues = [get_queue(d) for d in devices]
     rows: list[dict] = []

@@ -263,7 +263,8 @@ def device_table() -> str:
                      + (f"\n      NOT USED by default: {why[dev.int_ptr]}" if why[dev.int_ptr] else ""))
         if dev in rated:
             speed = measured_speed(dev, precision)
-            lines.append("      speed: " + (speed.describe() if speed else "not measured (LRT_CL_PROBE=0, or the program runs at no width)"))
+            lines.append("      speed: " + (speed.describe() if speed else
+                                        "not measured (LRT_CL_PROBE=0, or the program runs at no width)"))
         lines.append(
             f"      {info.platform_version}\n"
             f"      fp64={'yes' if info.fp64 else 'no'}  int64 atomics={'yes' if info.int64_atomics else 'no'}"

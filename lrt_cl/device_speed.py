@@ -55,6 +55,8 @@ def fastest_first(devices) -> list:
     """`devices` ordered by measured speed, fastest first; those with no measurement after the
     others, in the order given (a stable sort)."""
     precision = ranking_precision(devices)
-    speeds = [measured_speed(d, precision) for d in devices]
-    order = sorted(range(len(devices)), key=lambda i: -speeds[i].chain_steps_per_s if speeds[i] else float("inf"))
-    return [devices[i] for i in order]
+    rates = []
+    for d in devices:
+        speed = measured_speed(d, precision)
+        rates.append(-speed.chain_steps_per_s if speed else float("inf"))
+    return [devices[i] for i in sorted(range(len(devices)), key=rates.__getitem__)]

@@ -82,3 +82,23 @@ def test_devices_stars_the_fastest_device_it_lists(capsys):
     rivals = [r["speed"] for r in rows if r["kind"] == star["kind"] and r["speed"] is not None]
     assert star["speed"] is not None, out
     assert star["speed"] == max(rivals), out
+
+
+def test_bench_on_every_device_takes_those_that_run_the_kernels():
+    """`lrt-cl bench --device all` benches each device that runs the kernels and says why it
+    skips the others (a simulator, a device that builds nothing), instead of failing on them."""
+    import warnings
+
+    from conftest import excluded_devices
+
+    from lrt_cl.bench import run_bench
+    from lrt_cl.device import is_simulator, unusable
+    runs = [i.label for i, d in list_devices() if unusable(i, d) is None]
+    skipped = [i.label for i, d in list_devices() if is_simulator(i)] + [label for _, label, _ in excluded_devices()]
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        rows = run_bench(variants=["metropolis-T1"], precisions=["f32"], devices="all", chains=256, steps=2,
+                         repeats=1, numpy_peer=False, jax_peer=False, emit=lambda r: None, progress=False)
+    assert sorted({r["device"] for r in rows}) == sorted(runs)
+    text = " ".join(str(w.message) for w in said)
+    assert all(f"({label}) skipped" in text for label in skipped), text
