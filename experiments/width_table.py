@@ -79,7 +79,7 @@ def measure(devices, rounds, repeats, out):
                                   f"{r['steps_per_s']:.3g} steps/s (probe: {verdict.width})", flush=True)
 
 
-def probe_afresh(devices, out, cold=False):
+def probe_afresh(devices, out, cold=False, programs=None):
     import tempfile
     import time
 
@@ -101,7 +101,7 @@ def probe_afresh(devices, out, cold=False):
             for name in VARIANT_NAMES:
                 for walk in ((False, True) if walks(get_variant(name)) else (False,)):
                     key = (info.label, name, prec, "walk" if walk else "split")
-                    if key in done:
+                    if key in done or (programs and ":".join(key[1:]) not in programs):
                         continue
                     t = time.perf_counter()
                     verdict = _probe_now(q.device, chains_program(StepBuild(get_variant(name), prec), walk))
@@ -161,12 +161,14 @@ def main(argv=None):
     p.add_argument("--probes", default=None, help="with --table: the rows of a --probe-out run")
     p.add_argument("--probe-out", default=None, help="probe every program afresh, rows to this file")
     p.add_argument("--cold", action="store_true", help="with --probe-out: the drivers' binary caches emptied")
+    p.add_argument("--programs", default=None,
+                   help="with --probe-out: only these, comma-separated variant:precision:layout (split or walk)")
     a = p.parse_args(argv)
     if a.table:
         table(a.table, a.probes)
         return 0
     if a.probe_out:
-        probe_afresh(a.devices.split(","), a.probe_out, a.cold)
+        probe_afresh(a.devices.split(","), a.probe_out, a.cold, a.programs.split(",") if a.programs else None)
         return 0
     measure(a.devices.split(",") if a.devices else None, a.rounds, a.repeats, a.out)
     return 0

@@ -368,12 +368,13 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
 
 
 def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any], int]:
-    """The timed work of a chains program: TIMED_STEPS steps of a run's default chains in the
-    bench's default cell (lrt_cl.bench.run_bench), at the default step parameters; and the
-    chain-steps it does.  The chains start from PROBE_CHAINS exact states, each taken by
+    """The timed work of a chains program: TIMED_STEPS steps (a walk program: one launch of
+    the walk, WALK_STEPS: fewer are a launch's overhead more than its steps) of a run's default
+    chains in the bench's default cell (lrt_cl.bench.run_bench), at the default step
+    parameters; and the chain-steps it does.  The chains start from PROBE_CHAINS exact states, each taken by
     DEFAULT_CHAINS / PROBE_CHAINS chains of streams of their own (the work of a step is that
     of exact states; drawing all of them costs a second a width in float64)."""
-    from .chains import DEFAULT_GROUPS, Chains
+    from .chains import DEFAULT_GROUPS, WALK_STEPS, Chains
     from .run_config import DEFAULT_CHAINS
     from .scene import Scene
     from .start import exact_start
@@ -384,7 +385,8 @@ def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any]
     ens.set_states(np.resize(states, (DEFAULT_CHAINS, states.shape[1])))
     ens.advance(2)            # the first launches compile the work-group functions
     queue.finish()
-    return (lambda: ens.advance(TIMED_STEPS)), DEFAULT_CHAINS * TIMED_STEPS
+    steps = WALK_STEPS if layout.walk_steps and layout.walk_steps > 1 else TIMED_STEPS
+    return (lambda: ens.advance(steps)), DEFAULT_CHAINS * steps
 
 
 def _reference_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:

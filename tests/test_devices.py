@@ -195,9 +195,12 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
         for t in verdict.tried.values():
             assert not t["ok"] or (t["rate"] > 0 and t["seconds"] > 0)
         if prog.family == "chains":
-            # a run's chains, TIMED_STEPS steps: the rate is chain-steps per second
+            # a run's chains, one launch of the walk (TIMED_STEPS steps of the split step): the
+            # rate is chain-steps per second
+            from lrt_cl.chains import WALK_STEPS
             t = verdict.tried[str(verdict.width)]
-            assert t["rate"] * t["seconds"] == pytest.approx(DEFAULT_CHAINS * widths.TIMED_STEPS)
+            steps = WALK_STEPS if prog.walk else widths.TIMED_STEPS
+            assert t["rate"] * t["seconds"] == pytest.approx(DEFAULT_CHAINS * steps)
     assert len(json.load(open(widths.cache_file()))) == 2
 
 
