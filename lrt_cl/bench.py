@@ -17,6 +17,7 @@ import pyopencl.array as cla
 
 from .chains import Layout, walks
 from .device import get_queue, list_devices, local_size_for, queue_info, unusable
+from .errors import DeviceFault
 from .kernel_build import PRECISIONS, kernel
 from .progress import Progress
 from .run_config import DEFAULT_CHAINS
@@ -293,6 +294,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
                 queues.append(get_queue(info.spec))
             else:
                 warnings.warn(f"bench: {info.spec} ({info.label}) skipped: {why}", RuntimeWarning, stacklevel=2)
+        if not queues:
+            raise DeviceFault("bench: no OpenCL device runs the kernels (lrt-cl devices says why)")
     else:
         queues = [get_queue(d) for d in devices]
     rows: list[dict] = []

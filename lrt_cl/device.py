@@ -143,27 +143,36 @@ def find_device(spec: str | None = None) -> cl.Device | None:
 
 
 def _best(devices) -> cl.Device:
-    """The default device (rule 4 above): of those that run the kernels (`unusable`), the
-    fastest of the best kind."""
+    """The default device (rule 4 above): the fastest of `_candidates`."""
     from .device_speed import fastest_first
-    reasons, usable = [], []
-    for info, dev in sorted(devices, key=lambda d: _rank(d[0]), reverse=True):
-        why = unusable(info, dev)
-        if why is None:
-            usable.append((info, dev))
-        else:
-            reasons.append(f"{info.spec} ({info.label}): {why}")
-    if not usable:
-        raise DeviceFault("no OpenCL device runs the kernels: " + "; ".join(reasons))
-    best_kind = [dev for info, dev in usable if _rank(info)[1] == _rank(usable[0][0])[1]]
-    key = tuple(d.int_ptr for d in best_kind)
+    candidates = _candidates(devices)
+    key = tuple(d.int_ptr for d in candidates)
     if key not in _DEFAULTS:        # once per process: each asks the cache of verdicts
-        _DEFAULTS[key] = best_kind[0] if len(best_kind) == 1 else fastest_first(best_kind)[0]
+        _DEFAULTS[key] = candidates[0] if len(candidates) == 1 else fastest_first(candidates)[0]
     return _DEFAULTS[key]
 
 
 #: per set of candidate devices, the default device chosen among them (in this process)
 _DEFAULTS: dict[tuple, cl.Device] = {}
+
+
+def _candidates(devices) -> list:
+    """The devices the default is chosen from: those of the best kind that has a device
+    running the kernels (`unusable`), in _rank order; the devices of a lesser kind are not
+    asked.  DeviceFault, naming each device's reason, where none runs them."""
+    reasons = []
+    ranked = sorted(devices, key=lambda d: _rank(d[0]), reverse=True)
+    for kind in dict.fromkeys(_rank(info)[1] for info, _ in ranked):
+        usable = []
+        for info, dev in (d for d in ranked if _rank(d[0])[1] == kind):
+            why = unusable(info, dev)
+            if why is None:
+                usable.append(dev)
+            else:
+                reasons.append(f"{info.spec} ({info.label}): {why}")
+        if usable:
+            return usable
+    raise DeviceFault("no OpenCL device runs the kernels: " + "; ".join(reasons))
 
 
 def unusable(info: DeviceInfo, dev: cl.Device) -> str | None:
@@ -254,7 +263,11 @@ def device_table() -> str:
         best = None
     from .device_speed import measured_speed, ranking_precision
     why = {dev.int_ptr: unusable(info, dev) for info, dev in rows}
-    rated = [dev for _, dev in rows if why[dev.int_ptr] is None]
+    try:          # the devices the star was chosen from by these speeds (one alone: no speed asked)
+        rated = _candidates(rows)
+    except DeviceFault:
+        rated = []
+    rated = rated if len(rated) > 1 else []
     precision = ranking_precision(rated)
     lines = []
     for info, dev in rows:

@@ -4,8 +4,9 @@ The devices of one kind (a machine's CPU implementations: Intel's runtime, Debia
 pip PoCL) differ in speed by up to 2x, and which one is fastest is a property of the machine
 and its drivers, never of their names; so it is measured.  The measurement is the width probe's
 own (lrt_cl.widths): the rate, in chain-steps per second, at which the probe timed the program
-of RANKING_VARIANT at the width it took, on a run's 16384 chains in the bench's default cell
-(the rows of `lrt-cl bench --variants full`).  It is cached with the probe's verdict, so that
+of RANKING_VARIANT at the width it took, on a run's chains in the bench's default cell, at the
+default step parameters (the bench pilots its time step first: docs/performance.md, "The
+default device and the width of each program").  It is cached with the probe's verdict, so that
 every process of a machine (the test suite's workers, a sweep's runs) ranks the devices alike,
 and `lrt-cl devices --recheck` measures anew.
 
@@ -35,15 +36,22 @@ class Speed:
 
 
 def ranking_precision(devices) -> str:
-    """f64 where every device has float64 (each is ranked on the same work), else f32."""
+    """f64 where every device has float64, else f32 (each device is ranked on the same work)."""
     return "f64" if all(d.double_fp_config for d in devices) else "f32"
+
+
+def ranking_build(precision: str) -> StepBuild:
+    """The step build the devices are ranked on: in f32 the all-float32 one, which a device
+    without float64 runs too (a float32 step otherwise takes its divergence term in float64)."""
+    build = StepBuild(RANKING_VARIANT, precision)
+    return build.all_float32() if precision == "f32" else build
 
 
 def measured_speed(device, precision: str) -> Speed | None:
     """The device's rate on RANKING_VARIANT's program in `precision` (probed once, cached);
     None where the program runs at no width or the probe timed nothing (LRT_CL_PROBE=0)."""
     from .widths import chains_program, probe
-    program = chains_program(StepBuild(RANKING_VARIANT, precision))
+    program = chains_program(ranking_build(precision))
     verdict = probe(device, program)
     if not verdict.runs:
         return None

@@ -14,11 +14,12 @@ and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where 
 * A width is kept where its child finished and its outputs equal width 1's bit for bit; each
   kept width then times the family's work at a run's size (the timer of its `WORKLOADS`: for
   the chains, a run's 16384 chains in the bench's cell, where the compared workload's 1024
-  chains rank the widths otherwise: docs/performance.md, "The width of each program"), and
-  the widest kept width within TIME_MARGIN of the fastest is taken.  Each rate (work per
-  second) is in the verdict, and lrt_cl.device_speed ranks the devices by it.  A simulator
-  times nothing unless there is a choice.  A child that dies (a signal, LLVM's abort), fails
-  an OpenCL call or exceeds PROBE_TIMEOUT_S fails that width alone.
+  chains rank the widths otherwise: docs/performance.md, "The default device and the width
+  of each program"), and the widest kept width within TIME_MARGIN of the fastest is taken.
+  Each rate (work per second) is in the verdict, and lrt_cl.device_speed ranks the devices
+  by it.  A simulator times nothing and takes the widest kept width.  A child that dies (a
+  signal, LLVM's abort), fails an OpenCL call or exceeds PROBE_TIMEOUT_S fails that width
+  alone; one whose timing does not end leaves the verdict uncached.
 * A program whose width 1 fails does not run on the device (`ProgramFails`, a DeviceFault
   naming the reason).
 
@@ -95,8 +96,9 @@ class Program:
 
 @dataclasses.dataclass(frozen=True)
 class Verdict:
-    """What the probe found: the width taken, and per width tried "ok" with its seconds or
-    the reason it failed."""
+    """What the probe found: the width taken, and per width tried "ok" with the seconds of one
+    run of its timed work and its rate (work per second; None where it was not timed), or the
+    reason it failed."""
     width: int
     tried: dict
 
@@ -193,6 +195,9 @@ def _probe_now(device, program: Program) -> Verdict:
                 seconds, units = timing["seconds"], timing["units"]
                 tried[str(w)] = dict(ok=True, seconds=seconds,
                                      rate=units / seconds if 0 < seconds < float("inf") else None)
+                # a timing that did not end (a loaded machine, an error in the run-size set-up) is
+                # no verdict: probed again next time
+                cacheable &= seconds < float("inf")
                 outputs[w] = _load_outputs(tmp, w)
             else:
                 tried[str(w)] = dict(ok=False, reason=reason)
@@ -292,13 +297,14 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
                 start(w)
             for w in rest:
                 wait_for(w, "ready")
-        # the widths whose outputs equal width 1's are timed: where there is a choice, and
-        # for the device's rate (device_speed) where it is no simulator (hundreds of times slower)
+        # the widths whose outputs equal width 1's are timed (the device's rate, device_speed,
+        # is the taken one's), but not on a simulator: hundreds of times slower, and no speed of a
+        # device; there the widest kept width is taken
         ready = [w for w in procs if mark(w, "ready") and w not in timed_out]
         kept = [w for w in ready if w == first or _same_outputs(tmp, w, first)]
-        rated = not is_simulator(queue_device_info(device))
+        simulated = is_simulator(queue_device_info(device))
         for w in ready:
-            timed = w in kept and (len(kept) > 1 or rated)
+            timed = w in kept and not simulated
             deadlines[w] = time.monotonic() + TIMING_TIMEOUT_S
             open(os.path.join(tmp, f"w{w}.{'go' if timed else 'skip'}"), "w").close()
             wait_for(w, "done")
@@ -374,7 +380,7 @@ def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any]
     parameters; and the chain-steps it does.  The chains start from PROBE_CHAINS exact states, each taken by
     DEFAULT_CHAINS / PROBE_CHAINS chains of streams of their own (the work of a step is that
     of exact states; drawing all of them costs a second a width in float64)."""
-    from .chains import DEFAULT_GROUPS, WALK_STEPS, Chains
+    from .chains import DEFAULT_GROUPS, WALK_STEPS, Chains, ChainsError
     from .run_config import DEFAULT_CHAINS
     from .scene import Scene
     from .start import exact_start
@@ -382,7 +388,11 @@ def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any]
     states, _ = exact_start(queue, scene, PROBE_CHAINS, seed=12, precision=build.precision)
     ens = Chains(queue, scene, build, DEFAULT_CHAINS, 6, build.default_params(scene), groups=DEFAULT_GROUPS,
                  layout=layout, expected=True)
-    ens.set_states(np.resize(states, (DEFAULT_CHAINS, states.shape[1])))
+    try:
+        ens.set_states(np.resize(states, (DEFAULT_CHAINS, states.shape[1])))
+    except ChainsError as e:       # a start this precision refuses: others in its place (as in the workload)
+        kept = np.delete(states, np.unique(np.asarray(e.chains) % len(states)), axis=0)
+        ens.set_states(np.resize(kept, (DEFAULT_CHAINS, states.shape[1])))
     ens.advance(2)            # the first launches compile the work-group functions
     queue.finish()
     steps = WALK_STEPS if layout.walk_steps and layout.walk_steps > 1 else TIMED_STEPS
@@ -419,8 +429,8 @@ WORKLOADS = {"chains": _chains_workload, "reference": _reference_workload, "quad
 
 
 #: a timed repeat of a workload lasts at least this long (it runs the workload as many times):
-#: one run of the chains' workload is about a millisecond, within the machine's scheduling
-#: jitter, and the widths' times differ by less than that jitter (TIME_MARGIN)
+#: one run of the reference's or the fastest chains' work is a few milliseconds, within the
+#: machine's scheduling jitter
 MIN_REPEAT_S = 0.03
 TIMED_REPEATS = 5
 
@@ -482,8 +492,12 @@ def _child(tmp: str, width: int) -> None:
         time.sleep(0.01)
     seconds, units = 0.0, 0
     if os.path.exists(go):
-        work, units = timed()
-        seconds = _best_seconds(queue, work)
+        try:
+            work, units = timed()
+            seconds = _best_seconds(queue, work)
+        except Exception as e:        # the width's outputs stand; its time is unknown (no verdict)
+            print(f"timing failed: {type(e).__name__}: {e}", file=sys.stderr)
+            seconds = float("inf")
     _put(tmp, f"w{width}.done", lambda f: f.write(json.dumps(dict(seconds=seconds, units=units)).encode()))
 
 

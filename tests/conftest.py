@@ -66,8 +66,8 @@ def _test_devices(all_devices: bool) -> list:
         return [(i.spec, i.label) for i, d in found if d.int_ptr in specs]
     if chosen == "all" or all_devices:
         return [(i.spec, i.label) for i, _ in found if not is_simulator(i)]
-    best = find_device(None)
-    return [(i.spec, i.label) for i, d in found if best is not None and d.int_ptr == best.int_ptr] or [(None, "default")]
+    best = default_spec()
+    return [(i.spec, i.label) for i, _ in found if i.spec == best] or [(None, "default")]
 
 
 def pytest_terminal_summary(terminalreporter):
@@ -121,16 +121,36 @@ def pytest_configure(config):
         _choose_the_default_device()
 
 
+#: the "P:D" of the default device as the first process chose it, for the workers it starts
+ENV_DEFAULT_SPEC = "LRT_CL_TEST_DEFAULT_DEVICE"
+
+
 def _choose_the_default_device():
     """The default device is chosen by measured speed (lrt_cl.device_speed, cached with the
     width verdicts): measured here, in the first process, while the machine is quiet, before
-    the workers start and ask for it."""
-    from lrt_cl.device import find_device
-    from lrt_cl.errors import DeviceError
+    the workers start, and handed to them (ENV_DEFAULT_SPEC), so that every worker collects
+    the same tests even where a measurement could not be cached."""
+    import warnings
+
+    from lrt_cl.device import find_device, list_devices
+    if os.environ.get(ENV_DEFAULT_SPEC) or os.environ.get(ENV_TEST_DEVICES) or os.environ.get("PYOPENCL_CTX"):
+        return
     try:
-        find_device(None)
-    except DeviceError:
-        pass                # said by the tests that need a device
+        best = find_device(None)
+    except Exception as e:          # said again by the tests that need a device
+        warnings.warn(f"no default OpenCL device: {type(e).__name__}: {e}", stacklevel=2)
+        return
+    os.environ[ENV_DEFAULT_SPEC] = next(i.spec for i, d in list_devices() if d.int_ptr == best.int_ptr)
+
+
+def default_spec() -> str | None:
+    """The "P:D" of the default device of this test run (None: PYOPENCL_CTX decides)."""
+    from lrt_cl.device import find_device, list_devices
+    spec = os.environ.get(ENV_DEFAULT_SPEC)
+    if spec:
+        return spec
+    best = find_device(None)
+    return None if best is None else next(i.spec for i, d in list_devices() if d.int_ptr == best.int_ptr)
 
 
 ENV_SESSION = "LRT_CL_TEST_SESSION"

@@ -61,10 +61,18 @@ def test_devices_are_ranked_on_the_same_work(ranked):
     assert ranked(cpus, {1: 5e6, 2: 6e6}) == (2, ["f32"])
 
 
-def test_devices_stars_the_fastest_device_it_lists(capsys):
-    """On this machine: `lrt-cl devices` shows each usable device's measured speed, and the
-    star is on the fastest of the starred device's kind."""
+def test_devices_stars_the_fastest_device_it_lists(capsys, monkeypatch):
+    """On this machine: `lrt-cl devices` shows the measured speed of each device the default
+    is chosen from, and the star is on the fastest."""
+    import os
+
     from lrt_cl import cli
+    if os.environ.get("LRT_CL_PROBE") == "0":
+        pytest.skip("LRT_CL_PROBE=0: no speed is measured")
+    monkeypatch.delenv("LRT_CL_DEVICE", raising=False)
+    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
+    if len(device._candidates(list_devices())) < 2:
+        pytest.skip("one device to choose from: no speed is asked")
     assert cli.main(["devices"]) == 0
     out = capsys.readouterr().out
     rows, current = [], None
@@ -78,10 +86,8 @@ def test_devices_stars_the_fastest_device_it_lists(capsys):
             current["speed"] = float(m.group(1))
     starred = [r for r in rows if r["star"]]
     assert len(starred) == 1, out
-    star = starred[0]
-    rivals = [r["speed"] for r in rows if r["kind"] == star["kind"] and r["speed"] is not None]
-    assert star["speed"] is not None, out
-    assert star["speed"] == max(rivals), out
+    speeds = [r["speed"] for r in rows if r["speed"] is not None]
+    assert len(speeds) >= 2 and starred[0]["speed"] == max(speeds), out
 
 
 def test_bench_on_every_device_takes_those_that_run_the_kernels():
@@ -102,3 +108,23 @@ def test_bench_on_every_device_takes_those_that_run_the_kernels():
     assert sorted({r["device"] for r in rows}) == sorted(runs)
     text = " ".join(str(w.message) for w in said)
     assert all(f"({label}) skipped" in text for label in skipped), text
+
+
+def test_the_speed_is_the_rate_of_the_width_taken_and_none_without_one(monkeypatch):
+    """measured_speed reads the rate of the verdict's own width on full's program (all-float32
+    where the ranking is in f32); no rate (not timed, LRT_CL_PROBE=0) or no width: None."""
+    from lrt_cl import widths
+    from lrt_cl.widths import Verdict
+    asked = []
+    verdicts = {"f64": Verdict(8, {"1": dict(ok=True, seconds=1.0, rate=1e6), "8": dict(ok=True, seconds=0.5, rate=2e6),
+                                   "16": dict(ok=True, seconds=0.4, rate=2.5e6)})}
+    monkeypatch.setattr(widths, "probe", lambda dev, program: asked.append(program) or verdicts[program.precision])
+    dev = _Device(1)
+    speed = device_speed.measured_speed(dev, "f64")
+    assert (speed.chain_steps_per_s, speed.width) == (2e6, 8)
+    assert asked[-1].variant == "full" and asked[-1].precision == "f64" and not asked[-1].walk
+    verdicts["f32"] = Verdict(1, {"1": dict(ok=True, seconds=0.0, reason="not probed (LRT_CL_PROBE=0)")})
+    assert device_speed.measured_speed(dev, "f32") is None
+    assert asked[-1].div_precision == "f32"           # the all-float32 step: a device without float64 runs it
+    verdicts["f32"] = Verdict(0, {"1": dict(ok=False, reason="exit 4: no")})
+    assert device_speed.measured_speed(dev, "f32") is None

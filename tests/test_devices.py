@@ -29,6 +29,9 @@ CASES = [(spec, name, prec) for spec, _, fp64 in DEVICES for prec in (("f64", "f
 #: 40 s on Debian's PoCL here); the nine on a second device would add 5-6 minutes to a cold suite.
 OTHER_DEVICE_VARIANTS = ("full", "nodiv", "metropolis-T1", "nomala")
 DEFAULT_SPECS = {spec for spec, _ in _test_devices(all_devices=False)}
+if None in DEFAULT_SPECS:         # PYOPENCL_CTX chooses: the device it gives
+    from lrt_cl.device import get_queue, queue_info
+    DEFAULT_SPECS = {queue_info(get_queue(None)).spec}
 
 
 def _case_param(spec, variant, precision):
@@ -42,7 +45,8 @@ def results(request):
     # the cases this session runs (the others are deselected or skipped as slow), each once
     chosen = sorted({tuple(item.callspec.params[k] for k in ("spec", "variant", "precision"))
                      for item in request.session.items
-                     if item.originalname == "test_every_layout_runs" and not item.get_closest_marker("skip")})
+                     if getattr(item, "originalname", None) == "test_every_layout_runs"
+                     and not item.get_closest_marker("skip")})
 
     def compute():
         # two children at a time: most of a case is the single-threaded kernel build
