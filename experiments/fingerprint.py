@@ -8,7 +8,7 @@ costs follow the seconds it ran).  Run it on the code before and after (a git wo
 of the old commit, with PYTHONPATH pointing into it) on one pinned device
 (PYOPENCL_CTX=P:D) and compare the two files.
 
-    PYTHONPATH=$PWD python experiments/fingerprint.py OUT.npz [--precisions f64]
+    PYOPENCL_CTX=0:0 PYTHONPATH=$PWD python experiments/fingerprint.py OUT.npz [--precisions f64]
     python experiments/fingerprint.py --compare BEFORE.npz AFTER.npz
 
 A float32 step that takes its divergence term in float64 has no fused layout: skipped there.
@@ -83,7 +83,7 @@ def references_and_tuning(queue, sc, cell, states) -> dict:
     from lrt_cl.tuning import tune_time_step
     from lrt_cl.variants import StepBuild, get_variant
     out = {}
-    quad = quadrature_reference(sc, queue)
+    quad = quadrature_reference(sc, queue, progress=False)
     for f in ("rho", "rho_err", "eps_est"):
         out[f"{cell}-quadrature-{f}"] = np.asarray(quad[f])
     for prec in ("f64", "f32"):
