@@ -156,16 +156,18 @@ def _best(devices) -> cl.Device:
 _DEFAULTS: dict[tuple, cl.Device] = {}
 
 
-def _candidates(devices) -> list:
+def _candidates(devices, why_unusable=None) -> list:
     """The devices the default is chosen from: those of the best kind that has a device
-    running the kernels (`unusable`), in _rank order; the devices of a lesser kind are not
-    asked.  DeviceFault, naming each device's reason, where none runs them."""
+    running the kernels (`why_unusable(info, dev)` None; default `unusable`), in _rank order;
+    the devices of a lesser kind are not asked.  DeviceFault, naming each device's reason,
+    where none runs them."""
+    why_unusable = unusable if why_unusable is None else why_unusable
     reasons = []
     ranked = sorted(devices, key=lambda d: _rank(d[0]), reverse=True)
     for kind in dict.fromkeys(_rank(info)[1] for info, _ in ranked):
         usable = []
         for info, dev in (d for d in ranked if _rank(d[0])[1] == kind):
-            why = unusable(info, dev)
+            why = why_unusable(info, dev)
             if why is None:
                 usable.append(dev)
             else:
@@ -264,7 +266,7 @@ def device_table() -> str:
     from .device_speed import measured_speed, ranking_precision
     why = {dev.int_ptr: unusable(info, dev) for info, dev in rows}
     try:          # the devices the star was chosen from by these speeds (one alone: no speed asked)
-        rated = _candidates(rows)
+        rated = _candidates(rows, lambda info, dev: why[dev.int_ptr])
     except DeviceFault:
         rated = []
     rated = rated if len(rated) > 1 else []

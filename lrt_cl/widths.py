@@ -346,7 +346,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
 
 # -- the workloads (in the child) ---------------------------------------------------------------
 def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:
-    from .chains import WALK_STEPS, Chains, ChainsError, Layout
+    from .chains import WALK_STEPS, Chains, Layout
     from .scene import Scene
     from .start import exact_start
     from .variants import StepBuild, get_variant
@@ -360,10 +360,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
     params = build.default_params(scene, dt_fixed=dt, dt_max=dt, kappa=0.1)
     layout = Layout(split=True, width=width, walk_steps=WALK_STEPS if program.walk else 1)
     ens = Chains(queue, scene, build, PROBE_CHAINS, 5, params, groups=PROBE_GROUPS, layout=layout)
-    try:
-        ens.set_states(states)
-    except ChainsError as e:       # a start this precision refuses: others in its place (the same at every width)
-        ens.set_states(np.resize(np.delete(states, e.chains, axis=0), states.shape))
+    _place(ens, states, PROBE_CHAINS)
     ens.advance(PROBE_STEPS)
     ens.flush()
     out = dict(state=ens.state.get(), counters=ens.counters.get(), stats=ens.stats.get(), bins=ens.bins.get(),
@@ -380,7 +377,7 @@ def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any]
     parameters; and the chain-steps it does.  The chains start from PROBE_CHAINS exact states, each taken by
     DEFAULT_CHAINS / PROBE_CHAINS chains of streams of their own (the work of a step is that
     of exact states; drawing all of them costs a second a width in float64)."""
-    from .chains import DEFAULT_GROUPS, WALK_STEPS, Chains, ChainsError
+    from .chains import DEFAULT_GROUPS, WALK_STEPS, Chains
     from .run_config import DEFAULT_CHAINS
     from .scene import Scene
     from .start import exact_start
@@ -388,15 +385,22 @@ def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any]
     states, _ = exact_start(queue, scene, PROBE_CHAINS, seed=12, precision=build.precision)
     ens = Chains(queue, scene, build, DEFAULT_CHAINS, 6, build.default_params(scene), groups=DEFAULT_GROUPS,
                  layout=layout, expected=True)
-    try:
-        ens.set_states(np.resize(states, (DEFAULT_CHAINS, states.shape[1])))
-    except ChainsError as e:       # a start this precision refuses: others in its place (as in the workload)
-        kept = np.delete(states, np.unique(np.asarray(e.chains) % len(states)), axis=0)
-        ens.set_states(np.resize(kept, (DEFAULT_CHAINS, states.shape[1])))
+    _place(ens, states, DEFAULT_CHAINS)
     ens.advance(2)            # the first launches compile the work-group functions
     queue.finish()
     steps = WALK_STEPS if layout.walk_steps and layout.walk_steps > 1 else TIMED_STEPS
     return (lambda: ens.advance(steps)), DEFAULT_CHAINS * steps
+
+
+def _place(ens, states, n: int) -> None:
+    """Place the ensemble's `n` chains at `states`, repeated as often as it takes; where this
+    precision refuses a start, the others in its place (the same at every width)."""
+    from .chains import ChainsError
+    try:
+        ens.set_states(np.resize(states, (n, states.shape[1])))
+    except ChainsError as e:
+        kept = np.delete(states, np.unique(e.chains % len(states)), axis=0)
+        ens.set_states(np.resize(kept, (n, states.shape[1])))
 
 
 def _reference_workload(queue, program: Program, width: int) -> tuple[dict, Callable[[], Any]]:

@@ -131,26 +131,22 @@ def _choose_the_default_device():
     the workers start, and handed to them (ENV_DEFAULT_SPEC), so that every worker collects
     the same tests even where a measurement could not be cached."""
     import warnings
-
-    from lrt_cl.device import find_device, list_devices
     if os.environ.get(ENV_DEFAULT_SPEC) or os.environ.get(ENV_TEST_DEVICES) or os.environ.get("PYOPENCL_CTX"):
         return
     try:
-        best = find_device(None)
+        os.environ[ENV_DEFAULT_SPEC] = default_spec()
     except Exception as e:          # said again by the tests that need a device
         warnings.warn(f"no default OpenCL device: {type(e).__name__}: {e}", stacklevel=2)
-        return
-    os.environ[ENV_DEFAULT_SPEC] = next(i.spec for i, d in list_devices() if d.int_ptr == best.int_ptr)
 
 
 def default_spec() -> str | None:
     """The "P:D" of the default device of this test run (None: PYOPENCL_CTX decides)."""
-    from lrt_cl.device import find_device, list_devices
+    from lrt_cl.device import find_device, queue_device_info
     spec = os.environ.get(ENV_DEFAULT_SPEC)
     if spec:
         return spec
     best = find_device(None)
-    return None if best is None else next(i.spec for i, d in list_devices() if d.int_ptr == best.int_ptr)
+    return None if best is None else queue_device_info(best).spec
 
 
 ENV_SESSION = "LRT_CL_TEST_SESSION"
