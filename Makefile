@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-SOURCES := pyproject.toml $(wildcard lrt_cl/*.py kernels/*.cl kernels/*.h)
+SOURCES := pyproject.toml $(wildcard lrt_cl/*.py lrt_cl/*/*.py kernels/*.cl kernels/*.h kernels/*/*.cl kernels/*/*.h)
 # Debian's PoCL (pocl-opencl-icd, 3.1) beside the pip build (3.0): measured faster
 # (docs/performance.md, "PoCL builds"; the default device is the fastest measured); and Oclgrind,
 # the OpenCL simulator under which make test checks the GPU path (tests/test_oclgrind.py;

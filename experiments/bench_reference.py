@@ -9,9 +9,10 @@ measured run as t * (eps_est / target)^2; --confirm runs each cell to 1e-3 for r
 import argparse
 import math
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import mc_reference
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.monte_carlo import mc_reference
 
 
 def main():

@@ -9,12 +9,12 @@ chi2/dof (* outside the band) and the acceptance.
 """
 import argparse
 
-from lrt_cl.device import get_queue
-from lrt_cl.reference import reference
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.start import exact_start
-from lrt_cl.validation import stationarity_size, stationarity_test
-from lrt_cl.variants import BROKEN_TERMS, StepBuild, get_variant
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.variants import BROKEN_TERMS, StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.validation import stationarity_size, stationarity_test
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vardt-T1")
 

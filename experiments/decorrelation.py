@@ -10,11 +10,11 @@ import argparse
 
 import numpy as np
 
-from lrt_cl.device import get_queue
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import HASTINGS_VARIANTS, StepBuild, get_variant
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.variants import HASTINGS_VARIANTS, StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.programs.device_choice import get_queue
 
 LAGS = (10, 20, 50, 100, 200, 500, 1000, 2000, 4000)
 

@@ -20,7 +20,7 @@ import tempfile
 
 import pyopencl
 
-from lrt_cl.icd import BUNDLED, library_path, single_platform_env
+from lrt_cl.opencl.icd import BUNDLED, library_path, single_platform_env
 
 PIP_ICD = (glob.glob(os.path.join(os.path.dirname(pyopencl.__file__), ".libs", "pocl.icd")) or [None])[0]
 
@@ -53,18 +53,19 @@ PROGRAMS = ("reference:f32", "reference:f64", "quadrature:f64", "metropolis:f64"
 
 CHILD = r"""
 import json, sys, time
-from lrt_cl import widths
-from lrt_cl.bench import run_bench
-from lrt_cl.device import list_devices
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.opencl import probe as probe_engine
+from lrt_cl.opencl.devices import list_devices
+from lrt_cl.programs.layout import chains_program
+from lrt_cl.study.bench import run_bench
 info, dev = next((i, d) for i, d in list_devices() if sys.argv[3] in f"{i.platform} {i.platform_version}")
 rows = []
 for spec in sys.argv[1].split(","):
     name, precision = spec.split(":")
-    prog = (widths.Program(name, precision) if name in ("reference", "quadrature")
-            else widths.chains_program(StepBuild(get_variant(name), precision)))
+    prog = (probe_engine.Program(name, precision) if name in ("reference", "quadrature")
+            else chains_program(StepBuild(get_variant(name), precision)))
     t = time.perf_counter()
-    v = widths.probe(dev, prog)
+    v = probe_engine.probe(dev, prog)
     row = dict(device=info.label, program=prog.label(), width=v.width, tried=v.tried,
                probe_s=time.perf_counter() - t)
     if prog.family == "chains" and v.runs and sys.argv[2] != "0":

@@ -29,12 +29,12 @@ STENCIL_VARIANTS = ("full", "full-fixdt", "nodiv", "nograd", "metropolis", "vard
 
 def worker(g, ra, precision, variants, steps, repeats) -> None:
     """One tree's rows for one cell and precision, as JSON lines on stdout."""
-    from lrt_cl.bench import bench_variant
-    from lrt_cl.chains import ChainsError
-    from lrt_cl.device import get_queue
-    from lrt_cl.scene import Scene
-    from lrt_cl.start import exact_start
-    from lrt_cl.variants import StepBuild, get_variant
+    from lrt_cl.core.errors import ChainsError
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.core.variants import StepBuild, get_variant
+    from lrt_cl.mcmc.start import exact_start
+    from lrt_cl.programs.device_choice import get_queue
+    from lrt_cl.study.bench import bench_variant
     q = get_queue(None)
     sc = Scene.cell(g, ra)
     states, _ = exact_start(q, sc, 16384, seed=2, precision=precision)

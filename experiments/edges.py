@@ -15,12 +15,14 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from twin import EDGE_DELTAS, EDGE_KINDS, edge_states, twin_eval  # noqa: E402
 
-from lrt_cl.chains import ChainsError, prepare_states  # noqa: E402
-from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.paths import evaluate_paths  # noqa: E402
-from lrt_cl.scene import Scene  # noqa: E402
-from lrt_cl.tuning import tuned_chains  # noqa: E402
-from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
+from lrt_cl.core.errors import ChainsError
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.chains import prepare_states
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.paths import evaluate_paths
 
 CELLS = [(1.0, 0.25), (100.0, 0.25), (1e4, 0.025), (1e6, 1e-3)]
 VARIANTS = ("full", "nodiv", "metropolis", "metropolis-T1", "nomala")

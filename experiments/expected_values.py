@@ -27,13 +27,14 @@ import time
 
 import numpy as np
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference
-from lrt_cl.run import run
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import HASTINGS_VARIANTS, StepBuild, get_variant
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.variants import HASTINGS_VARIANTS, StepBuild, get_variant
+from lrt_cl.mcmc.run import run
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 CELLS = [(g, ra) for g in GRID_G for ra in GRID_RA]
 CHAINS = 16384

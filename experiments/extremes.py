@@ -11,12 +11,13 @@ by design and are listed for their NaN counters only.
 """
 import argparse
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.validation import stationarity_test
-from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.validation import stationarity_test
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 SECTION = Scene().section_radius
 EXTREME_CELLS = [(1.0, 0.25), (1e6, 0.25), (100.0, 1e-3), (1e4, 0.95 * SECTION), (1e6, 1e-3)]

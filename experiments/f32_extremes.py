@@ -19,12 +19,13 @@ import time
 
 import numpy as np
 
-from lrt_cl.chains import ChainsError
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.core.errors import ChainsError
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
 
 SECTION = Scene().section_radius
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025), (1.0, 0.25), (1.0, 1e-3), (1e6, 0.25),

@@ -11,11 +11,12 @@ from __future__ import annotations
 import argparse
 import statistics
 
-from lrt_cl.bench import bench_variant
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.start import exact_start
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.study.bench import bench_variant
 
 
 def main():

@@ -21,12 +21,14 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from twin import twin_eval  # noqa: E402
 
-from lrt_cl.chains import Chains, Layout  # noqa: E402
-from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
-from lrt_cl.start import exact_start  # noqa: E402
-from lrt_cl.step_params import StepParams  # noqa: E402
-from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.step_params import StepParams
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.chains import Chains
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.layout import Layout
 
 LD = np.longdouble
 

@@ -26,11 +26,12 @@ def fingerprint(path, precisions=("f64", "f32")):
 
     import pyopencl as cl
 
-    from lrt_cl.chains import Chains, Layout
-    from lrt_cl.scene import Scene
-    from lrt_cl.start import exact_start
-    from lrt_cl.step_params import StepParams
-    from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.core.step_params import StepParams
+    from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+    from lrt_cl.mcmc.start import exact_start
+    from lrt_cl.programs.chains import Chains
+    from lrt_cl.programs.layout import Layout
     # the context held beside its queue: Intel's runtime frees a context the host drops
     context = cl.create_some_context(interactive=False)
     queue = cl.CommandQueue(context)
@@ -76,12 +77,12 @@ PLAN_FIELDS = ("variant", "precision", "estimator", "cell", "step_scale", "delta
 
 
 def references_and_tuning(queue, sc, cell, states) -> dict:
-    from lrt_cl.planner import plan
-    from lrt_cl.quadrature import quadrature_reference
-    from lrt_cl.reference import mc_reference
-    from lrt_cl.step_params import StepParams
-    from lrt_cl.tuning import tune_time_step
-    from lrt_cl.variants import StepBuild, get_variant
+    from lrt_cl.core.step_params import StepParams
+    from lrt_cl.core.variants import StepBuild, get_variant
+    from lrt_cl.mcmc.tuning import tune_time_step
+    from lrt_cl.reference.monte_carlo import mc_reference
+    from lrt_cl.reference.quadrature import quadrature_reference
+    from lrt_cl.study.planner import plan
     out = {}
     quad = quadrature_reference(sc, queue, progress=False)
     for f in ("rho", "rho_err", "eps_est"):

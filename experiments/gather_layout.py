@@ -11,7 +11,7 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from lrt_cl.device import get_queue
+from lrt_cl.programs.device_choice import get_queue
 
 q = get_queue()
 prof = cl.CommandQueue(q.context, q.device, properties=cl.command_queue_properties.PROFILING_ENABLE)

@@ -67,7 +67,7 @@ fi
 step "lrt-cl devices --check"
 timeout 120 $PY -m lrt_cl.cli devices --check 2>&1 | tee "$OUT/devices.txt"
 spec=$($PY - <<'EOF' 2>/dev/null
-from lrt_cl.device import list_devices
+from lrt_cl.opencl.devices import list_devices
 import pyopencl as cl
 gpus = [i.spec for i, d in list_devices() if d.type & cl.device_type.GPU and "NVIDIA" in d.platform.name]
 print(gpus[0] if gpus else "")
@@ -75,7 +75,7 @@ EOF
 )
 if [ -z "$spec" ]; then
   step "no NVIDIA GPU among the OpenCL devices: the dry run goes on with the default device"
-  spec=$($PY -c "from lrt_cl.device import find_device, list_devices; d = find_device(None); print(next(i.spec for i, x in list_devices() if x.int_ptr == d.int_ptr))")
+  spec=$($PY -c "from lrt_cl.programs.device_choice import find_device; from lrt_cl.opencl.devices import list_devices; d = find_device(None); print(next(i.spec for i, x in list_devices() if x.int_ptr == d.int_ptr))")
 fi
 if [ -z "$spec" ]; then
   step "no OpenCL device at all: nothing to check"; exit 3

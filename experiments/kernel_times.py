@@ -22,14 +22,14 @@ import statistics
 import sys
 import time
 
-import lrt_cl.chains as chains_mod
-from lrt_cl.chains import ChainsError, Layout
-from lrt_cl.device import get_queue
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
-
+from lrt_cl.core.errors import ChainsError
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.programs import layout as layout_mod
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.layout import Layout
 
 
 def kernel_times(ens, steps: int = 10, rounds: int = 3) -> tuple[dict, float]:
@@ -103,7 +103,7 @@ def main(argv=None) -> None:
         line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"
                 f"  kernels [ms]: {parts}")
         if "stencil" in best:
-            paths = chains_mod.split_stencil_points(get_variant(name)) * a.chains
+            paths = layout_mod.split_stencil_points(get_variant(name)) * a.chains
             line += f"  stencil {paths / best['stencil'] * 1e3:.3g} paths/s"
         print(line, flush=True)
 

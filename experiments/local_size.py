@@ -9,12 +9,13 @@ medians per setting.
 import argparse
 import statistics
 
-from lrt_cl.bench import bench_variant
-from lrt_cl.chains import Layout
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.layout import Layout
+from lrt_cl.study.bench import bench_variant
 
 SETTINGS = (16, 64, 256)
 

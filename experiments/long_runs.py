@@ -12,9 +12,9 @@ import json
 import numpy as np
 from start_hypothesis import REGIONS  # experiments/, the script's own directory
 
-from lrt_cl.scene import Scene
-from lrt_cl.stats import region_deviation
-from lrt_cl.sweeper import cell_name, load_results
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.stats import region_deviation
+from lrt_cl.study.sweeper import cell_name, load_results
 
 
 def at_decades(rec) -> list[dict]:

@@ -13,10 +13,10 @@ import argparse
 import numpy as np
 
 import lrt_cl
-from lrt_cl.device import get_queue
-from lrt_cl.reference import reference
-from lrt_cl.scene import Scene
-from lrt_cl.validation import bin_calibration, mcse_calibration
+from lrt_cl.core.scene import Scene
+from lrt_cl.mcmc.validation import bin_calibration, mcse_calibration
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 
 def main():

@@ -6,10 +6,11 @@ with eps_est <= 1e-3; the measured eps next to the reference-free MCSE estimate.
 import argparse
 import os
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference_to_eps
-from lrt_cl.run import run, save_run
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.mcmc.run import run, save_run
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.monte_carlo import reference_to_eps
 
 
 def main():

@@ -11,11 +11,12 @@ from __future__ import annotations
 import argparse
 import math
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
 
 CELL = (1e6, 1e-3)
 CHAINS = 16384

@@ -13,11 +13,11 @@ import argparse
 
 import kernel_times  # experiments/, the script's own directory
 
-from lrt_cl.device import get_queue
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.programs.device_choice import get_queue
 
 
 def main(argv=None) -> None:

@@ -57,7 +57,7 @@ def peers(rows):
 
 
 def plan(rows):
-    from lrt_cl.planner import SETTLED_RATIO  # the rows' own flags may come from another ratio
+    from lrt_cl.study.planner import SETTLED_RATIO
     for r in rows:
         r["settled"] = 1 / SETTLED_RATIO <= r["drift"] <= SETTLED_RATIO
     cells = list(dict.fromkeys(r["cell"] for r in rows))
@@ -115,7 +115,7 @@ def plan_estimators(rows):
     """The plan's rows with each estimator's prediction from the same pilot (row["by_estimator"]):
     per variant and cell the seconds of the better settled estimator (e: expected, c: current),
     f64 / f32, and the fastest settled choice per cell."""
-    from lrt_cl.planner import SETTLED_RATIO
+    from lrt_cl.study.planner import SETTLED_RATIO
     rows = [r for r in rows if "by_estimator" in r]
     cells = list(dict.fromkeys(r["cell"] for r in rows))
     variants = list(dict.fromkeys(r["variant"] for r in rows))

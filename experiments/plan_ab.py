@@ -26,7 +26,7 @@ def cell_file(out: str, tree: str, g: float, ra: float) -> str:
 
 
 def run_plan(root: str, path: str, g: float, ra: float, a, new: bool) -> None:
-    cmd = [sys.executable, "-c", "import sys; from lrt_cl.cli import main; sys.exit(main())", "plan", "--g", str(g),
+    cmd = [sys.executable, "-c", "import sys; from lrt_cl.cli.main import main; sys.exit(main())", "plan", "--g", str(g),
            "--ra", str(ra), "--eps", str(a.eps), "--variants", a.variants, "--precisions", a.precisions,
            "--pilot-seconds", str(a.pilot_seconds), "--json", "--quiet"]
     if new:

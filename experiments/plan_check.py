@@ -14,11 +14,11 @@ import json
 import math
 import os
 
-from lrt_cl.device import get_queue
-from lrt_cl.planner import pilot
-from lrt_cl.reference import reference
-from lrt_cl.run import run
-from lrt_cl.scene import Scene
+from lrt_cl.core.scene import Scene
+from lrt_cl.mcmc.run import run
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
+from lrt_cl.study.planner import pilot
 
 #: eight cases over the four cells: fast and slow variants, both precisions
 CASES = (((100.0, 0.25), "metropolis-T1", "f64"), ((100.0, 0.25), "nodiv", "f32"),

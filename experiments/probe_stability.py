@@ -8,9 +8,10 @@ import argparse
 import os
 import tempfile
 
-from lrt_cl import widths
-from lrt_cl.device import get_queue
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.opencl import probe as probe_engine
+from lrt_cl.programs import layout
+from lrt_cl.programs.device_choice import get_queue
 
 
 def main():
@@ -23,10 +24,10 @@ def main():
     q = get_queue(a.device)
     for spec in a.programs.split(","):
         name, precision = spec.split(":")
-        program = widths.chains_program(StepBuild(get_variant(name), precision))
+        program = layout.chains_program(StepBuild(get_variant(name), precision))
         for _ in range(a.repeats):
-            os.environ[widths.ENV_CACHE_FILE] = os.path.join(tempfile.mkdtemp(), "widths.json")
-            v = widths.probe(q.device, program)
+            os.environ[probe_engine.ENV_CACHE_FILE] = os.path.join(tempfile.mkdtemp(), "widths.json")
+            v = probe_engine.probe(q.device, program)
             ms = {w: round(t.get("seconds", float("nan")) * 1e3, 3) for w, t in v.tried.items()}
             print(f"{program.label()}: width {v.width}; ms per run {ms}", flush=True)
 

@@ -35,14 +35,14 @@ import pyopencl as cl
 import pyopencl.array as cla
 from kernel_times import kernel_times
 
-from lrt_cl import bench
-from lrt_cl.buffers import N_PROPOSAL_FIELDS, constraint_count
-from lrt_cl.chains import WALK_STEPS, Layout
-from lrt_cl.device import get_queue
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import tuned_chains
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.buffers import N_PROPOSAL_FIELDS, constraint_count
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.layout import WALK_STEPS, Layout
+from lrt_cl.study import bench
 
 TRIAD = """
 kernel void triad(global float16 *a, global const float16 *b, global const float16 *c, float s)

@@ -22,13 +22,14 @@ import os
 
 import numpy as np
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference
-from lrt_cl.run import RunSession, load_run, save_run
-from lrt_cl.run_config import RunSpec
-from lrt_cl.scene import Scene
-from lrt_cl.start import save_states
-from lrt_cl.stats import region_deviation
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.stats import region_deviation
+from lrt_cl.mcmc.run import RunSession, load_run, save_run
+from lrt_cl.mcmc.run_config import RunSpec
+from lrt_cl.mcmc.start import save_states
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 #: the angular regions of docs/results.md 4 (degrees)
 REGIONS = ((22, 60), (60, 120), (120, 160), (160, 170), (170, 180))

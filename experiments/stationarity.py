@@ -8,12 +8,13 @@ control (det M dropped) and the unadjusted variants (expected to fail).
 import argparse
 import time
 
-from lrt_cl.device import get_queue, queue_info
-from lrt_cl.reference import reference
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.start import exact_start
-from lrt_cl.validation import stationarity_test
-from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.validation import stationarity_test
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 
 def main():

@@ -17,14 +17,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lrt_cl.chains import Chains, Layout  # noqa: E402
-from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.reference import reference_to_eps  # noqa: E402
-from lrt_cl.run import run, save_run  # noqa: E402
-from lrt_cl.scene import GRID_G, GRID_RA, Scene  # noqa: E402
-from lrt_cl.start import exact_start  # noqa: E402
-from lrt_cl.stats import region_deviation  # noqa: E402
-from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.stats import region_deviation
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.run import run, save_run
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.chains import Chains
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.layout import Layout
+from lrt_cl.reference.monte_carlo import reference_to_eps
 
 PCTS = (50, 90, 99, 99.9, 100)
 
@@ -72,7 +74,7 @@ def distributions(q, a, summary):
         for scalar, colour in ((False, "C0"), (True, "C3")):
             gw, dw, dts, ok = drift_parts(q, sc, states, scalar)
             if cos_a is None:
-                from lrt_cl.paths import evaluate_paths
+                from lrt_cl.programs.paths import evaluate_paths
                 cos_a = evaluate_paths(q, sc, states, "f64")["cos_alpha"]
             hi = cos_a < np.cos(np.radians(170.0))
             fin = ok > 0

@@ -22,10 +22,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lrt_cl import load_results  # noqa: E402
-from lrt_cl.plotting import HASTINGS_ORDER, UNADJUSTED_ORDER, _cells, _ref, _run, time_to_reach  # noqa: E402
-from lrt_cl.scene import Scene  # noqa: E402
-from lrt_cl.stats import region_deviation  # noqa: E402
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.stats import region_deviation
+from lrt_cl.report.plotting import HASTINGS_ORDER, UNADJUSTED_ORDER, _cells, _ref, _run, time_to_reach
+from lrt_cl.study.sweeper import load_results
 
 VARIANTS = HASTINGS_ORDER + UNADJUSTED_ORDER
 #: the late part of each run, where eps ~ t^-1/2 (the first decade carries the start)

@@ -12,8 +12,8 @@ import os
 import sys
 import time
 
-from lrt_cl import plot_results, resume, sweep
-from lrt_cl.sweeper import MANIFEST
+from lrt_cl.report.plotting import plot_results
+from lrt_cl.study.sweeper import MANIFEST, resume, sweep
 
 
 def main(argv=None):

@@ -23,11 +23,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from lrt_cl.device import get_queue, queue_info  # noqa: E402
-from lrt_cl.reference import reference  # noqa: E402
-from lrt_cl.run import run  # noqa: E402
-from lrt_cl.scene import Scene  # noqa: E402
-from lrt_cl.step_params import DT_MAX, FD_STEPS, KAPPA
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.step_params import DT_MAX, FD_STEPS, KAPPA
+from lrt_cl.mcmc.run import run
+from lrt_cl.opencl.devices import queue_info
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.reference.methods import reference
 
 COLUMNS = ("eps", "eps_mcse", "acceptance", "steps_per_s", "ess_per_s", "nan_count", "mean_dt")
 

@@ -15,12 +15,13 @@ from __future__ import annotations
 import argparse
 import time
 
-from lrt_cl.chains import WALK_STEPS, Chains, Layout
-from lrt_cl.device import get_queue
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.tuning import WALK_MAX_INVALID, resolve_time_steps, scale_time_step, walk_pays
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import WALK_MAX_INVALID, resolve_time_steps, scale_time_step, walk_pays
+from lrt_cl.programs.chains import Chains
+from lrt_cl.programs.device_choice import get_queue
+from lrt_cl.programs.layout import WALK_STEPS, Layout
 
 CELLS = ((100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025))
 

@@ -39,13 +39,14 @@ def _done(path):
 
 
 def measure(devices, rounds, repeats, out):
-    from lrt_cl.bench import bench_variant
-    from lrt_cl.chains import WALK_STEPS, Layout, walks
-    from lrt_cl.device import get_queue, is_simulator, list_devices, queue_info, unusable
-    from lrt_cl.scene import Scene
-    from lrt_cl.start import exact_start
-    from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
-    from lrt_cl.widths import chains_program, probe
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+    from lrt_cl.mcmc.start import exact_start
+    from lrt_cl.opencl.devices import is_simulator, list_devices, queue_info
+    from lrt_cl.opencl.probe import probe
+    from lrt_cl.programs.device_choice import get_queue, unusable
+    from lrt_cl.programs.layout import WALK_STEPS, Layout, chains_program, walks
+    from lrt_cl.study.bench import bench_variant
     scene = Scene.cell(100.0, 0.25)
     specs = devices or [i.spec for i, d in list_devices() if not is_simulator(i) and unusable(i, d) is None]
     done = _done(out)
@@ -83,10 +84,11 @@ def probe_afresh(devices, out, cold=False, programs=None):
     import tempfile
     import time
 
-    from lrt_cl.chains import walks
-    from lrt_cl.device import get_queue, queue_info
-    from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
-    from lrt_cl.widths import _probe_now, chains_program
+    from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+    from lrt_cl.opencl.devices import queue_info
+    from lrt_cl.opencl.probe import _probe_now
+    from lrt_cl.programs.device_choice import get_queue
+    from lrt_cl.programs.layout import chains_program, walks
     if cold:
         os.environ["POCL_CACHE_DIR"] = tempfile.mkdtemp(prefix="lrt_cl_pocl_cache.")
         os.environ["LRT_CL_PROGRAM_CACHE"] = "0"

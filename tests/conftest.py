@@ -26,8 +26,8 @@ def _split_devices() -> tuple[list, list]:
     line)).  A device that builds nothing is left out of every test and named in the summary;
     one that builds and runs our kernels wrong stays in, and fails them."""
     if not _DEVICES:
-        from lrt_cl.device import list_devices
-        from lrt_cl.kernel_build import canary_error
+        from lrt_cl.opencl.devices import list_devices
+        from lrt_cl.opencl.kernel_build import canary_error
         found = list_devices()
         why = {d.int_ptr: canary_error(d) for _, d in found}
         _DEVICES["usable"] = [(i, d) for i, d in found if why[d.int_ptr] is None]
@@ -54,7 +54,8 @@ def no_device_of(platform: str) -> str:
 
 def _test_devices(all_devices: bool) -> list:
     """(spec, label) of the devices to run a test on: of those that build (usable_devices)."""
-    from lrt_cl.device import find_device, is_simulator
+    from lrt_cl.opencl.devices import is_simulator
+    from lrt_cl.programs.device_choice import find_device
     found = usable_devices()
     chosen = os.environ.get(ENV_TEST_DEVICES, "").strip()
     if chosen and chosen != "all":
@@ -98,7 +99,7 @@ def pytest_generate_tests(metafunc):
 
 @pytest.fixture(scope="session")
 def queue(request):
-    from lrt_cl.device import get_queue
+    from lrt_cl.programs.device_choice import get_queue
     return get_queue(getattr(request, "param", None))
 
 
@@ -108,7 +109,7 @@ def pytest_configure(config):
     # verdicts (lrt_cl/widths.py) stay in the user's cache: they are keyed by the device, its
     # driver and every source they depend on, and probing each program anew costs a test run
     # 15-60 s a program.  Set before collection, which chooses the devices (widths.health).
-    from lrt_cl.widths import ENV_CACHE_FILE, cache_file
+    from lrt_cl.opencl.probe import ENV_CACHE_FILE, cache_file
     os.environ.setdefault(ENV_CACHE_FILE, cache_file())
     import tempfile
     if not os.environ.get("LRT_CL_CACHE"):
@@ -141,7 +142,8 @@ def _choose_the_default_device():
 
 def default_spec() -> str | None:
     """The "P:D" of the default device of this test run (None: PYOPENCL_CTX decides)."""
-    from lrt_cl.device import find_device, queue_device_info
+    from lrt_cl.opencl.devices import queue_device_info
+    from lrt_cl.programs.device_choice import find_device
     spec = os.environ.get(ENV_DEFAULT_SPEC)
     if spec:
         return spec
@@ -184,7 +186,7 @@ def lock_holder():
     procs = []
 
     def hold(directory):
-        code = ("import time; from lrt_cl.results_io import DirectoryLock; "
+        code = ("import time; from lrt_cl.core.results_io import DirectoryLock; "
                 f"l = DirectoryLock({str(directory)!r}).__enter__(); print('held', flush=True); time.sleep(120)")
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
         procs.append(proc)
@@ -203,8 +205,9 @@ def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16), div_prec
     device builds it right (the probe warns of the others)."""
     import warnings
 
-    from lrt_cl.variants import StepBuild, get_variant
-    from lrt_cl.widths import chains_program, probe
+    from lrt_cl.core.variants import StepBuild, get_variant
+    from lrt_cl.opencl.probe import probe
+    from lrt_cl.programs.layout import chains_program
     verdict = probe(queue.device, chains_program(StepBuild(get_variant(variant), precision,
                                                            div_precision=div_precision), walk))
     assert verdict.runs, f"the split step of {variant} {precision} runs at no width here: {verdict.tried}"

@@ -46,9 +46,10 @@ SEED = 11
 def _chains(queue, scene, name, precision, n, groups, layout):
     import dataclasses
 
-    from lrt_cl.chains import Chains, Layout
-    from lrt_cl.step_params import StepParams
-    from lrt_cl.variants import StepBuild, get_variant
+    from lrt_cl.core.step_params import StepParams
+    from lrt_cl.core.variants import StepBuild, get_variant
+    from lrt_cl.programs.chains import Chains
+    from lrt_cl.programs.layout import Layout
     v = get_variant(name)
     params = StepParams.defaults(scene, precision, 0.5, dt_fixed=0.05 if v.precond else 1e-3, dt_max=0.3, kappa=0.5)
     return Chains(queue, scene, StepBuild(v, precision), n, SEED, params, groups=groups,
@@ -60,11 +61,13 @@ def run_cases(queue) -> dict:
     import pyopencl as cl
     import pyopencl.array as cla
 
-    from lrt_cl.kernel_build import build_program, real_dtype
-    from lrt_cl.paths import evaluate_paths
-    from lrt_cl.quadrature import ArrivalIntegrand, _level
-    from lrt_cl.reference import ReferenceSampler
-    from lrt_cl.scene import Scene
+    from lrt_cl.core.precision import real_dtype
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.opencl.kernel_build import build_program
+    from lrt_cl.programs.integrand import ArrivalIntegrand
+    from lrt_cl.programs.lobe_sampler import ReferenceSampler
+    from lrt_cl.programs.paths import evaluate_paths
+    from lrt_cl.reference.quadrature import level_integrals
     scene = Scene.cell(*SCENE_CELL)
     out = {}
     starts = {}
@@ -91,7 +94,7 @@ def run_cases(queue) -> dict:
         back, mapped = cla.empty(queue, 4 * m, dt), cla.empty(queue, 6 * m, dt)
         cl.Kernel(prg, "chart_roundtrip")(queue, (m,), (16,), d_s.data, d_u.data, back.data, mapped.data)
         out[f"chart-{precision}-back"], out[f"chart-{precision}-mapped"] = back.get(), mapped.get()
-    quad = _level(ArrivalIntegrand(queue, scene, lanes=1, local_size=4), 2, 2)
+    quad = level_integrals(ArrivalIntegrand(queue, scene, lanes=1, local_size=4), 2, 2)
     for k in ("z", "nodes", "outside"):
         out[f"quadrature-{k}"] = np.asarray(quad[k])
     for case, name, precision, n, groups, layout, steps in CHAIN_CASES:
@@ -127,7 +130,7 @@ def _keep_every_array() -> None:
 
 
 def main(path: str, spec: str, platform: str) -> None:
-    from lrt_cl.device import get_queue
+    from lrt_cl.programs.device_choice import get_queue
     queue = get_queue(spec)
     if platform not in queue.device.platform.name:
         raise SystemExit(f"device {spec} is {queue.device.platform.name} / {queue.device.name}, not {platform}")

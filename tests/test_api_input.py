@@ -8,14 +8,12 @@ import numpy as np
 import pytest
 
 import lrt_cl
-from lrt_cl.bench import run_bench
-from lrt_cl.device import DeviceError
-from lrt_cl.kernel_build import build_program
-from lrt_cl.reference import load_reference
-from lrt_cl.results_io import ResultFileError
-from lrt_cl.run import load_run
-from lrt_cl.scene import Scene, SceneError
-from lrt_cl.sweeper import SweepError
+from lrt_cl.core.errors import DeviceError, ResultFileError, SceneError, SweepError
+from lrt_cl.core.scene import Scene
+from lrt_cl.mcmc.run import load_run
+from lrt_cl.opencl.kernel_build import build_program
+from lrt_cl.reference.store import load_reference
+from lrt_cl.study.bench import run_bench
 
 NAN = float("nan")
 RUN = dict(variant="metropolis", g=100, ra=0.25, steps=1e3, chains=64)

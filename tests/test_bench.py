@@ -1,7 +1,7 @@
 """`lrt-cl bench` rows: the fields the performance issue asks for, and the
 layout they describe (no timing is asserted: speed targets live in the
 benchmark, docs/performance.md)."""
-from lrt_cl.bench import PEAK_WIDTHS, run_bench
+from lrt_cl.study.bench import PEAK_WIDTHS, run_bench
 
 KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops", "peak_gflops", "layout",
         "width", "peak_width", "steps_per_batch"}
@@ -21,8 +21,9 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert r["steps_per_batch"] == 2
     assert (fused["layout"], fused["width"]) == ("fused", 1)
     # the widths the probe chose on this device (lrt_cl/widths.py)
-    from lrt_cl.variants import StepBuild, get_variant
-    from lrt_cl.widths import chains_program, width_for
+    from lrt_cl.core.variants import StepBuild, get_variant
+    from lrt_cl.opencl.probe import width_for
+    from lrt_cl.programs.layout import chains_program
 
     def chosen(walk, name="metropolis-T1"):
         return width_for(queue.device, chains_program(StepBuild(get_variant(name)), walk=walk), divides=1024)
@@ -36,8 +37,8 @@ def test_bench_rows_carry_the_documented_fields(queue):
 
 
 def test_bench_reference_rows(queue):
-    from lrt_cl.bench import bench_mc_reference
-    from lrt_cl.scene import Scene
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.study.bench import bench_mc_reference
     sc = Scene.cell(100.0, 0.025)
     for binning in ("device", "host"):
         r = bench_mc_reference(queue, sc, "f64", binning, repeats=2, samples=1 << 18)

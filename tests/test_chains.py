@@ -6,17 +6,21 @@ import pyopencl.array as cla
 import pytest
 from conftest import FULL, kept_widths
 
-import lrt_cl.chains as chains_mod
-from lrt_cl.buffers import COUNTERS, EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
-from lrt_cl.chains import Chains, ChainsError, Layout
-from lrt_cl.kernel_build import build_program, real_dtype
-from lrt_cl.paths import evaluate_paths
-from lrt_cl.reference import reference
-from lrt_cl.run import run
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
-from lrt_cl.variants import BROKEN_TERMS, HASTINGS_VARIANTS, VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.core.buffers import COUNTERS, EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
+from lrt_cl.core.errors import ChainsError
+from lrt_cl.core.precision import real_dtype
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import BROKEN_TERMS, HASTINGS_VARIANTS, VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.mcmc.run import run
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, stationarity_test
+from lrt_cl.opencl.kernel_build import build_program
+from lrt_cl.programs import chains as chains_mod
+from lrt_cl.programs import layout as layout_mod
+from lrt_cl.programs.chains import Chains
+from lrt_cl.programs.layout import Layout
+from lrt_cl.programs.paths import evaluate_paths
+from lrt_cl.reference.methods import reference
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: chains of the stationarity test: 1e5 is the spec's size (make test-full); 4e4 in the
@@ -459,7 +463,7 @@ def test_walk_follows_the_fused_step(queue, variant, precision):
         for a, b in zip(other, out[0]):
             np.testing.assert_array_equal(a, b)
     assert out[0][0].sum() == 37 * 1024
-    assert chains_mod.walks(get_variant(variant))
+    assert layout_mod.walks(get_variant(variant))
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="walk_steps"):
             _ensemble(queue, sc, variant, 1024, walk_steps=bad)
@@ -468,7 +472,7 @@ def test_walk_follows_the_fused_step(queue, variant, precision):
 def test_the_walk_cannot_run_the_divergence_term(queue):
     """A variant with the divergence term runs the split step whatever walk_steps asks."""
     sc = Scene.cell(100.0, 0.25)
-    assert not chains_mod.walks(get_variant("full"))
+    assert not layout_mod.walks(get_variant("full"))
     assert _ensemble(queue, sc, "full", 64, split=True, walk_steps=16).walk_steps == 1
 
 
@@ -485,7 +489,8 @@ def test_split_width_follows_the_chain_count(queue, n, width):
         ens.advance(5)
         out.append((ens.width, ens.flush().copy(), ens.states()))
     # the chooser's width among those that divide n (lrt_cl/widths.py; tests/test_devices.py tests the choice)
-    from lrt_cl.widths import chains_program, width_for
+    from lrt_cl.opencl.probe import width_for
+    from lrt_cl.programs.layout import chains_program
     expected = width_for(queue.device, chains_program(StepBuild(get_variant("metropolis"))), divides=n)
     assert (out[0][0], out[1][0]) == (1, expected) and expected <= width and n % expected == 0
     np.testing.assert_array_equal(out[1][1], out[0][1])
@@ -630,8 +635,9 @@ def test_unadjusted_bias_is_detected(queue, cell_data):
 
 
 def test_resource_limits_are_refused_up_front(queue):
-    from lrt_cl.buffers import ensemble_buffers
-    from lrt_cl.chains import ResourceError, check_resources
+    from lrt_cl.core.buffers import ensemble_buffers
+    from lrt_cl.core.errors import ResourceError
+    from lrt_cl.programs.chains import check_resources
     dev = queue.device
     too_many = int(dev.max_mem_alloc_size // (N_FIELDS * 8)) + 1
     with pytest.raises(ResourceError, match="MAX_MEM_ALLOC_SIZE"):
@@ -644,8 +650,8 @@ def test_resource_limits_are_refused_up_front(queue):
 def test_kernel_arg_dtypes_come_from_the_kernel(queue):
     """typed_kernel declares each scalar argument with the type the kernel's own argument
     list gives (the build's real for real_t / scalar_t), and refuses a type it cannot map."""
-    from lrt_cl.kernel_build import build_program, kernel_arg_dtypes
-    from lrt_cl.step_params import STEP_PARAM_FIELDS
+    from lrt_cl.core.step_params import STEP_PARAM_FIELDS
+    from lrt_cl.opencl.kernel_build import build_program, kernel_arg_dtypes
     src = ("typedef float scalar_t; typedef scalar_t real_t;\n"
            "kernel void k(uint n, global real_t *a, ulong s, scalar_t h, int z) {}\n"
            "kernel void bad(global float *a, char c) {}\n")
@@ -705,7 +711,7 @@ def test_an_ensemble_gives_its_layout_resolved_and_that_layout_gives_the_same_ch
     np.testing.assert_array_equal(first.state.get(), again.state.get())
     np.testing.assert_array_equal(first.flush(), again.flush())
     if layout == "gpu":
-        assert resolved.width == 1 and resolved.atomic_count and resolved.scan_items == chains_mod.SCAN_COMPACT_ITEMS
+        assert resolved.width == 1 and resolved.atomic_count and resolved.scan_items == layout_mod.SCAN_COMPACT_ITEMS
 
 
 @pytest.mark.parametrize("variant, cell, walks", [("metropolis", (1e4, 0.25), True),
@@ -716,7 +722,7 @@ def test_the_layout_chooser_walks_where_few_proposals_are_invalid(queue, variant
     """tuning.chosen_layout: the walk kernel where the variant has no stencil, or a stencil
     and at most WALK_MAX_INVALID of its proposals invalid (0.3 % for metropolis at g = 1e4,
     r_a = 0.25; 70 % at r_a = 0.025), never with the divergence term; a run records it."""
-    from lrt_cl.tuning import chosen_layout, layout_named, resolve_time_steps
+    from lrt_cl.mcmc.tuning import chosen_layout, layout_named, resolve_time_steps
     sc = Scene.cell(*cell)
     states, _ = exact_start(queue, sc, 1024, seed=3)
     build = StepBuild(get_variant(variant), "f64")

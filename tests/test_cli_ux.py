@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 import lrt_cl
-from lrt_cl import cli, progress
-from lrt_cl.chains import prepare_states
+from lrt_cl.cli.main import main
+from lrt_cl.core import progress
+from lrt_cl.programs.chains import prepare_states
 
 
 def _cli(*args, **kw):
@@ -103,8 +104,9 @@ def test_progress_off_a_terminal_is_plain_lines_at_most_every_interval(monkeypat
 def test_an_internal_error_is_not_dressed_as_bad_input(monkeypatch, capsys):
     def bug(a):
         return 1 / 0
-    monkeypatch.setitem(cli.COMMANDS, "devices", bug)
-    assert cli.main(["devices"]) == 3
+    from lrt_cl.cli import devices as devices_command
+    monkeypatch.setattr(devices_command, "main", bug)
+    assert main(["devices"]) == 3
     err = capsys.readouterr().err
     assert "internal error: ZeroDivisionError" in err and "lrt-cl: error" not in err
     path = err.split("the traceback is in ")[1].split(";")[0]
@@ -115,7 +117,7 @@ def test_an_internal_error_is_not_dressed_as_bad_input(monkeypatch, capsys):
 
 def test_the_reference_cache_follows_the_kernel_sources(monkeypatch, tmp_path):
     import importlib
-    refmod = importlib.import_module("lrt_cl.reference")
+    refmod = importlib.import_module("lrt_cl.reference.monte_carlo")
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     cached = lambda: len(os.listdir(tmp_path / "reference"))      # noqa: E731
     a = refmod.mc_reference(100, 0.25, 1e5, seed=4)
@@ -128,7 +130,8 @@ def test_the_reference_cache_follows_the_kernel_sources(monkeypatch, tmp_path):
 
 
 def test_one_writer_per_results_directory(tmp_path, lock_holder):
-    from lrt_cl.results_io import DirectoryLock, ResultFileError
+    from lrt_cl.core.errors import ResultFileError
+    from lrt_cl.core.results_io import DirectoryLock
     holder = lock_holder(tmp_path)
     with pytest.raises(ResultFileError, match=f"being written by process {holder.pid}"):
         DirectoryLock(str(tmp_path)).__enter__()

@@ -10,14 +10,14 @@ PACKAGE = pathlib.Path(lrt_cl.__file__).parent
 #: points -- the CLI, the Python API, a record loaded from a file, a child process's arguments.
 #: Everything inward takes the Variant (or a StepBuild) it was given.
 ENTRY_POINTS = {
-    "cli": None,                                  # the whole CLI module
-    "run_config": {"RunSpec.__post_init__", "RunConfig.from_json"},
-    "sweeper": {"SweepParams.__post_init__"},
-    "bench": {"run_bench"},
-    "planner": {"plan"},
-    "widths": {"_chains_workload"},
-    "device_check": {"_child"},
-    "jax_peer": {"JaxChains.__init__"},
+    "cli": None,                                  # the whole CLI package
+    "mcmc.run_config": {"RunSpec.__post_init__", "RunConfig.from_json"},
+    "study.sweeper": {"SweepParams.__post_init__"},
+    "study.bench": {"run_bench"},
+    "study.planner": {"plan"},
+    "mcmc.probe_workloads": {"_chains_workload"},
+    "study.device_check": {"_child"},
+    "study.jax_peer": {"JaxChains.__init__"},
 }
 
 
@@ -42,12 +42,12 @@ def _calls_by_function(tree, name):
 
 def test_variant_names_are_resolved_only_at_the_entry_points():
     offenders = []
-    for path in sorted(PACKAGE.glob("*.py")):
-        module = path.stem
-        allowed = ENTRY_POINTS.get(module, set())
+    for path in sorted(PACKAGE.rglob("*.py")):
+        module = ".".join(path.relative_to(PACKAGE).with_suffix("").parts)
+        allowed = ENTRY_POINTS.get(module, ENTRY_POINTS.get(module.split(".")[0], set()))
         for where, line in _calls_by_function(ast.parse(path.read_text()), "get_variant"):
             if allowed is not None and where not in allowed:
-                offenders.append(f"lrt_cl/{path.name}:{line} in {where or '<module>'}")
+                offenders.append(f"lrt_cl/{path.relative_to(PACKAGE)}:{line} in {where or '<module>'}")
     assert not offenders, "get_variant called inside the package: " + "; ".join(offenders)
 
 
@@ -67,7 +67,7 @@ def test_importing_lrt_cl_leaves_matplotlib_alone():
 def test_chains_takes_at_most_ten_parameters():
     import inspect
 
-    from lrt_cl.chains import Chains
+    from lrt_cl.programs.chains import Chains
     params = inspect.signature(Chains.__init__).parameters
     assert len(params) - 1 <= 10, list(params)
     assert not any(p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL) for p in params.values())

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import lrt_cl
-from lrt_cl.reference import reference
-from lrt_cl.scene import Scene
-from lrt_cl.validation import bin_calibration, mcse_calibration
+from lrt_cl.core.scene import Scene
+from lrt_cl.mcmc.validation import bin_calibration, mcse_calibration
+from lrt_cl.reference.methods import reference
 
 DECADES = 1.6
 

@@ -4,8 +4,8 @@ import re
 
 import pytest
 
-from lrt_cl import device, device_speed
-from lrt_cl.device import list_devices
+from lrt_cl.opencl.devices import list_devices
+from lrt_cl.programs import device_choice
 
 
 class _Device:
@@ -26,13 +26,13 @@ def ranked(monkeypatch):
         def measured(dev, precision):
             asked.append(precision)
             rate = speeds[dev.int_ptr]
-            return None if rate is None else device_speed.Speed(rate, "full f64 (split step)", 8)
-        monkeypatch.setattr(device, "unusable", lambda i, d: None)
-        monkeypatch.setattr(device_speed, "measured_speed", measured)
-        monkeypatch.setattr(device, "_DEFAULTS", {})
+            return None if rate is None else device_choice.Speed(rate, "full f64 (split step)", 8)
+        monkeypatch.setattr(device_choice, "unusable", lambda i, d: None)
+        monkeypatch.setattr(device_choice, "measured_speed", measured)
+        monkeypatch.setattr(device_choice, "_DEFAULTS", {})
         pairs = [(dataclasses.replace(info, platform_index=d.int_ptr, kind=kind, platform_version=version), d)
                  for d, kind, version in devices]
-        return device._best(pairs).int_ptr, sorted(set(asked))
+        return device_choice._best(pairs).int_ptr, sorted(set(asked))
     return rank
 
 
@@ -66,14 +66,14 @@ def test_devices_stars_the_fastest_device_it_lists(capsys, monkeypatch):
     is chosen from, and the star is on the fastest."""
     import os
 
-    from lrt_cl import cli
+    from lrt_cl.cli.main import main
     if os.environ.get("LRT_CL_PROBE") == "0":
         pytest.skip("LRT_CL_PROBE=0: no speed is measured")
     monkeypatch.delenv("LRT_CL_DEVICE", raising=False)
     monkeypatch.delenv("PYOPENCL_CTX", raising=False)
-    if len(device._candidates(list_devices())) < 2:
+    if len(device_choice._candidates(list_devices())) < 2:
         pytest.skip("one device to choose from: no speed is asked")
-    assert cli.main(["devices"]) == 0
+    assert main(["devices"]) == 0
     out = capsys.readouterr().out
     rows, current = [], None
     for line in out.splitlines():
@@ -97,8 +97,9 @@ def test_bench_on_every_device_takes_those_that_run_the_kernels():
 
     from conftest import excluded_devices
 
-    from lrt_cl.bench import run_bench
-    from lrt_cl.device import is_simulator, unusable
+    from lrt_cl.opencl.devices import is_simulator
+    from lrt_cl.programs.device_choice import unusable
+    from lrt_cl.study.bench import run_bench
     runs = [i.label for i, d in list_devices() if unusable(i, d) is None]
     skipped = [i.label for i, d in list_devices() if is_simulator(i)] + [label for _, label, _ in excluded_devices()]
     with warnings.catch_warnings(record=True) as said:
@@ -113,18 +114,18 @@ def test_bench_on_every_device_takes_those_that_run_the_kernels():
 def test_the_speed_is_the_rate_of_the_width_taken_and_none_without_one(monkeypatch):
     """measured_speed reads the rate of the verdict's own width on full's program (all-float32
     where the ranking is in f32); no rate (not timed, LRT_CL_PROBE=0) or no width: None."""
-    from lrt_cl import widths
-    from lrt_cl.widths import Verdict
+    from lrt_cl.opencl.probe import Verdict
+    from lrt_cl.programs import device_choice as choice_mod
     asked = []
     verdicts = {"f64": Verdict(8, {"1": dict(ok=True, seconds=1.0, rate=1e6), "8": dict(ok=True, seconds=0.5, rate=2e6),
                                    "16": dict(ok=True, seconds=0.4, rate=2.5e6)})}
-    monkeypatch.setattr(widths, "probe", lambda dev, program: asked.append(program) or verdicts[program.precision])
+    monkeypatch.setattr(choice_mod, "probe", lambda dev, program: asked.append(program) or verdicts[program.precision])
     dev = _Device(1)
-    speed = device_speed.measured_speed(dev, "f64")
+    speed = device_choice.measured_speed(dev, "f64")
     assert (speed.chain_steps_per_s, speed.width) == (2e6, 8)
     assert asked[-1].variant == "full" and asked[-1].precision == "f64" and not asked[-1].walk
     verdicts["f32"] = Verdict(1, {"1": dict(ok=True, seconds=0.0, reason="not probed (LRT_CL_PROBE=0)")})
-    assert device_speed.measured_speed(dev, "f32") is None
+    assert device_choice.measured_speed(dev, "f32") is None
     assert asked[-1].div_precision == "f32"           # the all-float32 step: a device without float64 runs it
     verdicts["f32"] = Verdict(0, {"1": dict(ok=False, reason="exit 4: no")})
-    assert device_speed.measured_speed(dev, "f32") is None
+    assert device_choice.measured_speed(dev, "f32") is None

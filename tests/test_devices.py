@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from conftest import _test_devices, excluded_devices, once_per_session, usable_devices
 
-from lrt_cl.device import list_devices
-from lrt_cl.device_check import check_case
-from lrt_cl.run_config import DEFAULT_CHAINS
-from lrt_cl.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
+from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
+from lrt_cl.opencl.devices import list_devices
+from lrt_cl.study.device_check import check_case
 
 #: every device found but simulators, or those LRT_CL_TEST_DEVICES names
 DEVICES = [(info.spec, info.label, info.fp64) for info, _ in list_devices()
@@ -30,7 +30,8 @@ CASES = [(spec, name, prec) for spec, _, fp64 in DEVICES for prec in (("f64", "f
 OTHER_DEVICE_VARIANTS = ("full", "nodiv", "metropolis-T1", "nomala")
 DEFAULT_SPECS = {spec for spec, _ in _test_devices(all_devices=False)}
 if None in DEFAULT_SPECS:         # PYOPENCL_CTX chooses: the device it gives
-    from lrt_cl.device import get_queue, queue_info
+    from lrt_cl.opencl.devices import queue_info
+    from lrt_cl.programs.device_choice import get_queue
     DEFAULT_SPECS = {queue_info(get_queue(None)).spec}
 
 
@@ -62,8 +63,8 @@ def test_every_layout_runs(results, spec, variant, precision):
     r = results[(spec, variant, precision)]
     assert r["ok"], f"{label}: {variant} {precision} with {DEFAULT_CHAINS} chains: {r['reason']}"
     # the split step, the walk where the variant has no divergence term, and the fused (or width-1) one
-    from lrt_cl.chains import walks
-    from lrt_cl.variants import get_variant
+    from lrt_cl.core.variants import get_variant
+    from lrt_cl.programs.layout import walks
     assert len(r["rows"]) == 2 + walks(get_variant(variant)) and all(row["steps_per_s"] > 0 for row in r["rows"])
 
 
@@ -77,7 +78,7 @@ def _pip_pocl_icd():
 def test_pip_pocl_is_among_the_devices_tested():
     # the pip build alone (OCL_ICD_VENDORS) must be one of the platforms above, also where
     # Debian's PoCL (or a GPU driver) is installed beside it -- unless it builds nothing here
-    from lrt_cl.icd import single_platform_env
+    from lrt_cl.opencl.icd import single_platform_env
     code = ("import json, pyopencl as cl; print(json.dumps([(p.name.strip(), p.version.strip()) "
             "for p in cl.get_platforms()]))")
     out = subprocess.run([sys.executable, "-c", code], env=single_platform_env(_pip_pocl_icd()),
@@ -96,7 +97,7 @@ def test_pip_pocl_is_among_the_devices_tested():
 def test_there_is_a_device_that_is_no_simulator():
     """The suite fails where every device but a simulator builds nothing: the tests would
     otherwise pass on nothing."""
-    from lrt_cl.device import is_simulator
+    from lrt_cl.opencl.devices import is_simulator
     assert any(not is_simulator(i) for i, _ in usable_devices()), (
         "no OpenCL device other than a simulator builds the canary kernel: "
         + "; ".join(f"{s} ({lab}): {line}" for s, lab, line in excluded_devices()))
@@ -124,9 +125,9 @@ def test_there_are_devices_to_test():
 
 
 def _fake_children(monkeypatch, behaviour):
-    """widths._run_children replaced: behaviour[w] is an output array (the child ran width w)
+    """probe_engine._run_children replaced: behaviour[w] is an output array (the child ran width w)
     or a (reason, verdict) pair (the child failed); returns the lists of widths asked."""
-    from lrt_cl import widths
+    from lrt_cl.opencl import probe as probe_engine
     asked = []
 
     def run_children(tmp, device, program, candidates):
@@ -142,7 +143,7 @@ def _fake_children(monkeypatch, behaviour):
                 np.savez(os.path.join(tmp, f"w{w}.npz"), state=b)
                 out[w] = (dict(seconds={1: 3.0, 16: 1.0, 8: 2.0}[w], units=6), None, True)
         return out
-    monkeypatch.setattr(widths, "_run_children", run_children)
+    monkeypatch.setattr(probe_engine, "_run_children", run_children)
     return asked
 
 
@@ -154,45 +155,48 @@ def probe_env(monkeypatch, tmp_path):
 
 
 def test_a_width_that_differs_from_width_1_is_not_used(queue, monkeypatch, probe_env):
-    from lrt_cl import widths
+    from lrt_cl.opencl import probe as probe_engine
+    from lrt_cl.programs import layout
     ok, wrong = np.arange(6.0), np.arange(6.0)
     wrong[3] = np.nextafter(wrong[3], 9.0)                 # one ulp in one chain
     asked = _fake_children(monkeypatch, {1: ok, 16: wrong, 8: ok})
-    prog = widths.chains_program(StepBuild(get_variant("metropolis"), "f64"))
+    prog = layout.chains_program(StepBuild(get_variant("metropolis"), "f64"))
     with pytest.warns(RuntimeWarning, match="width 16 not used.*differs from width 1 in state"):
-        assert widths.width_for(queue.device, prog) == 8
+        assert probe_engine.width_for(queue.device, prog) == 8
     assert asked == [[1, 16, 8]]
     # cached: answered without a child, and a chain count that 8 does not divide takes a kept width that does
-    assert widths.width_for(queue.device, prog) == 8 and asked == [[1, 16, 8]]
-    assert widths.width_for(queue.device, prog, divides=212) == 1
+    assert probe_engine.width_for(queue.device, prog) == 8 and asked == [[1, 16, 8]]
+    assert probe_engine.width_for(queue.device, prog, divides=212) == 1
 
 
 def test_a_crashing_width_is_skipped_and_the_rest_tried(queue, monkeypatch, probe_env):
-    from lrt_cl import widths
+    from lrt_cl.opencl import probe as probe_engine
     ok = np.arange(6.0)
     asked = _fake_children(monkeypatch, {1: ok, 16: ("killed by SIGABRT (LLVM ERROR: Do not know how to "
                                                       "scalarize)", True), 8: ok})
     with pytest.warns(RuntimeWarning, match="SIGABRT"):
-        assert widths.width_for(queue.device, widths.Program("reference", "f32")) == 8
+        assert probe_engine.width_for(queue.device, probe_engine.Program("reference", "f32")) == 8
     assert asked == [[1, 16, 8]]
 
 
 def test_a_program_that_fails_at_width_1_is_refused_with_its_reason(queue, monkeypatch, probe_env):
-    from lrt_cl import widths
-    from lrt_cl.device import DeviceError
+    from lrt_cl.core.errors import DeviceError
+    from lrt_cl.opencl import probe as probe_engine
     _fake_children(monkeypatch, {1: ("exit 1: clCreateKernel failed: INVALID_KERNEL_NAME", True)})
     with pytest.raises(DeviceError, match="does not run on .*INVALID_KERNEL_NAME"):
-        widths.width_for(queue.device, widths.Program("reference", "f32"))
-    assert "INVALID_KERNEL_NAME" in widths.health(queue.device)
+        probe_engine.width_for(queue.device, probe_engine.Program("reference", "f32"))
+    assert "INVALID_KERNEL_NAME" in probe_engine.health(queue.device)
 
 
 def test_the_probe_runs_children_on_the_device(queue, probe_env):
     """The real children on this device: the walk kernel of metropolis-T1 in float32 and the
     quadrature, at every candidate width; a verdict for each width, width 1 always kept."""
-    from lrt_cl import widths
-    from lrt_cl.run_config import DEFAULT_CHAINS
-    for prog in (widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32")), widths.Program("quadrature", "f64")):
-        verdict = widths.probe(queue.device, prog)
+    from lrt_cl.mcmc import probe_workloads
+    from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
+    from lrt_cl.opencl import probe as probe_engine
+    from lrt_cl.programs import layout
+    for prog in (layout.chains_program(StepBuild(get_variant("metropolis-T1"), "f32")), probe_engine.Program("quadrature", "f64")):
+        verdict = probe_engine.probe(queue.device, prog)
         assert set(verdict.tried) == {"1", "16", "8"} and verdict.tried["1"]["ok"]
         assert verdict.width in (1, 8, 16) and verdict.tried[str(verdict.width)]["ok"]
         # every width kept is timed (the default device is no simulator), its rate its work per second
@@ -201,20 +205,20 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
         if prog.family == "chains":
             # a run's chains, one launch of the walk (TIMED_STEPS steps of the split step): the
             # rate is chain-steps per second
-            from lrt_cl.chains import WALK_STEPS
+            from lrt_cl.programs.layout import WALK_STEPS
             t = verdict.tried[str(verdict.width)]
-            steps = WALK_STEPS if prog.walk else widths.TIMED_STEPS
+            steps = WALK_STEPS if prog.walk else probe_workloads.TIMED_STEPS
             assert t["rate"] * t["seconds"] == pytest.approx(DEFAULT_CHAINS * steps)
-    assert len(json.load(open(widths.cache_file()))) == 2
+    assert len(json.load(open(probe_engine.cache_file()))) == 2
 
 
 def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypatch, tmp_path):
     """A quadrature that comes out NaN (the pip PoCL's 16-lane build on an AVX-512 EPYC did)
     is the device's fault, not a result: refused before the cache, never the user's bad input."""
-    from lrt_cl import quadrature
-    from lrt_cl.device import DeviceFault
-    from lrt_cl.reference import reference
-    from lrt_cl.scene import Scene
+    from lrt_cl.core.errors import DeviceFault
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.reference import quadrature
+    from lrt_cl.reference.methods import reference
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     real = quadrature.quadrature_reference
 
@@ -230,19 +234,21 @@ def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypa
 
 
 def test_a_device_that_runs_nothing_is_a_device_failure_exit_3(monkeypatch, tmp_path, capsys):
-    from lrt_cl import cli, widths
+    from lrt_cl.cli.main import main
+    from lrt_cl.opencl import probe as probe_engine
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     monkeypatch.setenv("LRT_CL_WIDTHS", str(tmp_path / "widths.json"))
-    broken = widths.Verdict(0, {"1": dict(ok=False, reason="killed by SIGABRT (LLVM ERROR: Do not know how "
+    broken = probe_engine.Verdict(0, {"1": dict(ok=False, reason="killed by SIGABRT (LLVM ERROR: Do not know how "
                                                              "to scalarize this operator's operand!)")})
-    monkeypatch.setattr(widths, "probe", lambda device, program: broken)
-    rc = cli.main(["reference", "--g", "100", "--ra", "0.25", "--device", DEVICES[0][0],
+    monkeypatch.setattr(probe_engine, "probe", lambda device, program: broken)
+    rc = main(["reference", "--g", "100", "--ra", "0.25", "--device", DEVICES[0][0],
                    "--out", str(tmp_path / "ref.npz")])
     err = capsys.readouterr().err
     assert rc == 3 and "device failure" in err and "SIGABRT" in err, err
     assert not (tmp_path / "ref.npz").exists()
     # and such a device is never the default
-    from lrt_cl.device import DeviceError, find_device
+    from lrt_cl.core.errors import DeviceError
+    from lrt_cl.programs.device_choice import find_device
     monkeypatch.delenv("LRT_CL_DEVICE", raising=False)
     monkeypatch.delenv("PYOPENCL_CTX", raising=False)
     with pytest.raises(DeviceError, match="no OpenCL device runs the kernels.*SIGABRT"):
@@ -264,7 +270,7 @@ def _sabotage(monkeypatch, tmp_path, code: str) -> None:
 SABOTAGE = """
 import os, time
 import numpy as np
-import lrt_cl.chains as c
+import lrt_cl.programs.chains as c
 _advance = c.Chains.advance
 def advance(self, steps):
     _advance(self, steps)
@@ -277,7 +283,8 @@ def test_the_children_catch_a_crash_and_a_one_ulp_difference(queue, probe_env, m
     """The real child processes: width 16 aborts (as LLVM does), width 8 moves one chain's
     state by one ulp (as a miscompiled vector compare or contraction would); both are caught,
     cached as verdicts, and width 1 is taken."""
-    from lrt_cl import widths
+    from lrt_cl.opencl import probe as probe_engine
+    from lrt_cl.programs import layout
     _sabotage(monkeypatch, tmp_path, SABOTAGE.replace("WIDTH_DOES(self)", """
     if self.width == 16:
         os.abort()
@@ -285,26 +292,27 @@ def test_the_children_catch_a_crash_and_a_one_ulp_difference(queue, probe_env, m
         s = self.state.get()
         s[5] = np.nextafter(s[5], np.inf)
         self.state.set(s)"""))
-    prog = widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32"))
+    prog = layout.chains_program(StepBuild(get_variant("metropolis-T1"), "f32"))
     with pytest.warns(RuntimeWarning, match="width 16, 8 not used"):
-        verdict = widths.probe(queue.device, prog)
+        verdict = probe_engine.probe(queue.device, prog)
     assert verdict.width == 1
     assert verdict.tried["16"]["reason"].startswith("killed by SIGABRT")
     assert verdict.tried["8"]["reason"] == "differs from width 1 in state"
-    assert widths._cached(queue.device, prog) == verdict
+    assert probe_engine._cached(queue.device, prog) == verdict
 
 
 def test_a_child_past_its_budget_gives_no_verdict(queue, probe_env, monkeypatch, tmp_path):
-    from lrt_cl import widths
+    from lrt_cl.opencl import probe as probe_engine
+    from lrt_cl.programs import layout
     _sabotage(monkeypatch, tmp_path, SABOTAGE.replace("WIDTH_DOES(self)", """
     if self.width == 8:
         time.sleep(600)"""))
-    monkeypatch.setattr(widths, "PROBE_TIMEOUT_S", 40)
-    prog = widths.chains_program(StepBuild(get_variant("metropolis-T1"), "f32"))
+    monkeypatch.setattr(probe_engine, "PROBE_TIMEOUT_S", 40)
+    prog = layout.chains_program(StepBuild(get_variant("metropolis-T1"), "f32"))
     with pytest.warns(RuntimeWarning, match="width 8 not used.*no result within 40 s"):
-        verdict = widths.probe(queue.device, prog)
+        verdict = probe_engine.probe(queue.device, prog)
     assert verdict.width == 16 or (verdict.width == 1 and verdict.tried["16"]["ok"])
-    assert widths._cached(queue.device, prog) is None         # slow is no verdict: probed again next time
+    assert probe_engine._cached(queue.device, prog) is None         # slow is no verdict: probed again next time
 
 
 @pytest.mark.parametrize("variant, walk", [("nodiv", True), ("nodiv", False), ("metropolis-T1", True)])
@@ -312,7 +320,8 @@ def test_the_probe_times_the_program_it_names(queue, variant, walk):
     """A walk program's probe runs the walk kernel (no proposal buffer: the split step's
     propose kernel is not launched), a split program's the split step, also for a variant
     with a stencil, whose default layout is the split step."""
-    from lrt_cl import widths
-    program = widths.chains_program(StepBuild(get_variant(variant), "f64"), walk)
-    out, _ = widths._chains_workload(queue, program, 1)
+    from lrt_cl.mcmc import probe_workloads
+    from lrt_cl.programs import layout
+    program = layout.chains_program(StepBuild(get_variant(variant), "f64"), walk)
+    out, _ = probe_workloads._chains_workload(queue, program, 1)
     assert ("proposals" in out) != walk

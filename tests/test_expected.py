@@ -20,11 +20,10 @@ import numpy as np
 import pytest
 
 import lrt_cl
-from lrt_cl.reference import reference
-from lrt_cl.scene import Scene
-from lrt_cl.stats import region_deviation
-from lrt_cl.variants import VARIANTS
-
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.stats import region_deviation
+from lrt_cl.core.variants import VARIANTS
+from lrt_cl.reference.methods import reference
 
 HASTINGS = [v.name for v in VARIANTS if v.hastings]
 #: the grid and two extremes of docs/stability.md: the widest lobe and the narrowest
@@ -63,7 +62,7 @@ def test_expected_value_density_matches_the_reference(queue, g, ra):
 
 
 if __name__ == "__main__":
-    from lrt_cl.device import get_queue
+    from lrt_cl.programs.device_choice import get_queue
     q = get_queue()
     values: dict = {"current": [], "expected": []}
     for seed in (7, 8, 9):

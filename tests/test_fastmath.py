@@ -4,8 +4,9 @@ import pyopencl as cl
 import pyopencl.array as cla
 import pytest
 
-from lrt_cl.kernel_build import kernel_dir, scene_header
-from lrt_cl.scene import Scene
+from lrt_cl.core.scene import Scene
+from lrt_cl.opencl.kernel_build import scene_header
+from lrt_cl.opencl.kernel_sources import kernel_dir
 
 SRC = """
 #include "fastmath.h"

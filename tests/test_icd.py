@@ -12,8 +12,8 @@ import pyopencl as cl
 import pytest
 from conftest import usable_devices
 
-from lrt_cl import icd
-from lrt_cl.errors import KernelBuildError
+from lrt_cl.core.errors import KernelBuildError
+from lrt_cl.opencl import icd
 
 INTEL = "Intel(R) OpenCL"
 #: makes every PoCL build fail ("Invalid build option"), on any machine (docs/usage.md)
@@ -64,27 +64,28 @@ def test_a_single_platform_child_sees_one_icd_and_no_bundled_runtime(intel_libra
 
 
 def test_devices_lists_the_bundled_runtimes(capsys):
-    from lrt_cl import cli
-    assert cli.main(["devices"]) == 0
+    from lrt_cl.cli.main import main
+    assert main(["devices"]) == 0
     out = capsys.readouterr().out
     said = {"registered", "installed, not registered", "not installed"}
     assert any(f"({INTEL}: {what}" in out for what in said), out
 
 
 def test_a_registered_runtime_without_devices_is_said(monkeypatch):
-    from lrt_cl import device
+    from lrt_cl.programs import device_choice
     monkeypatch.setattr(icd, "STATUS", {"Intel(R) OpenCL": "registered (/x/libintelocl.so)"})
-    monkeypatch.setattr(device, "list_devices", lambda: [])
-    assert device.device_table().endswith("(Intel(R) OpenCL: registered (/x/libintelocl.so), but it lists no device here)")
+    monkeypatch.setattr(device_choice, "list_devices", lambda: [])
+    assert device_choice.device_table().endswith("(Intel(R) OpenCL: registered (/x/libintelocl.so), but it lists no device here)")
 
 
 def test_recheck_drops_the_verdicts_of_the_device_named(monkeypatch, capsys):
-    from lrt_cl import cli, device, widths
+    from lrt_cl.cli import devices as devices_command
+    from lrt_cl.cli.main import main
     dropped = []
-    monkeypatch.setattr(widths, "forget", lambda dev: dropped.append(dev.int_ptr) or 3)
-    monkeypatch.setattr(device, "device_table", lambda: "")
+    monkeypatch.setattr(devices_command, "forget", lambda dev: dropped.append(dev.int_ptr) or 3)
+    monkeypatch.setattr(devices_command, "device_table", lambda: "")
     spec, dev = next((i.spec, d) for i, d in usable_devices())
-    assert cli.main(["devices", "--recheck", "--device", spec]) == 0
+    assert main(["devices", "--recheck", "--device", spec]) == 0
     assert dropped == [dev.int_ptr] and "3 cached width verdicts dropped" in capsys.readouterr().out
 
 
@@ -92,7 +93,8 @@ def test_recheck_drops_the_verdicts_of_the_device_named(monkeypatch, capsys):
 def test_get_queue_holds_the_context_of_its_queue(monkeypatch):
     """Intel's runtime frees a context that the host no longer holds, queue or not: the
     Python Context that get_queue made must outlive a garbage collection."""
-    from lrt_cl import device
+    from lrt_cl.opencl import devices
+    from lrt_cl.programs import device_choice
     made = []
     real = cl.Context
 
@@ -101,8 +103,8 @@ def test_get_queue_holds_the_context_of_its_queue(monkeypatch):
         made.append(weakref.ref(ctx))
         return ctx
     monkeypatch.setattr(cl, "Context", context)
-    monkeypatch.setattr(device, "_QUEUES", {})
-    queue = device.get_queue(None)
+    monkeypatch.setattr(devices, "_QUEUES", {})
+    queue = device_choice.get_queue(None)
     gc.collect()
     alive = [r() for r in made if r() is not None]
     assert any(c.int_ptr == queue.context.int_ptr for c in alive), "the queue's context was dropped"
@@ -112,7 +114,7 @@ def test_get_queue_holds_the_context_of_its_queue(monkeypatch):
                     reason=f"{INTEL} is not installed or builds nothing here (the intel extra)")
 def test_a_run_on_intels_runtime_outlives_a_garbage_collection():
     import lrt_cl
-    from lrt_cl.device import get_queue
+    from lrt_cl.programs.device_choice import get_queue
     spec = next(i.spec for i, _ in usable_devices() if INTEL in i.platform)
     queue = get_queue(spec)
     gc.collect()
@@ -129,7 +131,7 @@ POCL_TEXT = ("clBuildProgram failed: BUILD_PROGRAM_FAILURE - clBuildProgram fail
 
 
 def test_the_compiler_line_is_found_behind_pyopencls_text():
-    from lrt_cl.kernel_build import compiler_line
+    from lrt_cl.opencl.kernel_build import compiler_line
     assert compiler_line(POCL_TEXT) == "error: unknown target CPU 'generic'"
     assert compiler_line("clBuildProgram failed: INVALID_BUILD_OPTIONS\n\nBuild on <d>:\n\n"
                          "Invalid build option: -march=nonexistent\n\n(options: -I x)") == \
@@ -141,8 +143,8 @@ def test_the_compiler_line_is_found_behind_pyopencls_text():
 def test_a_refused_build_is_a_kernel_build_error_either_way(queue, monkeypatch, kind):
     """PoCL refuses with RuntimeError; an invalid option may come back as LogicError: both are
     KernelBuildError (exit 3) with the compiler's line first, before the include paths."""
-    from lrt_cl import kernel_build
-    from lrt_cl.scene import Scene
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.opencl import kernel_build
 
     class Refusing:
         def __init__(self, context, src):
@@ -166,14 +168,14 @@ CHILD_BUILDS = """
 import json, sys
 import pyopencl as cl
 import lrt_cl
-from lrt_cl.device import find_device
-from lrt_cl.errors import KernelBuildError
-from lrt_cl.kernel_build import canary_error
-from lrt_cl.reference import ReferenceSampler
-from lrt_cl.chains import Chains
-from lrt_cl.scene import Scene
-from lrt_cl.step_params import StepParams
-from lrt_cl.variants import StepBuild, get_variant
+from lrt_cl.programs.device_choice import find_device
+from lrt_cl.core.errors import KernelBuildError
+from lrt_cl.opencl.kernel_build import canary_error
+from lrt_cl.programs.lobe_sampler import ReferenceSampler
+from lrt_cl.programs.chains import Chains
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.step_params import StepParams
+from lrt_cl.core.variants import StepBuild, get_variant
 dev = find_device(sys.argv[1])
 ctx = cl.Context([dev]); queue = cl.CommandQueue(ctx)
 out = dict(canary=canary_error(dev))
@@ -210,23 +212,23 @@ def test_a_verdict_made_under_a_build_variable_does_not_outlive_it(tmp_path, mon
     """The probe's verdict on a PoCL made to fail every build names the compiler's line and
     is keyed by the variable: without it the device is probed anew and runs; --recheck drops
     the verdicts."""
-    from lrt_cl import widths
-    from lrt_cl.device import find_device
+    from lrt_cl.opencl import probe as probe_engine
+    from lrt_cl.programs.device_choice import find_device
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     monkeypatch.setenv("LRT_CL_WIDTHS", str(tmp_path / "widths.json"))
     monkeypatch.setenv("LRT_CL_PROBE", "1")
     dev = find_device(_pocl_usable())
-    program = widths.Program("reference", "f32")
+    program = probe_engine.Program("reference", "f32")
     for k, v in BREAK_POCL.items():
         monkeypatch.setenv(k, v)
-    broken = widths.probe(dev, program)
+    broken = probe_engine.probe(dev, program)
     assert not broken.runs and "Invalid build option: -march=nonexistent" in broken.tried["1"]["reason"]
-    assert widths._cached(dev, program) == broken
+    assert probe_engine._cached(dev, program) == broken
     for k in BREAK_POCL:
         monkeypatch.delenv(k)
-    assert widths._cached(dev, program) is None
-    assert widths.probe(dev, program).runs
-    assert widths.forget(dev) == 2 and widths._read_cache() == {}
+    assert probe_engine._cached(dev, program) is None
+    assert probe_engine.probe(dev, program).runs
+    assert probe_engine.forget(dev) == 2 and probe_engine._read_cache() == {}
 
 
 #: in the probe's children: every build of our sources refused with LogicError (an invalid
@@ -247,7 +249,7 @@ def test_the_probe_gives_the_compiler_line_of_a_refused_build(queue, tmp_path, m
     """The real children: a LogicError from the build of our kernels (the canary builds) is a
     verdict on the device whose reason is the compiler's line, whole."""
     import lrt_cl
-    from lrt_cl import widths
+    from lrt_cl.opencl import probe as probe_engine
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     monkeypatch.setenv("LRT_CL_WIDTHS", str(tmp_path / "widths.json"))
     monkeypatch.setenv("LRT_CL_PROBE", "1")
@@ -256,10 +258,10 @@ def test_the_probe_gives_the_compiler_line_of_a_refused_build(queue, tmp_path, m
     (hook / "sitecustomize.py").write_text(REFUSE_OUR_BUILDS)
     root = os.path.dirname(os.path.dirname(os.path.abspath(lrt_cl.__file__)))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), root, os.environ.get("PYTHONPATH", "")]))
-    verdict = widths.probe(queue.device, widths.Program("reference", "f32"))
+    verdict = probe_engine.probe(queue.device, probe_engine.Program("reference", "f32"))
     assert not verdict.runs
     assert verdict.tried["1"]["reason"] == "exit 4: kernels/reference.cl does not build: Invalid build option: -mplanted"
-    assert widths._cached(queue.device, widths.Program("reference", "f32")) == verdict
+    assert probe_engine._cached(queue.device, probe_engine.Program("reference", "f32")) == verdict
 
 
 # -- the kept binaries ---------------------------------------------------------------------------------
@@ -268,9 +270,9 @@ def test_a_program_is_built_once_per_device_and_then_loaded_with_its_argument_ty
     """The second build in a fresh context comes from the kept binary (program_cache), with the
     argument dtypes the source build reported (Intel's binaries carry none); a binary the
     driver refuses is built from source again; LRT_CL_PROGRAM_CACHE=0 keeps nothing."""
-    from lrt_cl import kernel_build, program_cache
-    from lrt_cl.device import find_device
-    from lrt_cl.scene import Scene
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.opencl import kernel_build, program_cache
+    from lrt_cl.programs.device_choice import find_device
     device = find_device(spec)
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     scene = Scene.cell(7.0, 0.25)

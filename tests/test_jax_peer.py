@@ -7,15 +7,15 @@ import pytest
 
 jax = pytest.importorskip("jax")
 
-from lrt_cl.jax_peer import PEER_VARIANTS, JaxChains, run_in_child  # noqa: E402
-from lrt_cl.paths import evaluate_paths  # noqa: E402
-from lrt_cl.reference import reference  # noqa: E402
-from lrt_cl.scene import Scene  # noqa: E402
-from lrt_cl.start import exact_start  # noqa: E402
-from lrt_cl.stats import chi_square_vs_reference  # noqa: E402
-from lrt_cl.tuning import tuned_chains  # noqa: E402
-from lrt_cl.validation import decorrelation_steps  # noqa: E402
-from lrt_cl.variants import StepBuild, get_variant  # noqa: E402
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.stats import chi_square_vs_reference
+from lrt_cl.core.variants import StepBuild, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.mcmc.tuning import tuned_chains
+from lrt_cl.mcmc.validation import decorrelation_steps
+from lrt_cl.programs.paths import evaluate_paths
+from lrt_cl.reference.methods import reference
+from lrt_cl.study.jax_peer import PEER_VARIANTS, JaxChains, run_in_child
 
 #: chains of the peer's stationarity test (the kernels' default suite runs 4e4)
 CHAINS = 20_000
@@ -60,7 +60,7 @@ def test_jax_peer_without_the_metric_determinant_fails(queue):
 
 
 def test_jax_bench_rows(queue):
-    from lrt_cl.bench import run_bench
+    from lrt_cl.study.bench import run_bench
     rows = run_bench(variants=["metropolis"], precisions=("f64",), chains=256, steps=2, repeats=2,
                      numpy_peer=False, emit=lambda r: None, min_batch_s=0)
     ours, peer = rows

@@ -9,11 +9,11 @@ researcher would write instead of the kernels, installed with the package for
 import numpy as np
 from twin import random_states, twin_eval
 
-from lrt_cl.numpy_peer import NumpyPath, metropolis_steps
-from lrt_cl.reference import reference
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.stats import chi_square_vs_reference
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.stats import chi_square_vs_reference
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.reference.methods import reference
+from lrt_cl.study.numpy_peer import NumpyPath, metropolis_steps
 
 
 def test_numpy_peer_paths_are_the_twins(rng):
@@ -33,7 +33,7 @@ def test_numpy_peer_chain_keeps_the_target(queue):
     lrt_cl.validation.DECORRELATION_STEPS), chi-square of the final states as the path
     kernel bins them, band 1 +- 5 sqrt(2/dof) (false-alarm rate 8e-6, seeded).  With ln det M
     left out of the peer's ratio, chi2/dof is 2.65 (band 1 +- 0.60): the test can fail."""
-    from lrt_cl.paths import evaluate_paths
+    from lrt_cl.programs.paths import evaluate_paths
     sc = Scene.cell(100.0, 0.25)
     ref = reference(scene=sc, queue=queue)
     states, _ = exact_start(queue, sc, 10_000, seed=3)

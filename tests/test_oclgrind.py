@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from conftest import no_device_of, once_per_session, usable_devices
 
-from lrt_cl.icd import single_platform_env
+from lrt_cl.opencl.icd import single_platform_env
 
 pytestmark = pytest.mark.oclgrind
 
@@ -85,7 +85,7 @@ def test_the_gpu_path_has_no_race_bad_access_or_uninitialised_read(oclgrind_outp
 
 
 def test_the_gpu_path_on_oclgrind_is_the_same_bits_as_on_pocl(oclgrind_outputs, tmp_path):
-    from lrt_cl.device import find_device
+    from lrt_cl.programs.device_choice import find_device
     simulated, _ = oclgrind_outputs
     pocl = [(info, d) for info, d in usable_devices() if POCL in info.platform]
     if not pocl:

@@ -29,12 +29,13 @@ import numpy as np
 import oracle
 import pytest
 
-from lrt_cl.buffers import EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL, STATE
-from lrt_cl.chains import Chains, Layout
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
-from lrt_cl.step_params import DELTA_MAX, DIV_PRECISION, StepParams
-from lrt_cl.variants import StepBuild, f32_divergence_warning, get_variant
+from lrt_cl.core.buffers import EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL, STATE
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.step_params import DELTA_MAX, DIV_PRECISION, StepParams
+from lrt_cl.core.variants import StepBuild, f32_divergence_warning, get_variant
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.programs.chains import Chains
+from lrt_cl.programs.layout import Layout
 
 pytestmark = pytest.mark.oracle
 
@@ -334,7 +335,7 @@ def test_walk_kernel_caches_ln_i_of_the_oracle(queue, cell, precision):
 
 def _ratio_table():
     """The measured ratios behind FACTOR and BIAS: every case, both layouts."""
-    from lrt_cl.device import get_queue
+    from lrt_cl.programs.device_choice import get_queue
     queue = get_queue()
     FACTOR.update({k: float("inf") for k in FACTOR})
     for limits in BIAS.values():

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from twin import random_states, twin_eval
 
-from lrt_cl.paths import evaluate_paths
-from lrt_cl.scene import Scene
+from lrt_cl.core.scene import Scene
+from lrt_cl.programs.paths import evaluate_paths
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: float32 agreement, measured on 1e5 states (max over the grid): |d ln I| / max(1, |ln I|)
@@ -171,7 +171,8 @@ def test_the_cell_argument_has_the_bits_the_compiler_gave_the_same_constants(que
     import pyopencl as cl
     import pyopencl.array as cla
 
-    from lrt_cl.kernel_build import CELL_FIELDS, cell_values, real_dtype
+    from lrt_cl.core.precision import real_dtype
+    from lrt_cl.opencl.kernel_build import CELL_FIELDS, cell_values
     scenes = [Scene.cell(100.0, 0.25), Scene.cell(1e4, 0.025), Scene.cell(1.0, 1e-3), Scene.cell(1e6, 0.25),
               Scene(g1=30.0, g2=3e3, ra=0.3), Scene.cell(7.0, 0.123456789)]
     real = "double" if precision == "f64" else "float"

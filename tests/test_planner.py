@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from lrt_cl import cli
-from lrt_cl.planner import SETTLED_RATIO, best, cost_from_series, plan, planned_cases, predict
-from lrt_cl.scene import Scene
-from lrt_cl.variants import HASTINGS_VARIANTS, get_variant
+from lrt_cl.cli.main import main
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.variants import HASTINGS_VARIANTS, get_variant
+from lrt_cl.study.planner import SETTLED_RATIO, best, cost_from_series, plan, planned_cases, predict
 
 
 def test_cost_of_a_series_falling_like_steps_to_the_minus_half():
@@ -79,7 +79,7 @@ def test_plan_ranks_pilots_and_the_best_fits_the_budget(queue):
 
 def test_plan_cli_runs_the_best_choice_to_the_target(tmp_path, capsys):
     out = str(tmp_path / "best.npz")
-    rc = cli.main(["plan", "--g", "100", "--ra", "0.25", "--eps", "0.03", "--variants", "metropolis-T1",
+    rc = main(["plan", "--g", "100", "--ra", "0.25", "--eps", "0.03", "--variants", "metropolis-T1",
                    "--precisions", "f64", "--pilot-seconds", "0.8", "--chains", "512", "--run", "--out", out,
                    "--json", "--quiet", "--estimator", "expected"])
     assert rc == 0
@@ -88,7 +88,7 @@ def test_plan_cli_runs_the_best_choice_to_the_target(tmp_path, capsys):
     assert ran["run"] and ran["variant"] == "metropolis-T1" and ran["stopped"] == "target"
     assert ran["estimator"] == "expected" and all(r["estimator"] == "expected" for r in lines[:-1])
     assert ran["eps_mcse"] <= 0.03 and ran["measured_seconds"] > 0 and ran["ratio"] > 0
-    from lrt_cl.run import load_run
+    from lrt_cl.mcmc.run import load_run
     rec = load_run(out)
     # the expected-value histogram's MCSE stopped the run
     assert str(rec["stopped"]) == "target" and float(rec["eps_mcse_expected"]) <= 0.03
@@ -119,9 +119,9 @@ def test_plan_pilots_each_step_scale_and_delta_max(queue):
 
 
 def test_run_spec_step_scale_multiplies_the_resolved_time_step():
-    from lrt_cl.run_config import RunSpec
-    from lrt_cl.step_params import StepParams
-    from lrt_cl.tuning import scale_time_step
+    from lrt_cl.core.step_params import StepParams
+    from lrt_cl.mcmc.run_config import RunSpec
+    from lrt_cl.mcmc.tuning import scale_time_step
     sc = Scene.cell(100.0, 0.25)
     p = StepParams.defaults(sc, "f64")
     fixed, adaptive = get_variant("metropolis"), get_variant("nodiv")
@@ -142,14 +142,14 @@ def test_run_spec_step_scale_multiplies_the_resolved_time_step():
                                           (["--eps", "0.01", "--precisions", "f16"], "precision")])
 def test_plan_bad_input_is_refused(args, needle, capsys):
     try:
-        rc = cli.main(["plan", "--g", "100", "--ra", "0.25", *args])
+        rc = main(["plan", "--g", "100", "--ra", "0.25", *args])
     except SystemExit as e:          # argparse's refusal
         rc = e.code
     assert rc == 2 and needle in capsys.readouterr().err
 
 
 def test_bench_rows_of_the_time_to_eps(queue):
-    from lrt_cl.bench import run_bench
+    from lrt_cl.study.bench import run_bench
     rows = run_bench(variants=["metropolis-T1", "nomala-T1"], precisions=("f64",), chains=256, steps=2, repeats=2,
                      numpy_peer=False, jax_peer=False, emit=lambda r: None, min_batch_s=0, time_to_eps=0.01,
                      pilot_seconds=0.5)

@@ -20,9 +20,12 @@ import numpy as np
 import pytest
 from twin import exit_distance, normal_in, rodrigues_frame, twin_eval
 
-from lrt_cl import quadrature as Q
-from lrt_cl.reference import ReferenceSampler, mc_reference, reference
-from lrt_cl.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
+from lrt_cl.programs.integrand import ArrivalIntegrand, gauss_legendre_unit
+from lrt_cl.programs.lobe_sampler import ReferenceSampler
+from lrt_cl.reference import quadrature
+from lrt_cl.reference.methods import reference
+from lrt_cl.reference.monte_carlo import mc_reference
 
 SECTION = Scene().section_radius
 EXTREMES = [(1.0, 1e-3), (1.0, 0.95 * SECTION), (1e6, 1e-3), (1e6, 0.95 * SECTION)]
@@ -80,7 +83,7 @@ def test_integrand_is_the_path_contribution_times_the_jacobian(queue):
                Scene(g1=100.0, g2=1e3, ra=0.25)):
         g, ra = max(sc.g1, sc.g2), sc.ra
         n = 400
-        alpha = Q.cutoff_angle(sc) + (np.pi - Q.cutoff_angle(sc)) * rng.uniform(0.001, 0.999, n)
+        alpha = quadrature.cutoff_angle(sc) + (np.pi - quadrature.cutoff_angle(sc)) * rng.uniform(0.001, 0.999, n)
         r, t = ra * np.sqrt(rng.uniform(0, 1, n)), rng.uniform(0, 2 * np.pi, n)
         # small lobe angles, so that ln I stays far from underflow at every g
         r *= np.minimum(1.0, 3.0 / math.sqrt(g) / ra) if g > 1e3 else 1.0
@@ -90,8 +93,8 @@ def test_integrand_is_the_path_contribution_times_the_jacobian(queue):
         assert tw["valid"].all()
         np.testing.assert_allclose(tw["cos_alpha"], np.cos(alpha), rtol=0, atol=1e-12)
         expected = tw["log_i"] + np.log(jacobian(alpha, np.zeros(n), yy, yz)) - np.log(np.sin(alpha))
-        integrand = Q.ArrivalIntegrand(queue, sc)
-        got = np.array([integrand.log_f(Q.arrival_geometry(sc, alpha[i:i + 1]), yy[i:i + 1, None],
+        integrand = ArrivalIntegrand(queue, sc)
+        got = np.array([integrand.log_f(quadrature.arrival_geometry(sc, alpha[i:i + 1]), yy[i:i + 1, None],
                                         yz[i:i + 1, None])[0, 0] for i in range(n)])
         # the central differences (h = 1e-6) carry ~1e-9 relative error
         print(f"{sc.label()}: max abs ln F error {np.max(np.abs(got - expected)):.2e}")
@@ -106,7 +109,7 @@ def test_no_validity_condition_binds_inside_the_domain():
     rng = np.random.default_rng(7)
     n = 400_000
     sc = Scene.cell(100.0, 0.999 * SECTION)
-    ac = Q.cutoff_angle(sc)
+    ac = quadrature.cutoff_angle(sc)
     alpha = ac + (np.pi - ac) * rng.uniform(0, 1, n) ** 3          # dense near the cut-off
     r, t = sc.ra * np.sqrt(rng.uniform(0, 1, n)), rng.uniform(0, 2 * np.pi, n)
     _, om2, states = arrival_to_state(alpha, rng.uniform(0, 2 * np.pi, n), r * np.cos(t), r * np.sin(t))
@@ -115,20 +118,20 @@ def test_no_validity_condition_binds_inside_the_domain():
     assert (tw["x1"][:, 0] <= 0).all() and (om2[:, 0] > 0).all() and (tw["x2"][:, 0] > 0).all()
     assert states[:, 3].min() > 0.05 and tw["ct2"].min() > 0.05       # the lobe cosines
     # below the cut-off the ray from D meets E2 at x < 0: no path
-    below = Q.arrival_geometry(sc, np.array([ac - 1e-6, ac + 1e-6]))
+    below = quadrature.arrival_geometry(sc, np.array([ac - 1e-6, ac + 1e-6]))
     assert below[0, 2] < 0 < below[1, 2]
 
 
 @pytest.mark.parametrize("g, ra", [(g, ra) for g in GRID_G for ra in GRID_RA] + EXTREMES)
 def test_node_doubling_states_1e10(queue, g, ra):
-    res = Q.quadrature_reference(Scene.cell(g, ra), queue, progress=False)
+    res = quadrature.quadrature_reference(Scene.cell(g, ra), queue, progress=False)
     assert res["converged"] and res["smooth"] and res["outside_nodes"] == 0
     assert res["eps_est"] <= 1e-10
     assert np.all(np.isfinite(res["rho"])) and res["rho"].min() >= 0
     dom = Scene.cell(g, ra).bin_solid_angles
     assert abs(np.sum(res["rho"] * dom) - 1) < 1e-13
     # no density below the cut-off bin
-    cut = int(math.degrees(Q.cutoff_angle(Scene.cell(g, ra))))
+    cut = int(math.degrees(quadrature.cutoff_angle(Scene.cell(g, ra))))
     assert np.all(res["rho"][:cut] == 0) and res["rho"][cut] > 0
 
 
@@ -142,9 +145,9 @@ def independent_disc_integral(integrand, alpha: float, angles: int = 32768) -> f
     ra = integrand.scene.ra
     breaks = np.unique(np.concatenate([[0.0], ra * 2.0 ** -np.arange(24, -1, -1.0),
                                        ra * (1 - 2.0 ** -np.arange(2, 12.0))]))
-    r, wr = Q.panel_nodes(breaks, 16)
+    r, wr = quadrature.panel_nodes(breaks, 16)
     psi = 2 * np.pi * np.arange(angles) / angles
-    geom = Q.arrival_geometry(integrand.scene, np.array([alpha]))
+    geom = quadrature.arrival_geometry(integrand.scene, np.array([alpha]))
     total = 0.0
     for k in range(0, len(r), 16):
         rr, pp = np.meshgrid(r[k:k + 16], psi, indexing="ij")
@@ -159,10 +162,10 @@ def test_disc_integral_against_an_independent_rule(queue, g, ra, angles):
     """H(alpha) of the graded rule (probes, theta/z mapping, half disc doubled, reach) against
     independent_disc_integral, next to the cut-off, in the middle and next to 180 deg."""
     sc = Scene.cell(g, ra)
-    integrand = Q.ArrivalIntegrand(queue, sc)
-    alphas = Q.cutoff_angle(sc) + np.array([1e-3, 2e-2]), np.deg2rad([60.0, 120.0, 179.9])
+    integrand = ArrivalIntegrand(queue, sc)
+    alphas = quadrature.cutoff_angle(sc) + np.array([1e-3, 2e-2]), np.deg2rad([60.0, 120.0, 179.9])
     alphas = np.concatenate(alphas)
-    graded = Q.disc_integrals(integrand, alphas, 2 * Q.DEFAULT_DISC_NODES)["h"]
+    graded = quadrature.disc_integrals(integrand, alphas, 2 * quadrature.DEFAULT_DISC_NODES)["h"]
     independent = np.array([independent_disc_integral(integrand, a, angles) for a in alphas])
     np.testing.assert_allclose(graded, independent, rtol=1e-11, atol=0)
 
@@ -173,12 +176,12 @@ def test_bin_integrals_against_an_independent_alpha_rule(queue):
     cut-off bin, where H changes fastest), of the same H.  Checks the alpha panels, their bins
     and the sin(alpha) weight."""
     sc = Scene.cell(1e4, 0.25)
-    res = Q.quadrature_reference(sc, queue, progress=False)
-    integrand = Q.ArrivalIntegrand(queue, sc)
+    res = quadrature.quadrature_reference(sc, queue, progress=False)
+    integrand = ArrivalIntegrand(queue, sc)
     edges = np.deg2rad(sc.edges_deg)
-    ac = Q.cutoff_angle(sc)
+    ac = quadrature.cutoff_angle(sc)
     cut = int(math.degrees(ac))
-    x, w = Q.gauss_legendre_unit(32)
+    x, w = gauss_legendre_unit(32)
     z = {}
     for i in (cut, cut + 1, 90, 179):
         lo, hi = max(edges[i], ac), edges[i + 1]
@@ -186,7 +189,7 @@ def test_bin_integrals_against_an_independent_alpha_rule(queue):
             alpha, wa = ac + (hi - ac) * x ** 2, (hi - ac) * 2 * x * w
         else:
             alpha, wa = lo + (hi - lo) * x, (hi - lo) * w
-        h = Q.disc_integrals(integrand, alpha, 2 * Q.DEFAULT_DISC_NODES)["h"]
+        h = quadrature.disc_integrals(integrand, alpha, 2 * quadrature.DEFAULT_DISC_NODES)["h"]
         z[i] = np.sum(wa * np.sin(alpha) * h)
     p = res["rho"] * sc.bin_solid_angles
     for i in (cut, cut + 1, 179):
@@ -197,11 +200,11 @@ def test_the_rule_settings_do_not_change_rho(queue, monkeypatch):
     """Finer panels, a farther reach and a smaller first cut-off panel move rho by less than
     the stated error (1e-10): the choices both levels share are not what the result says."""
     sc = Scene.cell(1e6, 0.95 * SECTION)
-    base = Q.quadrature_reference(sc, queue, progress=False)
-    monkeypatch.setattr(Q, "PANEL_RATIO", 2.0)
-    monkeypatch.setattr(Q, "PROBE_REACH_DROP", 150.0)
-    monkeypatch.setattr(Q, "CUTOFF_FIRST_PANEL", 1e-9)
-    other = Q.quadrature_reference(sc, queue, progress=False)
+    base = quadrature.quadrature_reference(sc, queue, progress=False)
+    monkeypatch.setattr(quadrature, "PANEL_RATIO", 2.0)
+    monkeypatch.setattr(quadrature, "PROBE_REACH_DROP", 150.0)
+    monkeypatch.setattr(quadrature, "CUTOFF_FIRST_PANEL", 1e-9)
+    other = quadrature.quadrature_reference(sc, queue, progress=False)
     change = np.sqrt(np.sum((other["rho"] - base["rho"]) ** 2) / np.sum(base["rho"] ** 2))
     assert change <= 1e-10 and base["eps_est"] <= 1e-10
 

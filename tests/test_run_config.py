@@ -4,13 +4,13 @@ import json
 
 import pytest
 
-from lrt_cl.errors import UsageError
-from lrt_cl.run import run
-from lrt_cl.run_config import RUN_FORMAT, RunConfig, RunSpec
-from lrt_cl.scene import Scene
-from lrt_cl.step_params import StepParams
-from lrt_cl.sweeper import SweepParams
-from lrt_cl.variants import get_variant
+from lrt_cl.core.errors import UsageError
+from lrt_cl.core.scene import Scene
+from lrt_cl.core.step_params import StepParams
+from lrt_cl.core.variants import get_variant
+from lrt_cl.mcmc.run import run
+from lrt_cl.mcmc.run_config import RUN_FORMAT, RunConfig, RunSpec
+from lrt_cl.study.sweeper import SweepParams
 
 
 def test_a_run_record_keeps_its_config_and_reads_it_back(queue):

@@ -3,7 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from lrt_cl.scene import Scene, SceneError
+from lrt_cl.core.errors import SceneError
+from lrt_cl.core.scene import Scene
 
 
 def test_defaults_and_derived():

@@ -7,10 +7,10 @@ from conftest import FULL
 from extremes import EXTREME_CELLS, check  # experiments/, on the tests' path (pyproject.toml)
 from twin import random_states, twin_eval
 
-from lrt_cl.paths import evaluate_paths
-from lrt_cl.reference import reference
-from lrt_cl.scene import Scene
-from lrt_cl.start import exact_start
+from lrt_cl.core.scene import Scene
+from lrt_cl.mcmc.start import exact_start
+from lrt_cl.programs.paths import evaluate_paths
+from lrt_cl.reference.methods import reference
 
 
 @pytest.mark.parametrize("g, ra", EXTREME_CELLS)
@@ -63,7 +63,7 @@ BIAS_STEPS = 2e7 if FULL else 1e7
 
 
 def _nomala_counts(queue, sc, build, steps, seed=5, chains=16384):
-    from lrt_cl.tuning import tuned_chains
+    from lrt_cl.mcmc.tuning import tuned_chains
     states, _ = exact_start(queue, sc, chains, seed=seed, precision=build.precision)
     ens, _ = tuned_chains(queue, sc, build, states, seed, groups=64)
     ens.advance(int(np.ceil(steps / chains)))
@@ -77,8 +77,8 @@ def test_float32_nomala_has_the_bias_of_float64(queue, g, ra, control):
     must lie in the band 1 + 5 sqrt(2/dof) (~5 sigma; the group errors' own noise adds ~3 % to
     the mean: false alarm below 1e-4).  The control, the all-float32 step at g = 1e6, r_a = 1e-3,
     must fall outside it: its drift is not float64's."""
-    from lrt_cl.stats import two_sample_chi_square
-    from lrt_cl.variants import StepBuild, get_variant
+    from lrt_cl.core.stats import two_sample_chi_square
+    from lrt_cl.core.variants import StepBuild, get_variant
     sc = Scene.cell(g, ra)
     v = get_variant("nomala")
     f32 = StepBuild(v, "f32") if control is None else StepBuild(v, "f32").all_float32()

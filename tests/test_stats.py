@@ -3,7 +3,7 @@ multinomial groups drawn from a reference density, with and without a deficit ab
 160 degrees (numpy only, seeded)."""
 import numpy as np
 
-from lrt_cl.stats import region_deviation
+from lrt_cl.core.stats import region_deviation
 
 EDGES = np.linspace(20.0, 180.0, 161)
 CENTRES = np.radians(0.5 * (EDGES[:-1] + EDGES[1:]))

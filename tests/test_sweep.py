@@ -10,7 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from lrt_cl.sweeper import SweepError, load_results, resume, sweep
+from lrt_cl.core.errors import SweepError
+from lrt_cl.study.sweeper import load_results, resume, sweep
 
 #: 2e6 steps: long enough that the second run of the kill -9 test (full: ~2000
 #: steps of 1024 chains, 2.6 s at the measured 7.4e5 steps/s) is still running
@@ -156,7 +157,7 @@ def test_a_sweep_with_a_time_budget(tmp_path):
     rec = load_results(out)["runs"]["g100_ra0.25_metropolis-T1"]
     assert m["params"]["seconds"] == 0.5 and m["params"]["steps"] is None
     assert str(rec["stopped"]) == "seconds" and 0.5 <= float(rec["seconds"]) < 1.5
-    from lrt_cl.plotting import summary_markdown
+    from lrt_cl.report.plotting import summary_markdown
     assert "0.5 device seconds per run" in summary_markdown(load_results(out))
 
 
@@ -178,7 +179,7 @@ def test_runs_stop_at_a_target_mcse(tmp_path):
     # (RunSession._target_point), not a record spacing (x1.26) past the last point above the target
     steps = np.asarray(rec["err_steps"], np.float64)
     assert steps[-1] <= max(1.01 * steps[-2] * (mcse[-2] / 0.08) ** 2, 1.02 * steps[-2]) + 2 * 256
-    from lrt_cl.run import run
+    from lrt_cl.mcmc.run import run
     ref = load_results(out)["references"]["g100_ra0.25"]
     capped = run("metropolis-T1", 100.0, 0.25, steps=256 * 50, target_mcse=1e-6, chains=256, reference=ref,
                  progress=False)
@@ -194,8 +195,8 @@ def test_a_run_adds_a_record_point_where_its_mcse_should_reach_the_target():
     finite MCSE."""
     from types import SimpleNamespace
 
-    from lrt_cl.estimators import RECORD_KEYS
-    from lrt_cl.run import RunSession
+    from lrt_cl.core.estimators import RECORD_KEYS
+    from lrt_cl.mcmc.run import RunSession
     key = RECORD_KEYS["expected"]["err_mcse"]
 
     def point(mcse, done=1000, target=0.01, iterations=10 ** 6, chains=64):

@@ -1,0 +1,1 @@
+"""The command line, one module per command (lrt_cl.cli.main dispatches)."""

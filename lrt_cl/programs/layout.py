@@ -1,0 +1,170 @@
+"""How an ensemble's steps are laid out on the device (Layout), which layouts and widths a
+variant's program can take, and the layout chooser (choose_split): the policy between the
+chains (lrt_cl.programs.chains) and the width probe (lrt_cl.opencl.probe)."""
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+from lrt_cl.core.errors import UsageError
+from lrt_cl.core.variants import StepBuild, Variant
+from lrt_cl.opencl.devices import local_size_for
+from lrt_cl.opencl.probe import Program, probe, width_for
+
+#: the default step layout of every variant: the split step (kernels/step_split.cl; the walk kernel
+#: for the variants without a stencil), vector code where PoCL runs the fused step scalar
+#: (docs/performance.md, rule V1); all layouts give identical chains
+DEFAULT_SPLIT = True
+
+
+#: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
+#: and of the walk kernel; which of them a device runs is tried (lrt_cl/widths.py)
+WIDTHS = (1, 8, 16)
+
+
+#: steps per launch of the walk kernel (kernels/walk.cl), the split step of the variants without a
+#: stencil: the chains stay in registers for that many steps, and the histogram count reads as many
+#: rows of bins (4 bytes per chain and step) after each launch (docs/performance.md)
+WALK_STEPS = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """How the steps of an ensemble are scheduled on the device.  None of it changes the
+    chains: every layout gives the same bits (tests/test_chains.py).
+
+    split: the split step (propose, stencil and accept kernels; or the walk kernel, as
+        walk_steps says), False the fused kernel, None the default (``DEFAULT_SPLIT``;
+        tuning.tuned_chains: the layout chooser's choice, tuning.chosen_layout);
+    walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS`` where
+        ``walks_by_default``, else 1; 1: the propose, stencil and accept kernels instead;
+        ignored by the variants with the divergence term, which the walk cannot run);
+    width: chains per work-item of the split step's vector kernels (None: ``chosen_width``);
+    atomic_count: the histogram count by atomic increments (None: where the split step runs
+        one chain per work-item);
+    local_size: the work-group size of every launch over the chains (None: device.local_size_for;
+        a launch whose size it does not divide takes local_size_for's);
+    scan_items: the work-items of compact_valid's one work-group (1: a serial pass; more: a
+        work-group scan; None: ``compact_items``, by the width);
+    compact_work_items: the work-items of the kernels on compact positions (stencil, accept),
+        each a contiguous run of the blocks of valid proposals (None: one per block where the
+        width is 1, else a few per compute unit: ``compact_launch``).
+
+    The GPU path (``Layout.named("gpu")``) is one chain per work-item everywhere: width 1 (and
+    so, by default, a work-group scan of up to SCAN_COMPACT_ITEMS work-items and one work-item
+    per block), atomic counts; any device can run it."""
+    split: bool | None = None
+    walk_steps: int | None = None
+    width: int | None = None
+    atomic_count: bool | None = None
+    local_size: int | None = None
+    scan_items: int | None = None
+    compact_work_items: int | None = None
+
+    #: the names `lrt-cl bench --layouts` takes
+    NAMES = ("auto", "fused", "split", "walk", "gpu")
+
+    @classmethod
+    def named(cls, name: str) -> Layout:
+        """auto (the default), fused (one kernel), split (propose/tally/compact/stencil/accept, also for the
+        variants without a stencil), walk (many steps per launch where the variant has no
+        divergence term; the split step elsewhere) or gpu (the default layout at one chain per
+        work-item, as on a GPU)."""
+        layouts = {"auto": cls(), "fused": cls(split=False), "split": cls(split=True, walk_steps=1),
+                   "walk": cls(split=True, walk_steps=WALK_STEPS),
+                   "gpu": cls(split=True, width=1, atomic_count=True)}
+        if name not in layouts:
+            raise UsageError(f"layout must be one of {cls.NAMES}, got {name!r}")
+        return layouts[name]
+
+    def to_json(self) -> dict:
+        """The layout as a run record keeps it ("schedule")."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict) -> Layout:
+        return cls(**{f.name: d.get(f.name) for f in dataclasses.fields(cls)})
+
+
+def walks(variant: Variant) -> bool:
+    """Whether the many-step walk kernel (kernels/walk.cl) can run the variant: every
+    variant without the divergence term (whose 64 stencil paths need the split step)."""
+    return not variant.div
+
+
+def walks_by_default(variant: Variant) -> bool:
+    """Whether the split layout runs the variant as the walk kernel unless told otherwise
+    (Layout.walk_steps None)."""
+    return not variant.needs_stencil
+
+
+def chosen_width(device, build: StepBuild, n: int, walk: bool = False) -> int:
+    """Chains per work-item of the variant's split step (or walk kernel) on `device`: the
+    fastest width that the width probe found to build, run and follow width 1 bit for bit
+    there (lrt_cl/widths.py), among those that divide n."""
+    return width_for(device, chains_program(build, walk), divides=n)
+
+
+#: work-items of the split step's compaction of the valid proposals where the chains are one
+#: per work-item (kernels/compact.cl: a work-group scan; one work-item, a serial pass, where a
+#: work-item is a vector of chains)
+SCAN_COMPACT_ITEMS = 256
+
+
+def compact_items(device, width: int) -> int:
+    """Work-items of the one work-group that compacts the valid proposals (kernels/compact.cl):
+    a serial pass where the work-items are vectors of chains (width > 1: the device's lanes are
+    inside each work-item, and its cores are few), a work-group scan where they are single
+    chains (the device's lanes are its work-items)."""
+    if width > 1:
+        return 1
+    return min(SCAN_COMPACT_ITEMS, device.max_work_group_size)
+
+
+#: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit
+#: where a work-item is a vector of chains: each takes a contiguous run of the blocks of valid
+#: proposals (kernels/compact.cl), a few per core so that the cores finish together
+VECTOR_COMPACT_ITEMS_PER_UNIT = 8
+
+
+def compact_launch(device, items: int, width: int, work_items: int | None = None,
+                   local_size: int | None = None) -> tuple:
+    """(global, local) size of the split step's kernels on compact positions: `work_items`
+    work-items, each a contiguous run of the blocks (kernels/compact.cl).  By default, where a
+    work-item is a vector of chains, a few per compute unit, each a work-group of its own; else
+    one per block, in groups of `local_size` (or local_size_for)."""
+    if work_items is None:
+        work_items = items if width == 1 else VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units
+    k = max(1, min(int(work_items), items))
+    if width > 1:
+        return (k,), (1,)
+    return (k,), local_size_for(device, (k,), local_size)
+
+
+def split_stencil_points(variant: Variant) -> int:
+    """Stencil paths per proposal of the split step: every path of a step but X' itself."""
+    return variant.paths_per_step - 1
+
+
+def chains_program(build: StepBuild, walk: bool | None = None) -> Program:
+    """The program of a step build's split step; `walk` None: the walk kernel where the
+    split layout runs it by default (chains.walks_by_default).  A broken control's
+    build takes its variant's program (Program)."""
+    if walk is None:
+        walk = walks_by_default(build.variant)
+    return Program("chains", build.precision, build.variant.name, build.scalar_constraints, bool(walk),
+                   build.div_precision)
+
+
+def choose_split(device, build: StepBuild) -> bool:
+    """The layout chooser: the split step (chains.DEFAULT_SPLIT) where the variant's split
+    program runs on the device at some width, else the fused step (with a warning)."""
+    if not DEFAULT_SPLIT:
+        return False
+    program = chains_program(build)
+    verdict = probe(device, program)
+    if not verdict.runs:
+        warnings.warn(f"the split step of {program.label()} does not run on {device.name.strip()} "
+                      f"({verdict.tried.get('1', {}).get('reason')}); using the fused layout", RuntimeWarning,
+                      stacklevel=2)
+    return verdict.runs
