@@ -79,8 +79,8 @@ def probe(queue, scene, states, precision, h, h2, variant="nograd"):
     build = StepBuild(get_variant(variant), precision, div_precision=precision)
     params = StepParams.defaults(scene, precision, 0.5, div_precision=precision, h=h, h_div=h, h2=h2)
     ens = Chains(queue, scene, build, len(states), 0, params, groups=1, layout=Layout(split=False))
-    d = ens.chart_derivatives(states)
-    return d["G"], d["grad"], ens.preconditioners(states)["b"]
+    d = ens.probes.chart_derivatives(states)
+    return d["G"], d["grad"], ens.probes.preconditioners(states)["b"]
 
 
 def rel_err(d, ref):

@@ -36,7 +36,7 @@ def drift_parts(queue, scene, states, scalar, precision="f64"):
     build = StepBuild(get_variant("full"), precision, scalar)
     ens = Chains(queue, scene, build, len(states), 0, build.default_params(scene), groups=1,
                  layout=Layout(split=build.div_in_f64))      # the fused step where it has one
-    p = ens.preconditioners(states)
+    p = ens.probes.preconditioners(states)
     return p["grad_w"], p["div_w"], p["dt"], p["ok"].astype(np.float64)
 
 

@@ -110,8 +110,8 @@ def run_cases(queue) -> dict:
         out[f"{case}-stats"] = ens.stats.get()
         out[f"{case}-counts"] = ens.counts_by_group
         if case in ("full-split", "full-split-f32"):
-            out[f"{case}-log-ratio"] = ens.proposal_log_ratio(s[:16], s[16:32])
-            out[f"{case}-log-q"] = ens.proposal_log_q(s[:16], s[16:32])
+            out[f"{case}-log-ratio"] = ens.probes.proposal_log_ratio(s[:16], s[16:32])
+            out[f"{case}-log-q"] = ens.probes.proposal_log_q(s[:16], s[16:32])
     return out
 
 

@@ -99,11 +99,11 @@ def test_metropolis_T1_proposal_is_symmetric(queue, rng):
     a, b = _proposal_pairs(queue, sc, ens, rng, 4096)
     moved = np.any(a != b, axis=1)
     assert moved.mean() > 0.3
-    fwd, rev = ens.proposal_log_q(a[moved], b[moved]), ens.proposal_log_q(b[moved], a[moved])
+    fwd, rev = ens.probes.proposal_log_q(a[moved], b[moved]), ens.probes.proposal_log_q(b[moved], a[moved])
     assert np.max(np.abs(fwd - rev)) < 1e-9      # q ratio = 1 to rounding (|ln q| ~ 10)
     # the preconditioned proposal is not symmetric: the same check fails there
     ens_t = _ensemble(queue, sc, "metropolis", 4096, dt=0.5)
-    fwd, rev = ens_t.proposal_log_q(a[moved], b[moved]), ens_t.proposal_log_q(b[moved], a[moved])
+    fwd, rev = ens_t.probes.proposal_log_q(a[moved], b[moved]), ens_t.probes.proposal_log_q(b[moved], a[moved])
     assert np.median(np.abs(fwd - rev)) > 1e-3
 
 
@@ -136,8 +136,8 @@ def test_merged_log_ratio_is_the_two_densities(queue, rng, name, precision):
     sc = Scene.cell(100, 0.25)
     a, b, ok, u = _far_pairs(queue, rng, sc, 4000, precision)
     ens = _ensemble(queue, sc, name, 64, precision=precision, dt=0.01 if name != "metropolis-T1" else 3e-3)
-    fwd, rev = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a)
-    ratio = ens.proposal_log_ratio(a, b)
+    fwd, rev = ens.probes.proposal_log_q(a, b), ens.probes.proposal_log_q(b, a)
+    ratio = ens.probes.proposal_log_ratio(a, b)
     assert np.isfinite(fwd[ok]).all() and np.isfinite(rev[ok]).all() and np.isfinite(ratio[ok]).all()
     err = np.abs(ratio - (rev - fwd))[ok]
     tol = _ratio_tolerance(precision, fwd, rev)[ok]
@@ -165,8 +165,8 @@ def test_merged_log_ratio_sees_each_term(queue, rng, term, name):
     # between X and X' (nograd's drift is small: at kappa = 1 it binds on 2 % of the pairs)
     kw = dict(dt_max=10.0, kappa=0.1)
     good = _ensemble(queue, sc, name, 64, split=False, **kw)       # the probe kernels only
-    fwd, rev = good.proposal_log_q(a, b), good.proposal_log_q(b, a)
-    broken = _ensemble(queue, sc, name, 64, broken_term=term, split=False, **kw).proposal_log_ratio(a, b)
+    fwd, rev = good.probes.proposal_log_q(a, b), good.probes.proposal_log_q(b, a)
+    broken = _ensemble(queue, sc, name, 64, broken_term=term, split=False, **kw).probes.proposal_log_ratio(a, b)
     seen = (np.abs(broken - (rev - fwd)) > _ratio_tolerance("f64", fwd, rev))[ok]
     assert seen.mean() > 0.05, f"{term} left out of {name}'s ratio differs on {seen.mean():.3f} of the pairs"
 
@@ -179,7 +179,7 @@ def test_chart_jacobians_cancel_in_the_ratio(queue, rng):
     sc = Scene.cell(100, 0.25)
     a, b, ok, u = _far_pairs(queue, rng, sc, 4000, "f64")
     ens = _ensemble(queue, sc, "full", 64)
-    fwd, rev, ratio = ens.proposal_log_q(a, b), ens.proposal_log_q(b, a), ens.proposal_log_ratio(a, b)
+    fwd, rev, ratio = ens.probes.proposal_log_q(a, b), ens.probes.proposal_log_q(b, a), ens.probes.proposal_log_ratio(a, b)
     log_j = -1.5 * (np.log1p(u[:, 0] ** 2 + u[:, 1] ** 2) + np.log1p(u[:, 2] ** 2 + u[:, 3] ** 2))
     # ln J far above the check's tolerance (~1e-11) on many valid pairs, up to ~0.1 (valid far
     # pairs are rare: most miss the hole)
@@ -655,7 +655,8 @@ def test_kernel_arg_dtypes_come_from_the_kernel(queue):
     src = ("typedef float scalar_t; typedef scalar_t real_t;\n"
            "kernel void k(uint n, global real_t *a, ulong s, scalar_t h, int z) {}\n"
            "kernel void bad(global float *a, char c) {}\n")
-    prg = cl.Program(queue.context, src).build(options=["-cl-kernel-arg-info"])
+    # not from pyopencl's binary cache: a program Intel's runtime loads from a binary has no argument info
+    prg = cl.Program(queue.context, src).build(options=["-cl-kernel-arg-info"], cache_dir=False)
     assert kernel_arg_dtypes(cl.Kernel(prg, "k"), "f32") == [np.uint32, None, np.uint64, np.float32, np.int32]
     with pytest.raises(TypeError, match="'char'"):
         kernel_arg_dtypes(cl.Kernel(prg, "bad"), "f32")
@@ -670,8 +671,8 @@ def test_chart_derivatives_need_a_stencil(queue):
     states, _ = exact_start(queue, sc, 16, seed=9)
     ens = _ensemble(queue, sc, "metropolis-T1", 16, groups=1)
     with pytest.raises(ValueError, match="no chart stencil"):
-        ens.chart_derivatives(states)
-    p = ens.preconditioners(states)          # M = I, no drift, dt fixed
+        ens.probes.chart_derivatives(states)
+    p = ens.probes.preconditioners(states)          # M = I, no drift, dt fixed
     identity = np.zeros(10)
     identity[[0, 2, 5, 9]] = 1.0
     np.testing.assert_array_equal(p["L"], np.broadcast_to(identity, (16, 10)))
@@ -685,8 +686,8 @@ def test_chart_derivatives_are_the_variants_stencil(queue):
     same G and grad ln I as full, bit for bit."""
     sc = Scene.cell(100, 0.25)
     states, _ = exact_start(queue, sc, 64, seed=9)
-    full = _ensemble(queue, sc, "full", 64).chart_derivatives(states)
-    nograd = _ensemble(queue, sc, "nograd", 64).chart_derivatives(states)
+    full = _ensemble(queue, sc, "full", 64).probes.chart_derivatives(states)
+    nograd = _ensemble(queue, sc, "nograd", 64).probes.chart_derivatives(states)
     for k in ("G", "grad"):
         np.testing.assert_array_equal(nograd[k], full[k])
     assert np.abs(full["grad"]).max() > 0

@@ -286,7 +286,7 @@ def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precisio
     pre = _oracle(X, cell, v, precision)
     # G and grad ln I_sm from init_chains' stencil
     n = len(X)
-    d = ens.chart_derivatives(X)
+    d = ens.probes.chart_derivatives(X)
     rG = _rel(d["G"], pre["G"]) / (eps / h)
     assert rG.max() <= FACTOR["G"], f"G: {rG.max():.3g} x eps/h"
     rg = _rel(d["grad"], pre["grad"]) / (eps / h)
@@ -300,7 +300,7 @@ def test_derivatives_and_proposal_density_match_the_oracle(queue, cell, precisio
     u = dt * pre["b"].astype(np.float64) + np.sqrt(dt) * z
     to = oracle.chart_point(X.astype(np.longdouble), pre["basis"], u.astype(np.longdouble))
     to = np.asarray(to, np.float64).astype(ens.dtype).astype(np.float64)      # as the kernel holds X'
-    lq_kernel = ens.proposal_log_q(X, to)
+    lq_kernel = ens.probes.proposal_log_q(X, to)
     lq_oracle = np.asarray(oracle.log_q(pre, X, to), np.float64)
     # relative to 1 + |ln q|, in units of the divergence term's rounding scale: the density holds
     # b, whose divergence term carries that rounding

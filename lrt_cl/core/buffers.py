@@ -135,3 +135,13 @@ def header_defines(options: dict) -> dict:
     d["EV_UNIT"] = EV_UNIT
     d["EV_BIN_SHIFT"] = EV_BIN_SHIFT
     return d
+
+
+def prepare_states(states, dtype) -> np.ndarray:
+    """States (n x 6) as the chains hold them: v1 and w normalised in float64,
+    then rounded to the working precision (start.py checks validity on exactly
+    these values, so a start state cannot cross an edge by rounding)."""
+    s = np.asarray(states, dtype=np.float64).copy()
+    s[:, :3] /= np.linalg.norm(s[:, :3], axis=1, keepdims=True)
+    s[:, 3:] /= np.linalg.norm(s[:, 3:], axis=1, keepdims=True)
+    return s.astype(dtype)
