@@ -15,12 +15,12 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from twin import EDGE_DELTAS, EDGE_KINDS, edge_states, twin_eval  # noqa: E402
 
+from lrt_cl.core.buffers import prepare_states
 from lrt_cl.core.errors import ChainsError
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import StepBuild, get_variant
 from lrt_cl.mcmc.tuning import tuned_chains
 from lrt_cl.opencl.devices import queue_info
-from lrt_cl.programs.chains import prepare_states
 from lrt_cl.programs.device_choice import get_queue
 from lrt_cl.programs.paths import evaluate_paths
 

@@ -13,6 +13,7 @@ import argparse
 
 import kernel_times  # experiments/, the script's own directory
 
+from lrt_cl.core.build_switches import NewSwitch
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import StepBuild, get_variant
 from lrt_cl.mcmc.start import exact_start
@@ -24,6 +25,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("option", help="build option, e.g. LRT_LANE_RUNS")
     ap.add_argument("values", help="comma-separated integer values, e.g. 0,1")
+    ap.add_argument("--new-switch", action="store_true",
+                    help="the option is a switch that lrt_cl.core.build_switches does not hold yet")
     ap.add_argument("--g", type=float, default=100.0)
     ap.add_argument("--ra", type=float, default=0.25)
     ap.add_argument("--variants", default="metropolis,nodiv")
@@ -40,7 +43,8 @@ def main(argv=None) -> None:
         for name in a.variants.split(","):
             ensembles = {}
             for v in values:
-                build = StepBuild(get_variant(name), precision, extra_options=((a.option, v),))
+                option = NewSwitch(a.option) if a.new_switch else a.option
+                build = StepBuild(get_variant(name), precision, extra_options=((option, v),))
                 ensembles[v] = tuned_chains(q, scene, build, states, 1)[0]
             best = {v: {} for v in values}
             for _ in range(a.rounds):

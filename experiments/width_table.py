@@ -18,13 +18,14 @@ the probe's wall time; ``--table`` then adds that probe's width and its loss.  W
 ``--cold``, the drivers' own binary caches are emptied too (a PoCL cache folder of its own,
 lrt_cl's program cache off): what a first run on a new machine pays.
 """
+
 import argparse
 import json
 import os
 import statistics
 import sys
 
-WIDTHS = (1, 8, 16)
+from lrt_cl.core.build_switches import WIDTHS
 
 
 def _done(path):

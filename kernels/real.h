@@ -42,7 +42,7 @@ typedef float scalar_t;
 #define LRT_CAT(a, b) LRT_CAT_(a, b)
 #define VN(t) LRT_CAT(t, LRT_WIDTH)             /* double -> double8, as_long -> as_long8, ... */
 #else
-#error "LRT_WIDTH must be 1, 8 or 16"
+#error "no vector type for this LRT_WIDTH (the host builds only lrt_cl.core.build_switches.WIDTHS)"
 #endif
 #if LRT_DOUBLE
 typedef VN(double) real_t;

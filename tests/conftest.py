@@ -1,9 +1,12 @@
+
 import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+
+from lrt_cl.core.build_switches import WIDTHS
 
 #: LRT_CL_FULL=1 (make test-full) runs the statistical tests at full size.
 FULL = os.environ.get("LRT_CL_FULL", "") not in ("", "0")
@@ -198,7 +201,7 @@ def lock_holder():
         proc.wait()
 
 
-def kept_widths(queue, variant: str, precision: str, widths=(1, 8, 16), div_precision=None,
+def kept_widths(queue, variant: str, precision: str, widths=WIDTHS, div_precision=None,
                 walk: bool | None = None) -> tuple:
     """Those of `widths` that the width probe keeps for the variant's split program (its
     walk program where `walk`; None: the split layout's default) on the queue's device (lrt_cl/widths.py): the tests that name a width run it only where the

@@ -1,7 +1,8 @@
 """`lrt-cl bench` rows: the fields the performance issue asks for, and the
 layout they describe (no timing is asserted: speed targets live in the
 benchmark, docs/performance.md)."""
-from lrt_cl.study.bench import PEAK_WIDTHS, run_bench
+from lrt_cl.core.build_switches import WIDTHS
+from lrt_cl.study.bench import run_bench
 
 KEYS = {"variant", "precision", "device", "steps_per_s", "min", "max", "gflops", "peak_gflops", "layout",
         "width", "peak_width", "steps_per_batch"}
@@ -16,7 +17,7 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert KEYS <= set(r)
         assert r["min"] <= r["steps_per_s"] <= r["max"] and r["steps_per_s"] > 0
         assert 0 < r["gflops"] < r["peak_gflops"]
-        assert r["peak_width"] in PEAK_WIDTHS
+        assert r["peak_width"] in WIDTHS
         assert r["steal"] is None or 0 <= r["steal"] <= 1
         assert r["steps_per_batch"] == 2
     assert (fused["layout"], fused["width"]) == ("fused", 1)

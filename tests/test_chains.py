@@ -1,5 +1,6 @@
 """The Markov chains: chart, proposal symmetry, determinism, stationarity
 (method.md 13.1-13.3) and the bias of the unadjusted variants."""
+
 import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
@@ -7,6 +8,7 @@ import pytest
 from conftest import FULL, kept_widths
 
 from lrt_cl.core.buffers import COUNTERS, EV_UNIT, N_FIELDS, N_PROPOSAL_FIELDS, PROPOSAL
+from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.errors import ChainsError
 from lrt_cl.core.precision import real_dtype
 from lrt_cl.core.scene import Scene
@@ -262,10 +264,10 @@ def test_unadjusted_expected_values_are_the_current_histogram(queue, variant, la
 @pytest.mark.parametrize("variant, precision, widths", [("metropolis-T1", "f64", (1, 16)),
                                                         ("metropolis", "f64", (1, 16)),
                                                         ("vardt-T1", "f64", (1, 16)),
-                                                        ("full", "f64", (1, 8, 16)),
+                                                        ("full", "f64", WIDTHS),
                                                         ("nomala", "f64", (1, 16)),
-                                                        ("metropolis", "f32", (1, 8, 16)),
-                                                        ("full", "f32", (1, 8, 16)),
+                                                        ("metropolis", "f32", WIDTHS),
+                                                        ("full", "f32", WIDTHS),
                                                         ("full", "f32-all", (1, 16))])
 def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
     """kernels/step_split.cl (five launches: the early reject's compaction among them) with its stencil and accept

@@ -13,7 +13,7 @@ import pytest
 import lrt_cl
 from lrt_cl.cli.main import main
 from lrt_cl.core import progress
-from lrt_cl.programs.chains import prepare_states
+from lrt_cl.core.buffers import prepare_states
 
 
 def _cli(*args, **kw):

@@ -71,3 +71,23 @@ def test_chains_takes_at_most_ten_parameters():
     params = inspect.signature(Chains.__init__).parameters
     assert len(params) - 1 <= 10, list(params)
     assert not any(p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL) for p in params.values())
+
+
+def test_a_misspelt_build_switch_is_refused_and_a_new_one_is_named():
+    import pytest
+
+    from lrt_cl.core.build_switches import NewSwitch
+    from lrt_cl.core.errors import UsageError
+    from lrt_cl.core.scene import Scene
+    from lrt_cl.opencl.kernel_build import scene_header
+    with pytest.raises(UsageError, match="unknown build switch 'LRT_WIDHT'"):
+        scene_header(Scene.cell(100, 0.25), "f64", {"LRT_WIDHT": 16})
+    assert "#define LRT_TRIAL 1" in scene_header(Scene.cell(100, 0.25), "f64", {NewSwitch("LRT_TRIAL"): 1})
+
+
+def test_every_build_switch_is_read_by_a_kernel():
+    from lrt_cl.core.build_switches import SWITCHES
+    from lrt_cl.opencl.kernel_sources import kernel_dir
+    text = "".join(p.read_text() for p in pathlib.Path(kernel_dir()).rglob("*") if p.suffix in (".cl", ".h"))
+    import re
+    assert [s for s in SWITCHES if not re.search(rf"\b{s}\b", text)] == []

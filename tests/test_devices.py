@@ -1,6 +1,7 @@
 """Every variant x precision x step layout at the default chain count on every OpenCL
 device of the machine, each case in a child process (lrt_cl/device_check.py), so that
 a driver crash fails the case that names device, variant and precision."""
+
 import glob
 import json
 import os
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import _test_devices, excluded_devices, once_per_session, usable_devices
 
+from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
 from lrt_cl.opencl.devices import list_devices
@@ -198,7 +200,7 @@ def test_the_probe_runs_children_on_the_device(queue, probe_env):
     for prog in (layout.chains_program(StepBuild(get_variant("metropolis-T1"), "f32")), probe_engine.Program("quadrature", "f64")):
         verdict = probe_engine.probe(queue.device, prog)
         assert set(verdict.tried) == {"1", "16", "8"} and verdict.tried["1"]["ok"]
-        assert verdict.width in (1, 8, 16) and verdict.tried[str(verdict.width)]["ok"]
+        assert verdict.width in WIDTHS and verdict.tried[str(verdict.width)]["ok"]
         # every width kept is timed (the default device is no simulator), its rate its work per second
         for t in verdict.tried.values():
             assert not t["ok"] or (t["rate"] > 0 and t["seconds"] > 0)

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from twin import EDGE_DELTAS, EDGE_KINDS, all_edge_states, edge_states, twin_eval
 
+from lrt_cl.core.buffers import prepare_states
 from lrt_cl.core.errors import ChainsError
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import StepBuild, get_variant
 from lrt_cl.mcmc.tuning import tuned_chains
-from lrt_cl.programs.chains import prepare_states
 from lrt_cl.programs.paths import evaluate_paths
 
 CELLS = [(100.0, 0.25), (1e6, 1e-3)]

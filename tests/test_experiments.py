@@ -28,7 +28,7 @@ def test_an_experiment_starts(script):
 TINY = {
     "kernel_times.py": ("--chains", "256", "--variants", "metropolis-T1,nodiv", "--precision", "f32",
                         "--rounds", "1"),
-    "option_ab.py": ("LRT_UNUSED_SWITCH", "0,1", "--variants", "metropolis-T1", "--precisions", "f32",
+    "option_ab.py": ("LRT_UNUSED_SWITCH", "0,1", "--new-switch", "--variants", "metropolis-T1", "--precisions", "f32",
                      "--chains", "256", "--rounds", "1"),
     "local_size.py": ("--chains", "256", "--variants", "metropolis-T1", "--precisions", "f32", "--rounds", "1"),
 }

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from lrt_cl.core.errors import UsageError
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.results_io import check_writable
 from lrt_cl.core.scene import Scene
 from lrt_cl.reference.methods import reference
@@ -14,7 +15,7 @@ def main(a) -> None:
     mc = {}
     if a.method == "quadrature":
         given = [flag for flag, v in (("--samples", a.samples), ("--batches", a.batches)) if v is not None]
-        if a.precision != "f64":
+        if a.precision != Precision.F64:
             given.append("--precision")
         if given:
             raise UsageError(f"{', '.join(given)} apply to --method mc only (the quadrature is float64)")

@@ -9,7 +9,7 @@ import enum
 
 from lrt_cl.core.buffers import stencil_points
 from lrt_cl.core.errors import UsageError
-from lrt_cl.core.precision import check_precision
+from lrt_cl.core.precision import Precision, check_precision
 from lrt_cl.core.step_params import DIV_PRECISION, StepParams
 
 
@@ -148,14 +148,14 @@ class StepBuild:
     div_precision: str | None = None
 
     def __post_init__(self):
-        check_precision(self.precision)
+        object.__setattr__(self, "precision", check_precision(self.precision))
         resolve_broken_term(False, self.broken_term)
         object.__setattr__(self, "scalar_constraints", bool(self.scalar_constraints))
         div = None
         if self.variant.div:
             div = DIV_PRECISION if self.div_precision is None else self.div_precision
-            check_precision(div)
-            if self.precision == "f64" and div != "f64":
+            div = check_precision(div)
+            if self.precision == Precision.F64 and div != Precision.F64:
                 raise UsageError("a float64 step evaluates its divergence term in float64 (div_precision f32 "
                                  "is a float32 step's)")
         object.__setattr__(self, "div_precision", div)
@@ -163,7 +163,7 @@ class StepBuild:
     @property
     def div_in_f64(self) -> bool:
         """Whether the divergence term's stencil paths are a float64 program's in a float32 step."""
-        return self.precision == "f32" and self.div_precision == "f64"
+        return self.precision == Precision.F32 and self.div_precision == Precision.F64
 
     def options(self) -> dict:
         """The #defines; float32 rotates G's rows into the metric's factor (kernels/linalg4.h
@@ -171,7 +171,7 @@ class StepBuild:
         narrowest holes), float64 sums M and factors it (its condition is far from 1 / eps64)."""
         return {**self.variant.build_options(broken_term=self.broken_term),
                 "LRT_SCALAR_CONSTRAINTS": int(self.scalar_constraints), "LRT_DIV_F64": int(self.div_in_f64),
-                "LRT_FACTOR_ROTATIONS": int(self.precision == "f32"), **dict(self.extra_options)}
+                "LRT_FACTOR_ROTATIONS": int(self.precision == Precision.F32), **dict(self.extra_options)}
 
     def with_variant(self, variant: Variant) -> StepBuild:
         """The same switches for another variant (a pilot of the Hastings twin)."""
@@ -180,7 +180,7 @@ class StepBuild:
     def all_float32(self) -> StepBuild:
         """This step with its divergence term in float32 too (a device without float64 or
         without the split step)."""
-        return dataclasses.replace(self, div_precision="f32" if self.variant.div else None)
+        return dataclasses.replace(self, div_precision=Precision.F32 if self.variant.div else None)
 
     def default_params(self, scene, **kw):
         """step_params.StepParams.defaults for this build (its divergence term's steps)."""
@@ -190,7 +190,7 @@ class StepBuild:
 def f32_divergence_warning(build: StepBuild) -> str | None:
     """Why a step whose divergence term is float32 (StepBuild.all_float32) does not follow the
     float64 drift: None for any other step."""
-    if build.precision != "f32" or build.div_precision != "f32":
+    if build.precision != Precision.F32 or build.div_precision != Precision.F32:
         return None
     v = build.variant
     return (f"{v.name} in float32 with its divergence term in float32 too: the term is not the float64 drift "
@@ -210,7 +210,7 @@ F32_UNADJUSTED_MAX_RA = 0.25
 def f32_unadjusted_refusal(build: StepBuild, scene) -> str | None:
     """Why a float32 run of an unadjusted variant with the divergence term is refused on
     `scene`, or None."""
-    if build.precision != "f32" or build.variant.hastings or not build.variant.div:
+    if build.precision != Precision.F32 or build.variant.hastings or not build.variant.div:
         return None
     if max(scene.g1, scene.g2) < F32_UNADJUSTED_MIN_G or scene.ra < F32_UNADJUSTED_MAX_RA:
         return None

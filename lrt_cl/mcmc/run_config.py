@@ -81,7 +81,7 @@ class RunSpec:
         def put(name, value):
             object.__setattr__(self, name, value)
         put("variant", get_variant(self.variant))          # the Python API's entry point: a name resolved here
-        check_precision(self.precision)
+        object.__setattr__(self, "precision", check_precision(self.precision))
         if not isinstance(self.scene, Scene):
             raise UsageError(f"scene must be a Scene, got {self.scene!r}")
         if self.steps is None and self.seconds is None and self.target_mcse is None:

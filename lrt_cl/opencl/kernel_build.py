@@ -23,8 +23,9 @@ import numpy as np
 import pyopencl as cl
 
 from lrt_cl.core.buffers import header_defines
+from lrt_cl.core.build_switches import check_switches
 from lrt_cl.core.errors import DeviceChoiceError, KernelBuildError
-from lrt_cl.core.precision import check_precision, real_dtype
+from lrt_cl.core.precision import Precision, check_precision, real_dtype
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.step_params import STEP_PARAM_FIELDS
 from lrt_cl.opencl import program_cache
@@ -79,9 +80,9 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
     """The generated header: every constant a kernel may read, and the cell's layout.
     Of the scene only the geometry (f, a, the bins) and whether both mirrors have the
     same glossiness are compiled in; the cell itself is a kernel argument (cell_buffer)."""
-    check_precision(precision)
+    precision = check_precision(precision)
     defines = {
-        "LRT_DOUBLE": 1 if precision == "f64" else 0,
+        "LRT_DOUBLE": 1 if precision == Precision.F64 else 0,
         "LRT_F": _literal(scene.f),
         "LRT_A": _literal(scene.a),
         "LRT_B2": _literal(scene.a ** 2 - scene.f ** 2),
@@ -92,6 +93,7 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
         "LRT_EXPECTED": 1,          # the steps store their expected-value pairs (kernels/state.h)
     }
     defines.update(options or {})
+    check_switches(defines)
     defines.update(header_defines(defines))
     lines = [f"#define {k} {v}" for k, v in defines.items()]
     lines.append("#include \"real.h\"")
@@ -111,7 +113,7 @@ _PROGRAMS: dict = {}
 def build_program(context: cl.Context, scene: Scene, precision: str, entry: str,
                   options: dict | None = None) -> cl.Program:
     """Build kernels/<entry> for the scene and options (cached per context)."""
-    if precision == "f64" and not all(d.double_fp_config for d in context.devices):
+    if precision == Precision.F64 and not all(d.double_fp_config for d in context.devices):
         names = ", ".join(d.name for d in context.devices)
         raise DeviceChoiceError(f"float64 requested but device {names} has no fp64 support; use --precision f32")
     header = scene_header(scene, precision, options)
@@ -121,7 +123,7 @@ def build_program(context: cl.Context, scene: Scene, precision: str, entry: str,
         src = header + f"#include \"{entry}\"\n"
         # the argument info for typed_kernel
         build_opts = ["-I", kernel_dir(), "-I", cl._find_pyopencl_include_path().strip('"'), "-cl-kernel-arg-info"]
-        if precision == "f32":
+        if precision == Precision.F32:
             build_opts.append("-cl-single-precision-constant")
         # from the binary kept on disk where this device built it before (program_cache)
         try:

@@ -46,6 +46,7 @@ import warnings
 
 import numpy as np
 
+from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.cache import cache_dir, code_digest, device_key, key_lock, read_json, remove_json, update_json
 from lrt_cl.core.errors import ProgramFails
 from lrt_cl.core.version import __version__
@@ -54,7 +55,7 @@ from lrt_cl.opencl.kernel_sources import sources_hash
 
 ENV_PROBE = "LRT_CL_PROBE"
 #: the widths a wide program is tried at (1 is the reference)
-CANDIDATES = (1, 16, 8)
+CANDIDATES = (1,) + tuple(sorted((w for w in WIDTHS if w != 1), reverse=True))
 #: seconds one child may take for its widths (a failing 16-lane build of the pip PoCL takes
 #: 1.5-3 minutes to crash; a passing full f64 build about 10-30 s)
 PROBE_TIMEOUT_S = 300

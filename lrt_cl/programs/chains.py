@@ -24,15 +24,16 @@ from lrt_cl.core.buffers import (
     prepare_states,
     stencil_fields,
 )
+from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.errors import ChainsError, OldCheckpointError, ResourceError, UsageError
-from lrt_cl.core.precision import real_dtype
+from lrt_cl.core.precision import Precision, real_dtype
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.step_params import STEP_PARAM_FIELDS, StepParams
 from lrt_cl.core.variants import StepBuild
 from lrt_cl.opencl.devices import local_size_for
 from lrt_cl.opencl.kernel_build import build_program, cell_buffer, typed_kernel
 from lrt_cl.programs.chain_probes import ChainProbes
-from lrt_cl.programs.layout import DEFAULT_SPLIT, WALK_STEPS, WIDTHS, Layout, chosen_width, walks, walks_by_default
+from lrt_cl.programs.layout import DEFAULT_SPLIT, WALK_STEPS, Layout, chosen_width, walks, walks_by_default
 from lrt_cl.programs.schedules import Divergence64, FusedSchedule, SplitSchedule, WalkSchedule
 
 DEFAULT_GROUPS = 64
@@ -219,7 +220,7 @@ class Chains:
         if len(bad):
             msg = (f"the preconditioner is not finite at {len(bad)} starting states (first: chain {bad[0]}): "
                    f"{self.precision} with h={self.step_params.h:g}, h2={self.step_params.h2:g} ")
-            if self.precision == "f32":
+            if self.precision == Precision.F32:
                 msg += "is not accurate enough for this scene; use --precision f64"
             else:
                 # measured: states within ~h2 of the E1 cut, whose stencil tilts omega2 across the

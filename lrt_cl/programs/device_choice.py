@@ -34,6 +34,7 @@ import re
 import pyopencl as cl
 
 from lrt_cl.core.errors import DeviceError, DeviceFault
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.variants import VARIANTS, StepBuild
 from lrt_cl.opencl import icd
 from lrt_cl.opencl.devices import DeviceInfo, builds_nothing, device_named, is_simulator, list_devices, queue_on
@@ -58,14 +59,14 @@ class Speed:
 
 def ranking_precision(devices) -> str:
     """f64 where every device has float64, else f32 (each device is ranked on the same work)."""
-    return "f64" if all(d.double_fp_config for d in devices) else "f32"
+    return Precision.F64 if all(d.double_fp_config for d in devices) else Precision.F32
 
 
 def ranking_build(precision: str) -> StepBuild:
     """The step build the devices are ranked on: in f32 the all-float32 one, which a device
     without float64 runs too (a float32 step otherwise takes its divergence term in float64)."""
     build = StepBuild(RANKING_VARIANT, precision)
-    return build.all_float32() if precision == "f32" else build
+    return build.all_float32() if precision == Precision.F32 else build
 
 
 def measured_speed(device, precision: str) -> Speed | None:

@@ -17,11 +17,6 @@ from lrt_cl.opencl.probe import Program, probe, width_for
 DEFAULT_SPLIT = True
 
 
-#: chains per work-item of the split step's stencil and accept kernels (kernels/stencil.cl, accept.cl)
-#: and of the walk kernel; which of them a device runs is tried (lrt_cl/widths.py)
-WIDTHS = (1, 8, 16)
-
-
 #: steps per launch of the walk kernel (kernels/walk.cl), the split step of the variants without a
 #: stencil: the chains stay in registers for that many steps, and the histogram count reads as many
 #: rows of bins (4 bytes per chain and step) after each launch (docs/performance.md)

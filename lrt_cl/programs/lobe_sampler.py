@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pyopencl.array as cla
 
+from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.precision import check_precision, real_dtype
 from lrt_cl.core.scene import Scene
@@ -29,7 +30,7 @@ LAUNCH_SIZE = 1 << 22
 
 
 #: Batches are whole multiples of this many samples (the sampler's widest lanes).
-SAMPLE_BLOCK = 16
+SAMPLE_BLOCK = max(WIDTHS)
 
 
 #: Samples per work-item of the device binning (one partial histogram each).
@@ -49,7 +50,7 @@ class ReferenceSampler:
     def __init__(self, queue, scene: Scene, precision: str = "f64",
                  hole_fraction: float = DEFAULT_HOLE_FRACTION, theta_fraction: float = DEFAULT_THETA_FRACTION,
                  lanes: int | None = None, local_size: int | None = None):
-        check_precision(precision)
+        precision = check_precision(precision)
         self.queue, self.scene, self.precision = queue, scene, precision
         self.dtype = real_dtype(precision)
         self.hole_fraction = _check_fraction("hole_fraction", hole_fraction)

@@ -67,7 +67,7 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
     fields of ``reference`` with ``rho_err`` one sigma per bin from ``batches``
     independent batches, ``samples``, ``valid_fraction`` and ``sums_by_batch``."""
     scene = _scene_of(g, ra, scene)
-    check_precision(precision)
+    precision = check_precision(precision)
     if binning not in BINNINGS:
         raise UsageError(f"binning must be one of {BINNINGS}, got {binning!r}")
     samples = _as_count("samples", samples)

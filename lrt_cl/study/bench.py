@@ -15,8 +15,9 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
+from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.errors import DeviceFault
-from lrt_cl.core.precision import PRECISIONS
+from lrt_cl.core.precision import PRECISIONS, Precision
 from lrt_cl.core.progress import Progress
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, Variant, get_variant
@@ -100,7 +101,6 @@ PEAK_FLOPS_PER_LANE = 16 * 16 * 2
 #: lanes per work-item of the peak kernel: 1 (scalar code, which PoCL vectorises
 #: across work-items with 256-bit registers on this project's CPU) and explicit
 #: vectors (8, 16: 512-bit registers, ~3.5x faster there); the peak is the fastest
-PEAK_WIDTHS = (1, 8, 16)
 
 
 def flops_per_step(v: Variant) -> float:
@@ -118,10 +118,10 @@ def flops_per_step(v: Variant) -> float:
 
 
 def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
-                 widths=PEAK_WIDTHS) -> tuple[float, int]:
+                 widths=WIDTHS) -> tuple[float, int]:
     """(GFLOP/s, lanes per work-item) of the fastest multiply-add kernel: loop-free,
     scalar or explicit vectors, the median of `repeats` launches of n lanes each."""
-    dt = np.float64 if precision == "f64" else np.float32
+    dt = np.float64 if precision == Precision.F64 else np.float32
     out = cla.empty(queue, n, dt)
     args = (out.data, dt(0.999999), dt(1e-7))
     best = (0.0, 1)
@@ -249,7 +249,7 @@ def bench_jax_rows(queue, scene, variants, precisions, chains, steps, repeats, r
     out = []
     info = queue_info(queue)
     for prec in precisions:
-        if prec == "f64" and not info.fp64:
+        if prec == Precision.F64 and not info.fp64:
             continue
         states, _ = exact_start(queue, scene, chains, seed=2, precision=prec)
         for v in variants:
@@ -304,14 +304,14 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
     else:
         queues = [get_queue(d) for d in devices]
     rows: list[dict] = []
-    cases = [(q, prec, v, lay) for q in queues for prec in precisions if prec == "f32" or queue_info(q).fp64
+    cases = [(q, prec, v, lay) for q in queues for prec in precisions if prec == Precision.F32 or queue_info(q).fp64
              for v in variants for lay in layouts if lay != "walk" or walks(v)]
     # plain lines (no bar redrawn in place) between the rows printed on stdout
     bar = Progress(len(cases), "bench", "cases", enabled=progress, lines=True)
     for q in queues:
         info = queue_info(q)
         for prec in precisions:
-            if prec == "f64" and not info.fp64:
+            if prec == Precision.F64 and not info.fp64:
                 continue
             peak, peak_width = measure_peak(q, prec)
             states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
@@ -331,7 +331,7 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
         for q in queues:
             info = queue_info(q)
             for prec in precisions:
-                if prec == "f64" and not info.fp64:
+                if prec == Precision.F64 and not info.fp64:
                     continue
                 for binning in ("device", "host"):
                     r = bench_mc_reference(q, scene, prec, binning, repeats)
@@ -348,7 +348,7 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
             info = queue_info(q)
             ref = reference(scene=scene, queue=q, progress=False)
             hastings = [v for v in variants if v.hastings]
-            precs = [p for p in precisions if p == "f32" or info.fp64]
+            precs = [p for p in precisions if p == Precision.F32 or info.fp64]
             for name, prec in planned_cases(scene, hastings, precs):
                 r = pilot(name, scene, prec, seconds=pilot_seconds or DEFAULT_PILOT_SECONDS, chains=chains,
                           reference=ref, queue=q)

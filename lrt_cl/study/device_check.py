@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import StepBuild, get_variant
 from lrt_cl.mcmc.start import exact_start
@@ -85,7 +86,7 @@ def _child(spec: str, variant: str, precision: str, chains: int) -> None:
                               invalid_rate=st["invalid_rate"])), flush=True)
     # the layouts follow the same chains (tests/test_chains.py holds them to the last bit on
     # smaller ensembles); here, after the driver's own choices, to rounding
-    tol = 1e-9 if precision == "f64" else 1e-3
+    tol = 1e-9 if precision == Precision.F64 else 1e-3
     first, *others = finals
     for name in others:
         diff = float(np.max(np.abs(finals[name] - finals[first])))

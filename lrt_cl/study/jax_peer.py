@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from lrt_cl.core.errors import UsageError
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import get_variant
 
@@ -113,9 +114,9 @@ class JaxChains:
         v = get_variant(variant)
         if v.name not in PEER_VARIANTS:
             raise UsageError(f"the JAX peer implements {PEER_VARIANTS}, not {v.name}")
-        if precision == "f64":
+        if precision == Precision.F64:
             jax.config.update("jax_enable_x64", True)
-        self.dtype = jnp.float64 if precision == "f64" else jnp.float32
+        self.dtype = jnp.float64 if precision == Precision.F64 else jnp.float32
         self.scene, self.variant = scene, v
         self.dt_fixed, self.dt_max, self.kappa2, self.reg = dt_fixed, dt_max, kappa ** 2, reg
         self.drop_det_m = bool(drop_det_m)      # the broken-Hastings control (tests only)

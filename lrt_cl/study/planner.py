@@ -22,7 +22,7 @@ import numpy as np
 
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.estimators import ESTIMATORS, estimator_series
-from lrt_cl.core.precision import PRECISIONS
+from lrt_cl.core.precision import PRECISIONS, Precision
 from lrt_cl.core.step_params import DELTA_MAX
 from lrt_cl.core.variants import HASTINGS_VARIANTS, StepBuild, Variant, f32_unadjusted_refusal, get_variant
 from lrt_cl.mcmc.run import RunSession
@@ -41,7 +41,7 @@ def planned_cases(scene, variants: list[Variant], precisions=PRECISIONS) -> list
     term being the float64 drift on every cell (step_params.DIV_PRECISION), but float32 for
     nomala where it is refused (variants.f32_unadjusted_refusal)."""
     return [(v, p) for v in variants for p in precisions
-            if not (p == "f32" and f32_unadjusted_refusal(StepBuild(v, p), scene))]
+            if not (p == Precision.F32 and f32_unadjusted_refusal(StepBuild(v, p), scene))]
 
 
 def cost_from_series(steps, seconds, mcse) -> dict:

@@ -121,7 +121,7 @@ class SweepParams:
         for gi in self.g:
             for ri in self.ra:
                 Scene.cell(gi, ri)                      # every cell checked before anything is written
-        check_precision(self.precision)
+        object.__setattr__(self, "precision", check_precision(self.precision))
         if self.steps is None and self.seconds is None and self.target_mcse is None:
             raise UsageError("give steps per run, seconds per run or target_mcse (any of them)")
         method, samples = self.reference_method, self.reference_samples
