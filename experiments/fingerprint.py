@@ -105,10 +105,11 @@ def references_and_tuning(queue, sc, cell, states) -> dict:
 
 def compare(before, after) -> int:
     a, b = np.load(before), np.load(after)
-    differ = [k for k in a.files if k not in b.files or a[k].shape != b[k].shape
-              or not np.array_equal(a[k], b[k], equal_nan=True)]
+    # bit for bit: the bytes, the type and the shape (a NaN equals itself, a text array compares too)
+    differ = [k for k in a.files if k not in b.files or a[k].shape != b[k].shape or a[k].dtype != b[k].dtype
+              or a[k].tobytes() != b[k].tobytes()]
     for k in differ:
-        if k in b.files and a[k].shape == b[k].shape:
+        if k in b.files and a[k].shape == b[k].shape and a[k].dtype.kind in "fiub":
             d = np.abs(a[k].astype(float) - b[k].astype(float))
             print(f"{k}: max |diff| {np.nanmax(d):.3g} (scale {np.nanmax(np.abs(a[k].astype(float))):.3g})")
         else:

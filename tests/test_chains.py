@@ -722,15 +722,16 @@ def test_an_ensemble_gives_its_layout_resolved_and_that_layout_gives_the_same_ch
                                                   ("metropolis-T1", (100.0, 0.025), True),
                                                   ("nograd", (1e4, 0.25), False)])
 def test_the_layout_chooser_walks_where_few_proposals_are_invalid(queue, variant, cell, walks):
-    """tuning.chosen_layout: the walk kernel where the variant has no stencil, or a stencil
+    """tuning.chosen_schedule: the walk kernel where the variant has no stencil, or a stencil
     and at most WALK_MAX_INVALID of its proposals invalid (0.3 % for metropolis at g = 1e4,
     r_a = 0.25; 70 % at r_a = 0.025), never with the divergence term; a run records it."""
-    from lrt_cl.mcmc.tuning import chosen_layout, layout_named, resolve_time_steps
+    from lrt_cl.mcmc.tuning import chosen_schedule, resolve_time_steps
+    from lrt_cl.programs.schedules import layout_of_schedule
     sc = Scene.cell(*cell)
     states, _ = exact_start(queue, sc, 1024, seed=3)
     build = StepBuild(get_variant(variant), "f64")
     params, _ = resolve_time_steps(build, build.default_params(sc), sc, queue, states, 1)
-    name = chosen_layout(queue, sc, build, params, states, 1)
+    name = chosen_schedule(queue, sc, build, params, states, 1)
     assert name == ("walk" if walks else "split")
-    ens = _ensemble(queue, sc, variant, 1024, **layout_named(name).to_json())
+    ens = _ensemble(queue, sc, variant, 1024, **layout_of_schedule(name).to_json())
     assert (ens.walk_steps > 1) == walks

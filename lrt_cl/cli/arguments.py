@@ -10,6 +10,7 @@ from lrt_cl.core.estimators import ESTIMATORS
 from lrt_cl.core.precision import PRECISIONS
 from lrt_cl.core.variants import get_variant
 from lrt_cl.reference.methods import METHODS
+from lrt_cl.study.sweeper import DEFAULT_REFERENCE_SAMPLES
 
 
 def number(text: str) -> float:
@@ -87,7 +88,7 @@ def add_reference_choice(p, samples_flag: str) -> None:
                    help="the references: quadrature (the default) or mc (independent importance sampling; "
                         f"the default when {samples_flag} is given)")
     p.add_argument(samples_flag, type=count, default=None, dest=samples_flag.lstrip("-").replace("-", "_"),
-                   help="mc: reference samples per cell (default 2e7)")
+                   help=f"mc: reference samples per cell (default {DEFAULT_REFERENCE_SAMPLES:g})")
     p.add_argument("--reference-eps", type=number, default=None,
                    help="the quadrature's error target (default 1e-10), or mc grown until its eps_est is at most this")
 

@@ -17,8 +17,10 @@ from lrt_cl.cli.arguments import (
 )
 from lrt_cl.core.step_params import DELTA_MAX
 from lrt_cl.core.variants import VARIANT_NAMES
+from lrt_cl.mcmc.run import CHECKPOINT_INTERVAL_S
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
 from lrt_cl.reference.methods import METHODS
+from lrt_cl.reference.monte_carlo import DEFAULT_SAMPLES
 
 #: the demo's budget: about ten minutes on the project's 2-core machine (README)
 DEMO_SECONDS = 8.0
@@ -52,7 +54,7 @@ def _reference(sub) -> None:
                    help="quadrature (error by node doubling, default) or mc (independent importance sampling)")
     p.add_argument("--eps", type=number, default=None,
                    help="error target: the quadrature's (default 1e-10), or mc grown until its eps_est is at most this")
-    p.add_argument("--samples", type=count, default=None, help="mc: samples (default 1e8)")
+    p.add_argument("--samples", type=count, default=None, help=f"mc: samples (default {DEFAULT_SAMPLES:g})")
     p.add_argument("--batches", type=count, default=None, help="mc: independent batches for its error (default 32)")
     p.add_argument("--out", required=True)
     p.add_argument("--no-cache", action="store_true")
@@ -102,7 +104,7 @@ def _sweep(sub) -> None:
     p.add_argument("--chains", type=count, default=None, help=f"default: {DEFAULT_CHAINS}")
     add_reference_choice(p, "--reference-samples")
     add_estimator(p)
-    p.add_argument("--checkpoint-interval", type=number, default=30.0, help="seconds between checkpoints")
+    p.add_argument("--checkpoint-interval", type=number, default=CHECKPOINT_INTERVAL_S, help="seconds between checkpoints")
     p.add_argument("--out", default=None)
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
     p.add_argument("--dask", default=None, metavar="SCHEDULER", help="run on a Dask cluster (optional extra)")

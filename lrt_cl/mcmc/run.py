@@ -19,11 +19,12 @@ from lrt_cl.core.variants import f32_unadjusted_refusal
 from lrt_cl.core.version import __version__
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS, MAX_BUDGET_STEPS, RECORD_PER_DECADE, RunConfig, RunSpec
 from lrt_cl.mcmc.start import given_start, resolve_start, start_states
-from lrt_cl.mcmc.tuning import chosen_layout, device_build, layout_named, resolve_time_steps, scale_time_step
+from lrt_cl.mcmc.tuning import chosen_schedule, device_build, resolve_time_steps, scale_time_step
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.device_choice import get_queue
 from lrt_cl.programs.layout import choose_split
+from lrt_cl.programs.schedules import FusedSchedule, SplitSchedule, WalkSchedule, layout_of_schedule
 from lrt_cl.reference.methods import reference as compute_reference
 from lrt_cl.reference.store import check_reference, load_reference, reference_record
 
@@ -40,6 +41,9 @@ def record_points(n_iter: int, per_decade: int = RECORD_PER_DECADE) -> np.ndarra
     k = max(1, int(math.ceil(2 * per_decade * math.log10(max(n_iter, 1)))))
     pts = np.unique(np.round(np.logspace(0, math.log10(n_iter), k + 1)).astype(np.int64))
     return pts[(pts >= 1) & (pts <= n_iter)]
+
+#: seconds between a run's checkpoints (RunSession.advance; a sweep's runs, the CLI's default)
+CHECKPOINT_INTERVAL_S = 30.0
 
 
 class RunSession:
@@ -96,7 +100,7 @@ class RunSession:
                            target_mcse=spec.target_mcse, delta_max=spec.delta_max, start=start_info, pilot=pilot,
                            record_per_decade=spec.record_per_decade, reference=reference_record(ref),
                            device=queue_info(queue).label, version=__version__,
-                           layout=chosen_layout(queue, scene, build, params, states, spec.seed),
+                           layout=chosen_schedule(queue, scene, build, params, states, spec.seed),
                            estimator=spec.chosen_estimator)
         ens = cls._chains(config, queue)
         ens.set_states(states)
@@ -107,7 +111,7 @@ class RunSession:
     @staticmethod
     def _chains(config: RunConfig, queue) -> Chains:
         return Chains(queue, config.scene, config.build, config.chains, config.seed, config.params,
-                      groups=config.groups, layout=layout_named(config.layout))
+                      groups=config.groups, layout=layout_of_schedule(config.layout))
 
     @property
     def budget(self) -> float | None:
@@ -139,7 +143,7 @@ class RunSession:
     def finished(self) -> bool:
         return bool(self.stopped)
 
-    def advance(self, progress=None, on_checkpoint=None, checkpoint_interval: float = 30.0,
+    def advance(self, progress=None, on_checkpoint=None, checkpoint_interval: float = CHECKPOINT_INTERVAL_S,
                 label: str | None = None) -> None:
         """Run to the end (the last step, the time budget, or the target MCSE, checked at the
         record points), recording the error at every record point and, where the budget ends
@@ -239,7 +243,9 @@ class RunSession:
             # a checkpoint from another device (or from before layouts were recorded): choose anew
             # (the walk where the checkpoint's run walked: the invalid rate is the scene's, not the device's)
             split = choose_split(queue.device, config.build)
-            config = config.replace(layout=("walk" if config.layout == "walk" else "split") if split else "fused",
+            walk = config.layout == WalkSchedule.name
+            config = config.replace(layout=(WalkSchedule.name if walk else SplitSchedule.name) if split
+                                    else FusedSchedule.name,
                                     device=queue_info(queue).label)
         ens = cls._chains(config, queue)
         config = config.replace(schedule=ens.layout)

@@ -122,7 +122,7 @@ class RunSpec:
 class RunConfig:
     """A run as resolved on its device: every parameter, what the pilot chose, where the
     chains started, the reference's description, the device and the layout chosen there
-    (``layout``: "split", "walk" or "fused", tuning.chosen_layout; ``schedule``: every choice of the Layout) and the
+    (``layout``: "split", "walk" or "fused", tuning.chosen_schedule; ``schedule``: every choice of the Layout) and the
     estimator its stop rule, plots and plans use."""
     build: StepBuild
     scene: Scene

@@ -17,10 +17,10 @@ import json
 
 import numpy as np
 
+from lrt_cl.core.buffers import prepare_states
 from lrt_cl.core.errors import ResultFileError, UsageError
 from lrt_cl.core.precision import real_dtype
 from lrt_cl.core.results_io import json_field, load_npz, save_npz_atomic
-from lrt_cl.programs.chains import prepare_states
 from lrt_cl.programs.lobe_sampler import LAUNCH_SIZE, ReferenceSampler
 from lrt_cl.programs.paths import evaluate_paths
 

@@ -15,6 +15,7 @@ from lrt_cl.core.step_params import StepParams
 from lrt_cl.core.variants import PILOT_TARGET_MALA, PILOT_TARGET_RW, DtRule, StepBuild, f32_divergence_warning
 from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.layout import Layout, choose_split, walks, walks_by_default
+from lrt_cl.programs.schedules import FusedSchedule, SplitSchedule, WalkSchedule, layout_of_schedule
 
 PILOT_CHAINS = 1024
 PILOT_STEPS = 20
@@ -110,20 +111,13 @@ def walk_pays(queue, scene, build: StepBuild, params: StepParams, start_states, 
     return probe.statistics()["invalid_rate"] <= WALK_MAX_INVALID
 
 
-def chosen_layout(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int) -> str:
-    """The layout a run takes on this device: "fused" where the layout chooser finds the split
-    step wrong here (widths.choose_split), else "walk" where the walk pays (walk_pays) or
-    "split"."""
+def chosen_schedule(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int) -> str:
+    """The schedule a run takes on this device (the name a run records, schedules.SCHEDULES):
+    fused where the layout chooser finds the split step wrong here (layout.choose_split), else
+    the walk where it pays (walk_pays), else the split step."""
     if not choose_split(queue.device, build):
-        return "fused"
-    return "walk" if walk_pays(queue, scene, build, params, start_states, seed) else "split"
-
-
-def layout_named(name: str | None) -> Layout:
-    """The Layout of a run's recorded layout name (RunConfig.layout: "split", "fused", "walk"):
-    "split" is the split step with the walk where the variant walks by default
-    (Layout(split=True)), not Layout.named("split"), which never walks."""
-    return Layout.named(name) if name in ("walk", "fused") else Layout(split=True)
+        return FusedSchedule.name
+    return WalkSchedule.name if walk_pays(queue, scene, build, params, start_states, seed) else SplitSchedule.name
 
 
 def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
@@ -133,7 +127,7 @@ def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: i
     the step parameters before tuning, by default StepParams.defaults); returns (chains,
     the pilot's record or None), the tuned parameters being the chains' step_params, their
     build the one the device runs (widths.device_build).  A layout whose ``split`` is None
-    takes the layout chooser's choice (chosen_layout, the walk's too where ``walk_steps`` is
+    takes the layout chooser's choice (chosen_schedule, the walk's too where ``walk_steps`` is
     None); ``expected``: whether the chains count the expected-value histogram (Chains)."""
     build = device_build(queue.device, build)
     params = build.default_params(scene) if params is None else params
@@ -142,7 +136,7 @@ def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: i
     if layout.split is None and layout.walk_steps is not None:
         layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
     elif layout.split is None:
-        chosen = layout_named(chosen_layout(queue, scene, build, params, states, seed))
+        chosen = layout_of_schedule(chosen_schedule(queue, scene, build, params, states, seed))
         layout = dataclasses.replace(layout, split=chosen.split, walk_steps=chosen.walk_steps)
     ens = Chains(queue, scene, build, len(states), seed, params, groups=groups, layout=layout, expected=expected)
     ens.set_states(states)

@@ -30,7 +30,7 @@ class Layout:
 
     split: the split step (propose, stencil and accept kernels; or the walk kernel, as
         walk_steps says), False the fused kernel, None the default (``DEFAULT_SPLIT``;
-        tuning.tuned_chains: the layout chooser's choice, tuning.chosen_layout);
+        tuning.tuned_chains: the layout chooser's choice, tuning.chosen_schedule);
     walk_steps: steps per launch of the walk kernel (None: ``WALK_STEPS`` where
         ``walks_by_default``, else 1; 1: the propose, stencil and accept kernels instead;
         ignored by the variants with the divergence term, which the walk cannot run);

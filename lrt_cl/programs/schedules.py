@@ -19,7 +19,7 @@ from lrt_cl.core.buffers import DIV_SHARES, STENCIL_BLOCK
 from lrt_cl.core.errors import UsageError
 from lrt_cl.opencl.devices import local_size_for
 from lrt_cl.opencl.kernel_build import build_program, cell_buffer, typed_kernel
-from lrt_cl.programs.layout import compact_items, compact_launch, split_stencil_points
+from lrt_cl.programs.layout import Layout, compact_items, compact_launch, split_stencil_points
 
 
 class Divergence64:
@@ -144,3 +144,17 @@ class SplitSchedule:
             self.stencil(e.queue, size + (blocks,), ls2, e.cell, n, *compacted, e.sten.data, h, h_div, h2)
         self.accept(e.queue, size, ls, n, state.data, bins.data, e.ev.data, counters.data, e.prop.data, e.sten.data,
                     e.order.data, e.valid_count.data, *e.kernel_args)
+
+
+#: the schedules by name: a run records the name of the one it runs (RunConfig.layout)
+SCHEDULES = {s.name: s for s in (FusedSchedule, SplitSchedule, WalkSchedule)}
+
+
+def layout_of_schedule(name: str | None) -> Layout:
+    """The Layout of a run's recorded schedule ("fused", "split", "walk"; None: the default).
+    "split" is the split step that still walks where the variant walks by default
+    (Layout(split=True)) -- unlike Layout.named("split"), the bench's split step, which never
+    walks."""
+    if name is not None and name not in SCHEDULES:
+        raise UsageError(f"schedule must be one of {tuple(SCHEDULES)}, got {name!r}")
+    return Layout.named(name) if name in (FusedSchedule.name, WalkSchedule.name) else Layout(split=True)

@@ -22,7 +22,13 @@ from lrt_cl.opencl.devices import queue_info
 from lrt_cl.opencl.kernel_sources import sources_hash
 from lrt_cl.programs.device_choice import get_queue
 from lrt_cl.reference import quadrature
-from lrt_cl.reference.monte_carlo import check_finite_result, check_target_eps, mc_reference, reference_to_eps
+from lrt_cl.reference.monte_carlo import (
+    DEFAULT_SAMPLES,
+    check_finite_result,
+    check_target_eps,
+    mc_reference,
+    reference_to_eps,
+)
 from lrt_cl.reference.store import _as_result, _cache_key, _from_cache, _to_cache
 
 METHODS = ("quadrature", "mc")
@@ -38,7 +44,7 @@ def reference(g: float | None = None, ra: float | None = None, *, scene: Scene |
 
     Give either (g, ra) for a grid cell or a Scene.  ``method`` is
     ``"quadrature"`` (eps: its error target, default 1e-10) or ``"mc"`` (samples,
-    default 1e8, or eps: grown until eps_est <= eps; mc_options go to
+    default monte_carlo.DEFAULT_SAMPLES, or eps: grown until eps_est <= eps; mc_options go to
     mc_reference).  Returns a dict with ``rho`` (density per steradian,
     sum rho dOmega = 1), ``rho_err`` (per bin: the quadrature's error estimate, or
     one sigma of Monte Carlo), ``edges_deg``, ``eps_est`` (the relative RMS error
@@ -58,7 +64,7 @@ def reference(g: float | None = None, ra: float | None = None, *, scene: Scene |
                 raise UsageError("give samples or eps for method 'mc', not both")
             return reference_to_eps(eps, scene=scene, queue=queue, device=device, cache=cache, progress=progress,
                                     **mc_options)
-        return mc_reference(scene=scene, samples=1e8 if samples is None else samples, queue=queue, device=device,
+        return mc_reference(scene=scene, samples=DEFAULT_SAMPLES if samples is None else samples, queue=queue, device=device,
                             cache=cache, progress=progress, **mc_options)
     if samples is not None or mc_options:
         raise UsageError(f"samples and {sorted(mc_options) or 'the Monte Carlo options'} apply to method 'mc' only")

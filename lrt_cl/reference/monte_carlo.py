@@ -35,6 +35,8 @@ from lrt_cl.reference.store import _as_result, _cache_key, _from_cache, _to_cach
 SAMPLER_CODE = ("lrt_cl.programs.lobe_sampler:ReferenceSampler", "lrt_cl.programs.lobe_sampler:BIN_RUN",
                 "lrt_cl.programs.lobe_sampler:LAUNCH_SIZE",
                 "lrt_cl.reference.monte_carlo:mc_reference", "lrt_cl.reference.monte_carlo:summarize_batches")
+#: the Monte Carlo reference's samples where none are given
+DEFAULT_SAMPLES = 1e8
 #: Bump whenever the estimator changes what it computes (cache key).
 ESTIMATOR_VERSION = 1
 
@@ -58,7 +60,7 @@ def _as_count(name, value, minimum=1) -> int:
     return int(f)
 
 
-def mc_reference(g: float | None = None, ra: float | None = None, samples: float = 1e8, *,
+def mc_reference(g: float | None = None, ra: float | None = None, samples: float = DEFAULT_SAMPLES, *,
                  scene: Scene | None = None, precision: str = "f64", seed: int = 0,
                  batches: int = DEFAULT_BATCHES, hole_fraction: float = DEFAULT_HOLE_FRACTION,
                  theta_fraction: float = DEFAULT_THETA_FRACTION, binning: str = "device", queue=None,

@@ -37,7 +37,7 @@ from lrt_cl.core.results_io import LOCK_FILE, DirectoryLock, load_npz, save_npz_
 from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.core.variants import VARIANT_NAMES, get_variant
 from lrt_cl.core.version import __version__
-from lrt_cl.mcmc.run import RunSession, load_run
+from lrt_cl.mcmc.run import CHECKPOINT_INTERVAL_S, RunSession, load_run
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS, RunSpec
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
@@ -49,7 +49,6 @@ from lrt_cl.study.distributed import run_on_dask
 
 FORMAT = "lrt_cl-sweep/1"
 MANIFEST = "manifest.json"
-DEFAULT_CHECKPOINT_INTERVAL = 30.0
 DEFAULT_REFERENCE_SAMPLES = 2e7
 
 
@@ -243,7 +242,7 @@ def _clear_checkpoints(out, run_id):
 
 # -- one run (also the Dask task) ----------------------------------------------
 def execute_run(out: str, entry: dict, params: SweepParams, device=None, progress=None,
-                checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, _queue=None) -> dict:
+                checkpoint_interval: float = CHECKPOINT_INTERVAL_S, _queue=None) -> dict:
     """Run (or continue) one run of the sweep in this process; writes its run
     file and checkpoints, returns {id, file, sha256, summary}.  The manifest is
     the caller's to update."""
@@ -299,7 +298,7 @@ def _summary(rec) -> dict:
 
 
 # -- the sweep -----------------------------------------------------------------
-def sweep(out: str, params: SweepParams | None = None, *, checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL,
+def sweep(out: str, params: SweepParams | None = None, *, checkpoint_interval: float = CHECKPOINT_INTERVAL_S,
           device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False, log=None,
           **fields) -> dict:
     """Run every (cell, variant) of `params` (or of SweepParams(**fields): g, ra, variants,
@@ -345,7 +344,7 @@ def _new_sweep(out, params: SweepParams, checkpoint_interval, device, dask, prog
 
 
 def resume(out: str, *, device=None, dask: str | None = None, progress: bool | None = None, quiet: bool = False,
-           checkpoint_interval: float = DEFAULT_CHECKPOINT_INTERVAL, log=None, expect: dict | None = None) -> dict:
+           checkpoint_interval: float = CHECKPOINT_INTERVAL_S, log=None, expect: dict | None = None) -> dict:
     """Continue a sweep after an interruption; finished runs are verified, not redone.
     ``expect``: parameters the caller asked for (as in the manifest's params); any that
     differ from the manifest's are refused, named."""
