@@ -2,7 +2,6 @@
 series (method.md 3) and run statistics.  `lrt_cl.run(...)` and `lrt-cl run`."""
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import time
@@ -19,7 +18,7 @@ from lrt_cl.core.variants import f32_unadjusted_refusal
 from lrt_cl.core.version import __version__
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS, MAX_BUDGET_STEPS, RECORD_PER_DECADE, RunConfig, RunSpec
 from lrt_cl.mcmc.start import given_start, resolve_start, start_states
-from lrt_cl.mcmc.tuning import chosen_schedule, device_build, resolve_time_steps, scale_time_step
+from lrt_cl.mcmc.tuning import tuned_chains
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.device_choice import get_queue
@@ -87,26 +86,20 @@ class RunSession:
             states, start_info = given_start(queue, scene, given, precision, start_source)
         # a run's pilot tunes the correct kernel: a broken control run through lrt_cl.run keeps the time
         # step of its correct twin (validation.stationarity_test pilots the broken one, as a bug is tuned)
-        build = device_build(queue.device, build)       # the divergence term as this device can run it
-        pilot_build = dataclasses.replace(build, broken_term=None)
-        params, pilot = resolve_time_steps(pilot_build, spec.step_params(build), scene, queue, states, spec.seed,
-                                           spec.dt, spec.dt_max)
-        params = scale_time_step(build.variant, params, spec.step_scale)
+        ens, pilot = tuned_chains(queue, scene, build, states, spec.seed, groups=spec.groups, params=spec.step_params,
+                                  dt=spec.dt, dt_max=spec.dt_max, pilot_twin=True, step_scale=spec.step_scale)
+        ens.warm_up()
         # a run with a time budget alone has no step count; `iterations` is then the cap that
-        # places its record points
-        config = RunConfig(build=build, scene=scene, params=params, chains=chains, seed=spec.seed,
+        # places its record points; every scheduling choice, as made on this device (none of them
+        # changes the chains)
+        config = RunConfig(build=ens.build, scene=scene, params=ens.step_params, chains=chains, seed=spec.seed,
                            groups=spec.groups, iterations=n_iter, steps=None if budget_only else n_iter * chains,
                            steps_requested=None if budget_only else steps, seconds_budget=spec.seconds,
                            target_mcse=spec.target_mcse, delta_max=spec.delta_max, start=start_info, pilot=pilot,
                            record_per_decade=spec.record_per_decade, reference=reference_record(ref),
-                           device=queue_info(queue).label, version=__version__,
-                           layout=chosen_schedule(queue, scene, build, params, states, spec.seed),
-                           estimator=spec.chosen_estimator)
-        ens = cls._chains(config, queue)
-        ens.set_states(states)
-        ens.warm_up()
-        # every scheduling choice, as made on this device (none of them changes the chains)
-        return cls(config.replace(schedule=ens.layout), ref, queue, ens)
+                           device=queue_info(queue).label, version=__version__, layout=ens.layout_name,
+                           schedule=ens.layout, estimator=spec.chosen_estimator)
+        return cls(config, ref, queue, ens)
 
     @staticmethod
     def _chains(config: RunConfig, queue) -> Chains:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from collections.abc import Callable
 
 from lrt_cl.core.errors import DeviceChoiceError, UsageError
 from lrt_cl.core.step_params import StepParams
@@ -121,17 +122,27 @@ def chosen_schedule(queue, scene, build: StepBuild, params: StepParams, start_st
 
 
 def tuned_chains(queue, scene, build: StepBuild, states, seed: int, *, groups: int = 1,
-                 params: StepParams | None = None, dt: float | None = None, dt_max: float | None = None,
-                 layout: Layout | None = None, expected: bool = True) -> tuple[Chains, dict | None]:
-    """An ensemble placed at `states`, its time steps tuned as a run tunes them (`params`:
-    the step parameters before tuning, by default StepParams.defaults); returns (chains,
-    the pilot's record or None), the tuned parameters being the chains' step_params, their
-    build the one the device runs (widths.device_build).  A layout whose ``split`` is None
-    takes the layout chooser's choice (chosen_schedule, the walk's too where ``walk_steps`` is
-    None); ``expected``: whether the chains count the expected-value histogram (Chains)."""
+                 params: StepParams | Callable[[StepBuild], StepParams] | None = None, dt: float | None = None,
+                 dt_max: float | None = None, layout: Layout | None = None, expected: bool = True,
+                 pilot_twin: bool = False, step_scale: float = 1.0) -> tuple[Chains, dict | None]:
+    """An ensemble placed at `states`, its time steps tuned as a run tunes them; returns
+    (chains, the pilot's record or None), the tuned parameters being the chains' step_params,
+    their build the one the device runs (device_build).  The one pipeline of the package: a
+    run (RunSession.new), validation and the bench take their chains from it.
+
+    `params`: the step parameters before tuning, or a function of the build the device runs
+    that gives them (default: its StepParams.defaults).  The pilot tunes the build itself, or
+    with `pilot_twin` its correct twin (a broken control run keeps the time step of the
+    correct kernel: a run's choice; validation pilots the build under test, as a bug is tuned).
+    `step_scale` multiplies the tuned time step (scale_time_step).  A layout whose ``split``
+    is None takes the layout chooser's choice (chosen_schedule, the walk's too where
+    ``walk_steps`` is None); ``expected``: whether the chains count the expected-value
+    histogram (Chains)."""
     build = device_build(queue.device, build)
-    params = build.default_params(scene) if params is None else params
-    params, pilot = resolve_time_steps(build, params, scene, queue, states, seed, dt, dt_max)
+    params = build.default_params(scene) if params is None else params(build) if callable(params) else params
+    pilot_build = dataclasses.replace(build, broken_term=None) if pilot_twin else build
+    params, pilot = resolve_time_steps(pilot_build, params, scene, queue, states, seed, dt, dt_max)
+    params = scale_time_step(build.variant, params, step_scale)
     layout = Layout() if layout is None else layout
     if layout.split is None and layout.walk_steps is not None:
         layout = dataclasses.replace(layout, split=choose_split(queue.device, build))
