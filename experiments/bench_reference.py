@@ -12,7 +12,7 @@ import math
 from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.monte_carlo import mc_reference
+from lrt_cl.references.monte_carlo import mc_reference
 
 
 def main():

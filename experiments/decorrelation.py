@@ -1,7 +1,7 @@
 """How many steps each Hastings variant needs to decorrelate, per cell: the lag-K
 autocorrelation of ln I (across chains started from the target, so each chain is
 stationary from step 0) and the acceptance rate at the tuned time steps.  The
-stationarity test (lrt_cl.validation.DECORRELATION_STEPS) takes K per variant
+stationarity test (lrt_cl.mcmc.validation.DECORRELATION_STEPS) takes K per variant
 from this table (docs/results-chains.md, "Decorrelation").
 
     python experiments/decorrelation.py [--chains 10000] [--max-steps 4000]

@@ -1,5 +1,5 @@
 """The driver matrix of docs/stability.md ("Drivers"): for each OpenCL implementation and CPU
-target, the width the width probe chooses for each wide program (lrt_cl/widths.py), what each
+target, the width the width probe chooses for each wide program (lrt_cl/opencl/probe.py), what each
 width gave, the probe's wall time, and the steps/s of the default layout at the chosen width.
 
 A target is an environment for a child process: ``OCL_ICD_VENDORS`` picks the implementation

@@ -34,7 +34,7 @@ from lrt_cl.mcmc.start import exact_start
 from lrt_cl.mcmc.tuning import tuned_chains
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 CELLS = [(g, ra) for g in GRID_G for ra in GRID_RA]
 CHAINS = 16384

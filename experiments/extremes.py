@@ -17,14 +17,14 @@ from lrt_cl.mcmc.start import exact_start
 from lrt_cl.mcmc.validation import stationarity_test
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 SECTION = Scene().section_radius
 EXTREME_CELLS = [(1.0, 0.25), (1e6, 0.25), (100.0, 1e-3), (1e4, 0.95 * SECTION), (1e6, 1e-3)]
 
 
 def check(queue, scene, ref, states, name, precision, steps, seed=101):
-    """The stationarity test of lrt_cl.validation, read for this table."""
+    """The stationarity test of lrt_cl.mcmc.validation, read for this table."""
     r = stationarity_test(queue, scene, StepBuild(get_variant(name), precision), ref, states, steps=steps, seed=seed)
     return dict(chi2=r["chi2_per_dof"], band=r["band"], passed=r["passed"] or not r["hastings"],
                 nan=r["nan_count"], invalid=r["invalid_rate"], acceptance=r["acceptance"],

@@ -80,8 +80,8 @@ def references_and_tuning(queue, sc, cell, states) -> dict:
     from lrt_cl.core.step_params import StepParams
     from lrt_cl.core.variants import StepBuild, get_variant
     from lrt_cl.mcmc.tuning import tune_time_step
-    from lrt_cl.reference.monte_carlo import mc_reference
-    from lrt_cl.reference.quadrature import quadrature_reference
+    from lrt_cl.references.monte_carlo import mc_reference
+    from lrt_cl.references.quadrature import quadrature_reference
     from lrt_cl.study.planner import plan
     out = {}
     quad = quadrature_reference(sc, queue, progress=False)

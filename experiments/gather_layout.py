@@ -1,6 +1,6 @@
 """Microbenchmark behind docs/performance.md's "what bounds accept_proposals": the
 accept kernel's data movement alone (18 state fields and 13 proposal fields gathered,
-17 scattered, 16 lanes lane by lane as kernels/real.h does) for the chains of a compact
+17 scattered, 16 lanes lane by lane as kernels/lib/real.h does) for the chains of a compact
 list at valid rates 0.29, 0.58 and 1 among 16384, in structure of arrays (the
 project's layout, field * n + chain) and array of structures (chain * fields + field),
 against as many consecutive chains.  Per case the least of 30 launches.

@@ -16,7 +16,7 @@ import lrt_cl
 from lrt_cl.core.scene import Scene
 from lrt_cl.mcmc.validation import bin_calibration, mcse_calibration
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 
 def main():

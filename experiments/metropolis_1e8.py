@@ -10,7 +10,7 @@ from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.mcmc.run import run, save_run
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.monte_carlo import reference_to_eps
+from lrt_cl.references.monte_carlo import reference_to_eps
 
 
 def main():

@@ -1,5 +1,5 @@
 """Predicted against measured time to an error: for each case (cell, variant, precision)
-a pilot run predicts the device seconds to reach MCSE eps (lrt_cl.planner), then a run
+a pilot run predicts the device seconds to reach MCSE eps (lrt_cl.study.planner), then a run
 with --target-mcse eps measures them; eps is chosen per case so that the prediction is
 --seconds (the runs' length).  Also reports each run's error against the quadrature
 reference, which the prediction never sees.
@@ -17,7 +17,7 @@ import os
 from lrt_cl.core.scene import Scene
 from lrt_cl.mcmc.run import run
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 from lrt_cl.study.planner import pilot
 
 #: eight cases over the four cells: fast and slow variants, both precisions

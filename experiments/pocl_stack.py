@@ -8,7 +8,7 @@ default from RLIMIT_STACK); `ulimit -s 65536` moves the limit.  Each case runs i
 
 Measured (pip PoCL 3.0-rc2, 8 MiB stack): 900 x 1024 (7.0 MiB) runs, 1024 x 1024 (8 MiB)
 segfaults; with a 64 MiB stack 4096 x 1024 (32 MiB) runs.  lrt_cl therefore asks CPU
-devices for groups of at most lrt_cl.device.GROUP_ITEMS work-items.
+devices for groups of at most lrt_cl.opencl.devices.GROUP_ITEMS work-items.
 """
 import subprocess
 import sys

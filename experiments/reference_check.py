@@ -20,8 +20,8 @@ from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.core.stats import relative_rms_error
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.monte_carlo import mc_reference
-from lrt_cl.reference.quadrature import quadrature_reference
+from lrt_cl.references.monte_carlo import mc_reference
+from lrt_cl.references.quadrature import quadrature_reference
 
 SECTION = Scene().section_radius
 CELLS = [(g, ra) for g in GRID_G for ra in GRID_RA] + [(1.0, 1e-3), (1.0, 0.95 * SECTION), (1e6, 1e-3),

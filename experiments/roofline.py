@@ -4,7 +4,7 @@ bytes per chain against this machine's measured peaks.
     python experiments/roofline.py [--g 1e4 --ra 0.25] [--variants metropolis,nodiv] [--precision f32]
 
 - Peak FLOP/s: experiments/fma_peak.c (gcc, AVX2 fused multiply-adds in registers, one
-  thread per core), the best of 3 runs.  lrt_cl.bench.measure_peak (an OpenCL kernel of
+  thread per core), the best of 3 runs.  lrt_cl.study.bench.measure_peak (an OpenCL kernel of
   multiply-add chains) is printed beside it: on the AVX2 EPYC it reports 1.3x this in f32
   and 2.7x in f64, more than the cores' two 256-bit FMA ports can do (its compiled code has 768 FMAs per
   work-item where 1024 are counted), so it is not the roofline's peak.
@@ -12,11 +12,11 @@ bytes per chain against this machine's measured peaks.
   and 4 MiB per array (12 MiB in all: within the last-level cache, as a step's buffers at
   16384 chains, 1-6 MiB, are), the median of 5 batches of 10 launches, 12 bytes per element
   (the write-allocate read not counted).
-- FLOPs per chain of each kernel: the cost model of lrt_cl.bench (FLOPS_*: counted in the
+- FLOPs per chain of each kernel: the cost model of lrt_cl.study.bench (FLOPS_*: counted in the
   compiled kernels), per valid proposal; the step overhead (random numbers, Box-Muller, the
   chart maps, the decision) is split between propose and accept as the source divides it
   (PROPOSE_OVERHEAD below), which the whole-step row does not depend on.
-- Bytes per chain: the fields each kernel loads and stores (lrt_cl/buffers.py layouts), each
+- Bytes per chain: the fields each kernel loads and stores (lrt_cl/core/buffers.py layouts), each
   once; the walk kernel's state, loaded and stored once per launch of WALK_STEPS steps.
 - Times: experiments/kernel_times.py's per-kernel device times (profiling events), the best
   of --rounds batches.

@@ -29,7 +29,7 @@ from lrt_cl.mcmc.run_config import RunSpec
 from lrt_cl.mcmc.start import save_states
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 #: the angular regions of docs/results.md 4 (degrees)
 REGIONS = ((22, 60), (60, 120), (120, 160), (160, 170), (170, 180))

@@ -14,7 +14,7 @@ from lrt_cl.mcmc.start import exact_start
 from lrt_cl.mcmc.validation import stationarity_test
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 
 def main():

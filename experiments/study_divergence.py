@@ -26,7 +26,7 @@ from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.device_choice import get_queue
 from lrt_cl.programs.layout import Layout
-from lrt_cl.reference.monte_carlo import reference_to_eps
+from lrt_cl.references.monte_carlo import reference_to_eps
 
 PCTS = (50, 90, 99, 99.9, 100)
 

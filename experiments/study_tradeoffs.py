@@ -28,7 +28,7 @@ from lrt_cl.core.step_params import DT_MAX, FD_STEPS, KAPPA
 from lrt_cl.mcmc.run import run
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 COLUMNS = ("eps", "eps_mcse", "acceptance", "steps_per_s", "ess_per_s", "nan_count", "mean_dt")
 

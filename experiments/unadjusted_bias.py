@@ -24,7 +24,7 @@ from lrt_cl.core.step_params import DT_MAX
 from lrt_cl.mcmc.run import load_run, run, save_run
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 NOMALA_DT_MAX = (0.01, 0.03, 0.1, DT_MAX)
 T1_SCALES = (0.1, 0.3, 3.0)           # times the pilot's dt_max (1x: the default run)

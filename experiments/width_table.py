@@ -1,6 +1,6 @@
 """The width table of docs/performance.md ("The width of each program"): for each usable device
 and each program a run uses (variant x precision x layout: the split step, and the walk where
-the variant walks), the width the width probe takes (lrt_cl/widths.py, from its cache or probed
+the variant walks), the width the width probe takes (lrt_cl/opencl/probe.py, from its cache or probed
 now) against the steps/s that `lrt-cl bench` measures at a run's size (16384 chains, g = 100,
 r_a = 0.25) at each width forced through Layout(width=...).
 

@@ -25,8 +25,8 @@ from lrt_cl.mcmc.run import RunSession, load_run, run  # noqa: E402
 from lrt_cl.mcmc.run_config import RunConfig, RunSpec  # noqa: E402
 from lrt_cl.mcmc.start import load_states, save_states  # noqa: E402
 from lrt_cl.opencl.devices import list_devices  # noqa: E402
-from lrt_cl.reference.methods import reference  # noqa: E402
-from lrt_cl.reference.store import load_reference  # noqa: E402
+from lrt_cl.references.methods import reference  # noqa: E402
+from lrt_cl.references.store import load_reference  # noqa: E402
 from lrt_cl.study.sweeper import load_results, resume, sweep  # noqa: E402
 
 

@@ -23,7 +23,7 @@ _DEVICES: dict = {}
 
 
 def _split_devices() -> tuple[list, list]:
-    """The devices found, split by the canary kernel (lrt_cl.kernel_build.canary_error, a
+    """The devices found, split by the canary kernel (lrt_cl.opencl.kernel_build.canary_error, a
     one-line kernel: none of our sources, so that a broken kernel of ours fails the suite and
     excludes no device): (usable: (info, device) pairs, excluded: (spec, label, the compiler's
     line)).  A device that builds nothing is left out of every test and named in the summary;
@@ -109,7 +109,7 @@ def queue(request):
 def pytest_configure(config):
     # references computed by the tests are cached for the session only unless the caller
     # points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run).  The width
-    # verdicts (lrt_cl/widths.py) stay in the user's cache: they are keyed by the device, its
+    # verdicts (lrt_cl/opencl/probe.py) stay in the user's cache: they are keyed by the device, its
     # driver and every source they depend on, and probing each program anew costs a test run
     # 15-60 s a program.  Set before collection, which chooses the devices (widths.health).
     from lrt_cl.opencl.probe import ENV_CACHE_FILE, cache_file
@@ -130,7 +130,7 @@ ENV_DEFAULT_SPEC = "LRT_CL_TEST_DEFAULT_DEVICE"
 
 
 def _choose_the_default_device():
-    """The default device is chosen by measured speed (lrt_cl.device_speed, cached with the
+    """The default device is chosen by measured speed (lrt_cl.programs.device_choice, cached with the
     width verdicts): measured here, in the first process, while the machine is quiet, before
     the workers start, and handed to them (ENV_DEFAULT_SPEC), so that every worker collects
     the same tests even where a measurement could not be cached."""
@@ -204,7 +204,7 @@ def lock_holder():
 def kept_widths(queue, variant: str, precision: str, widths=WIDTHS, div_precision=None,
                 walk: bool | None = None) -> tuple:
     """Those of `widths` that the width probe keeps for the variant's split program (its
-    walk program where `walk`; None: the split layout's default) on the queue's device (lrt_cl/widths.py): the tests that name a width run it only where the
+    walk program where `walk`; None: the split layout's default) on the queue's device (lrt_cl/opencl/probe.py): the tests that name a width run it only where the
     device builds it right (the probe warns of the others)."""
     import warnings
 

@@ -67,7 +67,7 @@ def run_cases(queue) -> dict:
     from lrt_cl.programs.integrand import ArrivalIntegrand
     from lrt_cl.programs.lobe_sampler import ReferenceSampler
     from lrt_cl.programs.paths import evaluate_paths
-    from lrt_cl.reference.quadrature import level_integrals
+    from lrt_cl.references.quadrature import level_integrals
     scene = Scene.cell(*SCENE_CELL)
     out = {}
     starts = {}
@@ -87,7 +87,7 @@ def run_cases(queue) -> dict:
             out[f"paths-{precision}-{k}"] = x
         # the chart round trip of path_kernels.cl
         dt = real_dtype(precision)
-        prg = build_program(queue.context, scene, precision, "path_kernels.cl")
+        prg = build_program(queue.context, scene, precision, "entry/paths.cl")
         m = len(starts[precision])
         u = np.random.default_rng(SEED).normal(scale=1e-2, size=(m, 4))
         d_s, d_u = cla.to_device(queue, starts[precision].astype(dt)), cla.to_device(queue, u.astype(dt))

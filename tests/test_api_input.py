@@ -12,7 +12,7 @@ from lrt_cl.core.errors import DeviceError, ResultFileError, SceneError, SweepEr
 from lrt_cl.core.scene import Scene
 from lrt_cl.mcmc.run import load_run
 from lrt_cl.opencl.kernel_build import build_program
-from lrt_cl.reference.store import load_reference
+from lrt_cl.references.store import load_reference
 from lrt_cl.study.bench import run_bench
 
 NAN = float("nan")
@@ -157,7 +157,7 @@ def test_float64_on_a_device_without_fp64_is_refused():
     dev = types.SimpleNamespace(double_fp_config=0, name="fp32-only-gpu")
     ctx = types.SimpleNamespace(devices=[dev], int_ptr=0)
     with pytest.raises(DeviceError, match="fp32-only-gpu has no fp64 support; use --precision f32"):
-        build_program(ctx, Scene.cell(100, 0.25), "f64", "step.cl", {})
+        build_program(ctx, Scene.cell(100, 0.25), "f64", "entry/step.cl", {})
 
 
 def test_bench_rejects_unknown_variant_and_precision():

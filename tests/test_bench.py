@@ -21,7 +21,7 @@ def test_bench_rows_carry_the_documented_fields(queue):
         assert r["steal"] is None or 0 <= r["steal"] <= 1
         assert r["steps_per_batch"] == 2
     assert (fused["layout"], fused["width"]) == ("fused", 1)
-    # the widths the probe chose on this device (lrt_cl/widths.py)
+    # the widths the probe chose on this device (lrt_cl/opencl/probe.py)
     from lrt_cl.core.variants import StepBuild, get_variant
     from lrt_cl.opencl.probe import width_for
     from lrt_cl.programs.layout import chains_program

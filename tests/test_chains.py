@@ -22,7 +22,7 @@ from lrt_cl.programs import layout as layout_mod
 from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.layout import Layout
 from lrt_cl.programs.paths import evaluate_paths
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 CELLS = [(100.0, 0.25), (100.0, 0.025), (1e4, 0.25), (1e4, 0.025)]
 #: chains of the stationarity test: 1e5 is the spec's size (make test-full); 4e4 in the
@@ -67,7 +67,7 @@ def reference_layout(name, precision, div_precision=None) -> tuple:
 def _chart_roundtrip(queue, sc, states, u, precision="f64"):
     """(u -> X(u) -> u, X(u)) in the chart of each state: kernel chart_roundtrip."""
     n, dtype = len(states), real_dtype(precision)
-    prg = build_program(queue.context, sc, precision, "path_kernels.cl")
+    prg = build_program(queue.context, sc, precision, "entry/paths.cl")
     d_s, d_u = cla.to_device(queue, states.astype(dtype)), cla.to_device(queue, u.astype(dtype))
     back, mapped = cla.empty(queue, 4 * n, dtype), cla.empty(queue, 6 * n, dtype)
     cl.Kernel(prg, "chart_roundtrip")(queue, (n,), None, d_s.data, d_u.data, back.data, mapped.data)
@@ -174,7 +174,7 @@ def test_merged_log_ratio_sees_each_term(queue, rng, term, name):
 
 
 def test_chart_jacobians_cancel_in_the_ratio(queue, rng):
-    """The merged ratio has no chart-Jacobian term (kernels/decide.cl): the charts are gnomonic
+    """The merged ratio has no chart-Jacobian term (kernels/chain/decide.h): the charts are gnomonic
     on the spheres of v1 and w, so |u_rev| = |u| on each and ln J(u) - ln J(u_rev) = 0.  The
     densities keep ln J each, and the merged ratio equals their difference
     (test_merged_log_ratio_is_the_two_densities) on pairs where ln J is large: so they cancel."""
@@ -270,7 +270,7 @@ def test_unadjusted_expected_values_are_the_current_histogram(queue, variant, la
                                                         ("full", "f32", WIDTHS),
                                                         ("full", "f32-all", (1, 16))])
 def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
-    """kernels/step_split.cl (five launches: the early reject's compaction among them) with its stencil and accept
+    """kernels/entry/step_split.cl (five launches: the early reject's compaction among them) with its stencil and accept
     kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
     against mcmc_step: same random numbers and formulas, so identical chains.  A float32 step
     with its divergence term in float64 (the float64 program's stencil kernel, at each width)
@@ -379,7 +379,7 @@ def test_split_step_counts_non_finite_proposals(queue):
 
 @pytest.mark.parametrize("items, width", [(1, 16), (7, 16), (64, 1), (3, 8)])
 def test_compaction_lists_the_valid_proposals(queue, items, width):
-    """kernels/compact.cl against np.flatnonzero: the chains of the valid proposals in
+    """kernels/chain/compact.h against np.flatnonzero: the chains of the valid proposals in
     order, their count, and the rest of the last block the last valid chain again; with
     one work-item (CPUs) and with the work-group scan of GPUs (several work-items, runs
     that do not divide the chains), at valid rates from none to all."""
@@ -388,7 +388,7 @@ def test_compaction_lists_the_valid_proposals(queue, items, width):
     sc = Scene.cell(100.0, 0.025)
     opts = {**get_variant("metropolis").build_options(False, None), "LRT_SCALAR_CONSTRAINTS": 0,
             "LRT_WIDTH": width, "LRT_COMPACT_ITEMS": items}
-    kernel = cl.Kernel(build_program(queue.context, sc, "f64", "step_split.cl", opts), "compact_valid")
+    kernel = cl.Kernel(build_program(queue.context, sc, "f64", "entry/step_split.cl", opts), "compact_valid")
     n = 1024
     rng = np.random.default_rng(items)
     for rate in (0.0, 0.03, 0.29, 0.7, 1.0):
@@ -429,7 +429,7 @@ def test_split_step_compaction_launches(queue):
     assert 0.2 < out[0][2]["invalid_rate"] < 0.8
 
 
-# the walk without a stencil in both precisions; with the stencil (kernels/walk.cl) the Hastings
+# the walk without a stencil in both precisions; with the stencil (kernels/entry/walk.cl) the Hastings
 # variants with and without the gradient, T from the constraints and T = 1, and the unadjusted rule
 @pytest.mark.parametrize("variant, precision", [("metropolis-T1", "f64"),
                                                 pytest.param("metropolis-T1", "f32", marks=pytest.mark.slow),
@@ -437,7 +437,7 @@ def test_split_step_compaction_launches(queue):
                                                 pytest.param("vardt-T1", "f32", marks=pytest.mark.slow),
                                                 ("nomala-T1", "f64")])
 def test_walk_follows_the_fused_step(queue, variant, precision):
-    """The walk kernel (kernels/walk.cl: many steps per launch, the chains in
+    """The walk kernel (kernels/entry/walk.cl: many steps per launch, the chains in
     registers, the stencil around X' in the loop where the variant has one) at
     16, 8 and 1 chains per work-item, with launches that do not divide the steps
     and both histogram counts, against mcmc_step and the split step: identical
@@ -490,7 +490,7 @@ def test_split_width_follows_the_chain_count(queue, n, width):
         ens.set_states(states)
         ens.advance(5)
         out.append((ens.width, ens.flush().copy(), ens.states()))
-    # the chooser's width among those that divide n (lrt_cl/widths.py; tests/test_devices.py tests the choice)
+    # the chooser's width among those that divide n (lrt_cl/opencl/probe.py; tests/test_devices.py tests the choice)
     from lrt_cl.opencl.probe import width_for
     from lrt_cl.programs.layout import chains_program
     expected = width_for(queue.device, chains_program(StepBuild(get_variant("metropolis"))), divides=n)
@@ -662,7 +662,7 @@ def test_kernel_arg_dtypes_come_from_the_kernel(queue):
     assert kernel_arg_dtypes(cl.Kernel(prg, "k"), "f32") == [np.uint32, None, np.uint64, np.float32, np.int32]
     with pytest.raises(TypeError, match="'char'"):
         kernel_arg_dtypes(cl.Kernel(prg, "bad"), "f32")
-    step = cl.Kernel(build_program(queue.context, Scene.cell(100, 0.25), "f64", "step.cl",
+    step = cl.Kernel(build_program(queue.context, Scene.cell(100, 0.25), "f64", "entry/step.cl",
                                    get_variant("full").build_options()), "mcmc_step")
     params = [np.float64] * len(STEP_PARAM_FIELDS)
     assert kernel_arg_dtypes(step, "f64") == [None, np.uint32] + [None] * 6 + [np.uint32, np.uint64] + params

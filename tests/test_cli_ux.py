@@ -117,7 +117,7 @@ def test_an_internal_error_is_not_dressed_as_bad_input(monkeypatch, capsys):
 
 def test_the_reference_cache_follows_the_kernel_sources(monkeypatch, tmp_path):
     import importlib
-    refmod = importlib.import_module("lrt_cl.reference.monte_carlo")
+    refmod = importlib.import_module("lrt_cl.references.monte_carlo")
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     cached = lambda: len(os.listdir(tmp_path / "reference"))      # noqa: E731
     a = refmod.mc_reference(100, 0.25, 1e5, seed=4)

@@ -17,7 +17,7 @@ import pytest
 import lrt_cl
 from lrt_cl.core.scene import Scene
 from lrt_cl.mcmc.validation import bin_calibration, mcse_calibration
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 DECADES = 1.6
 
@@ -62,7 +62,7 @@ def test_mcse_is_calibrated(queue, ref):
     """The run's reference-free error eps_mcse against its error eps with the reference's own
     removed in quadrature (validation.mcse_calibration), and per bin (validation.bin_calibration:
     z^2 of each bin's deviation in units of its MCSE, bins with >= 10 expected counts per group),
-    of both estimators (the same runs: lrt_cl.estimators).  Groups that share chains, or an error
+    of both estimators (the same runs: lrt_cl.core.estimators).  Groups that share chains, or an error
     bar off by a factor, fail one or both."""
     recs = [lrt_cl.run("metropolis", 100, 0.25, steps=MCSE_STEPS, chains=16384, seed=s, reference=ref,
                        queue=queue, progress=False) for s in range(MCSE_RUNS)]

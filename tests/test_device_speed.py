@@ -1,4 +1,4 @@
-"""The default device: of the best kind, the fastest by its measured speed (lrt_cl.device_speed)."""
+"""The default device: of the best kind, the fastest by its measured speed (lrt_cl.programs.device_choice)."""
 import dataclasses
 import re
 

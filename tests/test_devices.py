@@ -1,5 +1,5 @@
 """Every variant x precision x step layout at the default chain count on every OpenCL
-device of the machine, each case in a child process (lrt_cl/device_check.py), so that
+device of the machine, each case in a child process (lrt_cl/study/device_check.py), so that
 a driver crash fails the case that names device, variant and precision."""
 
 import glob
@@ -219,8 +219,8 @@ def test_a_non_finite_reference_is_a_device_fault_and_not_cached(queue, monkeypa
     is the device's fault, not a result: refused before the cache, never the user's bad input."""
     from lrt_cl.core.errors import DeviceFault
     from lrt_cl.core.scene import Scene
-    from lrt_cl.reference import quadrature
-    from lrt_cl.reference.methods import reference
+    from lrt_cl.references import quadrature
+    from lrt_cl.references.methods import reference
     monkeypatch.setenv("LRT_CL_CACHE", str(tmp_path))
     real = quadrature.quadrature_reference
 

@@ -1,4 +1,4 @@
-"""The expected-value histogram (lrt_cl.estimators; kernels/state.h) estimates the target
+"""The expected-value histogram (lrt_cl.core.estimators; kernels/chain/state.h) estimates the target
 density: each Hastings variant's, from the exact start (the chains are stationary from the
 first step), against the quadrature reference on the four grid cells and two extremes.
 
@@ -23,7 +23,7 @@ import lrt_cl
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.stats import region_deviation
 from lrt_cl.core.variants import VARIANTS
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 HASTINGS = [v.name for v in VARIANTS if v.hastings]
 #: the grid and two extremes of docs/stability.md: the widest lobe and the narrowest

@@ -1,4 +1,4 @@
-"""The arithmetic log / log1p / expm1 / sincos of kernels/fastmath.h against numpy."""
+"""The arithmetic log / log1p / expm1 / sincos of kernels/lib/fastmath.h against numpy."""
 import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
@@ -9,7 +9,7 @@ from lrt_cl.opencl.kernel_build import scene_header
 from lrt_cl.opencl.kernel_sources import kernel_dir
 
 SRC = """
-#include "fastmath.h"
+#include "lib/fastmath.h"
 kernel void f(global const real_t *x, global const real_t *y, global real_t *lg, global real_t *l1p, global real_t *em1,
               global real_t *c, global real_t *s)
 {
@@ -51,7 +51,7 @@ def test_fastmath_against_numpy(queue, precision, dtype, rtol):
 
 
 LOG1P_SRC = """
-#include "fastmath.h"
+#include "lib/fastmath.h"
 kernel void f(global const scalar_t *y, global scalar_t *out)
 {
     size_t i = get_global_id(0);
@@ -91,8 +91,8 @@ def test_vector_log1p_is_the_scalar_log1p(queue, precision, dtype):
 
 
 LANES_SRC = """
-#include "rng.cl"
-#include "scene.cl"
+#include "lib/rng.h"
+#include "model/scene.h"
 kernel void f(uint n, global const scalar_t *t, global const scalar_t *c, global scalar_t *cs, global scalar_t *sn,
               global int *bin, global scalar_t *u)
 {
@@ -114,7 +114,7 @@ kernel void f(uint n, global const scalar_t *t, global const scalar_t *c, global
 @pytest.mark.parametrize("precision, dtype", [("f64", np.float64), ("f32", np.float32)])
 @pytest.mark.parametrize("bins", [180, 7, 200000])
 def test_vector_forms_are_the_scalar_forms(queue, precision, dtype, bins):
-    """The width-16 forms of the walk kernel's helpers (kernels/walk.cl) give the
+    """The width-16 forms of the walk kernel's helpers (kernels/entry/walk.cl) give the
     scalar forms' bits: sincos_turn, the Philox uniforms on uint vectors, and
     alpha_bin -- the estimate-and-fix-up bin (and the per-lane search beyond
     1e5 bins) against the binary search, at every edge, next to it, at +-1 and
@@ -146,7 +146,7 @@ def test_vector_forms_are_the_scalar_forms(queue, precision, dtype, bins):
 
 
 EXP_SRC = """
-#include "fastmath.h"
+#include "lib/fastmath.h"
 kernel void f(global const scalar_t *x, global scalar_t *out)
 {
     size_t i = get_global_id(0);

@@ -1,5 +1,5 @@
 """The OpenCL implementations lrt_cl finds and refuses: the bundled runtimes' registration
-(lrt_cl/icd.py), the context held beside its queue, the canary that tells a device that
+(lrt_cl/opencl/icd.py), the context held beside its queue, the canary that tells a device that
 builds nothing, and the compiler's own line in every reason a build failure gives."""
 import gc
 import json
@@ -260,7 +260,7 @@ def test_the_probe_gives_the_compiler_line_of_a_refused_build(queue, tmp_path, m
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), root, os.environ.get("PYTHONPATH", "")]))
     verdict = probe_engine.probe(queue.device, probe_engine.Program("reference", "f32"))
     assert not verdict.runs
-    assert verdict.tried["1"]["reason"] == "exit 4: kernels/reference.cl does not build: Invalid build option: -mplanted"
+    assert verdict.tried["1"]["reason"] == "exit 4: kernels/entry/reference.cl does not build: Invalid build option: -mplanted"
     assert probe_engine._cached(queue.device, probe_engine.Program("reference", "f32")) == verdict
 
 
@@ -284,7 +284,7 @@ def test_a_program_is_built_once_per_device_and_then_loaded_with_its_argument_ty
         monkeypatch.setattr(kernel_build, "_PROGRAMS", {})
         context = cl.Context([device])
         contexts.append(context)
-        prg = kernel_build.build_program(context, scene, "f64", "path_kernels.cl")
+        prg = kernel_build.build_program(context, scene, "f64", "entry/paths.cl")
         kernel = cl.Kernel(prg, "eval_paths")
         return program_cache.arg_type_names(kernel), kernel_build.kernel_arg_dtypes(kernel, "f64")
     first_kept, first = build()

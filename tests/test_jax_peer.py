@@ -1,5 +1,5 @@
-"""The JAX peer (lrt_cl.jax_peer, optional extra ``peers``) is a correct program: the
-stationarity test of the kernels (method.md 13.1, lrt_cl.validation: exact start, K
+"""The JAX peer (lrt_cl.study.jax_peer, optional extra ``peers``) is a correct program: the
+stationarity test of the kernels (method.md 13.1, lrt_cl.mcmc.validation: exact start, K
 steps, chi-square of the final states against the reference, false-alarm rate 8e-6 per
 test, seeded), and the same test catches it with a term of its Hastings ratio dropped."""
 import numpy as np
@@ -14,7 +14,7 @@ from lrt_cl.mcmc.start import exact_start
 from lrt_cl.mcmc.tuning import tuned_chains
 from lrt_cl.mcmc.validation import decorrelation_steps
 from lrt_cl.programs.paths import evaluate_paths
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 from lrt_cl.study.jax_peer import PEER_VARIANTS, JaxChains, run_in_child
 
 #: chains of the peer's stationarity test (the kernels' default suite runs 4e4)

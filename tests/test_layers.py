@@ -12,7 +12,7 @@ PACKAGE = pathlib.Path(lrt_cl.__file__).parent
 ROOT = PACKAGE.parent
 
 #: the layers, lowest first: a module may import its own layer's modules and those of lower ones
-LAYERS = ("core", "opencl", "programs", "reference", "mcmc", "study", "report", "cli")
+LAYERS = ("core", "opencl", "programs", "references", "mcmc", "study", "report", "cli")
 
 #: the internal imports inside functions, (importer, imported): why each is not at the top
 FUNCTION_IMPORTS = {
@@ -31,7 +31,7 @@ STRING_LOOKUPS = {
     ("lrt_cl.opencl.probe", "lrt_cl.programs.layout"): "read, not imported: the verdict's key hashes it",
     ("lrt_cl.opencl.probe", "lrt_cl.programs.lobe_sampler"): "read, not imported: the verdict's key hashes the sampler",
     ("lrt_cl.opencl.probe", "lrt_cl.programs.integrand"): "read, not imported: the verdict's key hashes the integrand",
-    ("lrt_cl.opencl.probe", "lrt_cl.reference.quadrature"): "read, not imported: the verdict's key hashes the rule",
+    ("lrt_cl.opencl.probe", "lrt_cl.references.quadrature"): "read, not imported: the verdict's key hashes the rule",
 }
 
 

@@ -1,4 +1,4 @@
-"""The 4x4 symmetric positive-definite algebra of kernels/linalg4.h against
+"""The 4x4 symmetric positive-definite algebra of kernels/lib/linalg4.h against
 numpy: the Cholesky factor, its refusal of matrices that are not positive
 definite, and its solve (the preconditioner and the divergence term's
 columns of M^-1)."""
@@ -12,7 +12,7 @@ from lrt_cl.opencl.kernel_build import scene_header
 from lrt_cl.opencl.kernel_sources import kernel_dir
 
 SRC = """
-#include "linalg4.h"
+#include "lib/linalg4.h"
 kernel void f(global const real_t *m, global real_t *chol_col, global int *ok_chol)
 {
     size_t i = get_global_id(0);

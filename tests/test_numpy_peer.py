@@ -1,4 +1,4 @@
-"""The numpy benchmark peer (lrt_cl/numpy_peer.py) is a correct program: `lrt-cl bench`
+"""The numpy benchmark peer (lrt_cl/study/numpy_peer.py) is a correct program: `lrt-cl bench`
 races it, so its paths must be the twin's and its chain must keep the target.
 
 Two numpy path evaluations exist on purpose: tests/twin.py is the tests' oracle and
@@ -12,7 +12,7 @@ from twin import random_states, twin_eval
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.stats import chi_square_vs_reference
 from lrt_cl.mcmc.start import exact_start
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 from lrt_cl.study.numpy_peer import NumpyPath, metropolis_steps
 
 
@@ -30,7 +30,7 @@ def test_numpy_peer_paths_are_the_twins(rng):
 
 def test_numpy_peer_chain_keeps_the_target(queue):
     """Exact start, 50 steps (metropolis decorrelates in 50 on every cell:
-    lrt_cl.validation.DECORRELATION_STEPS), chi-square of the final states as the path
+    lrt_cl.mcmc.validation.DECORRELATION_STEPS), chi-square of the final states as the path
     kernel bins them, band 1 +- 5 sqrt(2/dof) (false-alarm rate 8e-6, seeded).  With ln det M
     left out of the peer's ratio, chi2/dof is 2.65 (band 1 +- 0.60): the test can fail."""
     from lrt_cl.programs.paths import evaluate_paths

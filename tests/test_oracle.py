@@ -81,7 +81,7 @@ def _states(queue, cell, precision):
 
 def kernel_fields(ens):
     """The cached quantities of every chain's state: X, ln I, L (lower, 4 x 4), M = L L^T,
-    b, dt and the whitened drift parts (lrt_cl.buffers.STATE; L packed by rows, linalg4.h TRI)."""
+    b, dt and the whitened drift parts (lrt_cl.core.buffers.STATE; L packed by rows, linalg4.h TRI)."""
     s = ens.state.get().reshape(N_FIELDS, ens.n).astype(np.float64)
     L = np.zeros((ens.n, 4, 4))
     for k, (i, j) in enumerate((i, j) for i in range(4) for j in range(i + 1)):
@@ -369,7 +369,7 @@ if __name__ == "__main__":
 @pytest.mark.parametrize("precision", ["f64", "f32"])
 def test_the_proposal_is_the_gaussian_of_its_density(queue, name, precision):
     """The split step's propose kernel draws u = dt b + sqrt(dt) T xi (method.md 5); its u
-    (the scratch field P_U, kernels/step_split.cl) whitened with the oracle-checked cache
+    (the scratch field P_U, kernels/entry/step_split.cl) whitened with the oracle-checked cache
     of X, xi = L^T (u - dt b) / sqrt(dt), must be N(0, I): a wrong drift scale shifts the
     mean along the whitened drift, a wrong noise scale or L^-1 for L^-T changes the
     covariance.  16384 draws; every check at 5 sigma (false alarm ~1e-5 for the 15 checks)."""
@@ -399,7 +399,7 @@ def test_the_proposal_is_the_gaussian_of_its_density(queue, name, precision):
     assert np.all(np.abs(off) < 5 * se), off
 
 
-#: the expected-value weight a = min(1, alpha) of each proposal (kernels/state.h) against the oracle's:
+#: the expected-value weight a = min(1, alpha) of each proposal (kernels/chain/state.h) against the oracle's:
 #: the tolerance is the fixed point's rounding (2^-17) plus WEIGHT_TOL[precision] for the rounding of
 #: ln alpha (measured maxima in the comments: python tests/test_oracle.py prints them)
 WEIGHT_TOL = {"f64": 1e-6,      # 0 beyond the fixed point's 7.63e-6 (= 2^-17)

@@ -1,4 +1,4 @@
-"""The path kernel (kernels/path.cl) against the independent numpy twin (tests/twin.py)."""
+"""The path kernel (kernels/model/path.h) against the independent numpy twin (tests/twin.py)."""
 import numpy as np
 import pytest
 from twin import random_states, twin_eval

@@ -1,4 +1,4 @@
-"""lrt_cl.planner and `lrt-cl plan`: the time-to-accuracy prediction from a pilot's
+"""lrt_cl.study.planner and `lrt-cl plan`: the time-to-accuracy prediction from a pilot's
 MCSE (eps^2 * seconds), its settledness check, the ranking and --run to the target."""
 import json
 

@@ -1,4 +1,4 @@
-"""The quadrature reference (lrt_cl/quadrature.py, kernels/quadrature.cl) and its
+"""The quadrature reference (lrt_cl/references/quadrature.py, kernels/entry/quadrature.cl) and its
 Monte Carlo cross-check.
 
 - the integrand F of the (omega3, y) parametrisation against the forward path of
@@ -23,9 +23,9 @@ from twin import exit_distance, normal_in, rodrigues_frame, twin_eval
 from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.programs.integrand import ArrivalIntegrand, gauss_legendre_unit
 from lrt_cl.programs.lobe_sampler import ReferenceSampler
-from lrt_cl.reference import quadrature
-from lrt_cl.reference.methods import reference
-from lrt_cl.reference.monte_carlo import mc_reference
+from lrt_cl.references import quadrature
+from lrt_cl.references.methods import reference
+from lrt_cl.references.monte_carlo import mc_reference
 
 SECTION = Scene().section_radius
 EXTREMES = [(1.0, 1e-3), (1.0, 0.95 * SECTION), (1e6, 1e-3), (1e6, 0.95 * SECTION)]

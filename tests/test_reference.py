@@ -7,8 +7,8 @@ import pytest
 
 from lrt_cl.core.errors import ResultFileError
 from lrt_cl.core.stats import relative_rms_error
-from lrt_cl.reference.monte_carlo import mc_reference as reference
-from lrt_cl.reference.store import load_reference, save_reference
+from lrt_cl.references.monte_carlo import mc_reference as reference
+from lrt_cl.references.store import load_reference, save_reference
 
 
 def _chi2_threshold(dof: int) -> float:

@@ -10,7 +10,7 @@ from twin import random_states, twin_eval
 from lrt_cl.core.scene import Scene
 from lrt_cl.mcmc.start import exact_start
 from lrt_cl.programs.paths import evaluate_paths
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 
 
 @pytest.mark.parametrize("g, ra", EXTREME_CELLS)

@@ -1,5 +1,5 @@
 """A float64 numpy twin of the path evaluation, written from method.md 1-3 and 6
-independently of kernels/path.cl (different algebra where there is a choice:
+independently of kernels/model/path.h (different algebra where there is a choice:
 explicit Householder-free rotation by Rodrigues' formula, the textbook
 quadratic with the numerically safe root, angles from the direct cosines)."""
 import numpy as np

@@ -9,7 +9,7 @@ from lrt_cl.core.errors import UsageError
 from lrt_cl.core.estimators import ESTIMATORS
 from lrt_cl.core.precision import PRECISIONS
 from lrt_cl.core.variants import get_variant
-from lrt_cl.reference.methods import METHODS
+from lrt_cl.references.methods import METHODS
 from lrt_cl.study.sweeper import DEFAULT_REFERENCE_SAMPLES
 
 
@@ -79,7 +79,7 @@ def add_estimator(p):
     p.add_argument("--estimator", choices=ESTIMATORS, default=None,
                    help="the histogram the stop rule, plots and plans use: current (the preprint's: the chains' "
                         "states) or expected (Veach's expected values: each proposal weighted by its acceptance "
-                        "probability); default: the variant's (lrt_cl.estimators); the record holds both")
+                        "probability); default: the variant's (lrt_cl.core.estimators); the record holds both")
 
 
 def add_reference_choice(p, samples_flag: str) -> None:

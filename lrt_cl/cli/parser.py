@@ -19,8 +19,8 @@ from lrt_cl.core.step_params import DELTA_MAX
 from lrt_cl.core.variants import VARIANT_NAMES
 from lrt_cl.mcmc.run import CHECKPOINT_INTERVAL_S
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
-from lrt_cl.reference.methods import METHODS
-from lrt_cl.reference.monte_carlo import DEFAULT_SAMPLES
+from lrt_cl.references.methods import METHODS
+from lrt_cl.references.monte_carlo import DEFAULT_SAMPLES
 
 #: the demo's budget: about ten minutes on the project's 2-core machine (README)
 DEMO_SECONDS = 8.0
@@ -141,7 +141,7 @@ def _bench(sub) -> None:
                         "comma-separated")
     p.add_argument("--time-to-eps", type=positive_number, default=None, metavar="E",
                    help="also predict each Hastings variant's device seconds to eps = E from a pilot run "
-                        "(MCSE-based eps^2 * seconds, lrt_cl.planner; e.g. 1e-3)")
+                        "(MCSE-based eps^2 * seconds, lrt_cl.study.planner; e.g. 1e-3)")
     p.add_argument("--pilot-seconds", type=positive_number, default=None,
                    help="device seconds of each --time-to-eps pilot (default 5)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")

@@ -14,7 +14,7 @@ from lrt_cl.core.variants import HASTINGS_VARIANTS, get_variant
 from lrt_cl.mcmc.run import run, save_run
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
+from lrt_cl.references.methods import reference
 from lrt_cl.study.planner import DEFAULT_PILOT_SECONDS, best, plan
 
 

@@ -5,8 +5,8 @@ from lrt_cl.core.errors import UsageError
 from lrt_cl.core.precision import Precision
 from lrt_cl.core.results_io import check_writable
 from lrt_cl.core.scene import Scene
-from lrt_cl.reference.methods import reference
-from lrt_cl.reference.store import describe_reference, save_reference
+from lrt_cl.references.methods import reference
+from lrt_cl.references.store import describe_reference, save_reference
 
 
 def main(a) -> None:

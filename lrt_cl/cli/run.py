@@ -11,8 +11,8 @@ from lrt_cl.mcmc.run import RunSession, save_run
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS, RunSpec, check_time_step_options
 from lrt_cl.mcmc.start import resolve_start, save_states
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import reference
-from lrt_cl.reference.store import describe_reference, load_reference
+from lrt_cl.references.methods import reference
+from lrt_cl.references.store import describe_reference, load_reference
 
 
 def main(a) -> None:

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-#: the chain state: X = (v1, w) and the quantities cached for X (kernels/state.h)
+#: the chain state: X = (v1, w) and the quantities cached for X (kernels/chain/state.h)
 STATE_FIELDS = (("V1", 3), ("W", 3), ("LOGI", 1),
                 ("L", 10),        # Cholesky factor of M, packed by rows (linalg4.h TRI)
                 ("B", 4), ("DT", 1),
                 ("GRAD_W", 1),    # |L^T b_grad|
                 ("DIV_W", 1))     # |L^T b_div|
-#: the split step's proposal, from propose_step to accept_step (kernels/step_split.cl)
+#: the split step's proposal, from propose_step to accept_step (kernels/entry/step_split.cl)
 PROPOSAL_FIELDS = (("V1", 3), ("W", 3), ("U", 4), ("LOGI", 1),
                    ("BIN", 1),    # histogram bin of X' (exact in a real)
                    ("VALID", 1), ("UACC", 1))
@@ -23,18 +23,18 @@ PROPOSAL_FIELDS = (("V1", 3), ("W", 3), ("U", 4), ("LOGI", 1),
 COUNTERS = ("ACCEPTED", "INVALID", "NAN")
 STATISTICS = ("SUM_DT", "MIN_DT", "MAX_GRAD", "MAX_DIV")
 
-#: chart-stencil points per state (kernels/stencil.h): +-h e_j for G and grad ln I, and with
+#: chart-stencil points per state (kernels/chain/stencil.h): +-h e_j for G and grad ln I, and with
 #: the divergence term the same 8 around each of the 8 points +-h2 e_k
 STENCIL_POINTS = 8
 DIVERGENCE_STENCIL_POINTS = STENCIL_POINTS + 8 * STENCIL_POINTS
 #: stencil points per work-item of the stencil kernel: one block of the 8 points around one
-#: centre (kernels/stencil.cl takes block 0 for G and grad ln I)
+#: centre (kernels/chain/stencil_kernels.h takes block 0 for G and grad ln I)
 STENCIL_BLOCK = STENCIL_POINTS
-#: the divergence term's shares, one per chart direction k (its centres -h2 e_k and +h2 e_k: kernels/stencil.h
+#: the divergence term's shares, one per chart direction k (its centres -h2 e_k and +h2 e_k: kernels/chain/stencil.h
 #: stencil_div_share), which the float64 program of a float32 step computes one per work-item (stencil.cl)
 DIV_SHARES = 4
 
-#: the expected-value histogram's fixed point (kernels/state.h): a step adds 2^16 units per chain,
+#: the expected-value histogram's fixed point (kernels/chain/state.h): a step adds 2^16 units per chain,
 #: a * 2^16 rounded to nearest at the bin of X' and the rest at the bin of X; each step's pair (the
 #: other bin, its weight 0 .. 2^16) packed in one int as bin << EV_BIN_SHIFT | weight
 EXPECTED_WEIGHT_BITS = 16
@@ -69,12 +69,12 @@ def stencil_points(div: bool) -> int:
 
 def pair_fields(scalar_constraints: bool = False) -> int:
     """Reals per pair of stencil points in the stencil scratch: the differences of the
-    constraints and of ln I (kernels/stencil.h N_SFIELDS)."""
+    constraints and of ln I (kernels/chain/stencil.h N_SFIELDS)."""
     return constraint_count(scalar_constraints) + 1
 
 
 def stencil_fields(div: bool, scalar_constraints: bool = False) -> int:
-    """Reals per chain of the stencil scratch (kernels/stencil.h), which every step and
+    """Reals per chain of the stencil scratch (kernels/chain/stencil.h), which every step and
     init_chains write where the variant has a stencil."""
     return stencil_points(div) // 2 * pair_fields(scalar_constraints)
 
@@ -84,9 +84,9 @@ def ensemble_buffers(n: int, groups: int, bins: int, real, proposal: bool = Fals
     """The device buffers of an ensemble of n chains, name -> (elements, dtype): the state,
     the current bins, each chain's last expected-value pair (ev), the counters, the
     statistics, the group histograms (hist; hist_expected: the expected-value sums PLUS and
-    MINUS, a (low, high) uint pair per bin each, kernels/hist.cl), the stencil
+    MINUS, a (low, high) uint pair per bin each, kernels/entry/hist.cl), the stencil
     scratch (`stencil` reals per chain, stencil_fields; one element where there is none),
-    the split step's proposal (with a stencil also its compaction, kernels/compact.cl: the
+    the split step's proposal (with a stencil also its compaction, kernels/chain/compact.h: the
     chains of the valid proposals in order, their count, and their preconditioners) and the walk
     kernel's `bin_rows` rows of bins and of expected-value pairs.  Chains allocates them and
     chains.check_resources sizes them from this one table."""

@@ -40,7 +40,7 @@ SWITCHES = {
 
 
 #: the values of LRT_WIDTH: the chains or samples per work-item that the wide kernels are written
-#: for (kernels/real.h: scalar code at 1, vector types of 8 and 16 lanes); which of them a device
+#: for (kernels/lib/real.h: scalar code at 1, vector types of 8 and 16 lanes); which of them a device
 #: runs right is tried (lrt_cl.opencl.probe)
 WIDTHS = (1, 8, 16)
 

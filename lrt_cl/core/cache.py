@@ -2,7 +2,7 @@
 that key every cached result (the kernel sources, the host modules that decide a result,
 the device), a JSON store updated atomically under a lock, and a lock per key.
 
-Nothing computed from a device fault is stored (lrt_cl.device.DeviceFault); an edited
+Nothing computed from a device fault is stored (lrt_cl.opencl.devices.DeviceFault); an edited
 kernel or rule changes the digests, so it is never answered from an old entry."""
 from __future__ import annotations
 

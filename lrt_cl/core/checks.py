@@ -1,12 +1,12 @@
 """Checks of the values a user gives, shared by every entry point: each names the value
-and raises a UsageError (lrt_cl.errors) for a value that cannot be used."""
+and raises a UsageError (lrt_cl.core.errors) for a value that cannot be used."""
 from __future__ import annotations
 
 import math
 
 from lrt_cl.core.errors import UsageError
 
-#: seeds of the kernels' counter-based generator (kernels/rng.cl): 32 bits
+#: seeds of the kernels' counter-based generator (kernels/lib/rng.h): 32 bits
 SEED_LIMIT = 2 ** 32
 
 

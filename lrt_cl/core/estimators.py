@@ -1,7 +1,7 @@
 """The two estimators of the arrival-angle density that every run holds (method.md 4): the
 histogram of the chains' current states after each step ("current", the preprint's) and
 Veach's expected values ("expected": per step a at the proposal's bin and 1 - a at the
-current state's, a the acceptance probability; kernels/state.h), and which of them a run's
+current state's, a the acceptance probability; kernels/chain/state.h), and which of them a run's
 stop rule, plots and plans use.  Both estimate the same density; for the unadjusted
 variants (a is 0 or 1) they are the same histogram."""
 from __future__ import annotations

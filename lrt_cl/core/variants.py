@@ -1,7 +1,7 @@
 """The nine algorithm variants of the preprint (method.md 10) as data.
 
 A variant is a set of compile-time switches of the one step kernel
-(kernels/step.cl, kernels/precond.cl) plus how its time step is chosen."""
+(kernels/entry/step.cl, kernels/model/precond.h) plus how its time step is chosen."""
 from __future__ import annotations
 
 import dataclasses
@@ -65,7 +65,7 @@ class Variant:
     def has_ratio_term(self, term: str) -> bool:
         """Whether `term` (BROKEN_TERMS) can change the variant's Hastings ratio: T = 1 has
         no det M, a fixed dt no dt term, a variant without drift no reverse drift.  (The
-        charts' Jacobians cancel exactly in every variant's ratio: kernels/decide.cl.)"""
+        charts' Jacobians cancel exactly in every variant's ratio: kernels/chain/decide.h.)"""
         if term not in BROKEN_TERMS:
             raise UsageError(f"term must be one of {tuple(BROKEN_TERMS)}, got {term!r}")
         return self.hastings and {"det_m": self.precond, "dt": self.adaptive,
@@ -77,7 +77,7 @@ class Variant:
         return 1 + (stencil_points(self.div) if self.needs_stencil else 0)
 
 
-#: the terms of the Hastings ratio a broken control may leave out (kernels/decide.cl
+#: the terms of the Hastings ratio a broken control may leave out (kernels/chain/decide.h
 #: LRT_BROKEN_TERM): 1/2 ln det M, the dt normalisation -2 ln dt, the reverse
 #: proposal's drift
 BROKEN_TERMS = {"det_m": 1, "dt": 2, "reverse_drift": 3}
@@ -136,7 +136,7 @@ class StepBuild:
     (BROKEN_TERMS; "det_m" is drop_det_m).  ``div_precision``: the precision of the
     divergence term's stencil paths (None for a variant without the term; by default
     step_params.DIV_PRECISION, float64: a float32 step then evaluates them in a float64
-    program, kernels/stencil.h LRT_DIV_F64; "f32" is the all-float32 step, whose term is
+    program, kernels/chain/stencil.h LRT_DIV_F64; "f32" is the all-float32 step, whose term is
     wrong at the extremes).  ``extra_options``: (name, value) pairs of kernel #defines that
     a study sets beside the variant's (experiments/option_ab.py measures one).
     ``options()`` are the program's #defines."""
@@ -166,7 +166,7 @@ class StepBuild:
         return self.precision == Precision.F32 and self.div_precision == Precision.F64
 
     def options(self) -> dict:
-        """The #defines; float32 rotates G's rows into the metric's factor (kernels/linalg4.h
+        """The #defines; float32 rotates G's rows into the metric's factor (kernels/lib/linalg4.h
         factor_add_row: M = G^T G + eps I would square a condition that reaches 1 / eps32 at the
         narrowest holes), float64 sums M and factors it (its condition is far from 1 / eps64)."""
         return {**self.variant.build_options(broken_term=self.broken_term),

@@ -17,7 +17,7 @@ from lrt_cl.opencl.probe import Program
 from lrt_cl.programs.chains import DEFAULT_GROUPS, Chains
 from lrt_cl.programs.layout import WALK_STEPS, Layout
 from lrt_cl.programs.lobe_sampler import BIN_RUN, ReferenceSampler
-from lrt_cl.reference import quadrature
+from lrt_cl.references import quadrature
 
 #: the chains of the chains workload: a multiple of 16, not of 16 x PROBE_GROUPS, and of 64 x 16,
 #: so that every width launches groups of 64 work-items, as a run of the default size does (PoCL
@@ -61,7 +61,7 @@ def _chains_workload(queue, program: Program, width: int) -> tuple[dict, Callabl
 def _run_size_chains(queue, build: StepBuild, layout) -> tuple[Callable[[], Any], int]:
     """The timed work of a chains program: TIMED_STEPS steps (a walk program: one launch of
     the walk, WALK_STEPS: fewer are a launch's overhead more than its steps) of a run's default
-    chains in the bench's default cell (lrt_cl.bench.run_bench), at the default step
+    chains in the bench's default cell (lrt_cl.study.bench.run_bench), at the default step
     parameters; and the chain-steps it does.  The chains start from PROBE_CHAINS exact states, each taken by
     DEFAULT_CHAINS / PROBE_CHAINS chains of streams of their own (the work of a step is that
     of exact states; drawing all of them costs a second a width in float64)."""

@@ -24,8 +24,8 @@ from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.device_choice import get_queue
 from lrt_cl.programs.layout import choose_split
 from lrt_cl.programs.schedules import FusedSchedule, SplitSchedule, WalkSchedule, layout_of_schedule
-from lrt_cl.reference.methods import reference as compute_reference
-from lrt_cl.reference.store import check_reference, load_reference, reference_record
+from lrt_cl.references.methods import reference as compute_reference
+from lrt_cl.references.store import check_reference, load_reference, reference_record
 
 RUN_FIELDS = {"counts": (1,), "counts_by_group": (2,), "steps": (0,), "seconds": (0,), "acceptance": (0,),
               "err_steps": (1,), "err_eps": (1,), "err_eps_omega": (1,), "err_seconds": (1,), "config": (0,)}
@@ -84,7 +84,7 @@ class RunSession:
             states, start_info = start_states(queue, scene, chains, spec.seed, precision, start_mode)
         else:
             states, start_info = given_start(queue, scene, given, precision, start_source)
-        # a run's pilot tunes the correct kernel: a broken control run through lrt_cl.run keeps the time
+        # a run's pilot tunes the correct kernel: a broken control run through lrt_cl.mcmc.run keeps the time
         # step of its correct twin (validation.stationarity_test pilots the broken one, as a bug is tuned)
         ens, pilot = tuned_chains(queue, scene, build, states, spec.seed, groups=spec.groups, params=spec.step_params,
                                   dt=spec.dt, dt_max=spec.dt_max, pilot_twin=True, step_scale=spec.step_scale)
@@ -313,7 +313,7 @@ def run(variant, g=None, ra=None, steps=1e6, *, seconds=None, progress: bool | N
     ``err_seconds``; the expected-value histogram ``expected_by_group`` (groups x bins,
     float64 chain-steps), ``eps_expected``, ``eps_mcse_expected``, ``ess_expected`` and the
     series ``err_eps_expected``, ``err_mcse_expected``; ``estimator``, the one of the two
-    (lrt_cl.estimators) that ended the run at target_mcse; the run statistics (invalid_rate, nan_count, mean_dt,
+    (lrt_cl.core.estimators) that ended the run at target_mcse; the run statistics (invalid_rate, nan_count, mean_dt,
     min_dt, max_drift_grad, max_drift_div, eps_mcse, ess, ess_per_s) and
     ``config`` (JSON text of RunConfig.to_json()).  ``reference`` is a reference
     dict, a path to a reference npz, or None (the quadrature reference, computed

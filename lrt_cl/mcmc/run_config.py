@@ -47,14 +47,14 @@ class RunSpec:
     """What a run is asked to do, checked as it is made.  It ends after `steps` chain-steps,
     `seconds` of device time or at `target_mcse` (any of them; whichever comes first).
     ``variant`` may be given by name or number (resolved here); ``start`` is "exact",
-    another start mode, a states file or an (n, 6) array (lrt_cl.start); ``chains`` None:
+    another start mode, a states file or an (n, 6) array (lrt_cl.mcmc.start); ``chains`` None:
     DEFAULT_CHAINS, or as many as the given states.  ``dt``, ``dt_max``: the time steps
     (None: the variant's rule, a pilot where it has one); ``h``, ``h2`` the FD steps (None:
     the precision's); ``step_scale``: the variant's time step so resolved (dt of a fixed-dt
     variant, dt_max of an adaptive one) times this, as a planner tries several
     (tuning.scale_time_step); ``broken_term``: the tests' broken controls (variants.BROKEN_TERMS);
     ``estimator``: the histogram the stop rule, the plots and plans use ("current" or
-    "expected", lrt_cl.estimators; None: the variant's default)."""
+    "expected", lrt_cl.core.estimators; None: the variant's default)."""
     variant: Variant
     scene: Scene
     steps: float | None = 1e6

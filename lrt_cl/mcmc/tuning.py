@@ -96,7 +96,7 @@ def scale_time_step(variant, params: StepParams, scale: float) -> StepParams:
 
 
 def walk_pays(queue, scene, build: StepBuild, params: StepParams, start_states, seed: int) -> bool:
-    """Whether the split layout should run the variant as the walk kernel (kernels/walk.cl):
+    """Whether the split layout should run the variant as the walk kernel (kernels/entry/walk.cl):
     always where it has no stencil, never with the divergence term, else where a probe of
     WALK_PROBE_STEPS steps from `start_states` (their first PILOT_CHAINS) finds at most
     WALK_MAX_INVALID of the proposals invalid.  Deterministic for a given seed."""

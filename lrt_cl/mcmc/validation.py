@@ -89,7 +89,7 @@ def stationarity_test(queue, scene, build: StepBuild, ref, states, *, steps: int
 
 def mcse_calibration(records, ref, estimator: str = "current") -> float:
     """R = sqrt(mean(eps^2 - eps_ref^2) / mean(eps_mcse^2)) over independent runs against one
-    reference, of `estimator`'s histograms (lrt_cl.estimators): 1 where the reference-free
+    reference, of `estimator`'s histograms (lrt_cl.core.estimators): 1 where the reference-free
     error bars are honest (docs/results.md §5); eps_ref is the reference's own estimated
     error, removed in quadrature."""
     keys = RECORD_KEYS[estimator]

@@ -36,7 +36,7 @@ def _literal(x: float) -> str:
     return repr(float(x))
 
 
-#: the fields of the cell (kernels/scene.cl's cell_t, in the build's real type, in this
+#: the fields of the cell (kernels/model/scene.h's cell_t, in the build's real type, in this
 #: order): the scene values that change between the cells of a study
 CELL_FIELDS = ("g1", "g2", "ra", "inv_ra", "lobe_tol1", "lobe_tol2", "inv_lobe_tol1", "inv_lobe_tol2",
                "log_lobe_norm1")
@@ -90,13 +90,13 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
         "LRT_NBINS": scene.bins,
         "LRT_BIN_SEARCH_TOP": 1 << max(0, (scene.bins - 1).bit_length() - 1) if scene.bins > 1 else 0,
         "LRT_SCALAR_CONSTRAINTS": 0,
-        "LRT_EXPECTED": 1,          # the steps store their expected-value pairs (kernels/state.h)
+        "LRT_EXPECTED": 1,          # the steps store their expected-value pairs (kernels/chain/state.h)
     }
     defines.update(options or {})
     check_switches(defines)
     defines.update(header_defines(defines))
     lines = [f"#define {k} {v}" for k, v in defines.items()]
-    lines.append("#include \"real.h\"")
+    lines.append("#include \"lib/real.h\"")
     lines.append("typedef struct { " + " ".join(f"scalar_t {f};" for f in CELL_FIELDS) + " } cell_t;")
     # the step parameters: the struct, the kernels' arguments and the struct's value from them
     lines.append("typedef struct { " + " ".join(f"scalar_t {f};" for f in STEP_PARAM_FIELDS) + " } step_params_t;")

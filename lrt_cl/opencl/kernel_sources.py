@@ -12,7 +12,7 @@ def kernel_dir() -> str:
     """kernels/ of an installed wheel (lrt_cl/kernels) or of the source tree (kernels/ beside lrt_cl/)."""
     here = Path(__file__).resolve().parent
     for cand in (here.parent / "kernels", here.parent.parent / "kernels"):
-        if (cand / "path.cl").is_file():
+        if (cand / "model" / "path.h").is_file():
             return str(cand)
     raise FileNotFoundError(f"kernel sources not found next to {here}")
 
@@ -22,9 +22,10 @@ def sources_hash() -> str:
     (the buffer layouts, the scene's defines, the step parameters)."""
     h = hashlib.sha256()
     root = Path(kernel_dir())
-    files = [f for f in sorted(root.iterdir()) if f.suffix in (".cl", ".h")]
+    files = [f for f in sorted(root.rglob("*")) if f.suffix in (".cl", ".h")]
     # kernel_build.py by its path: it imports this module
     hosts = [Path(buffers.__file__), Path(__file__).with_name("kernel_build.py"), Path(step_params.__file__)]
     for f in files + hosts:
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+        name = f.relative_to(root).as_posix() if f.is_relative_to(root) else f.name
+        h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()[:16]

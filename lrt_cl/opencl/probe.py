@@ -1,8 +1,8 @@
 """The width of each wide program on a device: chosen by trying it, never by the device's type.
 
-The split step's kernels (kernels/step_split.cl), the walk kernel (walk.cl), the reference
+The split step's kernels (kernels/entry/step_split.cl), the walk kernel (walk.cl), the reference
 sampler (reference.cl) and the quadrature (quadrature.cl) are written for LRT_WIDTH chains or
-samples per work-item (kernels/real.h): 16 or 8 lanes are vector code by construction (rule V4
+samples per work-item (kernels/lib/real.h): 16 or 8 lanes are vector code by construction (rule V4
 of docs/performance.md), 1 is one lane per work-item.  Which widths a device's compiler builds,
 and builds right, is a property of the compiler and the program, not of the device type: the
 pip PoCL's generic CPU target builds 16-lane float64 kernels on one CPU and aborts on another,
@@ -16,7 +16,7 @@ and Oclgrind evaluates 16-lane compares wrongly.  So a width is used only where 
   the chains, a run's 16384 chains in the bench's cell, where the compared workload's 1024
   chains rank the widths otherwise: docs/performance.md, "The default device and the width
   of each program"), and the widest kept width within TIME_MARGIN of the fastest is taken.
-  Each rate (work per second) is in the verdict, and lrt_cl.device_speed ranks the devices
+  Each rate (work per second) is in the verdict, and lrt_cl.programs.device_choice ranks the devices
   by it.  A simulator times nothing and takes the widest kept width.  A child that dies (a
   signal, LLVM's abort), fails an OpenCL call or exceeds PROBE_TIMEOUT_S fails that width
   alone; one whose timing does not end leaves the verdict uncached.
@@ -119,7 +119,7 @@ FAMILY_CODE = {
                "lrt_cl.core.variants"),
     "reference": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.lobe_sampler:ReferenceSampler"),
     "quadrature": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.integrand:ArrivalIntegrand",
-                   "lrt_cl.reference.quadrature"),
+                   "lrt_cl.references.quadrature"),
 }
 #: the engine's code that decides a verdict: the comparison of the widths' outputs, the timing and
 #: the choice among the kept widths

@@ -1,6 +1,6 @@
 """What the chains compute at given states, for the tests and experiments: the caches that
 init_chains fills (the preconditioner, the drift, the time step), the chart's derivatives, and
-the proposal's density and Hastings ratio (kernels/probes.cl).  The ensemble does not move."""
+the proposal's density and Hastings ratio (kernels/entry/probes.cl).  The ensemble does not move."""
 from __future__ import annotations
 
 import numpy as np
@@ -40,7 +40,7 @@ class ChainProbes:
 
     def chart_derivatives(self, states) -> dict:
         """The central differences at u = 0 of each state's chart that its preconditioner is
-        built from (init_chains' stencil, kernels/stencil.h): G (m x N_CONSTRAINTS x 4), the
+        built from (init_chains' stencil, kernels/chain/stencil.h): G (m x N_CONSTRAINTS x 4), the
         constraint Jacobian, and grad (m x 4), of ln I_sm -- each difference divided by 2h in the
         working precision, as the kernels divide it."""
         if not self.ens.stencil_fields:
@@ -52,10 +52,10 @@ class ChainProbes:
         return dict(G=d[:, :nc].transpose(2, 1, 0).astype(np.float64), grad=d[:, nc].T.astype(np.float64))
 
     def _probe_kernels(self) -> dict:
-        """The variant's probe kernels (kernels/probes.cl: tests and experiments), built on
+        """The variant's probe kernels (kernels/entry/probes.cl: tests and experiments), built on
         first use: proposal_log_q, proposal_log_ratio."""
         if not self._probes:
-            prg = build_program(self.ens.queue.context, self.ens.scene, self.ens.precision, "probes.cl", self.ens.options)
+            prg = build_program(self.ens.queue.context, self.ens.scene, self.ens.precision, "entry/probes.cl", self.ens.options)
             self._probes = {k: typed_kernel(prg, k, self.ens.precision) for k in ("proposal_log_q", "proposal_log_ratio")}
         return self._probes
 

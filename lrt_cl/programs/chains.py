@@ -81,8 +81,8 @@ class Chains:
     counters: cla.Array
     stats: cla.Array
     hist: cla.Array
-    hist_expected: cla.Array   # the expected-value sums (PLUS, MINUS: kernels/hist.cl), (low, high) uint pairs
-    ev: cla.Array              # each chain's last expected-value pair (kernels/state.h)
+    hist_expected: cla.Array   # the expected-value sums (PLUS, MINUS: kernels/entry/hist.cl), (low, high) uint pairs
+    ev: cla.Array              # each chain's last expected-value pair (kernels/chain/state.h)
     sten: cla.Array
     prop: cla.Array            # the split step's proposals (and, with a stencil, order and valid_count)
     order: cla.Array
@@ -125,8 +125,8 @@ class Chains:
         self.cell = cell_buffer(queue, scene, build.precision)
         self.kernel_args = params.kernel_args(self.dtype)
         self.kernel_arg = dict(zip(STEP_PARAM_FIELDS, self.kernel_args, strict=True))   # each as the kernels take it
-        step = build_program(queue.context, scene, build.precision, "step.cl", self.options)
-        self._init = typed_kernel(step, "init_chains", build.precision)
+        init = build_program(queue.context, scene, build.precision, "entry/init.cl", self.options)
+        self._init = typed_kernel(init, "init_chains", build.precision)
         self.width = 1
         if self.split:
             self.width = chosen_width(queue.device, build, n, self.walk_steps > 1) if layout.width is None \
@@ -135,7 +135,7 @@ class Chains:
                 raise UsageError(f"width must be one of {WIDTHS} and divide chains={n}, got {layout.width}")
         self._build_count(layout)
         self._div64 = Divergence64(self, self.options, bool(self.stencil_fields)) if build.div_in_f64 else None
-        self.schedule = self._schedule(step, layout)
+        self.schedule = self._schedule(layout)
         self.counts_by_group = np.zeros((groups, scene.bins), np.uint64)
         self.expected_units_by_group = np.zeros((groups, scene.bins), np.uint64)     # EV_UNIT-ths
         self.step_index = 0
@@ -179,16 +179,16 @@ class Chains:
         chains (the device's lanes are its work-items), else one work-item per group."""
         atomic_count = self.split and self.width == 1 if layout.atomic_count is None else layout.atomic_count
         self._count_by_group = not atomic_count
-        hist = build_program(self.queue.context, self.scene, self.precision, "hist.cl")
+        hist = build_program(self.queue.context, self.scene, self.precision, "entry/hist.cl")
         count = "count_groups" if self._count_by_group else "count_bins"
         self._count = typed_kernel(hist, count + ("_expected" if self.expected else ""), self.precision)
 
-    def _schedule(self, step_program, layout: Layout):
+    def _schedule(self, layout: Layout):
         if self.walk_steps > 1:
             return WalkSchedule(self, self.options, self.walk_steps, layout.local_size)
         if self.split:
             return SplitSchedule(self, self.options, layout, layout.local_size, self._div64)
-        return FusedSchedule(self, step_program)
+        return FusedSchedule(self, self.options)
 
     # -- states --------------------------------------------------------------
     def _fill_caches(self, states, state, bins, stats, sten) -> np.ndarray:
@@ -295,7 +295,7 @@ class Chains:
         self.counts_by_group += h.astype(np.uint64)
         pairs = self.hist_expected.get().reshape(self.groups, 2, self.scene.bins, 2).astype(np.uint64)
         plus, minus = (pairs[:, k, :, 0] + (pairs[:, k, :, 1] << np.uint64(32)) for k in (0, 1))
-        # kernels/hist.cl: EV_UNIT x the counts + PLUS - MINUS (MINUS never exceeds the first term)
+        # kernels/entry/hist.cl: EV_UNIT x the counts + PLUS - MINUS (MINUS never exceeds the first term)
         self.expected_units_by_group += h.astype(np.uint64) * np.uint64(EV_UNIT) + plus - minus
         self._clear_hist()
         self._unflushed = 0

@@ -1,6 +1,6 @@
-"""The arrival integrand on the device (kernels/quadrature.cl): ln F at points of the hole, and
+"""The arrival integrand on the device (kernels/entry/quadrature.cl): ln F at points of the hole, and
 sums of F over rows of quadrature nodes, for the deterministic reference
-(lrt_cl.reference.quadrature)."""
+(lrt_cl.references.quadrature)."""
 from __future__ import annotations
 
 import numpy as np
@@ -21,7 +21,7 @@ def gauss_legendre_unit(n: int):
 class ArrivalIntegrand:
     """The kernels of quadrature.cl for one scene: ln F at points, and sums of F over
     the z nodes of (alpha node, theta node) rows.  Their work-items hold `lanes`
-    points of one alpha node (the width probe's choice: lrt_cl/widths.py)."""
+    points of one alpha node (the width probe's choice: lrt_cl/opencl/probe.py)."""
 
     def __init__(self, queue, scene: Scene, lanes: int | None = None, local_size: int | None = None):
         self.queue, self.scene = queue, scene
@@ -30,7 +30,7 @@ class ArrivalIntegrand:
             lanes = width_for(queue.device, Program("quadrature", "f64"))
         self.lanes = lanes
         self._cell = cell_buffer(queue, scene, "f64")
-        program = build_program(queue.context, scene, "f64", "quadrature.cl", {"LRT_WIDTH": self.lanes})
+        program = build_program(queue.context, scene, "f64", "entry/quadrature.cl", {"LRT_WIDTH": self.lanes})
         self._points = kernel(program, "arrival_log_integrand_at")
         self._nodes = kernel(program, "quadrature_nodes")
         self._row_sums = kernel(program, "quadrature_row_sums")

@@ -11,13 +11,13 @@ from lrt_cl.core.variants import StepBuild, Variant
 from lrt_cl.opencl.devices import local_size_for
 from lrt_cl.opencl.probe import Program, probe, width_for
 
-#: the default step layout of every variant: the split step (kernels/step_split.cl; the walk kernel
+#: the default step layout of every variant: the split step (kernels/entry/step_split.cl; the walk kernel
 #: for the variants without a stencil), vector code where PoCL runs the fused step scalar
 #: (docs/performance.md, rule V1); all layouts give identical chains
 DEFAULT_SPLIT = True
 
 
-#: steps per launch of the walk kernel (kernels/walk.cl), the split step of the variants without a
+#: steps per launch of the walk kernel (kernels/entry/walk.cl), the split step of the variants without a
 #: stencil: the chains stay in registers for that many steps, and the histogram count reads as many
 #: rows of bins (4 bytes per chain and step) after each launch (docs/performance.md)
 WALK_STEPS = 16
@@ -82,7 +82,7 @@ class Layout:
 
 
 def walks(variant: Variant) -> bool:
-    """Whether the many-step walk kernel (kernels/walk.cl) can run the variant: every
+    """Whether the many-step walk kernel (kernels/entry/walk.cl) can run the variant: every
     variant without the divergence term (whose 64 stencil paths need the split step)."""
     return not variant.div
 
@@ -96,18 +96,18 @@ def walks_by_default(variant: Variant) -> bool:
 def chosen_width(device, build: StepBuild, n: int, walk: bool = False) -> int:
     """Chains per work-item of the variant's split step (or walk kernel) on `device`: the
     fastest width that the width probe found to build, run and follow width 1 bit for bit
-    there (lrt_cl/widths.py), among those that divide n."""
+    there (lrt_cl/opencl/probe.py), among those that divide n."""
     return width_for(device, chains_program(build, walk), divides=n)
 
 
 #: work-items of the split step's compaction of the valid proposals where the chains are one
-#: per work-item (kernels/compact.cl: a work-group scan; one work-item, a serial pass, where a
+#: per work-item (kernels/chain/compact.h: a work-group scan; one work-item, a serial pass, where a
 #: work-item is a vector of chains)
 SCAN_COMPACT_ITEMS = 256
 
 
 def compact_items(device, width: int) -> int:
-    """Work-items of the one work-group that compacts the valid proposals (kernels/compact.cl):
+    """Work-items of the one work-group that compacts the valid proposals (kernels/chain/compact.h):
     a serial pass where the work-items are vectors of chains (width > 1: the device's lanes are
     inside each work-item, and its cores are few), a work-group scan where they are single
     chains (the device's lanes are its work-items)."""
@@ -118,14 +118,14 @@ def compact_items(device, width: int) -> int:
 
 #: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit
 #: where a work-item is a vector of chains: each takes a contiguous run of the blocks of valid
-#: proposals (kernels/compact.cl), a few per core so that the cores finish together
+#: proposals (kernels/chain/compact.h), a few per core so that the cores finish together
 VECTOR_COMPACT_ITEMS_PER_UNIT = 8
 
 
 def compact_launch(device, items: int, width: int, work_items: int | None = None,
                    local_size: int | None = None) -> tuple:
     """(global, local) size of the split step's kernels on compact positions: `work_items`
-    work-items, each a contiguous run of the blocks (kernels/compact.cl).  By default, where a
+    work-items, each a contiguous run of the blocks (kernels/chain/compact.h).  By default, where a
     work-item is a vector of chains, a few per compute unit, each a work-group of its own; else
     one per block, in groups of `local_size` (or local_size_for)."""
     if work_items is None:

@@ -1,4 +1,4 @@
-"""The lobe sampler's host side (kernels/reference.cl): independent paths drawn by importance
+"""The lobe sampler's host side (kernels/entry/reference.cl): independent paths drawn by importance
 sampling with MIS -- v1 from a mixture of the uniform sphere and a polar-uniform density about
 -e_x, omega2 from a one-sample mixture of the cos^g lobe and hole-point aiming -- with their
 weights I/p, binned on the device; or their states and log-weights (the exact start)."""
@@ -58,13 +58,13 @@ class ReferenceSampler:
         self.acc_dtype = np.float64 if queue.device.double_fp_config else np.float32
         self._acc = {"LRT_ACC_DOUBLE": int(self.acc_dtype == np.float64)}
         # the sampler's work-items hold `lanes` samples (vector code where the device builds it
-        # right: lrt_cl/widths.py), chosen and built on the first draw
+        # right: lrt_cl/opencl/probe.py), chosen and built on the first draw
         self._lanes = lanes
         self.local_size = local_size    # of every launch where it divides it (None: local_size_for)
         self._weights: Launch | None = None
         self._bin_sums: Launch | None = None
         self._cell = cell_buffer(queue, scene, precision)
-        scalar = build_program(queue.context, scene, precision, "reference.cl", {**self._acc, "LRT_WIDTH": 1})
+        scalar = build_program(queue.context, scene, precision, "entry/reference.cl", {**self._acc, "LRT_WIDTH": 1})
         self._states_at = kernel(scalar, "reference_states_at")
 
     @property
@@ -76,7 +76,7 @@ class ReferenceSampler:
 
     def _wide(self):
         if self._weights is None:
-            program = build_program(self.queue.context, self.scene, self.precision, "reference.cl",
+            program = build_program(self.queue.context, self.scene, self.precision, "entry/reference.cl",
                                     {**self._acc, "LRT_WIDTH": self.lanes})
             self._weights = kernel(program, "reference_weights")
             self._bin_sums = kernel(program, "reference_bin_sums")

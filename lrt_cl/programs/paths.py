@@ -1,4 +1,4 @@
-"""Batch evaluation of light paths on the device (kernels/path.cl)."""
+"""Batch evaluation of light paths on the device (kernels/model/path.h)."""
 from __future__ import annotations
 
 import numpy as np
@@ -24,7 +24,7 @@ def evaluate_paths(queue, scene: Scene, states, precision: str = "f64",
     n = states.shape[0]
     dt = real_dtype(precision)
     nc = constraint_count(scalar_constraints)
-    prg = build_program(queue.context, scene, precision, "path_kernels.cl",
+    prg = build_program(queue.context, scene, precision, "entry/paths.cl",
                         {"LRT_SCALAR_CONSTRAINTS": int(scalar_constraints)})
     d_states = cla.to_device(queue, np.ascontiguousarray(states, dtype=dt))
     out = {

@@ -1,14 +1,14 @@
 """The three schedules of an ensemble's steps on the device, each built once for its ensemble
 (lrt_cl.programs.chains): every schedule gives the same chains bit for bit (tests/test_chains.py).
 
-- FusedSchedule: one launch of kernels/step.cl's mcmc_step per step;
-- SplitSchedule: the split step of kernels/step_split.cl -- propose, then with a stencil tally,
+- FusedSchedule: one launch of kernels/entry/step.cl's mcmc_step per step;
+- SplitSchedule: the split step of kernels/entry/step_split.cl -- propose, then with a stencil tally,
   compact, stencil and accept (only the valid proposals pay for the stencil, the preconditioner
   and the decision: compact.cl), else accept_step -- vector code of `width` chains per work-item;
-- WalkSchedule: kernels/walk.cl, `walk_steps` steps per launch of the variants without the
+- WalkSchedule: kernels/entry/walk.cl, `walk_steps` steps per launch of the variants without the
   divergence term, their bins into rows that the histogram count reads after the launch.
 
-A float32 step that takes its divergence term in float64 (kernels/stencil.h LRT_DIV_F64) runs
+A float32 step that takes its divergence term in float64 (kernels/chain/stencil.h LRT_DIV_F64) runs
 the kernels of a float64 program on the ensemble's buffers (Divergence64)."""
 from __future__ import annotations
 
@@ -25,17 +25,17 @@ from lrt_cl.programs.layout import Layout, compact_items, compact_launch, split_
 class Divergence64:
     """The float64 program of a float32 step's divergence term: at width 1 for the states that
     init_chains fills, at the split step's width for its proposals (where there is a stencil),
-    each with a float64 stencil scratch of its own (LRT_STORE_FLOAT: kernels/stencil.cl)."""
+    each with a float64 stencil scratch of its own (LRT_STORE_FLOAT: kernels/chain/stencil_kernels.h)."""
 
     def __init__(self, ens, opts: dict, stencil: bool):
         queue, scene = ens.queue, ens.scene
         div_opts = {**opts, "LRT_STORE_FLOAT": 1, "LRT_FACTOR_ROTATIONS": 0}     # float64's metric rule
-        states64 = build_program(queue.context, scene, "f64", "stencil.cl", {**div_opts, "LRT_WIDTH": 1})
+        states64 = build_program(queue.context, scene, "f64", "entry/divergence64.cl", {**div_opts, "LRT_WIDTH": 1})
         self.cell = cell_buffer(queue, scene, "f64")
         self.params = ens.step_params.kernel_args(np.float64)
         self.states = typed_kernel(states64, "divergence_states", "f64")
         if stencil:
-            wide64 = build_program(queue.context, scene, "f64", "stencil.cl", {**div_opts, "LRT_WIDTH": ens.width})
+            wide64 = build_program(queue.context, scene, "f64", "entry/divergence64.cl", {**div_opts, "LRT_WIDTH": ens.width})
             self.paths = typed_kernel(wide64, "divergence_paths", "f64")
             self.sten64 = cla.empty(queue, ens.n * ens.stencil_fields, np.float64)
 
@@ -47,13 +47,14 @@ class Divergence64:
 
 
 class FusedSchedule:
-    """One launch of the fused step (kernels/step.cl) per step."""
+    """One launch of the fused step (kernels/entry/step.cl) per step."""
     name = "fused"
     steps_per_launch = 1
     kernel_names = ("step",)
 
-    def __init__(self, ens, program):
+    def __init__(self, ens, opts: dict):
         self.ens = ens
+        program = build_program(ens.queue.context, ens.scene, ens.precision, "entry/step.cl", opts)
         self.step = typed_kernel(program, "mcmc_step", ens.precision)
 
     def launch(self, state, bins, counters, stats, steps: int) -> None:
@@ -63,14 +64,14 @@ class FusedSchedule:
 
 
 class WalkSchedule:
-    """walk_steps steps per launch of the walk kernel (kernels/walk.cl), vector code of `width`
+    """walk_steps steps per launch of the walk kernel (kernels/entry/walk.cl), vector code of `width`
     chains per work-item; the bins of every step into rows that the count reads after the launch."""
     name = "walk"
     kernel_names = ("walk",)
 
     def __init__(self, ens, opts: dict, walk_steps: int, local_size):
         self.ens, self.steps_per_launch = ens, walk_steps
-        program = build_program(ens.queue.context, ens.scene, ens.precision, "walk.cl",
+        program = build_program(ens.queue.context, ens.scene, ens.precision, "entry/walk.cl",
                                 {**opts, "LRT_WIDTH": ens.width})
         self.walk = typed_kernel(program, "walk_steps", ens.precision)
         self.wide_local = local_size_for(ens.queue.device, (ens.n // ens.width,), local_size)
@@ -83,7 +84,7 @@ class WalkSchedule:
 
 
 class SplitSchedule:
-    """The split step (kernels/step_split.cl): propose, tally, compact, stencil and accept where
+    """The split step (kernels/entry/step_split.cl): propose, tally, compact, stencil and accept where
     the variant has a stencil (the stencil in the float64 program where `div64` is given), else
     propose and accept_step; one width-generic program."""
     name = "split"
@@ -104,7 +105,7 @@ class SplitSchedule:
         if work_items is not None and int(work_items) < 1:
             raise UsageError(f"compact_work_items must be >= 1, got {work_items}")
         self.compact_launch = compact_launch(device, items, width, work_items, local_size)
-        program = build_program(ens.queue.context, ens.scene, ens.precision, "step_split.cl",
+        program = build_program(ens.queue.context, ens.scene, ens.precision, "entry/step_split.cl",
                                 {**opts, "LRT_WIDTH": width, "LRT_COMPACT_ITEMS": self.compact_items})
         self.propose = typed_kernel(program, "propose_step", ens.precision)
         self.has_stencil = bool(ens.stencil_fields)

@@ -8,7 +8,7 @@ from matplotlib.figure import Figure
 
 from lrt_cl.core.estimators import RECORD_KEYS, estimator_series, record_estimator
 from lrt_cl.core.results_io import write_text_atomic
-from lrt_cl.reference.store import describe_reference
+from lrt_cl.references.store import describe_reference
 from lrt_cl.study.sweeper import _run_id, cell_name, load_results
 
 

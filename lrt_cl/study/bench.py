@@ -30,8 +30,8 @@ from lrt_cl.opencl.probe import Program, probe
 from lrt_cl.programs.device_choice import get_queue, unusable
 from lrt_cl.programs.layout import Layout, walks
 from lrt_cl.programs.lobe_sampler import LAUNCH_SIZE, ReferenceSampler
-from lrt_cl.reference.methods import reference
-from lrt_cl.reference.quadrature import quadrature_reference
+from lrt_cl.references.methods import reference
+from lrt_cl.references.quadrature import quadrature_reference
 from lrt_cl.study.jax_peer import PEER_VARIANTS, run_in_child
 from lrt_cl.study.numpy_peer import bench_numpy_metropolis
 from lrt_cl.study.planner import DEFAULT_PILOT_SECONDS, pilot, planned_cases, predict
@@ -45,7 +45,7 @@ FLOPS_PER_PATH = 320
 #: of which only ln I needs these (the lobe and geometric factors, their three
 #: logarithms, the validity tests): a stencil point that is differentiated only
 #: for the constraints -- the divergence term's 64, and G's 8 without the
-#: gradient term -- does not compute them (kernels/stencil.cl): 170 remain
+#: gradient term -- does not compute them (kernels/chain/stencil_kernels.h): 170 remain
 FLOPS_PER_PATH_LOG_I = 150
 #: per step beyond the paths: the random numbers, Box-Muller, the chart map, the
 #: decision and the move (the walk kernel's step: 616, less its path)
@@ -125,7 +125,7 @@ def measure_peak(queue, precision: str, n: int = 1 << 24, repeats: int = 5,
     out = cla.empty(queue, n, dt)
     args = (out.data, dt(0.999999), dt(1e-7))
     best = (0.0, 1)
-    # only the widths the device builds right (its reference sampler's verdict, lrt_cl/widths.py):
+    # only the widths the device builds right (its reference sampler's verdict, lrt_cl/opencl/probe.py):
     # a failing 16-lane build may take the process down
     kept = probe(queue.device, Program("reference", precision)).tried
     for w in [w for w in widths if kept.get(str(w), {}).get("ok")]:
@@ -195,7 +195,7 @@ def bench_variant(queue, scene, build: StepBuild, states, *, steps: int, repeats
     st = ens.statistics()
     med = statistics.median(rates)
     # valid proposals cost the full step, invalid ones one path and the overhead (every layout
-    # rejects them before the stencil: kernels/compact.cl, step.cl)
+    # rejects them before the stencil: kernels/chain/compact.h, step.cl)
     valid = 1.0 - st["invalid_rate"]
     fl = valid * flops_per_step(build.variant) + (1 - valid) * (FLOPS_STEP_OVERHEAD + FLOPS_PER_PATH)
     return dict(variant=build.variant.name, precision=build.precision, width=ens.width, steps_per_batch=steps,
@@ -280,8 +280,8 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
     peer; with ``references``, rows of the Monte Carlo reference (each precision, binned on
     the device and on the host) and of the quadrature reference per device; with
     ``time_to_eps``, a row per Hastings variant and precision of the seconds to that error
-    predicted from a pilot run (lrt_cl.planner: MCSE-based eps^2 * seconds).  ``jax_peer``:
-    rows of the JAX peer (lrt_cl.jax_peer, where jax is installed) for its variants, on the
+    predicted from a pilot run (lrt_cl.study.planner: MCSE-based eps^2 * seconds).  ``jax_peer``:
+    rows of the JAX peer (lrt_cl.study.jax_peer, where jax is installed) for its variants, on the
     host CPU with the same chains, start and time steps, with ``ratio``: lrt_cl's default
     layout on the first device over the peer."""
     scene = Scene.cell(g, ra)

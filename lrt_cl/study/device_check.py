@@ -4,7 +4,7 @@ so that a driver crash is a failed case that names device, variant and precision
 `lrt-cl devices --check` and tests/test_devices.py run it.  A child places the
 default number of chains at exact start states, advances each layout the chooser
 may pick (the split step, or the walk kernel for variants without a stencil, at the
-width the width probe chose on the device: lrt_cl/widths.py; the fused step, its
+width the width probe chose on the device: lrt_cl/opencl/probe.py; the fused step, its
 fallback) a few steps, checks that they stay finite, valid and
 identical between layouts, and prints one JSON line per layout with its steps/s.
 """
@@ -33,7 +33,7 @@ CHECK_TIMEOUT_S = 900
 def check_case(spec: str, variant: str, precision: str, chains: int, timeout: float = CHECK_TIMEOUT_S) -> dict:
     """Run one case in a child process; returns dict(ok, reason, rows) where rows are the
     child's per-layout results (layout, steps_per_s, ...)."""
-    cmd = [sys.executable, "-m", "lrt_cl.device_check", spec, variant, precision, str(int(chains))]
+    cmd = [sys.executable, "-m", "lrt_cl.study.device_check", spec, variant, precision, str(int(chains))]
     t = time.perf_counter()
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

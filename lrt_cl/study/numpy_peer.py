@@ -106,7 +106,7 @@ def _cholesky(v1, w, path, h, reg):
 
 
 def _cholesky4(M):
-    """Batched 4x4 Cholesky with clamped pivots, as kernels/linalg4.h does
+    """Batched 4x4 Cholesky with clamped pivots, as kernels/lib/linalg4.h does
     (numpy's raises for the whole batch when one far-off proposal is singular)."""
     L = np.zeros_like(M)
     for i in range(4):

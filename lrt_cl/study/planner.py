@@ -66,7 +66,7 @@ def pilot(variant: Variant, scene, precision="f64", *, seconds=DEFAULT_PILOT_SEC
           reference=None, queue=None, progress=False, estimator: str | None = None, step_scale: float = 1.0,
           delta_max: float = DELTA_MAX) -> dict:
     """A pilot run of `seconds` device seconds: its rate, MCSE and the constants of
-    cost_from_series, of `estimator` (None: the variant's default, lrt_cl.estimators), and
+    cost_from_series, of `estimator` (None: the variant's default, lrt_cl.core.estimators), and
     ``by_estimator``: those constants of each estimator, from the same chains; at the
     variant's time step times `step_scale` (RunSpec), which ``time_step`` gives (dt, or
     dt_max where dt adapts), and the preconditioner's `delta_max`.  ``reference`` only

@@ -41,10 +41,10 @@ from lrt_cl.mcmc.run import CHECKPOINT_INTERVAL_S, RunSession, load_run
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS, RunSpec
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.reference.methods import METHODS
-from lrt_cl.reference.methods import reference as compute_reference
-from lrt_cl.reference.monte_carlo import check_target_eps
-from lrt_cl.reference.store import describe_reference, load_reference, reference_record, save_reference
+from lrt_cl.references.methods import METHODS
+from lrt_cl.references.methods import reference as compute_reference
+from lrt_cl.references.monte_carlo import check_target_eps
+from lrt_cl.references.store import describe_reference, load_reference, reference_record, save_reference
 from lrt_cl.study.distributed import run_on_dask
 
 FORMAT = "lrt_cl-sweep/1"
@@ -92,7 +92,7 @@ class SweepParams:
     cells g x ra, the variants (by name, as the manifest keeps them; names and numbers are
     resolved here), each run ending after `steps` chain-steps, `seconds` of device time or at
     `target_mcse` (any of them; several: whichever comes first); the references
-    (lrt_cl.reference): the quadrature (``reference_method``, the default unless
+    (lrt_cl.references.methods): the quadrature (``reference_method``, the default unless
     reference_samples is given; ``reference_eps`` its error target) or Monte Carlo with
     `reference_samples` samples each (default 2e7), or, with `reference_eps`, as many as
     reach that eps_est."""
@@ -108,7 +108,7 @@ class SweepParams:
     reference_method: str | None = None
     reference_samples: float | None = None
     reference_eps: float | None = None
-    estimator: str | None = None        # None: each variant's default (lrt_cl.estimators)
+    estimator: str | None = None        # None: each variant's default (lrt_cl.core.estimators)
 
     def __post_init__(self):
         def put(name, value):
