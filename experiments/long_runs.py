@@ -14,7 +14,8 @@ from start_hypothesis import REGIONS  # experiments/, the script's own directory
 
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.stats import region_deviation
-from lrt_cl.study.sweeper import cell_name, load_results
+from lrt_cl.study.results_dir import cell_name
+from lrt_cl.study.sweeper import load_results
 
 
 def at_decades(rec) -> list[dict]:

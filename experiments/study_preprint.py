@@ -13,7 +13,8 @@ import sys
 import time
 
 from lrt_cl.report.plotting import plot_results
-from lrt_cl.study.sweeper import MANIFEST, resume, sweep
+from lrt_cl.study.results_dir import MANIFEST
+from lrt_cl.study.sweeper import resume, sweep
 
 
 def main(argv=None):

@@ -103,3 +103,25 @@ def test_a_planted_circle_is_found():
     graph = GRAPH_TOOL.imports_of(str(PACKAGE))
     graph["lrt_cl.core.errors"] = graph["lrt_cl.core.errors"] + [("lrt_cl.core.scene", 1, False)]
     assert GRAPH_TOOL.circles(graph) == [["lrt_cl.core.errors", "lrt_cl.core.scene"]]
+
+
+#: the kernels' folders, lowest first (docs/architecture.md): scene -> path -> constraints -> step
+KERNEL_FOLDERS = ("lib", "model", "chain", "entry")
+
+
+def test_the_kernels_include_only_their_own_folder_and_those_before_it():
+    import re
+    kernels = ROOT / "kernels"
+    bad = []
+    for path in sorted(kernels.rglob("*")):
+        if path.suffix not in (".cl", ".h"):
+            continue
+        folder = path.relative_to(kernels).parts[0]
+        assert folder in KERNEL_FOLDERS, path
+        assert (path.suffix == ".cl") == (folder == "entry"), f"{path}: only entry/ holds built files (.cl)"
+        for target in re.findall(r'^#include "([^"]+)"', path.read_text(), flags=re.M):
+            if not (kernels / target).is_file():
+                bad.append(f"{path.relative_to(kernels)} includes {target}, which is not in kernels/")
+            elif KERNEL_FOLDERS.index(target.split("/")[0]) > KERNEL_FOLDERS.index(folder) or target.startswith("entry/"):
+                bad.append(f"{path.relative_to(kernels)} includes {target}")
+    assert bad == []

@@ -10,7 +10,7 @@ from lrt_cl.core.step_params import StepParams
 from lrt_cl.core.variants import get_variant
 from lrt_cl.mcmc.run import run
 from lrt_cl.mcmc.run_config import RUN_FORMAT, RunConfig, RunSpec
-from lrt_cl.study.sweeper import SweepParams
+from lrt_cl.study.sweep_params import SweepParams
 
 
 def test_a_run_record_keeps_its_config_and_reads_it_back(queue):

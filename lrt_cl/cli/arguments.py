@@ -10,7 +10,7 @@ from lrt_cl.core.estimators import ESTIMATORS
 from lrt_cl.core.precision import PRECISIONS
 from lrt_cl.core.variants import get_variant
 from lrt_cl.references.methods import METHODS
-from lrt_cl.study.sweeper import DEFAULT_REFERENCE_SAMPLES
+from lrt_cl.study.sweep_params import DEFAULT_REFERENCE_SAMPLES
 
 
 def number(text: str) -> float:

@@ -6,7 +6,8 @@ from typing import Any
 
 from lrt_cl.cli.arguments import print_flushed
 from lrt_cl.report.plotting import plot_references, plot_results
-from lrt_cl.study.sweeper import cell_name, load_results, resume, sweep
+from lrt_cl.study.results_dir import cell_name
+from lrt_cl.study.sweeper import load_results, resume, sweep
 
 
 def main(a) -> None:

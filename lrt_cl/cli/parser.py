@@ -104,7 +104,8 @@ def _sweep(sub) -> None:
     p.add_argument("--chains", type=count, default=None, help=f"default: {DEFAULT_CHAINS}")
     add_reference_choice(p, "--reference-samples")
     add_estimator(p)
-    p.add_argument("--checkpoint-interval", type=number, default=CHECKPOINT_INTERVAL_S, help="seconds between checkpoints")
+    p.add_argument("--checkpoint-interval", type=number, default=CHECKPOINT_INTERVAL_S,
+                   help="seconds between checkpoints")
     p.add_argument("--out", default=None)
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the sweep in DIR")
     p.add_argument("--dask", default=None, metavar="SCHEDULER", help="run on a Dask cluster (optional extra)")

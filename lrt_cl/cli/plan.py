@@ -68,7 +68,11 @@ def main(a) -> None:
     if choice is None:
         raise UsageError("no settled pilot fits the budget: nothing to run (try longer --pilot-seconds "
                          "or a larger --budget)")
-    chosen = {v.name: v for v in variants}[choice["variant"]]
+    _run_best(a, choice, {v.name: v for v in variants}[choice["variant"]], scene, chains, ref, queue, started)
+
+
+def _run_best(a, choice: dict, chosen, scene, chains: int, ref: dict, queue, started: float) -> None:
+    """--run: the plan's best choice until its MCSE reaches --eps, and one line (or JSON) on it."""
     rec = run(chosen, steps=None, seconds=a.budget, target_mcse=a.eps, scene=scene, chains=chains, seed=a.seed + 1,
               precision=choice["precision"], reference=ref, queue=queue, progress=None if not a.quiet else False,
               estimator=choice["estimator"], step_scale=choice["step_scale"], delta_max=choice["delta_max"])

@@ -47,12 +47,13 @@ def code_digest(*code: str) -> str:
             raise LookupError(f"no source for {module}")
         with open(spec.origin, encoding="utf-8") as f:
             tree = ast.parse(f.read())
+        node: ast.AST = tree
         if name:
             hits = [n for n in tree.body if name in _defines(n)]
             if not hits:
                 raise LookupError(f"{module} defines no {name} at its top level")
-            tree = hits[0]
-        h.update(entry.encode() + b"\0" + ast.dump(tree).encode() + b"\0")
+            node = hits[0]
+        h.update(entry.encode() + b"\0" + ast.dump(node).encode() + b"\0")
     return h.hexdigest()[:16]
 
 

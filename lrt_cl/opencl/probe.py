@@ -319,35 +319,38 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
             if p.poll() is None:
                 p.kill()
             p.wait()
-    out: dict[int, tuple] = {}
-    for w, p in procs.items():
-        if mark(w, "ready") and (mark(w, "done") or w in timed_out):
-            timing = dict(seconds=float("inf"), units=0)
-            if mark(w, "done"):
-                with open(os.path.join(tmp, f"w{w}.done")) as f:
-                    timing = json.load(f)
-            out[w] = (timing, None, True)
-            continue
-        with open(os.path.join(tmp, f"w{w}.err"), errors="replace") as f:
-            lines = [x.strip() for x in f.read().splitlines() if x.strip()]
-        # the child's own line where it wrote one (an OpenCL error: the compiler's line whole),
-        # else the last line that says what went wrong (LLVM's abort, a Python exception)
-        reason_file = os.path.join(tmp, f"w{w}.reason")
-        if os.path.exists(reason_file):
-            with open(reason_file, errors="replace") as f:
-                last = f.read().strip()
-        else:
-            last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")[:200]
-        rc = p.returncode
-        if w in timed_out:
-            # slow is not wrong: no verdict (a loaded machine, a simulator)
-            out[w] = (None, f"no result within {PROBE_TIMEOUT_S} s", False)
-        elif rc < 0:
-            sig = signal.Signals(-rc)
-            out[w] = (None, f"killed by {sig.name}" + (f" ({last})" if last else ""), sig in CRASH_SIGNALS)
-        else:
-            out[w] = (None, f"exit {rc}: {last or 'no output'}", rc == DEVICE_EXIT)
-    return out
+    return {w: _outcome(tmp, w, p.returncode, w in timed_out) for w, p in procs.items()}
+
+
+def _outcome(tmp: str, w: int, rc: int, timed_out: bool) -> tuple:
+    """What width w's child left: ({seconds, units}, None, True) where it ran its workload
+    (inf seconds where its timing did not end), else (None, its reason, whether the reason is
+    a verdict on the device)."""
+    def mark(what):
+        return os.path.exists(os.path.join(tmp, f"w{w}.{what}"))
+    if mark("ready") and (mark("done") or timed_out):
+        timing = dict(seconds=float("inf"), units=0)
+        if mark("done"):
+            with open(os.path.join(tmp, f"w{w}.done")) as f:
+                timing = json.load(f)
+        return timing, None, True
+    with open(os.path.join(tmp, f"w{w}.err"), errors="replace") as f:
+        lines = [x.strip() for x in f.read().splitlines() if x.strip()]
+    # the child's own line where it wrote one (an OpenCL error: the compiler's line whole),
+    # else the last line that says what went wrong (LLVM's abort, a Python exception)
+    reason_file = os.path.join(tmp, f"w{w}.reason")
+    if os.path.exists(reason_file):
+        with open(reason_file, errors="replace") as f:
+            last = f.read().strip()
+    else:
+        last = next((x for x in reversed(lines) if "error" in x.lower()), lines[-1] if lines else "")[:200]
+    if timed_out:
+        # slow is not wrong: no verdict (a loaded machine, a simulator)
+        return None, f"no result within {PROBE_TIMEOUT_S} s", False
+    if rc < 0:
+        sig = signal.Signals(-rc)
+        return None, f"killed by {sig.name}" + (f" ({last})" if last else ""), sig in CRASH_SIGNALS
+    return None, f"exit {rc}: {last or 'no output'}", rc == DEVICE_EXIT
 
 
 # -- what the rest of the package asks ----------------------------------------------------------

@@ -55,16 +55,16 @@ class ChainProbes:
         """The variant's probe kernels (kernels/entry/probes.cl: tests and experiments), built on
         first use: proposal_log_q, proposal_log_ratio."""
         if not self._probes:
-            prg = build_program(self.ens.queue.context, self.ens.scene, self.ens.precision, "entry/probes.cl", self.ens.options)
-            self._probes = {k: typed_kernel(prg, k, self.ens.precision) for k in ("proposal_log_q", "proposal_log_ratio")}
+            e = self.ens
+            prg = build_program(e.queue.context, e.scene, e.precision, "entry/probes.cl", e.options)
+            self._probes = {k: typed_kernel(prg, k, e.precision) for k in ("proposal_log_q", "proposal_log_ratio")}
         return self._probes
 
     def _probe(self, name, *buffers) -> np.ndarray:
         m = buffers[0].shape[0] // N_FIELDS
         out = cla.empty(self.ens.queue, m, self.ens.dtype)
-        self._probe_kernels()[name](self.ens.queue, (m,), local_size_for(self.ens.queue.device, (m,), self.ens.local_size[0]),
-                                   np.uint32(m),
-                                   *(b.data for b in buffers), out.data)
+        local = local_size_for(self.ens.queue.device, (m,), self.ens.local_size[0])
+        self._probe_kernels()[name](self.ens.queue, (m,), local, np.uint32(m), *(b.data for b in buffers), out.data)
         return out.get().astype(np.float64)
 
     def proposal_log_q(self, from_states, to_states) -> np.ndarray:

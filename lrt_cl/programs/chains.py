@@ -94,12 +94,12 @@ class Chains:
     def layout(self) -> Layout:
         """The layout this ensemble runs, every choice resolved for its device (the run
         record's "schedule")."""
-        split = self.schedule if isinstance(self.schedule, SplitSchedule) else None
-        compacts = split is not None and split.has_stencil
+        s = self.schedule
+        compacts = s if isinstance(s, SplitSchedule) and s.has_stencil else None
         return Layout(split=self.split, walk_steps=self.walk_steps, width=self.width,
                       atomic_count=not self._count_by_group, local_size=int(self.local_size[0]),
-                      scan_items=split.compact_items if compacts else None,
-                      compact_work_items=split.compact_launch[0][0] if compacts else None)
+                      scan_items=None if compacts is None else compacts.compact_items,
+                      compact_work_items=None if compacts is None else compacts.compact_launch[0][0])
 
     @property
     def layout_name(self) -> str:

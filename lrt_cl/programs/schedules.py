@@ -18,7 +18,7 @@ import pyopencl.array as cla
 from lrt_cl.core.buffers import DIV_SHARES, STENCIL_BLOCK
 from lrt_cl.core.errors import UsageError
 from lrt_cl.opencl.devices import local_size_for
-from lrt_cl.opencl.kernel_build import build_program, cell_buffer, typed_kernel
+from lrt_cl.opencl.kernel_build import Launch, build_program, cell_buffer, typed_kernel
 from lrt_cl.programs.layout import Layout, compact_items, compact_launch, split_stencil_points
 
 
@@ -35,7 +35,8 @@ class Divergence64:
         self.params = ens.step_params.kernel_args(np.float64)
         self.states = typed_kernel(states64, "divergence_states", "f64")
         if stencil:
-            wide64 = build_program(queue.context, scene, "f64", "entry/divergence64.cl", {**div_opts, "LRT_WIDTH": ens.width})
+            wide64 = build_program(queue.context, scene, "f64", "entry/divergence64.cl",
+                                   {**div_opts, "LRT_WIDTH": ens.width})
             self.paths = typed_kernel(wide64, "divergence_paths", "f64")
             self.sten64 = cla.empty(queue, ens.n * ens.stencil_fields, np.float64)
 
@@ -109,7 +110,9 @@ class SplitSchedule:
                                 {**opts, "LRT_WIDTH": width, "LRT_COMPACT_ITEMS": self.compact_items})
         self.propose = typed_kernel(program, "propose_step", ens.precision)
         self.has_stencil = bool(ens.stencil_fields)
-        self.tally = self.compact = self.stencil = None
+        self.tally: Launch | None = None
+        self.compact: Launch | None = None
+        self.stencil: Launch | None = None
         if self.has_stencil:
             self.tally, self.compact, self.stencil, self.accept = (
                 typed_kernel(program, k, ens.precision)
@@ -128,21 +131,23 @@ class SplitSchedule:
             self.accept(e.queue, items, self.wide_local, n, state.data, bins.data, e.ev.data, counters.data,
                         stats.data, e.prop.data, *e.kernel_args)
             return
-        self.tally(e.queue, items, self.wide_local, n, state.data, e.prop.data, e.ev.data, counters.data, stats.data)
+        tally, compact, stencil = self.tally, self.compact, self.stencil
+        assert tally is not None and compact is not None and stencil is not None
+        tally(e.queue, items, self.wide_local, n, state.data, e.prop.data, e.ev.data, counters.data, stats.data)
         k = (self.compact_items,)
-        self.compact(e.queue, k, k, n, e.prop.data, e.order.data, e.valid_count.data)
+        compact(e.queue, k, k, n, e.prop.data, e.order.data, e.valid_count.data)
         size, ls = self.compact_launch
         ls2 = None if ls is None else ls + (1,)
         h, h_div, h2 = (e.kernel_arg[f] for f in ("h", "h_div", "h2"))
         compacted = (e.prop.data, e.order.data, e.valid_count.data)
         if self.div64 is not None:
             # block 0 (G) in this program, the divergence term in the float64 one
-            self.stencil(e.queue, size + (1,), ls2, e.cell, n, *compacted, e.sten.data, h, h_div, h2)
+            stencil(e.queue, size + (1,), ls2, e.cell, n, *compacted, e.sten.data, h, h_div, h2)
             d = self.div64
             d.paths(e.queue, size + (DIV_SHARES,), ls2, d.cell, n, *compacted, d.sten64.data, e.sten.data, *d.params)
         else:
             blocks = self.stencil_points // STENCIL_BLOCK
-            self.stencil(e.queue, size + (blocks,), ls2, e.cell, n, *compacted, e.sten.data, h, h_div, h2)
+            stencil(e.queue, size + (blocks,), ls2, e.cell, n, *compacted, e.sten.data, h, h_div, h2)
         self.accept(e.queue, size, ls, n, state.data, bins.data, e.ev.data, counters.data, e.prop.data, e.sten.data,
                     e.order.data, e.valid_count.data, *e.kernel_args)
 

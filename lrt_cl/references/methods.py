@@ -64,8 +64,8 @@ def reference(g: float | None = None, ra: float | None = None, *, scene: Scene |
                 raise UsageError("give samples or eps for method 'mc', not both")
             return reference_to_eps(eps, scene=scene, queue=queue, device=device, cache=cache, progress=progress,
                                     **mc_options)
-        return mc_reference(scene=scene, samples=DEFAULT_SAMPLES if samples is None else samples, queue=queue, device=device,
-                            cache=cache, progress=progress, **mc_options)
+        return mc_reference(scene=scene, samples=DEFAULT_SAMPLES if samples is None else samples, queue=queue,
+                            device=device, cache=cache, progress=progress, **mc_options)
     if samples is not None or mc_options:
         raise UsageError(f"samples and {sorted(mc_options) or 'the Monte Carlo options'} apply to method 'mc' only")
     tol = quadrature.DEFAULT_TOL if eps is None else check_target_eps(eps, "eps")

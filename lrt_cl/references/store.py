@@ -1,17 +1,8 @@
-"""Reference densities rho_ref(alpha), each with its own stated error, cached on disk.
-
-Two methods (method.md 4):
-
-- ``quadrature`` (the default): deterministic graded Gauss-Legendre quadrature in
-  the (omega3, y) parametrisation (lrt_cl/references/quadrature.py), error by node
-  doubling, 1e-10 or better in seconds;
-- ``mc``: independent importance sampling, the cross-check that shares nothing
-  with the quadrature but the scene: v1 from a mixture of the uniform sphere and
-  a polar-uniform density about -e_x (evens the per-bin error towards alpha =
-  180 deg), omega2 from a one-sample MIS mixture of the cos^g lobe and hole-point
-  aiming (kernels/entry/reference.cl).  Weights I/p are summed by bin on the device
-  (in float64); its error comes from independent batches.
-"""
+"""Reference densities on disk: the cache of computed references (keyed by everything that
+changes a result: lrt_cl.references.methods and monte_carlo make the keys), and the reference
+files that `lrt-cl reference` writes and runs read, checked as they are loaded (no pickles).
+A reference's fields: rho (density per steradian), rho_err, edges_deg, eps_est, seconds and
+the method's own."""
 from __future__ import annotations
 
 import hashlib

@@ -1,1 +1,1 @@
-"""report layer."""
+"""Figures and summaries of results."""

@@ -9,7 +9,8 @@ from matplotlib.figure import Figure
 from lrt_cl.core.estimators import RECORD_KEYS, estimator_series, record_estimator
 from lrt_cl.core.results_io import write_text_atomic
 from lrt_cl.references.store import describe_reference
-from lrt_cl.study.sweeper import _run_id, cell_name, load_results
+from lrt_cl.study.results_dir import _run_id, cell_name
+from lrt_cl.study.sweeper import load_results
 
 
 def _subplots(rows: int, cols: int, **kw):

@@ -31,6 +31,7 @@ from lrt_cl.programs.device_choice import get_queue, unusable
 from lrt_cl.programs.layout import Layout, walks
 from lrt_cl.programs.lobe_sampler import LAUNCH_SIZE, ReferenceSampler
 from lrt_cl.references.methods import reference
+from lrt_cl.references.monte_carlo import BINNINGS
 from lrt_cl.references.quadrature import quadrature_reference
 from lrt_cl.study.jax_peer import PEER_VARIANTS, run_in_child
 from lrt_cl.study.numpy_peer import bench_numpy_metropolis
@@ -286,77 +287,17 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
     layout on the first device over the peer."""
     scene = Scene.cell(g, ra)
     variants = [get_variant(v) for v in variants]          # names resolved here, and refused before any device work
-    named = {lay: Layout.named(lay) for lay in layouts}
-    if devices in (None, []):
-        queues = [get_queue(None)]
-    elif devices == "all":
-        # every device that runs the kernels: a simulator, or a device that builds nothing, is skipped
-        # with its reason (named, as --device P:D, it is benched or refused)
-        queues = []
-        for info, dev in list_devices():
-            why = unusable(info, dev)
-            if why is None:
-                queues.append(get_queue(info.spec))
-            else:
-                warnings.warn(f"bench: {info.spec} ({info.label}) skipped: {why}", RuntimeWarning, stacklevel=2)
-        if not queues:
-            raise DeviceFault("bench: no OpenCL device runs the kernels (lrt-cl devices says why)")
-    else:
-        queues = [get_queue(d) for d in devices]
+    queues = _bench_queues(devices)
     rows: list[dict] = []
-    cases = [(q, prec, v, lay) for q in queues for prec in precisions if prec == Precision.F32 or queue_info(q).fp64
-             for v in variants for lay in layouts if lay != "walk" or walks(v)]
-    # plain lines (no bar redrawn in place) between the rows printed on stdout
-    bar = Progress(len(cases), "bench", "cases", enabled=progress, lines=True)
-    for q in queues:
-        info = queue_info(q)
-        for prec in precisions:
-            if prec == Precision.F64 and not info.fp64:
-                continue
-            peak, peak_width = measure_peak(q, prec)
-            states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
-            for v in variants:
-                for lay in layouts:
-                    if lay == "walk" and not walks(v):
-                        continue
-                    bar.update(len(rows), f"next: {v.name} {prec} {lay}")
-                    r = bench_variant(q, scene, StepBuild(v, prec), states, steps=steps, repeats=repeats,
-                                      layout=named[lay], min_batch_s=min_batch_s)
-                    r.update(device=info.label, peak_gflops=peak, peak_width=peak_width, cell=scene.label())
-                    rows.append(r)
-                    emit(r)
-    bar.update(len(rows))
-    bar.close()
+
+    def add(r: dict) -> None:
+        rows.append(r)
+        emit(r)
+    _bench_kernels(queues, scene, variants, precisions, layouts, chains, steps, repeats, min_batch_s, progress, add)
     if references:
-        for q in queues:
-            info = queue_info(q)
-            for prec in precisions:
-                if prec == Precision.F64 and not info.fp64:
-                    continue
-                for binning in ("device", "host"):
-                    r = bench_mc_reference(q, scene, prec, binning, repeats)
-                    r.update(device=info.label, cell=scene.label())
-                    rows.append(r)
-                    emit(r)
-            if info.fp64:
-                r = bench_quadrature(q, scene)
-                r.update(device=info.label, cell=scene.label())
-                rows.append(r)
-                emit(r)
+        _bench_references(queues, scene, precisions, repeats, add)
     if time_to_eps is not None:
-        for q in queues:
-            info = queue_info(q)
-            ref = reference(scene=scene, queue=q, progress=False)
-            hastings = [v for v in variants if v.hastings]
-            precs = [p for p in precisions if p == Precision.F32 or info.fp64]
-            for name, prec in planned_cases(scene, hastings, precs):
-                r = pilot(name, scene, prec, seconds=pilot_seconds or DEFAULT_PILOT_SECONDS, chains=chains,
-                          reference=ref, queue=q)
-                p = predict(r, time_to_eps)
-                r.update(time_to_eps=True, eps=float(time_to_eps), predicted_seconds=p["seconds"],
-                         predicted_steps=p["steps"], device=info.label)
-                rows.append(r)
-                emit(r)
+        _bench_time_to_eps(queues, scene, variants, precisions, chains, time_to_eps, pilot_seconds, add)
     if jax_peer:
         rows += bench_jax_rows(queues[0], scene, variants, precisions, chains, steps, repeats, rows, emit)
     if numpy_peer:
@@ -364,6 +305,90 @@ def run_bench(variants=VARIANT_NAMES, precisions=PRECISIONS, devices=None, chain
         r = bench_numpy_metropolis(scene, chains=min(chains, DEFAULT_CHAINS), steps=max(2, steps // 2), repeats=repeats)
         r.update(steal=steal_fraction(cpu0, cpu_times()), peer="numpy", variant="metropolis", precision="f64",
                  device="numpy (host CPU)")
-        rows.append(r)
-        emit(r)
+        add(r)
     return rows
+
+
+def _bench_queues(devices) -> list:
+    """The queues of `devices` (None: the default device's; "all": every device that runs the
+    kernels, a simulator or a device that builds nothing skipped with its reason; named, as
+    --device P:D, such a device is benched or refused)."""
+    if devices in (None, []):
+        return [get_queue(None)]
+    if devices != "all":
+        return [get_queue(d) for d in devices]
+    queues = []
+    for info, dev in list_devices():
+        why = unusable(info, dev)
+        if why is None:
+            queues.append(get_queue(info.spec))
+        else:
+            warnings.warn(f"bench: {info.spec} ({info.label}) skipped: {why}", RuntimeWarning, stacklevel=3)
+    if not queues:
+        raise DeviceFault("bench: no OpenCL device runs the kernels (lrt-cl devices says why)")
+    return queues
+
+
+def _precisions_of(queue, precisions) -> list:
+    """The precisions of `precisions` that the queue's device has."""
+    return [p for p in precisions if p == Precision.F32 or queue_info(queue).fp64]
+
+
+def _bench_kernels(queues, scene, variants, precisions, layouts, chains, steps, repeats, min_batch_s, progress,
+                   add) -> None:
+    """A row per device, precision, variant and layout (bench_variant), with the device's peak."""
+    named = {lay: Layout.named(lay) for lay in layouts}
+    cases = [(q, prec, v, lay) for q in queues for prec in _precisions_of(q, precisions)
+             for v in variants for lay in layouts if lay != "walk" or walks(v)]
+    # plain lines (no bar redrawn in place) between the rows printed on stdout
+    bar = Progress(len(cases), "bench", "cases", enabled=progress, lines=True)
+    done = 0
+    for q in queues:
+        info = queue_info(q)
+        for prec in _precisions_of(q, precisions):
+            peak, peak_width = measure_peak(q, prec)
+            states, _ = exact_start(q, scene, chains, seed=2, precision=prec)
+            for v in variants:
+                for lay in layouts:
+                    if lay == "walk" and not walks(v):
+                        continue
+                    bar.update(done, f"next: {v.name} {prec} {lay}")
+                    r = bench_variant(q, scene, StepBuild(v, prec), states, steps=steps, repeats=repeats,
+                                      layout=named[lay], min_batch_s=min_batch_s)
+                    r.update(device=info.label, peak_gflops=peak, peak_width=peak_width, cell=scene.label())
+                    add(r)
+                    done += 1
+    bar.update(done)
+    bar.close()
+
+
+def _bench_references(queues, scene, precisions, repeats, add) -> None:
+    """Rows of the Monte Carlo reference (each precision, binned on the device and on the host)
+    and of the quadrature, per device."""
+    for q in queues:
+        info = queue_info(q)
+        for prec in _precisions_of(q, precisions):
+            for binning in BINNINGS:
+                r = bench_mc_reference(q, scene, prec, binning, repeats)
+                r.update(device=info.label, cell=scene.label())
+                add(r)
+        if info.fp64:
+            r = bench_quadrature(q, scene)
+            r.update(device=info.label, cell=scene.label())
+            add(r)
+
+
+def _bench_time_to_eps(queues, scene, variants, precisions, chains, eps, pilot_seconds, add) -> None:
+    """A row per Hastings variant and precision of the device seconds to `eps` predicted from a
+    pilot (lrt_cl.study.planner)."""
+    for q in queues:
+        info = queue_info(q)
+        ref = reference(scene=scene, queue=q, progress=False)
+        hastings = [v for v in variants if v.hastings]
+        for name, prec in planned_cases(scene, hastings, _precisions_of(q, precisions)):
+            r = pilot(name, scene, prec, seconds=pilot_seconds or DEFAULT_PILOT_SECONDS, chains=chains,
+                      reference=ref, queue=q)
+            p = predict(r, eps)
+            r.update(time_to_eps=True, eps=float(eps), predicted_seconds=p["seconds"], predicted_steps=p["steps"],
+                     device=info.label)
+            add(r)

@@ -15,229 +15,40 @@ pointer, so a kill at any moment (kill -9 included) leaves a directory that
 or pointer are reported, never used or overwritten."""
 from __future__ import annotations
 
-import dataclasses
 import datetime
 import functools
-import glob
-import hashlib
-import json
 import os
 import platform
 import sys
 from typing import Any
 
-import numpy as np
-
-from lrt_cl.core.checks import check_seed, positive
 from lrt_cl.core.errors import OldCheckpointError, SweepError, UsageError
-from lrt_cl.core.estimators import check_estimator, record_estimator
-from lrt_cl.core.precision import check_precision
+from lrt_cl.core.estimators import record_estimator
 from lrt_cl.core.progress import Progress
-from lrt_cl.core.results_io import LOCK_FILE, DirectoryLock, load_npz, save_npz_atomic, write_text_atomic
-from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
-from lrt_cl.core.variants import VARIANT_NAMES, get_variant
+from lrt_cl.core.results_io import LOCK_FILE, DirectoryLock, save_npz_atomic
+from lrt_cl.core.scene import Scene
 from lrt_cl.core.version import __version__
 from lrt_cl.mcmc.run import CHECKPOINT_INTERVAL_S, RunSession, load_run
-from lrt_cl.mcmc.run_config import DEFAULT_CHAINS, RunSpec
+from lrt_cl.mcmc.run_config import RunSpec
 from lrt_cl.opencl.devices import queue_info
 from lrt_cl.programs.device_choice import get_queue
-from lrt_cl.references.methods import METHODS
 from lrt_cl.references.methods import reference as compute_reference
-from lrt_cl.references.monte_carlo import check_target_eps
 from lrt_cl.references.store import describe_reference, load_reference, reference_record, save_reference
 from lrt_cl.study.distributed import run_on_dask
-
-FORMAT = "lrt_cl-sweep/1"
-MANIFEST = "manifest.json"
-DEFAULT_REFERENCE_SAMPLES = 2e7
-
-
-
-
-def sha256_file(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def cell_name(g: float, ra: float) -> str:
-    return f"g{g:g}_ra{ra:g}"
-
-
-def _run_id(g, ra, variant) -> str:
-    return f"{cell_name(g, ra)}_{variant}"
-
-
-def _check_list(name, values, check):
-    if not values:
-        raise UsageError(f"{name} must not be empty")
-    return [check(v) for v in values]
-
-
-def _number_entry(name):
-    """float() of one list entry, its error naming the list."""
-    def conv(v):
-        try:
-            return float(v)
-        except (TypeError, ValueError) as e:
-            raise UsageError(f"{name}: {v!r} is not a number ({e})") from None
-    return conv
-
-
-@dataclasses.dataclass(frozen=True)
-class SweepParams:
-    """What a sweep runs, checked as it is made (the manifest keeps it as "params"): the
-    cells g x ra, the variants (by name, as the manifest keeps them; names and numbers are
-    resolved here), each run ending after `steps` chain-steps, `seconds` of device time or at
-    `target_mcse` (any of them; several: whichever comes first); the references
-    (lrt_cl.references.methods): the quadrature (``reference_method``, the default unless
-    reference_samples is given; ``reference_eps`` its error target) or Monte Carlo with
-    `reference_samples` samples each (default 2e7), or, with `reference_eps`, as many as
-    reach that eps_est."""
-    g: tuple = tuple(GRID_G)
-    ra: tuple = tuple(GRID_RA)
-    variants: tuple = VARIANT_NAMES
-    steps: float | None = 1e6
-    seconds: float | None = None
-    target_mcse: float | None = None
-    chains: int = DEFAULT_CHAINS
-    seed: int = 0
-    precision: str = "f64"
-    reference_method: str | None = None
-    reference_samples: float | None = None
-    reference_eps: float | None = None
-    estimator: str | None = None        # None: each variant's default (lrt_cl.core.estimators)
-
-    def __post_init__(self):
-        def put(name, value):
-            object.__setattr__(self, name, value)
-        put("g", tuple(_check_list("g", list(self.g), _number_entry("g"))))
-        put("ra", tuple(_check_list("ra", list(self.ra), _number_entry("ra"))))
-        # the Python API's and the manifest's entry point: names resolved here
-        put("variants", tuple(_check_list("variants", list(self.variants), lambda v: get_variant(v).name)))
-        for gi in self.g:
-            for ri in self.ra:
-                Scene.cell(gi, ri)                      # every cell checked before anything is written
-        object.__setattr__(self, "precision", check_precision(self.precision))
-        if self.steps is None and self.seconds is None and self.target_mcse is None:
-            raise UsageError("give steps per run, seconds per run or target_mcse (any of them)")
-        method, samples = self.reference_method, self.reference_samples
-        if method is None:                # given samples ask for Monte Carlo
-            method = "quadrature" if samples is None else "mc"
-        if method not in METHODS:
-            raise UsageError(f"reference_method must be one of {METHODS}, got {method!r}")
-        if method == "quadrature" and samples is not None:
-            raise UsageError("reference_samples applies to reference_method 'mc' only")
-        if method == "mc" and samples is not None and self.reference_eps is not None:
-            raise UsageError("give reference_samples or reference_eps for reference_method 'mc', not both")
-        if method == "mc" and samples is None and self.reference_eps is None:
-            samples = DEFAULT_REFERENCE_SAMPLES
-        put("reference_method", method)
-        for name, val in (("steps", self.steps), ("chains", self.chains), ("reference_samples", samples)):
-            if val is None and name in ("steps", "reference_samples"):
-                continue
-            if not (isinstance(val, (int, float, np.number)) and np.isfinite(val) and val >= 1):
-                raise UsageError(f"{name} must be a number >= 1, got {val!r}")
-        put("steps", None if self.steps is None else float(self.steps))
-        put("chains", int(self.chains))
-        put("reference_samples", None if samples is None else float(samples))
-        put("seconds", None if self.seconds is None else positive("seconds", self.seconds))
-        put("target_mcse", None if self.target_mcse is None else positive("target_mcse", self.target_mcse))
-        put("seed", check_seed(self.seed))
-        if self.reference_eps is not None:
-            put("reference_eps", check_target_eps(self.reference_eps, "reference_eps"))
-        if self.estimator is not None:
-            check_estimator(self.estimator)
-
-    def to_json(self) -> dict:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-    @classmethod
-    def from_json(cls, d: dict) -> SweepParams:
-        """The manifest's params (of any format this module reads: a sweep from before the
-        quadrature has no reference_method, and took Monte Carlo references; one from before
-        the expected-value histogram has no estimator, and its runs used the current one)."""
-        d = {"reference_method": "mc", "estimator": "current", **d}
-        if d["reference_method"] == "mc" and d.get("reference_eps") is not None:
-            d["reference_samples"] = None     # the default that older sweeps recorded beside an eps target, unused
-        return cls(**{f.name: d[f.name] for f in dataclasses.fields(cls) if f.name in d})
-
-
-# -- manifest ------------------------------------------------------------------
-def _write_manifest(out: str, manifest: dict) -> None:
-    write_text_atomic(os.path.join(out, MANIFEST), json.dumps(manifest, indent=1, sort_keys=True))
-
-
-def read_manifest(out: str) -> dict:
-    path = os.path.join(out, MANIFEST)
-    if not os.path.isfile(path):
-        raise SweepError(f"{out} is not a sweep results directory ({MANIFEST} missing)")
-    try:
-        with open(path) as fh:
-            m = json.load(fh)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise SweepError(f"{path} is corrupted: {e}") from None
-    if not isinstance(m, dict) or m.get("format") != FORMAT:
-        found = m.get("format") if isinstance(m, dict) else None
-        raise SweepError(f"{path} is not an lrt_cl sweep manifest (format {found!r})")
-    for key in ("params", "runs", "references"):
-        if key not in m:
-            raise SweepError(f"{path} is corrupted: field {key!r} missing")
-    return m
-
-
-def _verify(out: str, rel: str, sha: str, what: str) -> str:
-    path = os.path.join(out, rel)
-    if not os.path.isfile(path):
-        raise SweepError(f"{what} {rel} is listed in the manifest but missing")
-    if sha256_file(path) != sha:
-        raise SweepError(f"{what} {rel} does not match its recorded sha256: corrupted or replaced "
-                         f"(refusing to use or overwrite it)")
-    return path
-
-
-# -- checkpoints ---------------------------------------------------------------
-def _pointer_path(out, run_id):
-    return os.path.join(out, "checkpoints", run_id + ".json")
-
-
-def save_checkpoint(out: str, run_id: str, session: RunSession) -> None:
-    rel = os.path.join("checkpoints", f"{run_id}.{session.done}.npz")
-    path = os.path.join(out, rel)
-    save_npz_atomic(path, **session.snapshot())
-    ptr = _pointer_path(out, run_id)
-    old = None
-    if os.path.isfile(ptr):
-        try:
-            with open(ptr) as fh:
-                old = json.load(fh).get("file")
-        except (json.JSONDecodeError, OSError):
-            old = None
-    write_text_atomic(ptr, json.dumps(dict(file=rel, sha256=sha256_file(path), done=session.done)))
-    if old and old != rel and os.path.isfile(os.path.join(out, old)):
-        os.unlink(os.path.join(out, old))
-
-
-def load_checkpoint(out: str, run_id: str) -> dict | None:
-    ptr = _pointer_path(out, run_id)
-    if not os.path.isfile(ptr):
-        return None
-    try:
-        with open(ptr) as fh:
-            p = json.load(fh)
-        rel, sha = p["file"], p["sha256"]
-    except (json.JSONDecodeError, KeyError, OSError) as e:
-        raise SweepError(f"checkpoint pointer {ptr} is corrupted: {e}") from None
-    path = _verify(out, rel, sha, "checkpoint")
-    return load_npz(path, {"config": (0,), "ckpt_state": (1,), "ckpt_done": (0,)}, "checkpoint")
-
-
-def _clear_checkpoints(out, run_id):
-    for f in glob.glob(os.path.join(out, "checkpoints", run_id + ".*")):
-        os.unlink(f)
+from lrt_cl.study.results_dir import (
+    FORMAT,
+    MANIFEST,
+    _clear_checkpoints,
+    _run_id,
+    _verify,
+    _write_manifest,
+    cell_name,
+    load_checkpoint,
+    read_manifest,
+    save_checkpoint,
+    sha256_file,
+)
+from lrt_cl.study.sweep_params import SweepParams
 
 
 # -- one run (also the Dask task) ----------------------------------------------
@@ -424,7 +235,8 @@ def _execute(out, manifest, queue, device, dask, progress, quiet, checkpoint_int
 
     if dask:
         by_id = {r["id"]: r for r in pending}
-        task = functools.partial(execute_run, out, params=params, progress=False, checkpoint_interval=checkpoint_interval)
+        task = functools.partial(execute_run, out, params=params, progress=False,
+                                 checkpoint_interval=checkpoint_interval)
         for run_id, res in run_on_dask(dask, task, [tasks[r["id"]] for r in pending]):
             finish(by_id[run_id], res)
     else:
