@@ -111,7 +111,7 @@ def pytest_configure(config):
     # points LRT_CL_CACHE somewhere (CI keeps the default: fresh each run).  The width
     # verdicts (lrt_cl/opencl/probe.py) stay in the user's cache: they are keyed by the device, its
     # driver and every source they depend on, and probing each program anew costs a test run
-    # 15-60 s a program.  Set before collection, which chooses the devices (widths.health).
+    # 15-60 s a program.  Set before collection, which chooses the devices (probe.health).
     from lrt_cl.opencl.probe import ENV_CACHE_FILE, cache_file
     os.environ.setdefault(ENV_CACHE_FILE, cache_file())
     import tempfile

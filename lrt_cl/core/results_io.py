@@ -3,6 +3,7 @@ os.replace (never half-written), loaded with allow_pickle=False and checked
 against the fields a format requires."""
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import tempfile
@@ -100,7 +101,6 @@ class DirectoryLock:
         self._fd: int | None = None
 
     def __enter__(self):
-        import fcntl
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -115,7 +115,6 @@ class DirectoryLock:
         return self
 
     def __exit__(self, *exc):
-        import fcntl
         if self._fd is not None:
             os.ftruncate(self._fd, 0)
             fcntl.flock(self._fd, fcntl.LOCK_UN)

@@ -113,7 +113,7 @@ class RunSpec:
 
     def step_params(self, build: StepBuild | None = None) -> StepParams:
         """The step parameters before any pilot (StepParams.defaults with the options given) of
-        `build` (default: this run's; widths.device_build may have changed its divergence term)."""
+        `build` (default: this run's; tuning.device_build may have changed its divergence term)."""
         build = self.build if build is None else build
         return build.default_params(self.scene, delta_max=self.delta_max, h=self.h, h2=self.h2, kappa=self.kappa)
 

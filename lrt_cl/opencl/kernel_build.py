@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 import warnings
 from pathlib import Path
 from typing import Any, Protocol, cast
@@ -156,7 +157,6 @@ def _build_error(entry: str, build_opts: list, src: str, error: Exception) -> Ke
     """The compiler's refusal of kernels/<entry>, its own error line first, with the generated
     source saved (it includes the entry from the -I folder, so the saved file and the options
     rebuild it)."""
-    import tempfile
     fd, path = tempfile.mkstemp(prefix=f"lrt-cl-build-{Path(entry).stem}-", suffix=".cl")
     with os.fdopen(fd, "w") as f:
         f.write(src)

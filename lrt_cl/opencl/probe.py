@@ -303,7 +303,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
                 start(w)
             for w in rest:
                 wait_for(w, "ready")
-        # the widths whose outputs equal width 1's are timed (the device's rate, device_speed,
+        # the widths whose outputs equal width 1's are timed (the device's rate, device_choice.measured_speed,
         # is the taken one's), but not on a simulator: hundreds of times slower, and no speed of a
         # device; there the widest kept width is taken
         ready = [w for w in procs if mark(w, "ready") and w not in timed_out]

@@ -2,6 +2,8 @@
 pyplot's backend and figure list (a notebook's) are left alone."""
 from __future__ import annotations
 
+import os
+
 import matplotlib.ticker
 import numpy as np
 from matplotlib.figure import Figure
@@ -205,8 +207,6 @@ FIGURES = ("fig2_density.png", "fig3_deviation_x10.png", "fig4_unadjusted_densit
 
 def plot_results(out: str) -> list[str]:
     """Write the preprint's Figs. 2-6 and summary.md into the results directory."""
-    import os
-
     results = load_results(out)
     paths = [os.path.join(out, f) for f in FIGURES]
     _density_figure(results, HASTINGS_ORDER, paths[0], "Fig. 2: densities of variants 1-7 and the reference")

@@ -6,6 +6,7 @@ Timings exclude compilation and a warm-up; each figure is the median of
 `repeats` timed batches (min and max reported too)."""
 from __future__ import annotations
 
+import importlib.util
 import math
 import statistics
 import time
@@ -242,7 +243,6 @@ def bench_quadrature(queue, scene) -> dict:
 
 def bench_jax_rows(queue, scene, variants, precisions, chains, steps, repeats, rows, emit) -> list[dict]:
     """The JAX peer's rows (or one row saying why there are none)."""
-    import importlib.util
     if importlib.util.find_spec("jax") is None:
         r = dict(peer="jax", skipped="jax is not installed: pip install 'lrt_cl[peers]'")
         emit(r)

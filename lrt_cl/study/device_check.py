@@ -16,6 +16,8 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
 from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import StepBuild, get_variant
@@ -50,8 +52,6 @@ def check_case(spec: str, variant: str, precision: str, chains: int, timeout: fl
 
 
 def _child(spec: str, variant: str, precision: str, chains: int) -> None:
-    import numpy as np
-
 
     queue = get_queue(spec)
     scene = Scene.cell(100.0, 0.25)

@@ -14,7 +14,7 @@ from lrt_cl.core.errors import UsageError
 def run_on_dask(address, task, entries):
     """Yield (run id, task(entry)) as the cluster finishes the runs; `task` is pickled to the
     workers (a module-level function, or a functools.partial of one)."""
-    try:
+    try:         # the optional extra, imported where --dask asks for it
         from distributed import Client, as_completed
     except ImportError:
         raise UsageError("--dask needs the optional extra: pip install 'lrt_cl[distributed]'") from None
