@@ -12,7 +12,7 @@ PACKAGE = pathlib.Path(lrt_cl.__file__).parent
 ENTRY_POINTS = {
     "cli": None,                                  # the whole CLI package
     "mcmc.run_config": {"RunSpec.__post_init__", "RunConfig.from_json"},
-    "study.sweeper": {"SweepParams.__post_init__"},
+    "study.sweep_params": {"SweepParams.__post_init__"},
     "study.bench": {"run_bench"},
     "study.planner": {"plan"},
     "mcmc.probe_workloads": {"_chains_workload"},
