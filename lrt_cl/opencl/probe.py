@@ -39,7 +39,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 import warnings
@@ -48,6 +47,7 @@ import numpy as np
 
 from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.cache import cache_dir, code_digest, device_key, key_lock, read_json, remove_json, update_json
+from lrt_cl.core.child_process import exit_reason, module_command
 from lrt_cl.core.errors import ProgramFails
 from lrt_cl.core.version import __version__
 from lrt_cl.opencl.devices import is_simulator, list_devices, queue_device_info
@@ -279,7 +279,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
 
     def start(w):
         with open(os.path.join(tmp, f"w{w}.err"), "w") as err:
-            procs[w] = subprocess.Popen([sys.executable, "-m", CHILD_MODULE, tmp, str(w)], env=env,
+            procs[w] = subprocess.Popen(module_command(CHILD_MODULE, tmp, w), env=env,
                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
         deadlines[w] = time.monotonic() + PROBE_TIMEOUT_S
 
@@ -347,10 +347,9 @@ def _outcome(tmp: str, w: int, rc: int, timed_out: bool) -> tuple:
     if timed_out:
         # slow is not wrong: no verdict (a loaded machine, a simulator)
         return None, f"no result within {PROBE_TIMEOUT_S} s", False
-    if rc < 0:
-        sig = signal.Signals(-rc)
-        return None, f"killed by {sig.name}" + (f" ({last})" if last else ""), sig in CRASH_SIGNALS
-    return None, f"exit {rc}: {last or 'no output'}", rc == DEVICE_EXIT
+    # a crash in the driver or compiler, or the child's OpenCL error, is a verdict on the device
+    verdict = signal.Signals(-rc) in CRASH_SIGNALS if rc < 0 else rc == DEVICE_EXIT
+    return None, exit_reason(rc, last), verdict
 
 
 # -- what the rest of the package asks ----------------------------------------------------------

@@ -11,13 +11,13 @@ identical between layouts, and prints one JSON line per layout with its steps/s.
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
 
+from lrt_cl.core.child_process import exit_reason, module_command
 from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import StepBuild, get_variant
@@ -35,19 +35,15 @@ CHECK_TIMEOUT_S = 900
 def check_case(spec: str, variant: str, precision: str, chains: int, timeout: float = CHECK_TIMEOUT_S) -> dict:
     """Run one case in a child process; returns dict(ok, reason, rows) where rows are the
     child's per-layout results (layout, steps_per_s, ...)."""
-    cmd = [sys.executable, "-m", "lrt_cl.study.device_check", spec, variant, precision, str(int(chains))]
+    cmd = module_command("lrt_cl.study.device_check", spec, variant, precision, int(chains))
     t = time.perf_counter()
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return dict(ok=False, reason=f"no result in {timeout:g} s", rows=[])
     rows = [json.loads(x) for x in proc.stdout.splitlines() if x.startswith("{")]
-    if proc.returncode < 0:
-        reason = f"killed by {signal.Signals(-proc.returncode).name}"
-    elif proc.returncode:
-        reason = f"exit {proc.returncode}: " + " | ".join(proc.stderr.strip().splitlines()[-3:])
-    else:
-        reason = ""
+    last = "" if proc.returncode < 0 else " | ".join(proc.stderr.strip().splitlines()[-3:])
+    reason = exit_reason(proc.returncode, last) if proc.returncode else ""
     return dict(ok=proc.returncode == 0, reason=reason, rows=rows, seconds=time.perf_counter() - t)
 
 

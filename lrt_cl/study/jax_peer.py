@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from lrt_cl.core.child_process import module_command
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import Scene
@@ -285,7 +286,7 @@ def run_in_child(scene, variant, states, *, dt_fixed, dt_max, precision="f64", s
                     precision=precision, steps=int(steps), repeats=int(repeats), seed=int(seed),
                     drop_det_m=bool(drop_det_m))
         np.savez(src, states=np.asarray(states, np.float64), args=json.dumps(args))
-        subprocess.run([sys.executable, "-m", "lrt_cl.study.jax_peer", src, dst], check=True, timeout=timeout)
+        subprocess.run(module_command("lrt_cl.study.jax_peer", src, dst), check=True, timeout=timeout)
         with np.load(dst) as out:
             return {k: (json.loads(str(out[k])) if k == "row" else np.asarray(out[k])) for k in out.files}
 
