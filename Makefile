@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-SOURCES := pyproject.toml $(wildcard lrt_cl/*.py lrt_cl/*/*.py kernels/*.cl kernels/*.h kernels/*/*.cl kernels/*/*.h)
+SOURCES := pyproject.toml $(wildcard lrt_cl/*.py lrt_cl/*/*.py kernels/*/*.cl kernels/*/*.h)
 # Debian's PoCL (pocl-opencl-icd, 3.1) beside the pip build (3.0): measured faster
 # (docs/performance.md, "PoCL builds"; the default device is the fastest measured); and Oclgrind,
 # the OpenCL simulator under which make test checks the GPU path (tests/test_oclgrind.py;
@@ -19,6 +19,8 @@ APT_FAILED := .system-pocl-failed.log
 $(STAMP): $(SOURCES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	# setuptools never prunes build/: a module or kernel that moved would ship from there too
+	rm -rf build lrt_cl.egg-info
 	$(PY) -m pip install --quiet ".[pocl,intel,test,distributed,peers,lint]"
 	touch $(STAMP)
 

@@ -74,7 +74,7 @@ def reference_derivatives(states, scene):
 
 def probe(queue, scene, states, precision, h, h2, variant="nograd"):
     """G, grad ln I and the drift b at the states, as the kernels' stencil gives them
-    (Chains.chart_derivatives, Chains.preconditioners)."""
+    (ens.probes: ChainProbes.chart_derivatives, .preconditioners)."""
     # the steps of the points evaluated in `precision`: its divergence term in that precision too
     build = StepBuild(get_variant(variant), precision, div_precision=precision)
     params = StepParams.defaults(scene, precision, 0.5, div_precision=precision, h=h, h_div=h, h2=h2)

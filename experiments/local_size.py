@@ -1,5 +1,5 @@
 """Steps/s of the default layout against the work-group size of its launches over the
-chains (chains.Layout.local_size; the host's default is device.local_size_for).  The
+chains (layout.Layout.local_size; the host's default is devices.local_size_for).  The
 driver's own choice is not offered: left to choose, PoCL 3.0 overflows its worker stack
 with the f64 divergence stencil (docs/stability.md).  Alternating rounds in one process;
 medians per setting.

@@ -11,7 +11,7 @@ Python API (mirrors the CLI):
     lrt_cl.Scene, lrt_cl.VARIANTS, lrt_cl.list_devices()
 
 The subpackages are layers, each importing only those before it (docs/architecture.md):
-core, opencl, programs, reference, mcmc, study, report, cli.
+core, opencl, programs, references, mcmc, study, report, cli.
 """
 # before anything asks the ICD loader for its platforms (it reads its variables once)
 from lrt_cl.opencl import icd

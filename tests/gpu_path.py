@@ -85,7 +85,7 @@ def run_cases(queue) -> dict:
         paths = evaluate_paths(queue, scene, starts[precision], precision, local_size=8)
         for k, x in paths.items():
             out[f"paths-{precision}-{k}"] = x
-        # the chart round trip of path_kernels.cl
+        # the chart round trip of entry/paths.cl
         dt = real_dtype(precision)
         prg = build_program(queue.context, scene, precision, "entry/paths.cl")
         m = len(starts[precision])

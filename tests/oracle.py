@@ -4,7 +4,7 @@ kernels/: the chart X(u), the constraint Jacobian G and the gradient of ln I_sm 
 central differences in the chart, M = G^T G + eps I, its Cholesky factor, the drift
 b = 1/2 D grad ln I + 1/2 div D~, the time step and ln q(X -> X').
 
-Paths come from the numpy twin (tests/twin.py, itself independent of path.cl).
+Paths come from the numpy twin (tests/twin.py, itself independent of kernels/model/path.h).
 Long double (x86: 64-bit mantissa) makes the oracle's own rounding ~2000x smaller
 than a float64 kernel's, so that the difference between the two is the kernel's
 rounding alone: both difference at the same points, so the truncation errors of the

@@ -48,7 +48,7 @@ def cell_data(queue):
 def _ensemble(queue, scene, name, n, seed=5, precision="f64", *, groups=chains_mod.DEFAULT_GROUPS, broken_term=None,
               scalar_constraints=False, dt=None, dt_fixed=None, dt_max=None, kappa=1.0, div_precision=None, **layout):
     """An ensemble of the named variant at fixed time steps (the tests' defaults), `layout`
-    the keywords of chains.Layout."""
+    the keywords of layout.Layout."""
     v = get_variant(name)
     dt_fixed = dt_fixed if dt_fixed is not None else dt if dt is not None else (0.01 if v.precond else 1e-4)
     build = StepBuild(v, precision, scalar_constraints, broken_term, div_precision=div_precision)
@@ -271,7 +271,7 @@ def test_unadjusted_expected_values_are_the_current_histogram(queue, variant, la
                                                         ("full", "f32-all", (1, 16))])
 def test_split_step_follows_the_fused_step(queue, variant, precision, widths):
     """kernels/entry/step_split.cl (five launches: the early reject's compaction among them) with its stencil and accept
-    kernels (stencil.cl, accept.cl) at 1, 8 and 16 chains per work-item,
+    kernels (chain/stencil_kernels.h, chain/accept.h) at 1, 8 and 16 chains per work-item,
     against mcmc_step: same random numbers and formulas, so identical chains.  A float32 step
     with its divergence term in float64 (the float64 program's stencil kernel, at each width)
     has no fused step: its widths against width 1; "f32-all" is the all-float32 step."""

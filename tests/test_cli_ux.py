@@ -50,7 +50,7 @@ def test_a_run_continues_from_the_states_another_left(tmp_path):
     held, source = lrt_cl.load_states(str(states))
     assert held.shape == (64, 6) and source["steps"] == 6400 and source["variant"] == "metropolis"
     # the chain count comes from the file; the chains start where the first run left them (v1 and w
-    # renormalised, as every start is: chains.prepare_states)
+    # renormalised, as every start is: buffers.prepare_states)
     s = lrt_cl.RunSession.new(lrt_cl.RunSpec("nodiv", lrt_cl.Scene.cell(100, 0.25), 640, start=str(states), seed=4))
     assert s.config.chains == 64 and s.config.start["mode"] == "states"
     assert s.config.start["source"]["file"] == str(states) and len(s.config.start["sha256"]) == 64

@@ -9,7 +9,7 @@ from lrt_cl.programs import device_choice
 
 
 class _Device:
-    """What _best and device_speed read of a cl.Device."""
+    """What _best and measured_speed read of a cl.Device."""
     def __init__(self, ptr: int, fp64: bool = True):
         self.int_ptr = ptr
         self.double_fp_config = 1 if fp64 else 0

@@ -1,6 +1,6 @@
 """The experiments still run against the package as it is: each script's --help (its
 imports and the names it uses at import), and a tiny run of those that drive the chains
-through the supported hooks (chains.Layout, StepBuild.extra_options,
+through the supported hooks (layout.Layout, StepBuild.extra_options,
 Chains.profile_launches) instead of patching internals."""
 import os
 import pathlib

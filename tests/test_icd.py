@@ -156,7 +156,7 @@ def test_a_refused_build_is_a_kernel_build_error_either_way(queue, monkeypatch, 
     monkeypatch.setattr(kernel_build, "_PROGRAMS", {})                   # no program built before
     monkeypatch.setenv("LRT_CL_PROGRAM_CACHE", "0")                       # nor one kept on disk
     with pytest.raises(KernelBuildError, match=r"does not build: error: unknown target CPU 'generic' \(options") as e:
-        kernel_build.build_program(queue.context, Scene.cell(3.0, 0.25), "f64", "path_kernels.cl")
+        kernel_build.build_program(queue.context, Scene.cell(3.0, 0.25), "f64", "entry/paths.cl")
     assert e.value.compiler_line == "error: unknown target CPU 'generic'"
 
 

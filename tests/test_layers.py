@@ -27,7 +27,8 @@ STRING_LOOKUPS = {
     ("lrt_cl.opencl.probe_child", "lrt_cl.mcmc.probe_workloads"):
         "the child imports the family's workload (the chains, the sampler: layers above the engine)",
     ("lrt_cl.opencl.probe", "lrt_cl.mcmc.probe_workloads"): "read, not imported: the verdict's key hashes its code",
-    ("lrt_cl.opencl.probe", "lrt_cl.programs.chains"): "read, not imported: the verdict's key hashes Chains",
+    ("lrt_cl.opencl.probe", "lrt_cl.programs.chains"): "read, not imported: the verdict's key hashes the chains",
+    ("lrt_cl.opencl.probe", "lrt_cl.programs.schedules"): "read, not imported: the verdict's key hashes the launches",
     ("lrt_cl.opencl.probe", "lrt_cl.programs.layout"): "read, not imported: the verdict's key hashes it",
     ("lrt_cl.opencl.probe", "lrt_cl.programs.lobe_sampler"): "read, not imported: the verdict's key hashes the sampler",
     ("lrt_cl.opencl.probe", "lrt_cl.programs.integrand"): "read, not imported: the verdict's key hashes the integrand",

@@ -9,7 +9,7 @@ layout really runs:
   it moved to, from the stencil kernel's differences;
 - the walk kernel (metropolis-T1) caches ln I;
 - init_chains' stencil differences give G and grad ln I_sm
-  (Chains.chart_derivatives), the probe kernel ln q(X -> X').
+  (ChainProbes.chart_derivatives), the probe kernel ln q(X -> X').
 
 Tolerances.  Kernel and oracle difference at the same chart points, so their
 central differences have the same truncation error; what differs is rounding.  A

@@ -55,7 +55,11 @@ def test_a_reworded_message_of_the_engine_keeps_every_verdict(keys_as_is, tmp_pa
     (("mcmc/probe_workloads.py", "PROBE_STEPS = 6", "PROBE_STEPS = 7"), (0, 1, 2)),              # the workloads
     (("programs/chains.py", "class Chains:", "class Chains:  # a comment changes nothing\n    pass\n\n\nclass _Chains:"),
      (0,)),                                                                              # the launching code
-    (("programs/lobe_sampler.py", "weights I/p, binned", "weights I/p binned"), ()),     # the module's docstring
+    (("programs/schedules.py", "e.prop.data, e.sten.data,\n                    e.order.data", "e.sten.data, e.prop.data,\n                    e.order.data"),
+     (0,)),                                                                       # a launch's arguments
+    (("opencl/probe.py", "in CRASH_SIGNALS if rc < 0 else rc == DEVICE_EXIT", "in CRASH_SIGNALS if rc < 0 else rc != 0"),
+     (0, 1, 2)),                                                          # which failures are verdicts
+    (("programs/paths.py", "Batch evaluation of light paths", "Light paths"), ()),     # no family's code
 ])
 def test_what_decides_a_verdict_is_in_its_key(keys_as_is, tmp_path, edit, changed):
     edited = _keys(tmp_path, edit)

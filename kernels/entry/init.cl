@@ -19,7 +19,7 @@ LRT_FN void store_precond(global real_t *state, uint n, uint i, const precond_t 
 
 /* Fill the cached quantities of the states v1, w already in the buffer (the
  * differences of every stencil point, ln I's at the points of G included, into
- * sten: Chains.chart_derivatives reads them).  ok[i] = 1 if the state is valid
+ * sten: ChainProbes.chart_derivatives reads them).  ok[i] = 1 if the state is valid
  * and its preconditioner finite, 0 if the path is not valid, 2 if its
  * preconditioner is not finite (precision too low for the finite-difference
  * steps, e.g. float32 divergence at a tiny hole). */
@@ -30,7 +30,7 @@ kernel void init_chains(__constant cell_t *scene_cell, uint n, global real_t *st
     if (i >= n) return;
     const cell_t cell = *scene_cell;
     const step_params_t prm = STEP_PARAMS;
-    /* the host normalised the states (chains.prepare_states) */
+    /* the host normalised the states (core/buffers.prepare_states) */
     vec3 v1 = FIELD_V3(state, F_V1), w = FIELD_V3(state, F_W);
     path_t P = eval_path(&cell, v1, w);
     chart_t ch = chart_at(v1, w);

@@ -1,7 +1,7 @@
 /* entry/probes.cl - kernels for the tests and experiments, built only for them
- * (lrt_cl.programs.chains.Chains._probe_kernels): the proposal density and the merged
+ * (lrt_cl.programs.chain_probes.ChainProbes): the proposal density and the merged
  * Hastings ratio for given pairs of states, from the caches init_chains filled
- * (Chains.cached_states).  They call the functions the steps run.
+ * (ChainProbes.cached_states).  They call the functions the steps run.
  */
 #include "chain/decide.h"
 

@@ -1,5 +1,5 @@
 /* entry/quadrature.cl - the integrand of the deterministic reference (docs/method.md 3a)
- * and its sums over the graded nodes that lrt_cl/reference/quadrature.py places.
+ * and its sums over the graded nodes that lrt_cl/references/quadrature.py places.
  * Float64, in LRT_WIDTH lanes (rule V4): the lanes of a work-item are nodes of one
  * alpha node, so everything of alpha is a scalar.
  *

@@ -21,7 +21,7 @@
  * differences, written and read back by the same work-item, stay in its
  * cache.  The price: every proposal pays for its stencil, the invalid ones
  * too (the split step's early reject skips them), so the walk pays where few
- * proposals are invalid (lrt_cl/programs/chains.py chooses by the invalid rate).
+ * proposals are invalid (lrt_cl/mcmc/tuning.py walk_pays chooses by the invalid rate).
  *
  * Width-generic (lib/real.h): LRT_WIDTH = W (16, 8 or 1, as lrt_cl/opencl/probe.py chose;
  * work-item i carries chains W i .. W i + W - 1).  Same random numbers, same formulas as the

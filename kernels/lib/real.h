@@ -152,7 +152,7 @@ typedef count_t __attribute__((aligned(4))) unaligned_count_t;
 /* The real type of the buffers, store_t (and store_lanes_t, one per chain), is
  * real_t's but in one program: LRT_STORE_FLOAT (build option) builds a float64
  * program on the buffers of a float32 one -- the divergence term's stencil
- * paths of a float32 step (chain/stencil_kernels.h, lrt_cl/programs/chains.py) -- whose loads
+ * paths of a float32 step (chain/stencil_kernels.h, lrt_cl/programs/schedules.py Divergence64) -- whose loads
  * convert to double (STORE_TO_REAL) and whose stores round to float
  * (REAL_TO_STORE).  LANES_STORED(k, p) is element k of such a buffer. */
 #if LRT_STORE_FLOAT

@@ -7,7 +7,7 @@ import math
 from lrt_cl.core.checks import check_seed
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.estimators import ESTIMATORS
-from lrt_cl.core.precision import PRECISIONS
+from lrt_cl.core.precision import PRECISIONS, Precision
 from lrt_cl.core.variants import get_variant
 from lrt_cl.references.methods import METHODS
 from lrt_cl.study.sweep_params import DEFAULT_REFERENCE_SAMPLES
@@ -106,3 +106,12 @@ def floats(name, text):
 def print_flushed(message: str) -> None:
     """The log of the long commands (sweep, demo): a line at a time, as it happens."""
     print(message, flush=True)
+
+
+def precision_list(text: str) -> list:
+    """--precisions: comma-separated names, each resolved to a Precision here."""
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    for p in names:
+        if p not in PRECISIONS:
+            raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
+    return [Precision.of(p) for p in names]

@@ -3,17 +3,14 @@ from __future__ import annotations
 
 import json
 
+from lrt_cl.cli.arguments import precision_list
 from lrt_cl.core.errors import UsageError
-from lrt_cl.core.precision import PRECISIONS
 from lrt_cl.study.bench import run_bench
 
 
 def main(a) -> None:
     variants = a.variants
-    precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
-    for p in precisions:
-        if p not in PRECISIONS:
-            raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
+    precisions = precision_list(a.precisions)
     devices = "all" if a.device and "all" in a.device else a.device
 
     def emit(r):

@@ -4,9 +4,9 @@ from __future__ import annotations
 import json
 import time
 
+from lrt_cl.cli.arguments import precision_list
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.estimators import RECORD_KEYS
-from lrt_cl.core.precision import PRECISIONS
 from lrt_cl.core.results_io import check_writable
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.step_params import DELTA_MAX
@@ -39,10 +39,7 @@ def main(a) -> None:
     if a.out:
         check_writable(a.out)
     variants = [get_variant(v) for v in HASTINGS_VARIANTS] if a.variants is None else a.variants
-    precisions = [p.strip() for p in a.precisions.split(",") if p.strip()]
-    for p in precisions:
-        if p not in PRECISIONS:
-            raise UsageError(f"unknown precision {p!r}; use f64 and/or f32")
+    precisions = precision_list(a.precisions)
     scene = Scene.cell(a.g, a.ra)
     queue = get_queue(a.device)
     chains = a.chains or DEFAULT_CHAINS

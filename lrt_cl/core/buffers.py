@@ -30,8 +30,9 @@ DIVERGENCE_STENCIL_POINTS = STENCIL_POINTS + 8 * STENCIL_POINTS
 #: stencil points per work-item of the stencil kernel: one block of the 8 points around one
 #: centre (kernels/chain/stencil_kernels.h takes block 0 for G and grad ln I)
 STENCIL_BLOCK = STENCIL_POINTS
-#: the divergence term's shares, one per chart direction k (its centres -h2 e_k and +h2 e_k: kernels/chain/stencil.h
-#: stencil_div_share), which the float64 program of a float32 step computes one per work-item (stencil.cl)
+#: the divergence term's shares, one per chart direction k (its centres -h2 e_k and +h2 e_k:
+#: kernels/chain/stencil.h stencil_div_share), which the float64 program of a float32 step computes
+#: one per work-item (kernels/chain/stencil_kernels.h)
 DIV_SHARES = 4
 
 #: the expected-value histogram's fixed point (kernels/chain/state.h): a step adds 2^16 units per chain,

@@ -1,14 +1,16 @@
 """What lrt_cl keeps between processes, in one place: the cache directory, the digests
-that key every cached result (the kernel sources, the host modules that decide a result,
-the device), a JSON store updated atomically under a lock, and a lock per key.
+that key every cached result (the host code that decides a result, the device; the kernel
+sources' digest is lrt_cl.opencl.kernel_sources.sources_hash), a JSON store updated atomically
+under a lock, and a lock per key.
 
-Nothing computed from a device fault is stored (lrt_cl.opencl.devices.DeviceFault); an edited
+Nothing computed from a device fault is stored (lrt_cl.core.errors.DeviceFault); an edited
 kernel or rule changes the digests, so it is never answered from an old entry."""
 from __future__ import annotations
 
 import ast
 import contextlib
 import fcntl
+import functools
 import hashlib
 import importlib.util
 import json
@@ -32,13 +34,15 @@ def _defines(node) -> set:
     return {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
 
 
+@functools.lru_cache(maxsize=None)
 def code_digest(*code: str) -> str:
     """A digest of the host code that decides a cached value (a reference's rule or sampler, a
     probe's workload and the classes that launch its kernels), besides the kernels: each entry
     "module" (the whole module) or "module:name" (one top-level function, class or constant), read from
     its source file without importing it (the code may sit in a layer above the caller's).
     The digest is of the syntax tree: comments and layout change nothing, a string or a
-    docstring does."""
+    docstring does.  Once per process: the probe asks it at every program's width, and parsing
+    the sources takes a tenth of a second."""
     h = hashlib.sha256()
     for entry in code:
         module, _, name = entry.partition(":")

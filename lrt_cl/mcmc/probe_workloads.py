@@ -1,6 +1,6 @@
 """The width probe's workloads (lrt_cl.opencl.probe), one per family of wide programs: the
 outputs compared between widths, and the work timed at a run's size.  The probe's child looks
-this module up by name (probe.WORKLOADS_MODULE); the probe's parent never imports it."""
+this module up by name (probe_child.WORKLOADS_MODULE); the probe's parent never imports it."""
 from __future__ import annotations
 
 from collections.abc import Callable

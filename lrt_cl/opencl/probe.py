@@ -115,17 +115,17 @@ def cache_file() -> str:
 #: engine's own code is not in it: what of it decides a verdict (the widths tried, the margin, the
 #: comparison) is RULE_CODE's, so that a reworded message leaves every verdict valid
 FAMILY_CODE = {
-    "chains": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.chains:Chains", "lrt_cl.programs.layout",
-               "lrt_cl.core.variants"),
-    "reference": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.lobe_sampler:ReferenceSampler"),
-    "quadrature": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.integrand:ArrivalIntegrand",
-                   "lrt_cl.references.quadrature"),
+    "chains": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.chains", "lrt_cl.programs.schedules",
+               "lrt_cl.programs.layout", "lrt_cl.core.variants"),
+    "reference": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.lobe_sampler"),
+    "quadrature": ("lrt_cl.mcmc.probe_workloads", "lrt_cl.programs.integrand", "lrt_cl.references.quadrature"),
 }
-#: the engine's code that decides a verdict: the comparison of the widths' outputs, the timing and
-#: the choice among the kept widths
-RULE_CODE = ("lrt_cl.opencl.probe:_fastest", "lrt_cl.opencl.probe:_differs", "lrt_cl.opencl.probe:_same_bits",
-             "lrt_cl.opencl.probe_child:_best_seconds", "lrt_cl.opencl.probe_child:MIN_REPEAT_S",
-             "lrt_cl.opencl.probe_child:TIMED_REPEATS")
+#: the engine's code that decides a verdict: the comparison of the widths' outputs, which failures
+#: are verdicts on the device, which widths are timed and how, and the choice among the kept widths
+RULE_CODE = tuple(f"lrt_cl.opencl.probe:{name}" for name in (
+    "_fastest", "_differs", "_same_bits", "is_verdict_exit", "CRASH_SIGNALS", "DEVICE_EXIT", "is_timed")) + tuple(
+    f"lrt_cl.opencl.probe_child:{name}" for name in (
+        "DEVICE_ERRORS", "is_device_verdict", "_best_seconds", "MIN_REPEAT_S", "TIMED_REPEATS"))
 
 
 def probe_key(device, program: Program) -> str:
@@ -310,7 +310,7 @@ def _run_children(tmp: str, device, program: Program, widths) -> dict:
         kept = [w for w in ready if w == first or _same_outputs(tmp, w, first)]
         simulated = is_simulator(queue_device_info(device))
         for w in ready:
-            timed = w in kept and not simulated
+            timed = is_timed(w in kept, simulated)
             deadlines[w] = time.monotonic() + TIMING_TIMEOUT_S
             open(os.path.join(tmp, f"w{w}.{'go' if timed else 'skip'}"), "w").close()
             wait_for(w, "done")
@@ -347,9 +347,19 @@ def _outcome(tmp: str, w: int, rc: int, timed_out: bool) -> tuple:
     if timed_out:
         # slow is not wrong: no verdict (a loaded machine, a simulator)
         return None, f"no result within {PROBE_TIMEOUT_S} s", False
-    # a crash in the driver or compiler, or the child's OpenCL error, is a verdict on the device
-    verdict = signal.Signals(-rc) in CRASH_SIGNALS if rc < 0 else rc == DEVICE_EXIT
-    return None, exit_reason(rc, last), verdict
+    return None, exit_reason(rc, last), is_verdict_exit(rc)
+
+
+def is_verdict_exit(rc: int) -> bool:
+    """Whether a child's exit is a verdict on the device: a crash in the driver or compiler, or
+    the child's own OpenCL error (DEVICE_EXIT); any other exit is the host's or the machine's."""
+    return signal.Signals(-rc) in CRASH_SIGNALS if rc < 0 else rc == DEVICE_EXIT
+
+
+def is_timed(kept: bool, simulated: bool) -> bool:
+    """Whether a width is timed: every kept width, but not on a simulator (hundreds of times
+    slower, and no speed of a device), where the widest kept width is taken."""
+    return kept and not simulated
 
 
 # -- what the rest of the package asks ----------------------------------------------------------

@@ -23,6 +23,14 @@ from lrt_cl.opencl.probe import DEVICE_EXIT, PROBE_TIMEOUT_S, TIMING_TIMEOUT_S, 
 
 #: the module of the workloads, per family: (queue, program, width) -> (outputs, timer)
 WORKLOADS_MODULE = "lrt_cl.mcmc.probe_workloads"
+#: the errors of a child's build and run that may be a verdict on the device (is_device_verdict)
+DEVICE_ERRORS = (cl.Error, KernelBuildError, DeviceBuildsNothing)
+
+
+def is_device_verdict(error: Exception) -> bool:
+    """Whether an error of DEVICE_ERRORS is the device's (its compiler's, its driver's): the
+    machine's memory is not."""
+    return not isinstance(error, cl.MemoryError)
 
 
 #: a timed repeat of a workload lasts at least this long (it runs the workload as many times):
@@ -67,9 +75,9 @@ def _child(tmp: str, width: int) -> None:
         workloads = importlib.import_module(WORKLOADS_MODULE).WORKLOADS
         out, timed = workloads[program.family](queue, program, width)
         queue.finish()
-    except (cl.Error, KernelBuildError, DeviceBuildsNothing) as e:
-        if isinstance(e, cl.MemoryError):
-            raise                      # the machine's memory, not the compiler
+    except DEVICE_ERRORS as e:
+        if not is_device_verdict(e):
+            raise
         print(f"OpenCL error: {type(e).__name__}: {e}", file=sys.stderr)
         # the verdict's reason, one line: the compiler's own where it refused a build
         if isinstance(e, KernelBuildError):

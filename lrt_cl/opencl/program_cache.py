@@ -36,7 +36,7 @@ _ARG_TYPES: dict[tuple[int, str], list[str]] = {}
 
 
 def _key(device, source: str, options: list) -> str:
-    # pyopencl's version: rng.cl includes its random123 headers from pyopencl's include folder
+    # pyopencl's version: lib/rng.h includes its random123 headers from pyopencl's include folder
     text = json.dumps(dict(device=device_key(device), kernels=sources_hash(), source=source, options=options,
                            pyopencl=cl.VERSION_TEXT), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:32]

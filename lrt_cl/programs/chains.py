@@ -249,7 +249,7 @@ class Chains:
         (the walk kernel's rows of bins, else the current bins), and in the same launch each
         step's expected-value weights to its group's expected-value sums."""
         ev = self.ev
-        if self.schedule.name == "walk":
+        if isinstance(self.schedule, WalkSchedule):
             bins, ev = self.bin_rows, self.ev_rows
         args: tuple = (np.uint32(self.n), bins.data, hist.data, np.uint32(self.groups))
         expected = (ev.data, hist_expected.data) if self.expected else ()

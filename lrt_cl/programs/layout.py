@@ -37,7 +37,7 @@ class Layout:
     width: chains per work-item of the split step's vector kernels (None: ``chosen_width``);
     atomic_count: the histogram count by atomic increments (None: where the split step runs
         one chain per work-item);
-    local_size: the work-group size of every launch over the chains (None: device.local_size_for;
+    local_size: the work-group size of every launch over the chains (None: devices.local_size_for;
         a launch whose size it does not divide takes local_size_for's);
     scan_items: the work-items of compact_valid's one work-group (1: a serial pass; more: a
         work-group scan; None: ``compact_items``, by the width);
@@ -143,7 +143,7 @@ def split_stencil_points(variant: Variant) -> int:
 
 def chains_program(build: StepBuild, walk: bool | None = None) -> Program:
     """The program of a step build's split step; `walk` None: the walk kernel where the
-    split layout runs it by default (chains.walks_by_default).  A broken control's
+    split layout runs it by default (walks_by_default).  A broken control's
     build takes its variant's program (Program)."""
     if walk is None:
         walk = walks_by_default(build.variant)
@@ -152,7 +152,7 @@ def chains_program(build: StepBuild, walk: bool | None = None) -> Program:
 
 
 def choose_split(device, build: StepBuild) -> bool:
-    """The layout chooser: the split step (chains.DEFAULT_SPLIT) where the variant's split
+    """The layout chooser: the split step (DEFAULT_SPLIT) where the variant's split
     program runs on the device at some width, else the fused step (with a warning)."""
     if not DEFAULT_SPLIT:
         return False

@@ -4,7 +4,7 @@
 - FusedSchedule: one launch of kernels/entry/step.cl's mcmc_step per step;
 - SplitSchedule: the split step of kernels/entry/step_split.cl -- propose, then with a stencil tally,
   compact, stencil and accept (only the valid proposals pay for the stencil, the preconditioner
-  and the decision: compact.cl), else accept_step -- vector code of `width` chains per work-item;
+  and the decision: chain/compact.h), else accept_step -- vector code of `width` chains per work-item;
 - WalkSchedule: kernels/entry/walk.cl, `walk_steps` steps per launch of the variants without the
   divergence term, their bins into rows that the histogram count reads after the launch.
 
@@ -161,6 +161,4 @@ def layout_of_schedule(name: str | None) -> Layout:
     "split" is the split step that still walks where the variant walks by default
     (Layout(split=True)) -- unlike Layout.named("split"), the bench's split step, which never
     walks."""
-    if name is not None and name not in SCHEDULES:
-        raise UsageError(f"schedule must be one of {tuple(SCHEDULES)}, got {name!r}")
     return Layout.named(name) if name in (FusedSchedule.name, WalkSchedule.name) else Layout(split=True)

@@ -165,7 +165,7 @@ def steal_fraction(before, after) -> float | None:
     return (after[0] - before[0]) / (after[1] - before[1])
 
 
-#: step layouts (chains.Layout.named): the default ("auto": the layout chooser's, tuning.chosen_schedule:
+#: step layouts (layout.Layout.named): the default ("auto": the layout chooser's, tuning.chosen_schedule:
 #: the walk kernel where the variant has no stencil or few invalid proposals), one fused kernel
 #: (step.cl), the split step's propose/stencil/accept kernels (step_split.cl), or the walk kernel
 #: (walk.cl: the variants without the divergence term; the others are skipped)
