@@ -34,7 +34,7 @@ def _defines(node) -> set:
     return {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def code_digest(*code: str) -> str:
     """A digest of the host code that decides a cached value (a reference's rule or sampler, a
     probe's workload and the classes that launch its kernels), besides the kernels: each entry
