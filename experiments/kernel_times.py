@@ -27,7 +27,7 @@ from lrt_cl.core.scene import Scene
 from lrt_cl.core.variants import VARIANT_NAMES, StepBuild, get_variant
 from lrt_cl.mcmc.start import exact_start
 from lrt_cl.mcmc.tuning import tuned_chains
-from lrt_cl.programs import layout as layout_mod
+from lrt_cl.programs import schedules
 from lrt_cl.programs.device_choice import get_queue
 from lrt_cl.programs.layout import Layout
 
@@ -103,7 +103,7 @@ def main(argv=None) -> None:
         line = (f"{name:14s} width {ens.width:2d}  wall {wall:6.2f} ms/step ({a.chains / wall * 1e3:.3g} steps/s)"
                 f"  kernels [ms]: {parts}")
         if "stencil" in best:
-            paths = layout_mod.split_stencil_points(get_variant(name)) * a.chains
+            paths = schedules.split_stencil_points(get_variant(name)) * a.chains
             line += f"  stencil {paths / best['stencil'] * 1e3:.3g} paths/s"
         print(line, flush=True)
 

@@ -19,6 +19,7 @@ from lrt_cl.mcmc.validation import MAX_LAG_AUTOCORRELATION, stationarity_size, s
 from lrt_cl.opencl.kernel_build import build_program
 from lrt_cl.programs import chains as chains_mod
 from lrt_cl.programs import layout as layout_mod
+from lrt_cl.programs import schedules
 from lrt_cl.programs.chains import Chains
 from lrt_cl.programs.layout import Layout
 from lrt_cl.programs.paths import evaluate_paths
@@ -714,7 +715,7 @@ def test_an_ensemble_gives_its_layout_resolved_and_that_layout_gives_the_same_ch
     np.testing.assert_array_equal(first.state.get(), again.state.get())
     np.testing.assert_array_equal(first.flush(), again.flush())
     if layout == "gpu":
-        assert resolved.width == 1 and resolved.atomic_count and resolved.scan_items == layout_mod.SCAN_COMPACT_ITEMS
+        assert resolved.width == 1 and resolved.atomic_count and resolved.scan_items == schedules.SCAN_COMPACT_ITEMS
 
 
 @pytest.mark.parametrize("variant, cell, walks", [("metropolis", (1e4, 0.25), True),

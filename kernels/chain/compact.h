@@ -24,7 +24,7 @@
 /* LRT_COMPACT_ITEMS (build option): the work-items of the one work-group that
  * compacts -- 1 where the work-items are vectors of chains (CPUs: a serial pass
  * over the flags, ~1 ns a chain, is cheaper than a parallel scan); a few hundred
- * where they are single chains (lrt_cl/programs/layout.py compact_items). */
+ * where they are single chains (lrt_cl/programs/schedules.py compact_items). */
 #ifndef LRT_COMPACT_ITEMS
 #define LRT_COMPACT_ITEMS 1
 #endif

@@ -37,10 +37,5 @@ class Precision(str, enum.Enum):
 PRECISIONS = tuple(p.value for p in Precision)
 
 
-def check_precision(precision) -> Precision:
-    """The Precision of `precision` (a name or a Precision), checked."""
-    return Precision.of(precision)
-
-
 def real_dtype(precision):
     return Precision.of(precision).dtype

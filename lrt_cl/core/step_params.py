@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from lrt_cl.core.checks import positive
-from lrt_cl.core.precision import check_precision
+from lrt_cl.core.precision import Precision
 
 #: [decision] method.md 6, 8, 11 defaults.
 DELTA_MAX = 0.5            # largest step per unit time (rad): eps = 1 / DELTA_MAX^2
@@ -63,8 +63,8 @@ class StepParams:
         in `div_precision` (variants.StepBuild.div_precision): the FD steps of the precision each
         set of points is evaluated in (FD_STEPS), unless given (the scene decides nothing yet),
         dt_fixed and dt_max before any pilot."""
-        check_precision(precision)
-        check_precision(div_precision)
+        Precision.of(precision)
+        Precision.of(div_precision)
         div = FD_STEPS[div_precision]
         return cls(h=FD_STEPS[precision]["h"] if h is None else h,
                    h_div=div["h_div"] if h_div is None else h_div, h2=div["h2"] if h2 is None else h2,

@@ -9,7 +9,7 @@ import enum
 
 from lrt_cl.core.buffers import stencil_points
 from lrt_cl.core.errors import UsageError
-from lrt_cl.core.precision import Precision, check_precision
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.step_params import DIV_PRECISION, StepParams
 
 
@@ -148,13 +148,13 @@ class StepBuild:
     div_precision: str | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "precision", check_precision(self.precision))
+        object.__setattr__(self, "precision", Precision.of(self.precision))
         resolve_broken_term(False, self.broken_term)
         object.__setattr__(self, "scalar_constraints", bool(self.scalar_constraints))
         div = None
         if self.variant.div:
             div = DIV_PRECISION if self.div_precision is None else self.div_precision
-            div = check_precision(div)
+            div = Precision.of(div)
             if self.precision == Precision.F64 and div != Precision.F64:
                 raise UsageError("a float64 step evaluates its divergence term in float64 (div_precision f32 "
                                  "is a float32 step's)")

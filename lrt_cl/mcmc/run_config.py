@@ -13,7 +13,7 @@ from typing import Any
 from lrt_cl.core.checks import check_seed, positive
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.estimators import check_estimator, default_estimator
-from lrt_cl.core.precision import check_precision
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.step_params import DELTA_MAX, KAPPA, StepParams
 from lrt_cl.core.variants import StepBuild, Variant, get_variant, resolve_broken_term
@@ -81,7 +81,7 @@ class RunSpec:
         def put(name, value):
             object.__setattr__(self, name, value)
         put("variant", get_variant(self.variant))          # the Python API's entry point: a name resolved here
-        object.__setattr__(self, "precision", check_precision(self.precision))
+        put("precision", Precision.of(self.precision))
         if not isinstance(self.scene, Scene):
             raise UsageError(f"scene must be a Scene, got {self.scene!r}")
         if self.steps is None and self.seconds is None and self.target_mcse is None:

@@ -26,7 +26,7 @@ import pyopencl as cl
 from lrt_cl.core.buffers import header_defines
 from lrt_cl.core.build_switches import check_switches
 from lrt_cl.core.errors import DeviceChoiceError, KernelBuildError
-from lrt_cl.core.precision import Precision, check_precision, real_dtype
+from lrt_cl.core.precision import Precision, real_dtype
 from lrt_cl.core.scene import Scene
 from lrt_cl.core.step_params import STEP_PARAM_FIELDS
 from lrt_cl.opencl import program_cache
@@ -81,7 +81,7 @@ def scene_header(scene: Scene, precision: str, options: dict | None = None) -> s
     """The generated header: every constant a kernel may read, and the cell's layout.
     Of the scene only the geometry (f, a, the bins) and whether both mirrors have the
     same glossiness are compiled in; the cell itself is a kernel argument (cell_buffer)."""
-    precision = check_precision(precision)
+    precision = Precision.of(precision)
     defines = {
         "LRT_DOUBLE": 1 if precision == Precision.F64 else 0,
         "LRT_F": _literal(scene.f),

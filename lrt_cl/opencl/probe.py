@@ -50,7 +50,7 @@ from lrt_cl.core.cache import cache_dir, code_digest, device_key, key_lock, read
 from lrt_cl.core.child_process import exit_reason, module_command
 from lrt_cl.core.errors import ProgramFails
 from lrt_cl.core.version import __version__
-from lrt_cl.opencl.devices import is_simulator, list_devices, queue_device_info
+from lrt_cl.opencl.devices import is_simulator, queue_device_info
 from lrt_cl.opencl.kernel_sources import sources_hash
 
 ENV_PROBE = "LRT_CL_PROBE"
@@ -161,10 +161,10 @@ def _write_cache(key: str, entry: dict) -> None:
 
 def device_spec(device) -> str:
     """The "P:D" spec of a device, for the child process."""
-    for info, dev in list_devices():
-        if dev.int_ptr == device.int_ptr:
-            return info.spec
-    raise LookupError(f"device {device.name} not found among the platforms")
+    info = queue_device_info(device)
+    if info.platform_index < 0:
+        raise LookupError(f"device {device.name} not found among the platforms")
+    return info.spec
 
 
 def _cached(device, program: Program) -> Verdict | None:

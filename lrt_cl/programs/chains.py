@@ -185,7 +185,7 @@ class Chains:
 
     def _schedule(self, layout: Layout):
         if self.walk_steps > 1:
-            return WalkSchedule(self, self.options, self.walk_steps, layout.local_size)
+            return WalkSchedule(self, self.options, layout.local_size)
         if self.split:
             return SplitSchedule(self, self.options, layout, layout.local_size, self._div64)
         return FusedSchedule(self, self.options)

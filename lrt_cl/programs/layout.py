@@ -8,7 +8,6 @@ import warnings
 
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.variants import StepBuild, Variant
-from lrt_cl.opencl.devices import local_size_for
 from lrt_cl.opencl.probe import Program, probe, width_for
 
 #: the default step layout of every variant: the split step (kernels/entry/step_split.cl; the walk kernel
@@ -98,47 +97,6 @@ def chosen_width(device, build: StepBuild, n: int, walk: bool = False) -> int:
     fastest width that the width probe found to build, run and follow width 1 bit for bit
     there (lrt_cl/opencl/probe.py), among those that divide n."""
     return width_for(device, chains_program(build, walk), divides=n)
-
-
-#: work-items of the split step's compaction of the valid proposals where the chains are one
-#: per work-item (kernels/chain/compact.h: a work-group scan; one work-item, a serial pass, where a
-#: work-item is a vector of chains)
-SCAN_COMPACT_ITEMS = 256
-
-
-def compact_items(device, width: int) -> int:
-    """Work-items of the one work-group that compacts the valid proposals (kernels/chain/compact.h):
-    a serial pass where the work-items are vectors of chains (width > 1: the device's lanes are
-    inside each work-item, and its cores are few), a work-group scan where they are single
-    chains (the device's lanes are its work-items)."""
-    if width > 1:
-        return 1
-    return min(SCAN_COMPACT_ITEMS, device.max_work_group_size)
-
-
-#: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit
-#: where a work-item is a vector of chains: each takes a contiguous run of the blocks of valid
-#: proposals (kernels/chain/compact.h), a few per core so that the cores finish together
-VECTOR_COMPACT_ITEMS_PER_UNIT = 8
-
-
-def compact_launch(device, items: int, width: int, work_items: int | None = None,
-                   local_size: int | None = None) -> tuple:
-    """(global, local) size of the split step's kernels on compact positions: `work_items`
-    work-items, each a contiguous run of the blocks (kernels/chain/compact.h).  By default, where a
-    work-item is a vector of chains, a few per compute unit, each a work-group of its own; else
-    one per block, in groups of `local_size` (or local_size_for)."""
-    if work_items is None:
-        work_items = items if width == 1 else VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units
-    k = max(1, min(int(work_items), items))
-    if width > 1:
-        return (k,), (1,)
-    return (k,), local_size_for(device, (k,), local_size)
-
-
-def split_stencil_points(variant: Variant) -> int:
-    """Stencil paths per proposal of the split step: every path of a step but X' itself."""
-    return variant.paths_per_step - 1
 
 
 def chains_program(build: StepBuild, walk: bool | None = None) -> Program:

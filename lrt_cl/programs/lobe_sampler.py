@@ -11,7 +11,7 @@ import pyopencl.array as cla
 
 from lrt_cl.core.build_switches import WIDTHS
 from lrt_cl.core.errors import UsageError
-from lrt_cl.core.precision import check_precision, real_dtype
+from lrt_cl.core.precision import Precision, real_dtype
 from lrt_cl.core.scene import Scene
 from lrt_cl.opencl.devices import local_size_for
 from lrt_cl.opencl.kernel_build import Launch, build_program, cell_buffer, kernel
@@ -50,7 +50,7 @@ class ReferenceSampler:
     def __init__(self, queue, scene: Scene, precision: str = "f64",
                  hole_fraction: float = DEFAULT_HOLE_FRACTION, theta_fraction: float = DEFAULT_THETA_FRACTION,
                  lanes: int | None = None, local_size: int | None = None):
-        precision = check_precision(precision)
+        precision = Precision.of(precision)
         self.queue, self.scene, self.precision = queue, scene, precision
         self.dtype = real_dtype(precision)
         self.hole_fraction = _check_fraction("hole_fraction", hole_fraction)

@@ -17,9 +17,50 @@ import pyopencl.array as cla
 
 from lrt_cl.core.buffers import DIV_SHARES, STENCIL_BLOCK
 from lrt_cl.core.errors import UsageError
+from lrt_cl.core.variants import Variant
 from lrt_cl.opencl.devices import local_size_for
 from lrt_cl.opencl.kernel_build import Launch, build_program, cell_buffer, typed_kernel
-from lrt_cl.programs.layout import Layout, compact_items, compact_launch, split_stencil_points
+from lrt_cl.programs.layout import Layout
+
+#: work-items of the split step's compaction of the valid proposals where the chains are one
+#: per work-item (kernels/chain/compact.h: a work-group scan; one work-item, a serial pass, where a
+#: work-item is a vector of chains)
+SCAN_COMPACT_ITEMS = 256
+
+
+def compact_items(device, width: int) -> int:
+    """Work-items of the one work-group that compacts the valid proposals (kernels/chain/compact.h):
+    a serial pass where the work-items are vectors of chains (width > 1: the device's lanes are
+    inside each work-item, and its cores are few), a work-group scan where they are single
+    chains (the device's lanes are its work-items)."""
+    if width > 1:
+        return 1
+    return min(SCAN_COMPACT_ITEMS, device.max_work_group_size)
+
+
+#: work-items of the kernels on compact positions (stencil, preconditioner) per compute unit
+#: where a work-item is a vector of chains: each takes a contiguous run of the blocks of valid
+#: proposals (kernels/chain/compact.h), a few per core so that the cores finish together
+VECTOR_COMPACT_ITEMS_PER_UNIT = 8
+
+
+def compact_launch(device, items: int, width: int, work_items: int | None = None,
+                   local_size: int | None = None) -> tuple:
+    """(global, local) size of the split step's kernels on compact positions: `work_items`
+    work-items, each a contiguous run of the blocks (kernels/chain/compact.h).  By default, where a
+    work-item is a vector of chains, a few per compute unit, each a work-group of its own; else
+    one per block, in groups of `local_size` (or local_size_for)."""
+    if work_items is None:
+        work_items = items if width == 1 else VECTOR_COMPACT_ITEMS_PER_UNIT * device.max_compute_units
+    k = max(1, min(int(work_items), items))
+    if width > 1:
+        return (k,), (1,)
+    return (k,), local_size_for(device, (k,), local_size)
+
+
+def split_stencil_points(variant: Variant) -> int:
+    """Stencil paths per proposal of the split step: every path of a step but X' itself."""
+    return variant.paths_per_step - 1
 
 
 class Divergence64:
@@ -50,7 +91,6 @@ class Divergence64:
 class FusedSchedule:
     """One launch of the fused step (kernels/entry/step.cl) per step."""
     name = "fused"
-    steps_per_launch = 1
     kernel_names = ("step",)
 
     def __init__(self, ens, opts: dict):
@@ -65,13 +105,14 @@ class FusedSchedule:
 
 
 class WalkSchedule:
-    """walk_steps steps per launch of the walk kernel (kernels/entry/walk.cl), vector code of `width`
-    chains per work-item; the bins of every step into rows that the count reads after the launch."""
+    """The ensemble's walk_steps steps per launch of the walk kernel (kernels/entry/walk.cl), vector
+    code of `width` chains per work-item; the bins of every step into rows that the count reads
+    after the launch."""
     name = "walk"
     kernel_names = ("walk",)
 
-    def __init__(self, ens, opts: dict, walk_steps: int, local_size):
-        self.ens, self.steps_per_launch = ens, walk_steps
+    def __init__(self, ens, opts: dict, local_size):
+        self.ens = ens
         program = build_program(ens.queue.context, ens.scene, ens.precision, "entry/walk.cl",
                                 {**opts, "LRT_WIDTH": ens.width})
         self.walk = typed_kernel(program, "walk_steps", ens.precision)
@@ -89,7 +130,6 @@ class SplitSchedule:
     the variant has a stencil (the stencil in the float64 program where `div64` is given), else
     propose and accept_step; one width-generic program."""
     name = "split"
-    steps_per_launch = 1
     kernel_names = ("propose", "tally", "compact", "stencil", "accept")
 
     def __init__(self, ens, opts: dict, layout, local_size, div64: Divergence64 | None):

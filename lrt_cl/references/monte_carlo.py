@@ -14,7 +14,7 @@ import numpy as np
 from lrt_cl.core.cache import cache_dir, code_digest
 from lrt_cl.core.checks import check_seed
 from lrt_cl.core.errors import DeviceFault, UsageError
-from lrt_cl.core.precision import check_precision
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.progress import Progress
 from lrt_cl.core.scene import Scene, _scene_of
 from lrt_cl.core.stats import density_from_sums
@@ -69,7 +69,7 @@ def mc_reference(g: float | None = None, ra: float | None = None, samples: float
     fields of ``reference`` with ``rho_err`` one sigma per bin from ``batches``
     independent batches, ``samples``, ``valid_fraction`` and ``sums_by_batch``."""
     scene = _scene_of(g, ra, scene)
-    precision = check_precision(precision)
+    precision = Precision.of(precision)
     if binning not in BINNINGS:
         raise UsageError(f"binning must be one of {BINNINGS}, got {binning!r}")
     samples = _as_count("samples", samples)

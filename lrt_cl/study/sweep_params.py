@@ -9,7 +9,7 @@ import numpy as np
 from lrt_cl.core.checks import check_seed, positive
 from lrt_cl.core.errors import UsageError
 from lrt_cl.core.estimators import check_estimator
-from lrt_cl.core.precision import check_precision
+from lrt_cl.core.precision import Precision
 from lrt_cl.core.scene import GRID_G, GRID_RA, Scene
 from lrt_cl.core.variants import VARIANT_NAMES, get_variant
 from lrt_cl.mcmc.run_config import DEFAULT_CHAINS
@@ -69,7 +69,7 @@ class SweepParams:
         for gi in self.g:
             for ri in self.ra:
                 Scene.cell(gi, ri)                      # every cell checked before anything is written
-        object.__setattr__(self, "precision", check_precision(self.precision))
+        put("precision", Precision.of(self.precision))
         if self.steps is None and self.seconds is None and self.target_mcse is None:
             raise UsageError("give steps per run, seconds per run or target_mcse (any of them)")
         method, samples = self.reference_method, self.reference_samples
